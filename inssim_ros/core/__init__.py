@@ -1,0 +1,1 @@
+"""Pure-numpy simulation core (no ROS imports): Earth model, attitude, mechanization, motion, truth."""

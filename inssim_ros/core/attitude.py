@@ -1,0 +1,385 @@
+"""Attitude parameterizations and conversions (SPEC section 1, 3).
+
+Conventions
+-----------
+- Quaternion ``(q0, q1, q2, q3)``, scalar first, Hamilton product. ``quat_nb``
+  is ``q_b^n``: it rotates b-frame vectors into the n frame, ``v_n = q v_b q*``.
+- DCM ``mat_nb`` = ``C_b^n`` (``v_n = mat_nb @ v_b``); scalar kernels pass it as a
+  row-major 9-tuple.
+- Euler angles are ZYX: ``C_b^n = Rz(yaw) Ry(pitch) Rx(roll)``.
+- Rotation vector ``phi``: rotation by ``|phi|`` about ``phi/|phi|``;
+  ``q(phi) = [cos(|phi|/2), sin(|phi|/2) phi/|phi|]``, evaluated by its series
+  for small ``|phi|`` so it is exact to rounding at any angle.
+
+Two layers: scalar kernels on tuples (``quat_mul``, ``quat_from_euler``, ...),
+compiled with numba and used inside the sequential loops without allocating;
+and array functions (``*_array``) that apply a kernel to every row of an
+``(..., k)`` array for Python callers.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from inssim_ros.core._jit import jit
+
+# |phi|^2 below which q(phi) uses its Taylor series (|phi| < 1e-4 rad): the first
+# omitted term is |phi|^6/46080 relative, far below double precision.
+_ROTVEC_SERIES_THRESHOLD_SQ = 1e-8
+# x = |q_vec|/q0 below which 2 atan(x)/x uses its series (first omitted term x^6/7).
+_ATAN_SERIES_THRESHOLD = 1e-4
+
+
+# ----------------------------------------------------------------------------- vectors
+@jit
+def cross(a, b):
+    """Cross product of two 3-tuples."""
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+@jit
+def dot(a, b):
+    """Dot product of two 3-tuples."""
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+@jit
+def add(a, b):
+    """Sum of two 3-tuples."""
+    return (a[0] + b[0], a[1] + b[1], a[2] + b[2])
+
+
+@jit
+def scale(a, s):
+    """3-tuple ``a`` times scalar ``s``."""
+    return (a[0] * s, a[1] * s, a[2] * s)
+
+
+# ----------------------------------------------------------------------------- quaternions
+@jit
+def quat_mul(a, b):
+    """Hamilton product ``a * b``."""
+    a0, a1, a2, a3 = a
+    b0, b1, b2, b3 = b
+    return (
+        a0 * b0 - a1 * b1 - a2 * b2 - a3 * b3,
+        a0 * b1 + a1 * b0 + a2 * b3 - a3 * b2,
+        a0 * b2 - a1 * b3 + a2 * b0 + a3 * b1,
+        a0 * b3 + a1 * b2 - a2 * b1 + a3 * b0,
+    )
+
+
+@jit
+def quat_conj(q):
+    """Conjugate (the inverse rotation for a unit quaternion)."""
+    return (q[0], -q[1], -q[2], -q[3])
+
+
+@jit
+def quat_normalize(q):
+    """Scale ``q`` to unit norm (sign kept, so a time series stays continuous)."""
+    inv = 1.0 / math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+    return (q[0] * inv, q[1] * inv, q[2] * inv, q[3] * inv)
+
+
+@jit
+def quat_rotate(q, v):
+    """Rotate 3-tuple ``v`` by unit quaternion ``q``: ``q v q*``."""
+    u = (q[1], q[2], q[3])
+    t = scale(cross(u, v), 2.0)
+    return add(add(v, scale(t, q[0])), cross(u, t))
+
+
+@jit
+def quat_from_rotvec(phi):
+    """Quaternion of rotation vector ``phi`` (series form for small angles)."""
+    angle_sq = phi[0] * phi[0] + phi[1] * phi[1] + phi[2] * phi[2]
+    if angle_sq < _ROTVEC_SERIES_THRESHOLD_SQ:
+        c = 1.0 - angle_sq / 8.0 + angle_sq * angle_sq / 384.0
+        s = 0.5 - angle_sq / 48.0 + angle_sq * angle_sq / 3840.0
+    else:
+        angle = math.sqrt(angle_sq)
+        c = math.cos(0.5 * angle)
+        s = math.sin(0.5 * angle) / angle
+    return (c, s * phi[0], s * phi[1], s * phi[2])
+
+
+@jit
+def rotvec_from_quat(q):
+    """Rotation vector of unit quaternion ``q``, angle in [0, pi]."""
+    q0, q1, q2, q3 = q
+    if q0 < 0.0:
+        q0, q1, q2, q3 = -q0, -q1, -q2, -q3
+    vec_norm = math.sqrt(q1 * q1 + q2 * q2 + q3 * q3)
+    if vec_norm < _ATAN_SERIES_THRESHOLD * q0:
+        x_sq = (vec_norm / q0) ** 2
+        factor = (2.0 / q0) * (1.0 - x_sq / 3.0 + x_sq * x_sq / 5.0)
+    else:
+        factor = 2.0 * math.atan2(vec_norm, q0) / vec_norm
+    return (factor * q1, factor * q2, factor * q3)
+
+
+# ----------------------------------------------------------------------------- DCM
+@jit
+def dcm_from_quat(q):
+    """``C_b^n`` (row-major 9-tuple) of unit quaternion ``q_b^n``."""
+    q0, q1, q2, q3 = q
+    return (
+        q0 * q0 + q1 * q1 - q2 * q2 - q3 * q3,
+        2.0 * (q1 * q2 - q0 * q3),
+        2.0 * (q1 * q3 + q0 * q2),
+        2.0 * (q1 * q2 + q0 * q3),
+        q0 * q0 - q1 * q1 + q2 * q2 - q3 * q3,
+        2.0 * (q2 * q3 - q0 * q1),
+        2.0 * (q1 * q3 - q0 * q2),
+        2.0 * (q2 * q3 + q0 * q1),
+        q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3,
+    )
+
+
+@jit
+def quat_from_dcm(c):
+    """Unit quaternion (q0 >= 0) of a DCM, by Shepperd's method (stable at any angle)."""
+    c00, c01, c02, c10, c11, c12, c20, c21, c22 = c
+    trace = c00 + c11 + c22
+    if trace >= c00 and trace >= c11 and trace >= c22:
+        q0 = 0.5 * math.sqrt(1.0 + trace)
+        f = 0.25 / q0
+        q = (q0, (c21 - c12) * f, (c02 - c20) * f, (c10 - c01) * f)
+    elif c00 >= c11 and c00 >= c22:
+        q1 = 0.5 * math.sqrt(1.0 + c00 - c11 - c22)
+        f = 0.25 / q1
+        q = ((c21 - c12) * f, q1, (c01 + c10) * f, (c02 + c20) * f)
+    elif c11 >= c22:
+        q2 = 0.5 * math.sqrt(1.0 - c00 + c11 - c22)
+        f = 0.25 / q2
+        q = ((c02 - c20) * f, (c01 + c10) * f, q2, (c12 + c21) * f)
+    else:
+        q3 = 0.5 * math.sqrt(1.0 - c00 - c11 + c22)
+        f = 0.25 / q3
+        q = ((c10 - c01) * f, (c02 + c20) * f, (c12 + c21) * f, q3)
+    if q[0] < 0.0:
+        q = (-q[0], -q[1], -q[2], -q[3])
+    return q
+
+
+@jit
+def dcm_rotate(c, v):
+    """``C @ v`` for a row-major 9-tuple ``C``."""
+    return (
+        c[0] * v[0] + c[1] * v[1] + c[2] * v[2],
+        c[3] * v[0] + c[4] * v[1] + c[5] * v[2],
+        c[6] * v[0] + c[7] * v[1] + c[8] * v[2],
+    )
+
+
+@jit
+def dcm_transpose_rotate(c, v):
+    """``C.T @ v`` for a row-major 9-tuple ``C``."""
+    return (
+        c[0] * v[0] + c[3] * v[1] + c[6] * v[2],
+        c[1] * v[0] + c[4] * v[1] + c[7] * v[2],
+        c[2] * v[0] + c[5] * v[1] + c[8] * v[2],
+    )
+
+
+# ----------------------------------------------------------------------------- Euler ZYX
+@jit
+def dcm_from_euler(roll, pitch, yaw):
+    """``C_b^n = Rz(yaw) Ry(pitch) Rx(roll)`` as a row-major 9-tuple."""
+    sr, cr = math.sin(roll), math.cos(roll)
+    sp, cp = math.sin(pitch), math.cos(pitch)
+    sy, cy = math.sin(yaw), math.cos(yaw)
+    return (
+        cp * cy,
+        -cr * sy + sr * sp * cy,
+        sr * sy + cr * sp * cy,
+        cp * sy,
+        cr * cy + sr * sp * sy,
+        -sr * cy + cr * sp * sy,
+        -sp,
+        sr * cp,
+        cr * cp,
+    )
+
+
+@jit
+def euler_from_dcm(c):
+    """ZYX Euler angles (roll, pitch, yaw) of a DCM; yaw in (-pi, pi].
+
+    At pitch = +-90 deg exactly (gimbal lock) roll is set to 0 and the whole
+    rotation about the vertical goes to yaw.
+    """
+    cos_pitch = math.sqrt(c[7] * c[7] + c[8] * c[8])
+    pitch = math.atan2(-c[6], cos_pitch)
+    if cos_pitch == 0.0:
+        return (0.0, pitch, math.atan2(-c[1], c[4]))
+    return (math.atan2(c[7], c[8]), pitch, math.atan2(c[3], c[0]))
+
+
+@jit
+def quat_from_euler(roll, pitch, yaw):
+    """``q_b^n`` of ZYX Euler angles, ``qz(yaw) * qy(pitch) * qx(roll)``."""
+    sr, cr = math.sin(0.5 * roll), math.cos(0.5 * roll)
+    sp, cp = math.sin(0.5 * pitch), math.cos(0.5 * pitch)
+    sy, cy = math.sin(0.5 * yaw), math.cos(0.5 * yaw)
+    return (
+        cr * cp * cy + sr * sp * sy,
+        sr * cp * cy - cr * sp * sy,
+        cr * sp * cy + sr * cp * sy,
+        cr * cp * sy - sr * sp * cy,
+    )
+
+
+@jit
+def euler_from_quat(q):
+    """ZYX Euler angles (roll, pitch, yaw) of unit quaternion ``q_b^n``."""
+    return euler_from_dcm(dcm_from_quat(q))
+
+
+@jit
+def euler_rates_to_body_rate(roll, pitch, roll_rate, pitch_rate, yaw_rate):
+    """``w_nb^b = E(roll, pitch) [roll_rate, pitch_rate, yaw_rate]`` (ZYX Euler kinematics)."""
+    sr, cr = math.sin(roll), math.cos(roll)
+    sp, cp = math.sin(pitch), math.cos(pitch)
+    return (
+        roll_rate - yaw_rate * sp,
+        pitch_rate * cr + yaw_rate * sr * cp,
+        -pitch_rate * sr + yaw_rate * cr * cp,
+    )
+
+
+# ----------------------------------------------------------------------------- array layer
+@jit
+def _rows_quat_from_euler(euler):
+    out = np.empty((euler.shape[0], 4))
+    for i in range(euler.shape[0]):
+        q = quat_from_euler(euler[i, 0], euler[i, 1], euler[i, 2])
+        for j in range(4):
+            out[i, j] = q[j]
+    return out
+
+
+@jit
+def _rows_euler_from_quat(quat):
+    out = np.empty((quat.shape[0], 3))
+    for i in range(quat.shape[0]):
+        e = euler_from_quat((quat[i, 0], quat[i, 1], quat[i, 2], quat[i, 3]))
+        for j in range(3):
+            out[i, j] = e[j]
+    return out
+
+
+@jit
+def _rows_dcm_from_euler(euler):
+    out = np.empty((euler.shape[0], 9))
+    for i in range(euler.shape[0]):
+        c = dcm_from_euler(euler[i, 0], euler[i, 1], euler[i, 2])
+        for j in range(9):
+            out[i, j] = c[j]
+    return out
+
+
+@jit
+def _rows_euler_from_dcm(mat):
+    out = np.empty((mat.shape[0], 3))
+    for i in range(mat.shape[0]):
+        m = mat[i]
+        e = euler_from_dcm((m[0], m[1], m[2], m[3], m[4], m[5], m[6], m[7], m[8]))
+        for j in range(3):
+            out[i, j] = e[j]
+    return out
+
+
+@jit
+def _rows_dcm_from_quat(quat):
+    out = np.empty((quat.shape[0], 9))
+    for i in range(quat.shape[0]):
+        c = dcm_from_quat((quat[i, 0], quat[i, 1], quat[i, 2], quat[i, 3]))
+        for j in range(9):
+            out[i, j] = c[j]
+    return out
+
+
+@jit
+def _rows_quat_from_dcm(mat):
+    out = np.empty((mat.shape[0], 4))
+    for i in range(mat.shape[0]):
+        m = mat[i]
+        q = quat_from_dcm((m[0], m[1], m[2], m[3], m[4], m[5], m[6], m[7], m[8]))
+        for j in range(4):
+            out[i, j] = q[j]
+    return out
+
+
+@jit
+def _rows_quat_from_rotvec(rotvec):
+    out = np.empty((rotvec.shape[0], 4))
+    for i in range(rotvec.shape[0]):
+        q = quat_from_rotvec((rotvec[i, 0], rotvec[i, 1], rotvec[i, 2]))
+        for j in range(4):
+            out[i, j] = q[j]
+    return out
+
+
+@jit
+def _rows_rotvec_from_quat(quat):
+    out = np.empty((quat.shape[0], 3))
+    for i in range(quat.shape[0]):
+        r = rotvec_from_quat((quat[i, 0], quat[i, 1], quat[i, 2], quat[i, 3]))
+        for j in range(3):
+            out[i, j] = r[j]
+    return out
+
+
+def _apply_rows(kernel, values, in_shape: tuple[int, ...], out_shape: tuple[int, ...]) -> np.ndarray:
+    """Apply a row kernel to an ``(..., *in_shape)`` array, giving ``(..., *out_shape)``."""
+    array = np.asarray(values, dtype=np.float64)
+    lead = array.shape[: array.ndim - len(in_shape)]
+    if array.shape[len(lead) :] != in_shape:
+        raise ValueError(f"expected an array of shape (..., {', '.join(map(str, in_shape))}), got {array.shape}")
+    width = int(np.prod(in_shape))
+    rows = np.ascontiguousarray(array.reshape(-1, width))
+    return kernel(rows).reshape(lead + out_shape)
+
+
+def quat_from_euler_array(euler_rad: np.ndarray) -> np.ndarray:
+    """Quaternions ``(..., 4)`` of ZYX Euler angles ``(..., 3)`` [roll, pitch, yaw] in rad."""
+    return _apply_rows(_rows_quat_from_euler, euler_rad, (3,), (4,))
+
+
+def euler_from_quat_array(quat: np.ndarray) -> np.ndarray:
+    """ZYX Euler angles ``(..., 3)`` in rad of quaternions ``(..., 4)``."""
+    return _apply_rows(_rows_euler_from_quat, quat, (4,), (3,))
+
+
+def dcm_from_euler_array(euler_rad: np.ndarray) -> np.ndarray:
+    """DCMs ``(..., 3, 3)`` of ZYX Euler angles ``(..., 3)`` in rad."""
+    return _apply_rows(_rows_dcm_from_euler, euler_rad, (3,), (3, 3))
+
+
+def euler_from_dcm_array(mat: np.ndarray) -> np.ndarray:
+    """ZYX Euler angles ``(..., 3)`` in rad of DCMs ``(..., 3, 3)``."""
+    return _apply_rows(_rows_euler_from_dcm, mat, (3, 3), (3,))
+
+
+def dcm_from_quat_array(quat: np.ndarray) -> np.ndarray:
+    """DCMs ``(..., 3, 3)`` of quaternions ``(..., 4)``."""
+    return _apply_rows(_rows_dcm_from_quat, quat, (4,), (3, 3))
+
+
+def quat_from_dcm_array(mat: np.ndarray) -> np.ndarray:
+    """Quaternions ``(..., 4)`` (q0 >= 0) of DCMs ``(..., 3, 3)``."""
+    return _apply_rows(_rows_quat_from_dcm, mat, (3, 3), (4,))
+
+
+def quat_from_rotvec_array(rotvec_rad: np.ndarray) -> np.ndarray:
+    """Quaternions ``(..., 4)`` of rotation vectors ``(..., 3)`` in rad."""
+    return _apply_rows(_rows_quat_from_rotvec, rotvec_rad, (3,), (4,))
+
+
+def rotvec_from_quat_array(quat: np.ndarray) -> np.ndarray:
+    """Rotation vectors ``(..., 3)`` in rad (angle in [0, pi]) of quaternions ``(..., 4)``."""
+    return _apply_rows(_rows_rotvec_from_quat, quat, (4,), (3,))

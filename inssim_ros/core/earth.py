@@ -1,0 +1,143 @@
+"""WGS84 Earth model (SPEC section 2) and geodetic helpers.
+
+The n frame is North-East-Down; ``lat``/``lon`` are geodetic, in rad; ``h`` is
+the ellipsoidal height in m. The position of the n frame on the ellipsoid is
+carried in the mechanization as ``quat_ne`` (``q_n^e``, zero wander angle).
+
+The scalar functions are numba kernels that also accept numpy arrays.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from inssim_ros.core._jit import jit
+
+SEMI_MAJOR_AXIS_M = 6378137.0
+FLATTENING = 1.0 / 298.257223563
+ECCENTRICITY_SQ = FLATTENING * (2.0 - FLATTENING)
+EARTH_RATE_RADPS = 7.2921151467e-5
+
+# Normal gravity (SPEC section 2), down-positive, m/s^2.
+_G_EQUATOR_MPS2 = 9.7803267715
+_G_SIN2 = 0.0052790414
+_G_SIN4 = 0.0000232718
+_G_H_SIN2 = 0.0000000043977311
+_G_H = -0.0000030876910891
+_G_H2 = 0.0000000000007211
+
+_ECEF_TO_GEODETIC_ITERATIONS = 8  # each iteration gains a factor ~e^2 (0.0067)
+
+
+@jit
+def radii_of_curvature(sin_lat):
+    """Meridian radius M and prime-vertical radius N, in m, at ``sin(lat)``."""
+    w = 1.0 - ECCENTRICITY_SQ * sin_lat * sin_lat
+    sqrt_w = np.sqrt(w)
+    prime_vertical = SEMI_MAJOR_AXIS_M / sqrt_w
+    meridian = SEMI_MAJOR_AXIS_M * (1.0 - ECCENTRICITY_SQ) / (w * sqrt_w)
+    return meridian, prime_vertical
+
+
+@jit
+def normal_gravity(sin_lat, height_m):
+    """Magnitude of normal gravity (down-positive), m/s^2."""
+    s2 = sin_lat * sin_lat
+    return (
+        _G_EQUATOR_MPS2 * (1.0 + _G_SIN2 * s2 + _G_SIN4 * s2 * s2)
+        + height_m * (_G_H_SIN2 * s2 + _G_H)
+        + _G_H2 * height_m * height_m
+    )
+
+
+@jit
+def earth_rate_n(sin_lat, cos_lat):
+    """``w_ie^n`` (NED), rad/s."""
+    return (EARTH_RATE_RADPS * cos_lat, 0.0, -EARTH_RATE_RADPS * sin_lat)
+
+
+@jit
+def transport_rate_n(velocity_n, sin_lat, cos_lat, meridian_m, prime_vertical_m, height_m):
+    """``w_en^n`` (NED), rad/s, from the NED velocity."""
+    rn_h = prime_vertical_m + height_m
+    return (
+        velocity_n[1] / rn_h,
+        -velocity_n[0] / (meridian_m + height_m),
+        -velocity_n[1] * (sin_lat / cos_lat) / rn_h,
+    )
+
+
+@jit
+def quat_ne_from_geodetic(lat_rad, lon_rad):
+    """``q_n^e`` of the NED frame at (lat, lon): ``C_n^e = Rz(lon) Ry(-lat - pi/2)``."""
+    half_y = 0.5 * (-lat_rad - 0.5 * math.pi)
+    half_z = 0.5 * lon_rad
+    cy, sy = math.cos(half_y), math.sin(half_y)
+    cz, sz = math.cos(half_z), math.sin(half_z)
+    return (cz * cy, -sz * sy, cz * sy, sz * cy)
+
+
+@jit
+def sin_cos_lat_from_quat_ne(q):
+    """``(sin(lat), cos(lat))`` from ``q_n^e`` without trigonometry."""
+    q0, q1, q2, q3 = q
+    return -(q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3), 2.0 * (q1 * q3 - q0 * q2)
+
+
+@jit
+def geodetic_from_quat_ne(q):
+    """``(lat, lon)`` in rad from ``q_n^e``; lon in (-pi, pi]."""
+    q0, q1, q2, q3 = q
+    sin_lat, cos_lat = sin_cos_lat_from_quat_ne(q)
+    sin_lon = -2.0 * (q1 * q2 - q0 * q3)
+    cos_lon = q0 * q0 - q1 * q1 + q2 * q2 - q3 * q3
+    return math.atan2(sin_lat, cos_lat), math.atan2(sin_lon, cos_lon)
+
+
+def geodetic_to_ecef(lat_rad, lon_rad, height_m) -> np.ndarray:
+    """ECEF position ``(..., 3)`` in m of geodetic coordinates (rad, rad, m)."""
+    lat = np.asarray(lat_rad, dtype=np.float64)
+    lon = np.asarray(lon_rad, dtype=np.float64)
+    h = np.asarray(height_m, dtype=np.float64)
+    sin_lat = np.sin(lat)
+    _, prime_vertical = radii_of_curvature(sin_lat)
+    rho = (prime_vertical + h) * np.cos(lat)
+    return np.stack(
+        [rho * np.cos(lon), rho * np.sin(lon), (prime_vertical * (1.0 - ECCENTRICITY_SQ) + h) * sin_lat], axis=-1
+    )
+
+
+def ecef_to_geodetic(position_e) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Geodetic ``(lat_rad, lon_rad, height_m)`` of ECEF positions ``(..., 3)`` in m.
+
+    Fixed-point iteration on ``tan(lat) = (z + e^2 N sin(lat)) / p``, with the
+    height from the form that stays exact near the poles.
+    """
+    r = np.asarray(position_e, dtype=np.float64)
+    x, y, z = r[..., 0], r[..., 1], r[..., 2]
+    p = np.hypot(x, y)
+    lat = np.arctan2(z, p * (1.0 - ECCENTRICITY_SQ))
+    for _ in range(_ECEF_TO_GEODETIC_ITERATIONS):
+        _, prime_vertical = radii_of_curvature(np.sin(lat))
+        lat = np.arctan2(z + ECCENTRICITY_SQ * prime_vertical * np.sin(lat), p)
+    sin_lat = np.sin(lat)
+    height = p * np.cos(lat) + z * sin_lat - SEMI_MAJOR_AXIS_M * np.sqrt(1.0 - ECCENTRICITY_SQ * sin_lat**2)
+    return lat, np.arctan2(y, x), height
+
+
+def mat_enu_from_ecef(lat_rad: float, lon_rad: float) -> np.ndarray:
+    """``C_e^ENU`` (3, 3): rotates ECEF vectors into the ENU frame at (lat, lon)."""
+    sl, cl = math.sin(lat_rad), math.cos(lat_rad)
+    so, co = math.sin(lon_rad), math.cos(lon_rad)
+    return np.array([[-so, co, 0.0], [-sl * co, -sl * so, cl], [cl * co, cl * so, sl]])
+
+
+def geodetic_to_enu(lat_rad, lon_rad, height_m, *, origin_lat_rad: float, origin_lon_rad: float,
+                    origin_height_m: float) -> np.ndarray:
+    """ENU coordinates ``(..., 3)`` in m relative to a geodetic origin, exact through ECEF."""
+    offset_e = geodetic_to_ecef(lat_rad, lon_rad, height_m) - geodetic_to_ecef(
+        origin_lat_rad, origin_lon_rad, origin_height_m
+    )
+    return offset_e @ mat_enu_from_ecef(origin_lat_rad, origin_lon_rad).T

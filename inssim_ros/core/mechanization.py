@@ -1,0 +1,256 @@
+"""Two-sample forward strapdown mechanization in the NED frame (SPEC section 3).
+
+The state is a flat float64 array (layout below) so the compiled step can
+update it in place; :class:`Mechanizer` wraps it for Python callers.
+The same :func:`mechanization_step` integrates the true IMU in the truth
+generator and closes the loop in the tests.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from inssim_ros.core._jit import jit
+from inssim_ros.core.attitude import (
+    add,
+    cross,
+    dcm_from_quat,
+    dcm_rotate,
+    quat_from_rotvec,
+    quat_mul,
+    quat_normalize,
+    scale,
+)
+from inssim_ros.core.earth import (
+    EARTH_RATE_RADPS,
+    earth_rate_n,
+    geodetic_from_quat_ne,
+    normal_gravity,
+    quat_ne_from_geodetic,
+    radii_of_curvature,
+    sin_cos_lat_from_quat_ne,
+    transport_rate_n,
+)
+
+# State layout: q_n^e, h, v^n(k-1), v^n(k-2), q_b^n, dtheta(k-1), dv(k-1).
+QUAT_NE = slice(0, 4)
+HEIGHT = 4
+VELOCITY = slice(5, 8)
+PREVIOUS_VELOCITY = slice(8, 11)
+QUAT_NB = slice(11, 15)
+PREVIOUS_DTHETA = slice(15, 18)
+PREVIOUS_DVEL = slice(18, 21)
+STATE_SIZE = 21
+
+
+@dataclass(frozen=True)
+class NavState:
+    """One navigation state: geodetic position, NED velocity, attitude ``q_b^n``."""
+
+    lat_rad: float
+    lon_rad: float
+    height_m: float
+    velocity_n: np.ndarray  # (3,) m/s, NED
+    quat_nb: np.ndarray  # (4,) q_b^n
+
+
+@dataclass(frozen=True)
+class NavSolution:
+    """A block of ``n`` navigation states, one per epoch."""
+
+    lat_rad: np.ndarray  # (n,)
+    lon_rad: np.ndarray  # (n,)
+    height_m: np.ndarray  # (n,)
+    velocity_n: np.ndarray  # (n, 3) m/s, NED
+    quat_nb: np.ndarray  # (n, 4) q_b^n
+
+    def __len__(self) -> int:
+        return self.lat_rad.shape[0]
+
+
+def make_state(
+    initial: NavState,
+    *,
+    previous_velocity_n: np.ndarray | None = None,
+    previous_dtheta_b: np.ndarray | None = None,
+    previous_dvel_b: np.ndarray | None = None,
+) -> np.ndarray:
+    """Flat mechanization state at ``initial``.
+
+    The "previous" terms feed the two-sample corrections and the velocity
+    extrapolation of the first step; by default the vehicle is taken to have
+    had ``initial.velocity_n`` and no increments before the first epoch.
+    """
+    state = np.zeros(STATE_SIZE)
+    state[QUAT_NE] = quat_ne_from_geodetic(initial.lat_rad, initial.lon_rad)
+    state[HEIGHT] = initial.height_m
+    state[VELOCITY] = initial.velocity_n
+    state[PREVIOUS_VELOCITY] = initial.velocity_n if previous_velocity_n is None else previous_velocity_n
+    state[QUAT_NB] = initial.quat_nb
+    if previous_dtheta_b is not None:
+        state[PREVIOUS_DTHETA] = previous_dtheta_b
+    if previous_dvel_b is not None:
+        state[PREVIOUS_DVEL] = previous_dvel_b
+    return state
+
+
+@jit
+def earth_frame_rotation(dt):
+    """``q_e(k-1)^e(k)`` for an interval ``dt``: rotation by ``-w_ie dt`` about z."""
+    return quat_from_rotvec((0.0, 0.0, -EARTH_RATE_RADPS * dt))
+
+
+@jit
+def _w_in(q_ne, height_m, velocity_n):
+    """``(w_ie^n, w_en^n, sin(lat), M, N)`` at the position ``q_ne``, ``height_m``."""
+    sin_lat, cos_lat = sin_cos_lat_from_quat_ne(q_ne)
+    meridian, prime_vertical = radii_of_curvature(sin_lat)
+    w_ie = earth_rate_n(sin_lat, cos_lat)
+    w_en = transport_rate_n(velocity_n, sin_lat, cos_lat, meridian, prime_vertical, height_m)
+    return w_ie, w_en, sin_lat
+
+
+@jit
+def mechanization_step(state, dtheta, dvel, dt, q_ee, q_ee_half):
+    """Advance ``state`` in place by one epoch with increments ``dtheta``, ``dvel`` (3-tuples, b frame).
+
+    ``q_ee``/``q_ee_half`` are :func:`earth_frame_rotation` of ``dt`` and ``dt/2``.
+    """
+    q_ne = (state[0], state[1], state[2], state[3])
+    height = state[4]
+    velocity = (state[5], state[6], state[7])
+    velocity_prev = (state[8], state[9], state[10])
+    q_nb = (state[11], state[12], state[13], state[14])
+    dtheta_prev = (state[15], state[16], state[17])
+    dvel_prev = (state[18], state[19], state[20])
+
+    # 1. Velocity: extrapolate position and velocity to the mid-epoch k-1/2.
+    w_ie, w_en, _ = _w_in(q_ne, height, velocity)
+    q_ne_mid = quat_mul(q_ee_half, quat_mul(q_ne, quat_from_rotvec(scale(add(w_ie, w_en), 0.5 * dt))))
+    height_mid = height - 0.5 * dt * velocity[2]
+    velocity_mid = (
+        1.5 * velocity[0] - 0.5 * velocity_prev[0],
+        1.5 * velocity[1] - 0.5 * velocity_prev[1],
+        1.5 * velocity[2] - 0.5 * velocity_prev[2],
+    )
+    w_ie_mid, w_en_mid, sin_lat_mid = _w_in(q_ne_mid, height_mid, velocity_mid)
+    zeta = scale(add(w_ie_mid, w_en_mid), dt)
+    # Rotation and sculling compensation (two-sample).
+    dvel_fb = add(
+        add(dvel, scale(cross(dtheta, dvel), 0.5)),
+        scale(add(cross(dtheta_prev, dvel), cross(dvel_prev, dtheta)), 1.0 / 12.0),
+    )
+    dvel_fn_prev_frame = dcm_rotate(dcm_from_quat(q_nb), dvel_fb)
+    dvel_fn = add(dvel_fn_prev_frame, scale(cross(zeta, dvel_fn_prev_frame), -0.5))
+    gravity = normal_gravity(sin_lat_mid, height_mid)
+    coriolis = cross(add(scale(w_ie_mid, 2.0), w_en_mid), velocity_mid)
+    dvel_gn = (-coriolis[0] * dt, -coriolis[1] * dt, (gravity - coriolis[2]) * dt)
+    velocity_new = add(add(velocity, dvel_fn), dvel_gn)
+
+    # 2. Position, with the mean velocity over the interval.
+    velocity_avg = scale(add(velocity, velocity_new), 0.5)
+    height_new = height - velocity_avg[2] * dt
+    height_avg = 0.5 * (height + height_new)
+    _, w_en_pos, _ = _w_in(q_ne_mid, height_avg, velocity_avg)
+    zeta_pos = scale(add(w_ie_mid, w_en_pos), dt)
+    q_ne_new = quat_normalize(quat_mul(q_ee, quat_mul(q_ne, quat_from_rotvec(zeta_pos))))
+
+    # 3. Attitude, with w_in at the updated mid position and velocity.
+    q_ne_mid_updated = quat_mul(q_ee_half, quat_mul(q_ne, quat_from_rotvec(scale(zeta_pos, 0.5))))
+    w_ie_att, w_en_att, _ = _w_in(q_ne_mid_updated, height_avg, velocity_avg)
+    zeta_att = scale(add(w_ie_att, w_en_att), -dt)
+    phi = add(dtheta, scale(cross(dtheta_prev, dtheta), 1.0 / 12.0))
+    q_nb_new = quat_normalize(quat_mul(quat_from_rotvec(zeta_att), quat_mul(q_nb, quat_from_rotvec(phi))))
+
+    for i in range(4):
+        state[i] = q_ne_new[i]
+        state[11 + i] = q_nb_new[i]
+    state[4] = height_new
+    for i in range(3):
+        state[8 + i] = velocity[i]
+        state[5 + i] = velocity_new[i]
+        state[15 + i] = dtheta[i]
+        state[18 + i] = dvel[i]
+
+
+@jit
+def store_state(state, row, lat_lon_h, velocity_n, quat_nb):
+    """Copy the navigation part of ``state`` into row ``row`` of the output arrays."""
+    lat, lon = geodetic_from_quat_ne((state[0], state[1], state[2], state[3]))
+    lat_lon_h[row, 0] = lat
+    lat_lon_h[row, 1] = lon
+    lat_lon_h[row, 2] = state[4]
+    for i in range(3):
+        velocity_n[row, i] = state[5 + i]
+    for i in range(4):
+        quat_nb[row, i] = state[11 + i]
+
+
+@jit
+def _mechanize_block(state, dtheta_b, dvel_b, dt, lat_lon_h, velocity_n, quat_nb):
+    q_ee = earth_frame_rotation(dt)
+    q_ee_half = earth_frame_rotation(0.5 * dt)
+    for k in range(dtheta_b.shape[0]):
+        mechanization_step(
+            state,
+            (dtheta_b[k, 0], dtheta_b[k, 1], dtheta_b[k, 2]),
+            (dvel_b[k, 0], dvel_b[k, 1], dvel_b[k, 2]),
+            dt,
+            q_ee,
+            q_ee_half,
+        )
+        store_state(state, k, lat_lon_h, velocity_n, quat_nb)
+
+
+def solution_from_arrays(lat_lon_h: np.ndarray, velocity_n: np.ndarray, quat_nb: np.ndarray) -> NavSolution:
+    """Wrap kernel output arrays as a :class:`NavSolution`."""
+    return NavSolution(
+        lat_rad=lat_lon_h[:, 0], lon_rad=lat_lon_h[:, 1], height_m=lat_lon_h[:, 2], velocity_n=velocity_n, quat_nb=quat_nb
+    )
+
+
+class Mechanizer:
+    """Forward mechanization of IMU increments, block by block.
+
+    Parameters
+    ----------
+    initial : NavState
+        State at the epoch before the first increment.
+    imu_interval_s : float
+        Sample interval ``dt`` of the increments.
+    previous_velocity_n, previous_dtheta_b, previous_dvel_b : (3,) arrays, optional
+        See :func:`make_state`.
+    """
+
+    def __init__(
+        self,
+        initial: NavState,
+        *,
+        imu_interval_s: float,
+        previous_velocity_n: np.ndarray | None = None,
+        previous_dtheta_b: np.ndarray | None = None,
+        previous_dvel_b: np.ndarray | None = None,
+    ) -> None:
+        if not (imu_interval_s > 0.0 and math.isfinite(imu_interval_s)):
+            raise ValueError(f"imu_interval_s must be a positive number, got {imu_interval_s}")
+        self.imu_interval_s = imu_interval_s
+        self.state = make_state(
+            initial,
+            previous_velocity_n=previous_velocity_n,
+            previous_dtheta_b=previous_dtheta_b,
+            previous_dvel_b=previous_dvel_b,
+        )
+
+    def run(self, dtheta_b: np.ndarray, dvel_b: np.ndarray) -> NavSolution:
+        """Mechanize increments ``(n, 3)`` (rad, m/s) and return the ``n`` states after each."""
+        dtheta_b = np.ascontiguousarray(dtheta_b, dtype=np.float64)
+        dvel_b = np.ascontiguousarray(dvel_b, dtype=np.float64)
+        if dtheta_b.ndim != 2 or dtheta_b.shape[1] != 3 or dvel_b.shape != dtheta_b.shape:
+            raise ValueError(f"increments must both be (n, 3), got {dtheta_b.shape} and {dvel_b.shape}")
+        n = dtheta_b.shape[0]
+        lat_lon_h, velocity_n, quat_nb = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 4))
+        _mechanize_block(self.state, dtheta_b, dvel_b, self.imu_interval_s, lat_lon_h, velocity_n, quat_nb)
+        return solution_from_arrays(lat_lon_h, velocity_n, quat_nb)

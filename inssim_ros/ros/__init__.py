@@ -1,0 +1,1 @@
+"""The ROS 2 edge: message conversion (NED/FRD to ENU/FLU), the live node, bag writing."""

@@ -1,0 +1,31 @@
+"""ament_python package definition (as `ros2 pkg create --build-type ament_python` lays it out)."""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = "inssim_ros"
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    packages=find_packages(exclude=["test", "test.*"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
+        ("share/" + package_name, ["package.xml"]),
+        ("share/" + package_name + "/config", glob("config/*.yaml")),
+        ("share/" + package_name + "/config/scenarios", glob("config/scenarios/*.yaml")),
+    ],
+    install_requires=["setuptools", "numpy", "numba", "pyyaml"],
+    zip_safe=True,
+    maintainer="inssim_ros developers",
+    maintainer_email="inssim-ros@example.com",
+    description="GNSS/INS simulator with exact strapdown truth, sensor errors, ROS 2 topics and rosbag2 output.",
+    license="Apache-2.0",
+    extras_require={"test": ["pytest"]},
+    entry_points={
+        "console_scripts": [
+            "inssim_export = inssim_ros.cli.export:main",
+        ],
+    },
+)
