@@ -1,0 +1,432 @@
+"""Scenario files: YAML in, a validated :class:`Scenario` (SI units) out (SPEC section 4).
+
+A scenario is an initial state, an IMU rate and a list of motion segments.
+Every segment is either a thesis row ``[type, duration_s, p3, p4]``
+(:data:`THESIS_ROWS`) or a named form ``{name: {duration_s: ..., key: ...}}``
+(:data:`SEGMENT_FORMS`); a thesis row is translated to its named form and
+parsed by the same code. Every key that carries a unit says it in its suffix
+(:data:`UNIT_SUFFIXES`).
+
+Any problem raises :class:`ScenarioError`, naming the file and the field.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from inssim_ros.core.earth import normal_gravity
+from inssim_ros.core.profiles import (
+    Ballistic,
+    Channel,
+    ChangeTo,
+    Constant,
+    Linear,
+    ProfileError,
+    ProfileTable,
+    Segment,
+    Shape,
+    Sinusoid,
+    SmoothStep,
+    Trapezoid,
+    build_profile_table,
+)
+
+
+class ScenarioError(ValueError):
+    """A scenario that cannot be used: ``source`` (file), ``field`` (path inside it), ``message``."""
+
+    def __init__(self, source: str, field: str, message: str) -> None:
+        super().__init__(f"{source}: {field}: {message}" if field else f"{source}: {message}")
+        self.source = source
+        self.field = field
+        self.message = message
+
+
+# Unit suffix of a configuration key -> factor to SI.
+UNIT_SUFFIXES: dict[str, float] = {
+    "_deg": math.pi / 180.0,
+    "_dps": math.pi / 180.0,
+    "_s": 1.0,
+    "_m": 1.0,
+    "_mps": 1.0,
+    "_mps2": 1.0,
+    "_hz": 1.0,
+}
+
+
+def _si_factor(key: str) -> float:
+    """SI factor of a key from its unit suffix; unitless keys (``ramp_fraction``) give 1."""
+    for suffix in sorted(UNIT_SUFFIXES, key=len, reverse=True):
+        if key.endswith(suffix):
+            return UNIT_SUFFIXES[suffix]
+    return 1.0
+
+
+DEFAULT_RAMP_FRACTION = 0.25
+RAMP_FRACTION_KEY = "ramp_fraction"
+
+
+@dataclass(frozen=True)
+class SegmentForm:
+    """A named segment form: its keys and how its parameters (SI) become channel shapes."""
+
+    keys: tuple[str, ...]
+    build: Callable[[dict[str, float]], dict[Channel, Shape]]
+    positive: frozenset[str] = frozenset()  # keys that must be > 0
+    ramped: bool = False  # takes an optional ramp_fraction
+
+
+def _axis_forms(axis: str, channel: Channel, change_name: str) -> dict[str, SegmentForm]:
+    """The rate forms of one Euler axis (yaw, pitch, roll): same shapes, one channel."""
+    ramp = RAMP_FRACTION_KEY
+    return {
+        change_name: SegmentForm(
+            ("angle_deg",), lambda p: {channel: SmoothStep(p["angle_deg"], p[ramp])}, ramped=True),
+        f"{axis}_rate": SegmentForm(("rate_dps",), lambda p: {channel: Constant(p["rate_dps"])}),
+        f"sine_{axis}_rate": SegmentForm(
+            ("amplitude_dps", "period_s"), lambda p: {channel: Sinusoid(p["amplitude_dps"], p["period_s"])},
+            positive=frozenset({"period_s"})),
+        f"cosine_{axis}_rate": SegmentForm(
+            ("amplitude_dps", "period_s"),
+            lambda p: {channel: Sinusoid(p["amplitude_dps"], p["period_s"], 0.5 * math.pi)},
+            positive=frozenset({"period_s"})),
+        f"linear_{axis}_rate": SegmentForm(
+            ("start_dps", "end_dps"), lambda p: {channel: Linear(p["start_dps"], p["end_dps"])}),
+    }
+
+
+def _absolute_angle_form(channel: Channel) -> SegmentForm:
+    return SegmentForm(("angle_deg",), lambda p: {channel: ChangeTo(p["angle_deg"], SmoothStep, p[RAMP_FRACTION_KEY])},
+                       ramped=True)
+
+
+SEGMENT_FORMS: dict[str, SegmentForm] = {
+    "uniform": SegmentForm((), lambda p: {}),
+    "speed_change": SegmentForm(
+        ("delta_speed_mps",), lambda p: {Channel.ACCELERATION: Trapezoid(p["delta_speed_mps"], p[RAMP_FRACTION_KEY])},
+        ramped=True),
+    "speed_to": SegmentForm(
+        ("speed_mps",),
+        lambda p: {Channel.ACCELERATION: ChangeTo(p["speed_mps"], Trapezoid, p[RAMP_FRACTION_KEY])}, ramped=True),
+    "constant_acceleration": SegmentForm(("accel_mps2",), lambda p: {Channel.ACCELERATION: Constant(p["accel_mps2"])}),
+    "sine_acceleration": SegmentForm(
+        ("amplitude_mps2", "period_s"),
+        lambda p: {Channel.ACCELERATION: Sinusoid(p["amplitude_mps2"], p["period_s"])},
+        positive=frozenset({"period_s"})),
+    "linear_acceleration": SegmentForm(
+        ("start_mps2", "end_mps2"), lambda p: {Channel.ACCELERATION: Linear(p["start_mps2"], p["end_mps2"])}),
+    "ballistic": SegmentForm((), lambda p: {Channel.ACCELERATION: Ballistic(), Channel.PITCH_RATE: Ballistic()}),
+    **_axis_forms("yaw", Channel.YAW_RATE, "turn"),
+    **_axis_forms("pitch", Channel.PITCH_RATE, "pitch_change"),
+    **_axis_forms("roll", Channel.ROLL_RATE, "roll_change"),
+    "pitch_to": _absolute_angle_form(Channel.PITCH_RATE),
+    "roll_to": _absolute_angle_form(Channel.ROLL_RATE),
+}
+
+# Thesis table 3-1: type -> (named form, key fed by p3, key fed by p4); None: must be 0.
+THESIS_ROWS: dict[int, tuple[str, str | None, str | None]] = {
+    1: ("uniform", None, None),
+    2: ("speed_change", "delta_speed_mps", None),
+    3: ("speed_to", "speed_mps", None),
+    4: ("constant_acceleration", "accel_mps2", None),
+    5: ("sine_acceleration", "amplitude_mps2", "period_s"),
+    6: ("linear_acceleration", "start_mps2", "end_mps2"),
+    7: ("turn", None, "angle_deg"),
+    8: ("yaw_rate", "rate_dps", None),
+    9: ("sine_yaw_rate", "period_s", "amplitude_dps"),
+    91: ("cosine_yaw_rate", "period_s", "amplitude_dps"),
+    10: ("linear_yaw_rate", "start_dps", "end_dps"),
+}
+
+COMBINED_FORM = "combined"
+REPEAT_FORM = "repeat"
+DURATION_KEY = "duration_s"
+
+INITIAL_KEYS = ("lat_deg", "lon_deg", "h_m", "speed_mps", "roll_deg", "pitch_deg", "yaw_deg")
+TOP_LEVEL_REQUIRED = ("initial", "imu", "motion")
+TOP_LEVEL_OPTIONAL = ("name", "description", RAMP_FRACTION_KEY)
+IMU_KEYS = ("rate_hz",)
+
+
+@dataclass(frozen=True)
+class InitialConditions:
+    """The state at t = 0, SI units; the velocity is ``speed_mps`` along the vehicle x axis."""
+
+    lat_rad: float
+    lon_rad: float
+    height_m: float
+    speed_mps: float
+    roll_rad: float
+    pitch_rad: float
+    yaw_rad: float
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated scenario: where it came from, its start, IMU rate and motion."""
+
+    source: str
+    name: str
+    initial: InitialConditions
+    imu_rate_hz: float
+    segments: tuple[Segment, ...]
+    profile: ProfileTable = field(repr=False)
+
+
+# ----------------------------------------------------------------------------- YAML
+class _StrictLoader(yaml.SafeLoader):
+    """SafeLoader that refuses duplicate keys instead of keeping the last silently."""
+
+
+def _construct_mapping(loader: _StrictLoader, node: yaml.MappingNode, deep: bool = False) -> dict:
+    seen = set()
+    for key_node, _ in node.value:
+        key = loader.construct_object(key_node, deep=deep)
+        if key in seen:
+            mark = key_node.start_mark
+            raise yaml.constructor.ConstructorError(
+                None, None, f"duplicate key {key!r} (line {mark.line + 1}, column {mark.column + 1})", mark)
+        seen.add(key)
+    return loader.construct_mapping(node, deep=deep)
+
+
+_StrictLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a scenario file."""
+    source = str(path)
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ScenarioError(source, "", f"cannot read the file: {exc.strerror or exc}") from None
+    return parse_scenario_text(text, source=source)
+
+
+def parse_scenario_text(text: str, *, source: str = "<scenario>") -> Scenario:
+    """Validate a scenario given as YAML text."""
+    try:
+        data = yaml.load(text, Loader=_StrictLoader)  # noqa: S506 - _StrictLoader is a SafeLoader
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+        problem = getattr(exc, "problem", None) or str(exc)
+        raise ScenarioError(source, "", f"YAML syntax error{where}: {problem}") from None
+    return parse_scenario(data, source=source)
+
+
+# ----------------------------------------------------------------------------- validation
+class _Fields:
+    """Typed access to a mapping with errors that name the field."""
+
+    def __init__(self, source: str, path: str, data: Any) -> None:
+        if not isinstance(data, Mapping):
+            raise ScenarioError(source, path, f"expected a mapping, got {_describe(data)}")
+        self.source, self.path, self.data = source, path, data
+
+    def sub(self, key: str) -> str:
+        return f"{self.path}.{key}" if self.path else key
+
+    def check_keys(self, required: tuple[str, ...], optional: tuple[str, ...] = ()) -> None:
+        for key in self.data:
+            if key not in required and key not in optional:
+                accepted = ", ".join(required + optional) or "none"
+                raise ScenarioError(self.source, self.sub(str(key)), f"unknown key (accepted: {accepted})")
+        for key in required:
+            if key not in self.data:
+                raise ScenarioError(self.source, self.sub(key), "missing")
+
+    def number(self, key: str, *, positive: bool = False) -> float:
+        """The value of ``key`` in SI units (by its suffix)."""
+        return _number(self.source, self.sub(key), self.data[key], positive=positive) * _si_factor(key)
+
+
+def _describe(value: Any) -> str:
+    return "nothing" if value is None else f"{type(value).__name__} {value!r}"
+
+
+def _number(source: str, path: str, value: Any, *, positive: bool = False) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ScenarioError(source, path, f"expected a number, got {_describe(value)}")
+    if not math.isfinite(value):
+        raise ScenarioError(source, path, f"expected a finite number, got {value}")
+    if positive and not value > 0:
+        raise ScenarioError(source, path, f"must be > 0, got {value}")
+    return float(value)
+
+
+def _ramp_fraction(source: str, path: str, value: Any) -> float:
+    ramp = _number(source, path, value)
+    if not 0.0 < ramp <= 0.5:
+        raise ScenarioError(source, path, f"must be in (0, 0.5] (ramp time / segment duration), got {ramp}")
+    return ramp
+
+
+def parse_scenario(data: Any, *, source: str = "<scenario>") -> Scenario:
+    """Validate a scenario given as parsed YAML (a mapping)."""
+    top = _Fields(source, "", data)
+    top.check_keys(TOP_LEVEL_REQUIRED, TOP_LEVEL_OPTIONAL)
+    name = data.get("name", Path(source).stem)
+    if not isinstance(name, str):
+        raise ScenarioError(source, "name", f"expected a string, got {_describe(name)}")
+    ramp = _ramp_fraction(source, RAMP_FRACTION_KEY, data.get(RAMP_FRACTION_KEY, DEFAULT_RAMP_FRACTION))
+
+    initial = _parse_initial(_Fields(source, "initial", data["initial"]))
+    imu = _Fields(source, "imu", data["imu"])
+    imu.check_keys(IMU_KEYS)
+    imu_rate_hz = imu.number("rate_hz", positive=True)
+
+    motion = data["motion"]
+    if not isinstance(motion, list) or not motion:
+        raise ScenarioError(source, "motion", f"expected a non-empty list of segments, got {_describe(motion)}")
+    segments = _parse_motion(source, "motion", motion, ramp)
+
+    try:
+        profile = build_profile_table(
+            segments,
+            speed_mps=initial.speed_mps,
+            roll_rad=initial.roll_rad,
+            pitch_rad=initial.pitch_rad,
+            yaw_rad=initial.yaw_rad,
+            gravity_mps2=float(normal_gravity(math.sin(initial.lat_rad), initial.height_m)),
+        )
+    except ProfileError as exc:
+        raise ScenarioError(source, exc.label, exc.message) from None
+    return Scenario(source=source, name=name, initial=initial, imu_rate_hz=imu_rate_hz, segments=tuple(segments),
+                    profile=profile)
+
+
+def _parse_initial(fields: _Fields) -> InitialConditions:
+    fields.check_keys(INITIAL_KEYS)
+    values = {key: fields.number(key) for key in INITIAL_KEYS}
+    # Open intervals: NED and ZYX Euler angles are singular at the poles and at pitch +-90 deg.
+    for key, why in (("lat_deg", "the NED frame is singular at the poles"),
+                     ("pitch_deg", "ZYX Euler angles are singular at +-90 deg")):
+        if not -90.0 < fields.data[key] < 90.0:
+            raise ScenarioError(fields.source, fields.sub(key),
+                                f"must be strictly between -90 and 90 deg ({why}), got {fields.data[key]}")
+    if not -180.0 <= fields.data["lon_deg"] <= 180.0:
+        raise ScenarioError(fields.source, fields.sub("lon_deg"),
+                            f"must be within [-180, 180] deg, got {fields.data['lon_deg']}")
+    return InitialConditions(values["lat_deg"], values["lon_deg"], values["h_m"], values["speed_mps"],
+                             values["roll_deg"], values["pitch_deg"], values["yaw_deg"])
+
+
+def _parse_motion(source: str, path: str, entries: list, ramp: float, label_suffix: str = "") -> list[Segment]:
+    segments: list[Segment] = []
+    for index, entry in enumerate(entries):
+        entry_path = f"{path}[{index}]"
+        if isinstance(entry, list):
+            segments.append(_parse_thesis_row(source, entry_path, entry, ramp, label_suffix))
+        elif isinstance(entry, Mapping):
+            segments.extend(_parse_named(source, entry_path, entry, ramp, label_suffix))
+        else:
+            raise ScenarioError(source, entry_path, "expected a thesis row [type, duration_s, p3, p4] or a named "
+                                f"segment {{name: {{...}}}}, got {_describe(entry)}")
+    return segments
+
+
+def _parse_thesis_row(source: str, path: str, row: list, ramp: float, label_suffix: str) -> Segment:
+    if len(row) != 4:
+        raise ScenarioError(source, path, f"a thesis row has 4 entries [type, duration_s, p3, p4], got {len(row)}")
+    values = [_number(source, f"{path}[{i}]", v) for i, v in enumerate(row)]
+    segment_type = values[0]
+    if segment_type not in THESIS_ROWS or not float(segment_type).is_integer():
+        accepted = ", ".join(str(t) for t in THESIS_ROWS)
+        raise ScenarioError(source, path, f"unknown segment type {row[0]!r} (accepted: {accepted})")
+    segment_type = int(segment_type)
+    form_name, p3_key, p4_key = THESIS_ROWS[segment_type]
+    params: dict[str, Any] = {DURATION_KEY: row[1]}
+    for position, key, value in ((3, p3_key, row[2]), (4, p4_key, row[3])):
+        if key is None:
+            if values[position - 1] != 0.0:
+                raise ScenarioError(source, f"{path}[{position - 1}]",
+                                    f"type {segment_type} does not use p{position}; it must be 0, got {value!r}")
+        else:
+            params[key] = value
+    label = f"{path} (type {segment_type}){label_suffix}"
+    return _build_segment(source, path, form_name, params, ramp, label, duration_given=True)
+
+
+def _parse_named(source: str, path: str, entry: Mapping, ramp: float, label_suffix: str) -> list[Segment]:
+    if len(entry) != 1:
+        raise ScenarioError(source, path, f"a named segment has exactly one name, got {len(entry)}: "
+                            f"{', '.join(map(str, entry))}")
+    ((name, params),) = entry.items()
+    form_path = f"{path}.{name}"
+    if name == REPEAT_FORM:
+        return _parse_repeat(source, form_path, params, ramp, label_suffix)
+    if name == COMBINED_FORM:
+        return [_parse_combined(source, form_path, params, ramp, f"{path} ({name}){label_suffix}")]
+    return [_build_segment(source, form_path, name, params, ramp, f"{path} ({name}){label_suffix}",
+                           duration_given=True)]
+
+
+def _build_segment(source: str, path: str, name: Any, params: Any, ramp: float, label: str, *,
+                   duration_given: bool, duration_s: float | None = None) -> Segment:
+    """One segment of form ``name``; inside ``combined`` the duration comes from outside."""
+    if name not in SEGMENT_FORMS:
+        accepted = ", ".join([*SEGMENT_FORMS, COMBINED_FORM, REPEAT_FORM])
+        raise ScenarioError(source, path, f"unknown segment name {name!r} (accepted: {accepted})")
+    form = SEGMENT_FORMS[name]
+    fields = _Fields(source, path, {} if params is None and not form.keys and not duration_given else params)
+    optional = (RAMP_FRACTION_KEY,) if form.ramped else ()
+    required = ((DURATION_KEY,) if duration_given else ()) + form.keys
+    fields.check_keys(required, optional)
+    values = {key: fields.number(key, positive=key in form.positive) for key in form.keys}
+    if duration_given:
+        duration_s = fields.number(DURATION_KEY, positive=True)
+    if form.ramped:
+        values[RAMP_FRACTION_KEY] = (_ramp_fraction(source, fields.sub(RAMP_FRACTION_KEY), fields.data[RAMP_FRACTION_KEY])
+                                     if RAMP_FRACTION_KEY in fields.data else ramp)
+    return Segment(duration_s=duration_s, shapes=form.build(values), label=label)
+
+
+def _parse_combined(source: str, path: str, params: Any, ramp: float, label: str) -> Segment:
+    fields = _Fields(source, path, params)
+    fields.check_keys((DURATION_KEY, "parts"))
+    duration_s = fields.number(DURATION_KEY, positive=True)
+    parts = fields.data["parts"]
+    parts_path = fields.sub("parts")
+    if not isinstance(parts, list) or not parts:
+        raise ScenarioError(source, parts_path, f"expected a non-empty list of named segments, got {_describe(parts)}")
+    shapes: dict[Channel, Shape] = {}
+    for index, part in enumerate(parts):
+        part_path = f"{parts_path}[{index}]"
+        if not isinstance(part, Mapping) or len(part) != 1:
+            raise ScenarioError(source, part_path, "expected a named segment without duration_s, e.g. "
+                                "{turn: {angle_deg: 90}}")
+        ((name, part_params),) = part.items()
+        if isinstance(part_params, Mapping) and DURATION_KEY in part_params:
+            raise ScenarioError(source, f"{part_path}.{name}.{DURATION_KEY}",
+                                "set by the combined segment; remove it here")
+        segment = _build_segment(source, f"{part_path}.{name}", name, part_params, ramp, label,
+                                 duration_given=False, duration_s=duration_s)
+        for channel, shape in segment.shapes.items():
+            if channel in shapes:
+                raise ScenarioError(source, part_path, f"{channel.name.lower()} is already set by another part")
+            shapes[channel] = shape
+    return Segment(duration_s=duration_s, shapes=shapes, label=label)
+
+
+def _parse_repeat(source: str, path: str, params: Any, ramp: float, label_suffix: str) -> list[Segment]:
+    fields = _Fields(source, path, params)
+    fields.check_keys(("count", "motion"))
+    count = fields.data["count"]
+    if isinstance(count, bool) or not isinstance(count, int) or count < 1:
+        raise ScenarioError(source, fields.sub("count"), f"expected a whole number >= 1, got {_describe(count)}")
+    motion = fields.data["motion"]
+    if not isinstance(motion, list) or not motion:
+        raise ScenarioError(source, fields.sub("motion"), f"expected a non-empty list of segments, got "
+                            f"{_describe(motion)}")
+    segments = []
+    for repetition in range(count):
+        suffix = f"{label_suffix} [pass {repetition + 1} of {count}]"
+        segments.extend(_parse_motion(source, fields.sub("motion"), motion, ramp, suffix))
+    return segments

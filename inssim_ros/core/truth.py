@@ -1,0 +1,259 @@
+"""True IMU increments and the reference trajectory from motion profiles (SPEC section 4).
+
+For every IMU interval ``(t_{k-1}, t_k]`` the generator integrates the true
+angular rate and specific force of the motion,
+
+- ``w_ib^b = w_nb^b + C_n^b w_in^n``, ``w_nb^b = E(roll, pitch) [roll_rate, pitch_rate, yaw_rate]``,
+- ``f^b = a^b - C_n^b g^n + C_n^b (2 w_ie^n + w_en^n) x v^n``, ``a^b = [a_x, 0, 0] + w_nb^b x [v, 0, 0]``,
+
+by 3-point Gauss-Legendre quadrature on every smooth stretch of the interval
+(split at profile boundaries), which is exact to rounding for these smooth
+integrands at IMU rates. Attitude, speed and their rates come from the
+closed-form profile; position inside the interval from the mechanized state at
+``t_{k-1}``. The increments then drive :func:`mechanization_step`, whose output
+is the reference trajectory: truth and IMU agree by construction.
+(Frames: b = v here; the IMU mounting rotation arrives with the error models.)
+
+The stream yields :class:`TruthChunk` blocks, so any duration runs in bounded memory;
+the result does not depend on the chunk size, bit for bit.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator
+from dataclasses import dataclass
+
+import numpy as np
+
+from inssim_ros.core._jit import jit
+from inssim_ros.core.attitude import (
+    add,
+    cross,
+    dcm_from_euler,
+    dcm_transpose_rotate,
+    euler_rates_to_body_rate,
+    quat_from_euler,
+)
+from inssim_ros.core.earth import (
+    earth_rate_n,
+    normal_gravity,
+    radii_of_curvature,
+    sin_cos_lat_from_quat_ne,
+    transport_rate_n,
+)
+from inssim_ros.core.mechanization import (
+    NavSolution,
+    NavState,
+    earth_frame_rotation,
+    make_state,
+    mechanization_step,
+    solution_from_arrays,
+    store_state,
+)
+from inssim_ros.core.profiles import motion_at
+from inssim_ros.core.scenario import Scenario
+
+DEFAULT_CHUNK_SIZE = 4096
+
+_GAUSS_NODE = math.sqrt(0.6)
+_GAUSS_WEIGHT_OUTER = 5.0 / 9.0
+_GAUSS_WEIGHT_CENTER = 8.0 / 9.0
+
+# Relative slack when counting whole IMU intervals in the scenario duration.
+_EPOCH_COUNT_SLACK = 1e-9
+
+
+@dataclass(frozen=True)
+class TruthChunk:
+    """Epochs ``k`` (``k >= 1``) of the truth stream.
+
+    ``nav`` holds the reference state at ``t_k``; ``dtheta_b``/``dvel_b`` ``(n, 3)``
+    are the true increments (rad, m/s) over ``(t_{k-1}, t_k]`` in the IMU frame (FRD).
+    """
+
+    epoch: np.ndarray  # (n,) int64
+    time_s: np.ndarray  # (n,)
+    nav: NavSolution
+    dtheta_b: np.ndarray
+    dvel_b: np.ndarray
+
+    def __len__(self) -> int:
+        return self.epoch.shape[0]
+
+
+@jit
+def _rates_at(tables, piece, t, t_ref, sin_lat_ref, cos_lat_ref, height_ref, velocity_ref, meridian_ref):
+    """True ``(w_ib^b, f^b, v^n)`` at time ``t``; position advanced from the reference epoch ``t_ref``."""
+    accel, speed, roll, pitch, yaw, roll_rate, pitch_rate, yaw_rate = motion_at(tables, piece, t)
+    mat_nb = dcm_from_euler(roll, pitch, yaw)
+    w_nb_b = euler_rates_to_body_rate(roll, pitch, roll_rate, pitch_rate, yaw_rate)
+    accel_b = (accel, w_nb_b[2] * speed, -w_nb_b[1] * speed)  # [a_x, 0, 0] + w_nb^b x [v, 0, 0]
+    velocity_n = (mat_nb[0] * speed, mat_nb[3] * speed, mat_nb[6] * speed)
+
+    # Position at t by the trapezoid rule from t_ref (its error is far below what it feeds: g, w_ie, w_en).
+    elapsed = t - t_ref
+    dlat = 0.5 * (velocity_ref[0] + velocity_n[0]) * elapsed / (meridian_ref + height_ref)
+    height = height_ref - 0.5 * (velocity_ref[2] + velocity_n[2]) * elapsed
+    cos_dlat = 1.0 - 0.5 * dlat * dlat  # |dlat| < 1e-6 rad: exact to rounding
+    sin_lat = sin_lat_ref * cos_dlat + cos_lat_ref * dlat
+    cos_lat = cos_lat_ref * cos_dlat - sin_lat_ref * dlat
+
+    meridian, prime_vertical = radii_of_curvature(sin_lat)
+    w_ie = earth_rate_n(sin_lat, cos_lat)
+    w_en = transport_rate_n(velocity_n, sin_lat, cos_lat, meridian, prime_vertical, height)
+    w_ib_b = add(w_nb_b, dcm_transpose_rotate(mat_nb, add(w_ie, w_en)))
+    coriolis = cross((2.0 * w_ie[0] + w_en[0], 2.0 * w_ie[1] + w_en[1], 2.0 * w_ie[2] + w_en[2]), velocity_n)
+    gravity = normal_gravity(sin_lat, height)
+    f_b = add(accel_b, dcm_transpose_rotate(mat_nb, (coriolis[0], coriolis[1], coriolis[2] - gravity)))
+    return w_ib_b, f_b, velocity_n
+
+
+@jit
+def _integrate_smooth(tables, piece, t_a, t_b, t_ref, sin_lat_ref, cos_lat_ref, height_ref, velocity_ref, meridian_ref):
+    """Gauss-Legendre integrals of ``w_ib^b`` and ``f^b`` over ``[t_a, t_b]`` inside one piece."""
+    mid = 0.5 * (t_a + t_b)
+    half = 0.5 * (t_b - t_a)
+    dtheta = (0.0, 0.0, 0.0)
+    dvel = (0.0, 0.0, 0.0)
+    for offset, weight in ((-_GAUSS_NODE, _GAUSS_WEIGHT_OUTER), (0.0, _GAUSS_WEIGHT_CENTER),
+                           (_GAUSS_NODE, _GAUSS_WEIGHT_OUTER)):
+        w, f, _ = _rates_at(tables, piece, mid + offset * half, t_ref, sin_lat_ref, cos_lat_ref, height_ref,
+                            velocity_ref, meridian_ref)
+        scale_ = weight * half
+        dtheta = (dtheta[0] + w[0] * scale_, dtheta[1] + w[1] * scale_, dtheta[2] + w[2] * scale_)
+        dvel = (dvel[0] + f[0] * scale_, dvel[1] + f[1] * scale_, dvel[2] + f[2] * scale_)
+    return dtheta, dvel
+
+
+@jit
+def _increments(tables, piece, t_a, t_b, state):
+    """True increments over ``(t_a, t_b]`` from the state at ``t_a``; returns them and the piece at ``t_b``."""
+    boundaries = tables[0]
+    sin_lat, cos_lat = sin_cos_lat_from_quat_ne((state[0], state[1], state[2], state[3]))
+    height = state[4]
+    velocity = (state[5], state[6], state[7])
+    meridian, _ = radii_of_curvature(sin_lat)
+    while boundaries[piece + 1] <= t_a:
+        piece += 1
+    dtheta = (0.0, 0.0, 0.0)
+    dvel = (0.0, 0.0, 0.0)
+    start = t_a
+    while True:
+        end = min(boundaries[piece + 1], t_b)
+        d_theta, d_vel = _integrate_smooth(tables, piece, start, end, t_a, sin_lat, cos_lat, height, velocity,
+                                           meridian)
+        dtheta = add(dtheta, d_theta)
+        dvel = add(dvel, d_vel)
+        if end >= t_b:
+            break
+        start = end
+        piece += 1
+    return dtheta, dvel, piece
+
+
+@jit
+def _prime_state(tables, state, rate_hz):
+    """Fill the state's "previous" terms with the motion over ``(-dt, 0]`` (the first piece continued back)."""
+    dt = 1.0 / rate_hz
+    sin_lat, cos_lat = sin_cos_lat_from_quat_ne((state[0], state[1], state[2], state[3]))
+    velocity = (state[5], state[6], state[7])
+    meridian, _ = radii_of_curvature(sin_lat)
+    dtheta, dvel = _integrate_smooth(tables, 0, -dt, 0.0, 0.0, sin_lat, cos_lat, state[4], velocity, meridian)
+    _, _, velocity_before = _rates_at(tables, 0, -dt, 0.0, sin_lat, cos_lat, state[4], velocity, meridian)
+    for i in range(3):
+        state[8 + i] = velocity_before[i]
+        state[15 + i] = dtheta[i]
+        state[18 + i] = dvel[i]
+
+
+@jit
+def _generate_block(tables, state, cursor, first_epoch, rate_hz, time_s, lat_lon_h, velocity_n, quat_nb,
+                    dtheta_b, dvel_b):
+    """Epochs ``first_epoch ..`` (one per output row): increments, then one mechanization step each."""
+    dt = 1.0 / rate_hz
+    q_ee = earth_frame_rotation(dt)
+    q_ee_half = earth_frame_rotation(0.5 * dt)
+    piece = cursor[0]
+    for row in range(time_s.shape[0]):
+        epoch = first_epoch + row
+        t_a = (epoch - 1) / rate_hz
+        t_b = epoch / rate_hz
+        dtheta, dvel, piece = _increments(tables, piece, t_a, t_b, state)
+        mechanization_step(state, dtheta, dvel, dt, q_ee, q_ee_half)
+        time_s[row] = t_b
+        store_state(state, row, lat_lon_h, velocity_n, quat_nb)
+        for i in range(3):
+            dtheta_b[row, i] = dtheta[i]
+            dvel_b[row, i] = dvel[i]
+    cursor[0] = piece
+
+
+class TruthStream:
+    """The truth of a scenario as a stream of chunks.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        A validated scenario.
+    imu_rate_hz : float, optional
+        Overrides the scenario's IMU rate.
+
+    Epochs are ``t_k = k / imu_rate_hz`` for ``k = 0 .. last_epoch``, the last one
+    at or before the end of the motion; ``unsampled_tail_s`` is what is left after
+    it (non-zero when the duration is not a whole number of intervals).
+    """
+
+    def __init__(self, scenario: Scenario, *, imu_rate_hz: float | None = None) -> None:
+        rate = float(scenario.imu_rate_hz if imu_rate_hz is None else imu_rate_hz)
+        if not (rate > 0.0 and math.isfinite(rate)):
+            raise ValueError(f"the IMU rate must be a positive number of Hz, got {imu_rate_hz}")
+        self.scenario = scenario
+        self.imu_rate_hz = rate
+        self.imu_interval_s = 1.0 / rate
+        intervals = scenario.profile.duration_s * rate
+        self.last_epoch = math.floor(intervals * (1.0 + _EPOCH_COUNT_SLACK))
+        if self.last_epoch < 1:
+            raise ValueError(f"the motion lasts {scenario.profile.duration_s} s, shorter than one IMU interval "
+                             f"({self.imu_interval_s} s)")
+        self.unsampled_tail_s = max(0.0, scenario.profile.duration_s - self.last_epoch / rate)
+        self._tables = scenario.profile.kernel_tables()
+        accel, speed, roll, pitch, yaw, *_ = motion_at(self._tables, 0, 0.0)
+        quat = np.array(quat_from_euler(roll, pitch, yaw))
+        mat = dcm_from_euler(roll, pitch, yaw)
+        self.initial = NavState(
+            lat_rad=scenario.initial.lat_rad,
+            lon_rad=scenario.initial.lon_rad,
+            height_m=scenario.initial.height_m,
+            velocity_n=np.array([mat[0] * speed, mat[3] * speed, mat[6] * speed]),
+            quat_nb=quat,
+        )
+
+    @property
+    def epoch_count(self) -> int:
+        """Number of truth epochs, including t = 0."""
+        return self.last_epoch + 1
+
+    def chunks(self, *, chunk_size: int = DEFAULT_CHUNK_SIZE) -> Iterator[TruthChunk]:
+        """Epochs 1 .. last_epoch in chunks of at most ``chunk_size`` (the state at t = 0 is ``initial``)."""
+        if chunk_size < 1:
+            raise ValueError(f"chunk_size must be >= 1, got {chunk_size}")
+        state = make_state(self.initial)
+        _prime_state(self._tables, state, self.imu_rate_hz)
+        cursor = np.zeros(1, dtype=np.int64)
+        first = 1
+        while first <= self.last_epoch:
+            n = min(chunk_size, self.last_epoch - first + 1)
+            time_s = np.empty(n)
+            lat_lon_h, velocity_n, quat_nb = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 4))
+            dtheta_b, dvel_b = np.empty((n, 3)), np.empty((n, 3))
+            _generate_block(self._tables, state, cursor, first, self.imu_rate_hz, time_s, lat_lon_h, velocity_n,
+                            quat_nb, dtheta_b, dvel_b)
+            yield TruthChunk(
+                epoch=np.arange(first, first + n, dtype=np.int64),
+                time_s=time_s,
+                nav=solution_from_arrays(lat_lon_h, velocity_n, quat_nb),
+                dtheta_b=dtheta_b,
+                dvel_b=dvel_b,
+            )
+            first += n
