@@ -107,6 +107,52 @@ def quat_from_rotvec(phi):
 
 
 @jit
+def quat_from_rotvec_minus_identity(phi):
+    """``q(phi) - (1, 0, 0, 0)`` without cancellation in the scalar part: ``cos(a/2) - 1 = -2 sin(a/4)^2``."""
+    angle_sq = phi[0] * phi[0] + phi[1] * phi[1] + phi[2] * phi[2]
+    if angle_sq < _ROTVEC_SERIES_THRESHOLD_SQ:
+        c_minus_1 = -angle_sq / 8.0 + angle_sq * angle_sq / 384.0
+        s = 0.5 - angle_sq / 48.0 + angle_sq * angle_sq / 3840.0
+    else:
+        angle = math.sqrt(angle_sq)
+        c_minus_1 = -2.0 * math.sin(0.25 * angle) ** 2
+        s = math.sin(0.5 * angle) / angle
+    return (c_minus_1, s * phi[0], s * phi[1], s * phi[2])
+
+
+@jit
+def quat_rotated_by_small(q, phi_a, phi_b):
+    """``q * q(phi_a) * q(phi_b)`` for small (nearly cancelling) rotations, as ``q + q * (d - 1)``.
+
+    ``d = q(phi_a) q(phi_b)`` is formed as a difference from the identity, so when it is the identity
+    to rounding, ``q`` comes back unchanged instead of being re-rounded in the same direction every time
+    the product is repeated (a bias that walks a state at rest).
+    """
+    a0, a1, a2, a3 = quat_from_rotvec_minus_identity(phi_a)
+    b0, b1, b2, b3 = quat_from_rotvec_minus_identity(phi_b)
+    # (1 + a0, va) (1 + b0, vb) - 1 = (a0 + b0 + a0 b0 - va.vb, (1 + a0) vb + (1 + b0) va + va x vb)
+    va, vb = (a1, a2, a3), (b1, b2, b3)
+    d0 = a0 + b0 + a0 * b0 - dot(va, vb)
+    dv = add(add(scale(vb, 1.0 + a0), scale(va, 1.0 + b0)), cross(va, vb))
+    delta = quat_mul(q, (d0, dv[0], dv[1], dv[2]))
+    return (q[0] + delta[0], q[1] + delta[1], q[2] + delta[2], q[3] + delta[3])
+
+
+# A quaternion whose squared norm is this close to 1 is unit to working precision.
+_UNIT_NORM_TOLERANCE = 8.0 * 2.220446049250313e-16
+
+
+@jit
+def quat_renormalize(q):
+    """Normalize ``q`` unless it is already unit to working precision (then it is returned as is,
+    so repeated normalization cannot drift a constant quaternion)."""
+    norm_sq = q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]
+    if abs(norm_sq - 1.0) <= _UNIT_NORM_TOLERANCE:
+        return q
+    return quat_normalize(q)
+
+
+@jit
 def rotvec_from_quat(q):
     """Rotation vector of unit quaternion ``q``, angle in [0, pi]."""
     q0, q1, q2, q3 = q
@@ -237,6 +283,19 @@ def quat_from_euler(roll, pitch, yaw):
 def euler_from_quat(q):
     """ZYX Euler angles (roll, pitch, yaw) of unit quaternion ``q_b^n``."""
     return euler_from_dcm(dcm_from_quat(q))
+
+
+@jit
+def dcm_and_body_rate_from_euler(roll, pitch, yaw, roll_rate, pitch_rate, yaw_rate):
+    """:func:`dcm_from_euler` and :func:`euler_rates_to_body_rate` sharing one set of sines and cosines."""
+    sr, cr = math.sin(roll), math.cos(roll)
+    sp, cp = math.sin(pitch), math.cos(pitch)
+    sy, cy = math.sin(yaw), math.cos(yaw)
+    mat = (cp * cy, -cr * sy + sr * sp * cy, sr * sy + cr * sp * cy,
+           cp * sy, cr * cy + sr * sp * sy, -sr * cy + cr * sp * sy,
+           -sp, sr * cp, cr * cp)
+    body_rate = (roll_rate - yaw_rate * sp, pitch_rate * cr + yaw_rate * sr * cp, -pitch_rate * sr + yaw_rate * cr * cp)
+    return mat, body_rate
 
 
 @jit

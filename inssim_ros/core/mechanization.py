@@ -19,9 +19,9 @@ from inssim_ros.core.attitude import (
     cross,
     dcm_from_quat,
     dcm_rotate,
-    quat_from_rotvec,
-    quat_mul,
-    quat_normalize,
+    dcm_transpose_rotate,
+    quat_renormalize,
+    quat_rotated_by_small,
     scale,
 )
 from inssim_ros.core.earth import (
@@ -98,14 +98,16 @@ def make_state(
 
 
 @jit
-def earth_frame_rotation(dt):
-    """``q_e(k-1)^e(k)`` for an interval ``dt``: rotation by ``-w_ie dt`` about z."""
-    return quat_from_rotvec((0.0, 0.0, -EARTH_RATE_RADPS * dt))
+def _earth_rate_in_n(q_ne):
+    """``w_ie^n`` from ``q_n^e`` itself: ``W_ie`` times the third row of ``C_n^e`` (the e-frame z axis in n)."""
+    q0, q1, q2, q3 = q_ne
+    return (EARTH_RATE_RADPS * 2.0 * (q1 * q3 - q0 * q2), EARTH_RATE_RADPS * 2.0 * (q2 * q3 + q0 * q1),
+            EARTH_RATE_RADPS * (q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3))
 
 
 @jit
 def _w_in(q_ne, height_m, velocity_n):
-    """``(w_ie^n, w_en^n, sin(lat), M, N)`` at the position ``q_ne``, ``height_m``."""
+    """``(w_ie^n, w_en^n, sin(lat))`` at the position ``q_ne``, ``height_m``."""
     sin_lat, cos_lat = sin_cos_lat_from_quat_ne(q_ne)
     meridian, prime_vertical = radii_of_curvature(sin_lat)
     w_ie = earth_rate_n(sin_lat, cos_lat)
@@ -114,11 +116,20 @@ def _w_in(q_ne, height_m, velocity_n):
 
 
 @jit
-def mechanization_step(state, dtheta, dvel, dt, q_ee, q_ee_half):
-    """Advance ``state`` in place by one epoch with increments ``dtheta``, ``dvel`` (3-tuples, b frame).
+def _moved_frame(q_ne, earth_turn_n, zeta):
+    """``q_e(k-1)^e(k) * q_ne * q(zeta)`` (SPEC 3.2), evaluated as ``q_ne * q(-earth_turn_n) * q(zeta)``.
 
-    ``q_ee``/``q_ee_half`` are :func:`earth_frame_rotation` of ``dt`` and ``dt/2``.
+    It is the same product, since ``q_ee * q_ne = q_ne * q(-C_e^n xi)`` and ``C_e^n xi = earth_turn_n``,
+    ordered so the two small, nearly cancelling rotations are combined first and applied as a change
+    (:func:`quat_rotated_by_small`): applied one at a time to ``q_ne`` they round the same way at every
+    step and walk a vehicle at rest by ~1e-16 rad per step (1 cm a day at 200 Hz).
     """
+    return quat_rotated_by_small(q_ne, scale(earth_turn_n, -1.0), zeta)
+
+
+@jit
+def mechanization_step(state, dtheta, dvel, dt):
+    """Advance ``state`` in place by one epoch with increments ``dtheta``, ``dvel`` (3-tuples, b frame)."""
     q_ne = (state[0], state[1], state[2], state[3])
     height = state[4]
     velocity = (state[5], state[6], state[7])
@@ -126,10 +137,11 @@ def mechanization_step(state, dtheta, dvel, dt, q_ee, q_ee_half):
     q_nb = (state[11], state[12], state[13], state[14])
     dtheta_prev = (state[15], state[16], state[17])
     dvel_prev = (state[18], state[19], state[20])
+    earth_turn = scale(_earth_rate_in_n(q_ne), dt)  # C_e^n(k-1) [0, 0, w_ie dt]
 
     # 1. Velocity: extrapolate position and velocity to the mid-epoch k-1/2.
     w_ie, w_en, _ = _w_in(q_ne, height, velocity)
-    q_ne_mid = quat_mul(q_ee_half, quat_mul(q_ne, quat_from_rotvec(scale(add(w_ie, w_en), 0.5 * dt))))
+    q_ne_mid = _moved_frame(q_ne, scale(earth_turn, 0.5), scale(add(w_ie, w_en), 0.5 * dt))
     height_mid = height - 0.5 * dt * velocity[2]
     velocity_mid = (
         1.5 * velocity[0] - 0.5 * velocity_prev[0],
@@ -143,7 +155,8 @@ def mechanization_step(state, dtheta, dvel, dt, q_ee, q_ee_half):
         add(dvel, scale(cross(dtheta, dvel), 0.5)),
         scale(add(cross(dtheta_prev, dvel), cross(dvel_prev, dtheta)), 1.0 / 12.0),
     )
-    dvel_fn_prev_frame = dcm_rotate(dcm_from_quat(q_nb), dvel_fb)
+    mat_nb = dcm_from_quat(q_nb)
+    dvel_fn_prev_frame = dcm_rotate(mat_nb, dvel_fb)
     dvel_fn = add(dvel_fn_prev_frame, scale(cross(zeta, dvel_fn_prev_frame), -0.5))
     gravity = normal_gravity(sin_lat_mid, height_mid)
     coriolis = cross(add(scale(w_ie_mid, 2.0), w_en_mid), velocity_mid)
@@ -156,14 +169,15 @@ def mechanization_step(state, dtheta, dvel, dt, q_ee, q_ee_half):
     height_avg = 0.5 * (height + height_new)
     _, w_en_pos, _ = _w_in(q_ne_mid, height_avg, velocity_avg)
     zeta_pos = scale(add(w_ie_mid, w_en_pos), dt)
-    q_ne_new = quat_normalize(quat_mul(q_ee, quat_mul(q_ne, quat_from_rotvec(zeta_pos))))
+    q_ne_new = quat_renormalize(_moved_frame(q_ne, earth_turn, zeta_pos))
 
-    # 3. Attitude, with w_in at the updated mid position and velocity.
-    q_ne_mid_updated = quat_mul(q_ee_half, quat_mul(q_ne, quat_from_rotvec(scale(zeta_pos, 0.5))))
+    # 3. Attitude, with w_in at the updated mid position and velocity: q(-zeta) * q_nb * q(phi) (SPEC 3.3)
+    # evaluated as q_nb * q(-C_n^b zeta) * q(phi), for the reason given in _moved_frame.
+    q_ne_mid_updated = _moved_frame(q_ne, scale(earth_turn, 0.5), scale(zeta_pos, 0.5))
     w_ie_att, w_en_att, _ = _w_in(q_ne_mid_updated, height_avg, velocity_avg)
-    zeta_att = scale(add(w_ie_att, w_en_att), -dt)
+    zeta_att_b = dcm_transpose_rotate(mat_nb, scale(add(w_ie_att, w_en_att), -dt))
     phi = add(dtheta, scale(cross(dtheta_prev, dtheta), 1.0 / 12.0))
-    q_nb_new = quat_normalize(quat_mul(quat_from_rotvec(zeta_att), quat_mul(q_nb, quat_from_rotvec(phi))))
+    q_nb_new = quat_renormalize(quat_rotated_by_small(q_nb, zeta_att_b, phi))
 
     for i in range(4):
         state[i] = q_ne_new[i]
@@ -191,25 +205,16 @@ def store_state(state, row, lat_lon_h, velocity_n, quat_nb):
 
 @jit
 def _mechanize_block(state, dtheta_b, dvel_b, dt, lat_lon_h, velocity_n, quat_nb):
-    q_ee = earth_frame_rotation(dt)
-    q_ee_half = earth_frame_rotation(0.5 * dt)
     for k in range(dtheta_b.shape[0]):
-        mechanization_step(
-            state,
-            (dtheta_b[k, 0], dtheta_b[k, 1], dtheta_b[k, 2]),
-            (dvel_b[k, 0], dvel_b[k, 1], dvel_b[k, 2]),
-            dt,
-            q_ee,
-            q_ee_half,
-        )
+        mechanization_step(state, (dtheta_b[k, 0], dtheta_b[k, 1], dtheta_b[k, 2]),
+                           (dvel_b[k, 0], dvel_b[k, 1], dvel_b[k, 2]), dt)
         store_state(state, k, lat_lon_h, velocity_n, quat_nb)
 
 
 def solution_from_arrays(lat_lon_h: np.ndarray, velocity_n: np.ndarray, quat_nb: np.ndarray) -> NavSolution:
     """Wrap kernel output arrays as a :class:`NavSolution`."""
-    return NavSolution(
-        lat_rad=lat_lon_h[:, 0], lon_rad=lat_lon_h[:, 1], height_m=lat_lon_h[:, 2], velocity_n=velocity_n, quat_nb=quat_nb
-    )
+    return NavSolution(lat_rad=lat_lon_h[:, 0], lon_rad=lat_lon_h[:, 1], height_m=lat_lon_h[:, 2],
+                       velocity_n=velocity_n, quat_nb=quat_nb)
 
 
 class Mechanizer:
