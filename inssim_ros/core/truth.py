@@ -7,8 +7,10 @@ angular rate and specific force of the motion,
 - ``f^b = a^b - C_n^b g^n + C_n^b (2 w_ie^n + w_en^n) x v^n``, ``a^b = [a_x, 0, 0] + w_nb^b x [v, 0, 0]``,
 
 by 3-point Gauss-Legendre quadrature on every smooth stretch of the interval
-(split at profile boundaries), which is exact to rounding for these smooth
-integrands at IMU rates. Attitude, speed and their rates come from the
+(split at profile boundaries, and into panels of at most
+:data:`MAX_QUADRATURE_PANEL_S`), which is exact to rounding for these smooth
+integrands: the rule's error, h^7 f^(6) / 2016000, is below 1e-17 of the
+signal for h = 10 ms and motion up to a few rad/s. Attitude, speed and their rates come from the
 closed-form profile; position inside the interval from the mechanized state at
 ``t_{k-1}``. The increments then drive :func:`mechanization_step`, whose output
 is the reference trajectory: truth and IMU agree by construction.
@@ -30,9 +32,9 @@ from inssim_ros.core._jit import jit
 from inssim_ros.core.attitude import (
     add,
     cross,
+    dcm_and_body_rate_from_euler,
     dcm_from_euler,
     dcm_transpose_rotate,
-    euler_rates_to_body_rate,
     quat_from_euler,
 )
 from inssim_ros.core.earth import (
@@ -43,9 +45,9 @@ from inssim_ros.core.earth import (
     transport_rate_n,
 )
 from inssim_ros.core.mechanization import (
+    Mechanizer,
     NavSolution,
     NavState,
-    earth_frame_rotation,
     make_state,
     mechanization_step,
     solution_from_arrays,
@@ -55,6 +57,7 @@ from inssim_ros.core.profiles import motion_at
 from inssim_ros.core.scenario import Scenario
 
 DEFAULT_CHUNK_SIZE = 4096
+MAX_QUADRATURE_PANEL_S = 0.01
 
 _GAUSS_NODE = math.sqrt(0.6)
 _GAUSS_WEIGHT_OUTER = 5.0 / 9.0
@@ -86,8 +89,7 @@ class TruthChunk:
 def _rates_at(tables, piece, t, t_ref, sin_lat_ref, cos_lat_ref, height_ref, velocity_ref, meridian_ref):
     """True ``(w_ib^b, f^b, v^n)`` at time ``t``; position advanced from the reference epoch ``t_ref``."""
     accel, speed, roll, pitch, yaw, roll_rate, pitch_rate, yaw_rate = motion_at(tables, piece, t)
-    mat_nb = dcm_from_euler(roll, pitch, yaw)
-    w_nb_b = euler_rates_to_body_rate(roll, pitch, roll_rate, pitch_rate, yaw_rate)
+    mat_nb, w_nb_b = dcm_and_body_rate_from_euler(roll, pitch, yaw, roll_rate, pitch_rate, yaw_rate)
     accel_b = (accel, w_nb_b[2] * speed, -w_nb_b[1] * speed)  # [a_x, 0, 0] + w_nb^b x [v, 0, 0]
     velocity_n = (mat_nb[0] * speed, mat_nb[3] * speed, mat_nb[6] * speed)
 
@@ -110,10 +112,8 @@ def _rates_at(tables, piece, t, t_ref, sin_lat_ref, cos_lat_ref, height_ref, vel
 
 
 @jit
-def _integrate_smooth(tables, piece, t_a, t_b, t_ref, sin_lat_ref, cos_lat_ref, height_ref, velocity_ref, meridian_ref):
-    """Gauss-Legendre integrals of ``w_ib^b`` and ``f^b`` over ``[t_a, t_b]`` inside one piece."""
-    mid = 0.5 * (t_a + t_b)
-    half = 0.5 * (t_b - t_a)
+def _gauss_panel(tables, piece, mid, half, t_ref, sin_lat_ref, cos_lat_ref, height_ref, velocity_ref, meridian_ref):
+    """3-point Gauss-Legendre integrals of ``w_ib^b`` and ``f^b`` over ``[mid - half, mid + half]``."""
     dtheta = (0.0, 0.0, 0.0)
     dvel = (0.0, 0.0, 0.0)
     for offset, weight in ((-_GAUSS_NODE, _GAUSS_WEIGHT_OUTER), (0.0, _GAUSS_WEIGHT_CENTER),
@@ -127,8 +127,32 @@ def _integrate_smooth(tables, piece, t_a, t_b, t_ref, sin_lat_ref, cos_lat_ref, 
 
 
 @jit
-def _increments(tables, piece, t_a, t_b, state):
-    """True increments over ``(t_a, t_b]`` from the state at ``t_a``; returns them and the piece at ``t_b``."""
+def _integrate_smooth(tables, piece, t_start, length, t_ref, sin_lat_ref, cos_lat_ref, height_ref, velocity_ref,
+                      meridian_ref):
+    """Integrals of ``w_ib^b`` and ``f^b`` over ``[t_start, t_start + length]`` inside one piece, in equal
+    Gauss-Legendre panels no longer than ``MAX_QUADRATURE_PANEL_S``."""
+    if length <= MAX_QUADRATURE_PANEL_S:
+        return _gauss_panel(tables, piece, t_start + 0.5 * length, 0.5 * length, t_ref, sin_lat_ref, cos_lat_ref,
+                            height_ref, velocity_ref, meridian_ref)
+    panels = math.ceil(length / MAX_QUADRATURE_PANEL_S)
+    half = 0.5 * length / panels
+    dtheta = (0.0, 0.0, 0.0)
+    dvel = (0.0, 0.0, 0.0)
+    for panel in range(panels):
+        d_theta, d_vel = _gauss_panel(tables, piece, t_start + (2 * panel + 1) * half, half, t_ref, sin_lat_ref,
+                                      cos_lat_ref, height_ref, velocity_ref, meridian_ref)
+        dtheta = add(dtheta, d_theta)
+        dvel = add(dvel, d_vel)
+    return dtheta, dvel
+
+
+@jit
+def _increments(tables, piece, t_a, dt, state):
+    """True increments over ``(t_a, t_a + dt]`` from the state at ``t_a``; returns them and the piece at the end.
+
+    The sub-interval lengths add up to ``dt`` itself, not to a difference of absolute times (whose rounding,
+    eps * t, would otherwise reach 1e-8 of the increments after a day); only the split points use ``t``.
+    """
     boundaries = tables[0]
     sin_lat, cos_lat = sin_cos_lat_from_quat_ne((state[0], state[1], state[2], state[3]))
     height = state[4]
@@ -139,15 +163,19 @@ def _increments(tables, piece, t_a, t_b, state):
     dtheta = (0.0, 0.0, 0.0)
     dvel = (0.0, 0.0, 0.0)
     start = t_a
+    consumed = 0.0
     while True:
-        end = min(boundaries[piece + 1], t_b)
-        d_theta, d_vel = _integrate_smooth(tables, piece, start, end, t_a, sin_lat, cos_lat, height, velocity,
+        split = boundaries[piece + 1]
+        last = split - t_a >= dt
+        length = dt - consumed if last else split - start
+        d_theta, d_vel = _integrate_smooth(tables, piece, start, length, t_a, sin_lat, cos_lat, height, velocity,
                                            meridian)
         dtheta = add(dtheta, d_theta)
         dvel = add(dvel, d_vel)
-        if end >= t_b:
+        if last:
             break
-        start = end
+        consumed += length
+        start = split
         piece += 1
     return dtheta, dvel, piece
 
@@ -159,7 +187,7 @@ def _prime_state(tables, state, rate_hz):
     sin_lat, cos_lat = sin_cos_lat_from_quat_ne((state[0], state[1], state[2], state[3]))
     velocity = (state[5], state[6], state[7])
     meridian, _ = radii_of_curvature(sin_lat)
-    dtheta, dvel = _integrate_smooth(tables, 0, -dt, 0.0, 0.0, sin_lat, cos_lat, state[4], velocity, meridian)
+    dtheta, dvel = _integrate_smooth(tables, 0, -dt, dt, 0.0, sin_lat, cos_lat, state[4], velocity, meridian)
     _, _, velocity_before = _rates_at(tables, 0, -dt, 0.0, sin_lat, cos_lat, state[4], velocity, meridian)
     for i in range(3):
         state[8 + i] = velocity_before[i]
@@ -172,16 +200,12 @@ def _generate_block(tables, state, cursor, first_epoch, rate_hz, time_s, lat_lon
                     dtheta_b, dvel_b):
     """Epochs ``first_epoch ..`` (one per output row): increments, then one mechanization step each."""
     dt = 1.0 / rate_hz
-    q_ee = earth_frame_rotation(dt)
-    q_ee_half = earth_frame_rotation(0.5 * dt)
     piece = cursor[0]
     for row in range(time_s.shape[0]):
         epoch = first_epoch + row
-        t_a = (epoch - 1) / rate_hz
-        t_b = epoch / rate_hz
-        dtheta, dvel, piece = _increments(tables, piece, t_a, t_b, state)
-        mechanization_step(state, dtheta, dvel, dt, q_ee, q_ee_half)
-        time_s[row] = t_b
+        dtheta, dvel, piece = _increments(tables, piece, (epoch - 1) / rate_hz, dt, state)
+        mechanization_step(state, dtheta, dvel, dt)
+        time_s[row] = epoch / rate_hz
         store_state(state, row, lat_lon_h, velocity_n, quat_nb)
         for i in range(3):
             dtheta_b[row, i] = dtheta[i]
@@ -216,9 +240,10 @@ class TruthStream:
         if self.last_epoch < 1:
             raise ValueError(f"the motion lasts {scenario.profile.duration_s} s, shorter than one IMU interval "
                              f"({self.imu_interval_s} s)")
-        self.unsampled_tail_s = max(0.0, scenario.profile.duration_s - self.last_epoch / rate)
+        tail_s = scenario.profile.duration_s - self.last_epoch / rate
+        self.unsampled_tail_s = tail_s if tail_s > _EPOCH_COUNT_SLACK * scenario.profile.duration_s else 0.0
         self._tables = scenario.profile.kernel_tables()
-        accel, speed, roll, pitch, yaw, *_ = motion_at(self._tables, 0, 0.0)
+        _, speed, roll, pitch, yaw, *_ = motion_at(self._tables, 0, 0.0)
         quat = np.array(quat_from_euler(roll, pitch, yaw))
         mat = dcm_from_euler(roll, pitch, yaw)
         self.initial = NavState(
@@ -234,12 +259,23 @@ class TruthStream:
         """Number of truth epochs, including t = 0."""
         return self.last_epoch + 1
 
+    def _primed_state(self) -> np.ndarray:
+        state = make_state(self.initial)
+        _prime_state(self._tables, state, self.imu_rate_hz)
+        return state
+
+    def mechanizer(self) -> Mechanizer:
+        """A :class:`Mechanizer` in the stream's state at t = 0 (including the motion just before it):
+        fed the stream's increments, it reproduces the stream's truth bit for bit."""
+        mechanizer = Mechanizer(self.initial, imu_interval_s=self.imu_interval_s)
+        mechanizer.state[:] = self._primed_state()
+        return mechanizer
+
     def chunks(self, *, chunk_size: int = DEFAULT_CHUNK_SIZE) -> Iterator[TruthChunk]:
         """Epochs 1 .. last_epoch in chunks of at most ``chunk_size`` (the state at t = 0 is ``initial``)."""
         if chunk_size < 1:
             raise ValueError(f"chunk_size must be >= 1, got {chunk_size}")
-        state = make_state(self.initial)
-        _prime_state(self._tables, state, self.imu_rate_hz)
+        state = self._primed_state()
         cursor = np.zeros(1, dtype=np.int64)
         first = 1
         while first <= self.last_epoch:
