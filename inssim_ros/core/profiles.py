@@ -23,6 +23,7 @@ channel value (hence specific force or angular rate) jumps.
 from __future__ import annotations
 
 import bisect
+import itertools
 import math
 from dataclasses import dataclass, field
 from enum import IntEnum
@@ -181,7 +182,8 @@ class Sinusoid:
 
     def pieces(self, duration_s: float, channel: Channel, start: SegmentStart) -> list[Piece]:
         omega = 2.0 * math.pi / self.period_s
-        return [Piece(0.0, PieceKind.POLY_SINE, _poly_sine(amplitude=self.amplitude, omega=omega, phase=self.phase_rad))]
+        coef = _poly_sine(amplitude=self.amplitude, omega=omega, phase=self.phase_rad)
+        return [Piece(0.0, PieceKind.POLY_SINE, coef)]
 
 
 @dataclass(frozen=True)
@@ -399,7 +401,7 @@ def build_profile_table(
 def _channel_run(pieces: list[Piece], t0: float, integral_at_start: float) -> _ChannelRun:
     """Absolute origins and closed-form bases (integral continuity) of one channel's pieces."""
     bases = [integral_at_start]
-    for previous, current in zip(pieces, pieces[1:], strict=False):
+    for previous, current in itertools.pairwise(pieces):
         _, end_value = piece_value(int(previous.kind), bases[-1], np.array(previous.coef),
                                    current.start_s - previous.start_s)
         bases.append(end_value)
