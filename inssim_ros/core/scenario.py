@@ -23,8 +23,8 @@ import yaml
 from inssim_ros.core.earth import normal_gravity
 from inssim_ros.core.profiles import (
     Ballistic,
-    Channel,
     ChangeTo,
+    Channel,
     Constant,
     Linear,
     ProfileError,
@@ -212,7 +212,7 @@ def load_scenario(path: str | Path) -> Scenario:
 def parse_scenario_text(text: str, *, source: str = "<scenario>") -> Scenario:
     """Validate a scenario given as YAML text."""
     try:
-        data = yaml.load(text, Loader=_StrictLoader)  # noqa: S506 - _StrictLoader is a SafeLoader
+        data = yaml.load(text, Loader=_StrictLoader)  # _StrictLoader is a SafeLoader
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
@@ -351,7 +351,15 @@ def _parse_thesis_row(source: str, path: str, row: list, ramp: float, label_suff
         else:
             params[key] = value
     label = f"{path} (type {segment_type}){label_suffix}"
-    return _build_segment(source, path, form_name, params, ramp, label, duration_given=True)
+    try:
+        return _build_segment(source, path, form_name, params, ramp, label, duration_given=True)
+    except ScenarioError as exc:  # name the row entry the user wrote, not the named form's key
+        positions = {f"{path}.{key}": (index, key) for index, key in ((1, DURATION_KEY), (2, p3_key), (3, p4_key))
+                     if key is not None}
+        if exc.field not in positions:
+            raise
+        index, key = positions[exc.field]
+        raise ScenarioError(source, f"{path}[{index}]", f"{key} {exc.message}") from None
 
 
 def _parse_named(source: str, path: str, entry: Mapping, ramp: float, label_suffix: str) -> list[Segment]:
@@ -383,8 +391,9 @@ def _build_segment(source: str, path: str, name: Any, params: Any, ramp: float, 
     if duration_given:
         duration_s = fields.number(DURATION_KEY, positive=True)
     if form.ramped:
-        values[RAMP_FRACTION_KEY] = (_ramp_fraction(source, fields.sub(RAMP_FRACTION_KEY), fields.data[RAMP_FRACTION_KEY])
-                                     if RAMP_FRACTION_KEY in fields.data else ramp)
+        given = fields.data.get(RAMP_FRACTION_KEY)
+        values[RAMP_FRACTION_KEY] = ramp if given is None else _ramp_fraction(source, fields.sub(RAMP_FRACTION_KEY),
+                                                                             given)
     return Segment(duration_s=duration_s, shapes=form.build(values), label=label)
 
 
