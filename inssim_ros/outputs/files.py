@@ -10,7 +10,11 @@ from typing import TextIO
 
 class AtomicOutputFiles:
     """A set of files in ``directory``, written under temporary names and renamed into
-    place together when the ``with`` block ends normally; removed if it does not."""
+    place when the ``with`` block ends normally; removed if it does not.
+
+    A file appears only complete. If a rename itself fails, the files renamed
+    before it stay (each complete) and the remaining temporaries are removed.
+    """
 
     def __init__(self, directory: str | Path) -> None:
         self.directory = Path(directory)
@@ -37,8 +41,10 @@ class AtomicOutputFiles:
                  traceback: TracebackType | None) -> None:
         for handle, _, _ in self._open:
             handle.close()
-        for _, temporary, final in self._open:
+        try:
             if exc_type is None:
-                os.replace(temporary, final)
-            else:
+                for _, temporary, final in self._open:
+                    os.replace(temporary, final)
+        finally:
+            for _, temporary, _ in self._open:
                 temporary.unlink(missing_ok=True)
