@@ -1,0 +1,139 @@
+#!/usr/bin/env python3
+"""Benchmarks: print one figure per line as ``name: value unit`` (nothing is asserted).
+
+    python scripts/benchmark.py        (or: make bench)
+
+Figures
+- jit_compile_cold / jit_load_cached: first use of the kernels in a new process,
+  with an empty numba cache and then with the cache it left behind.
+- truth_*: truth + true IMU of a 1 h, 200 Hz vehicle scenario (720,000 samples),
+  consumed as a stream, after warm-up; best of 3.
+- mechanization_*: the forward mechanization alone over the same increments.
+- closed_loop_*: a 10 min straight run and a 3 deg/s circle against an
+  independent DOP853 integration of the same motion (position error, m).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from inssim_ros.core.mechanization import Mechanizer  # noqa: E402
+from inssim_ros.core.scenario import load_scenario, parse_scenario  # noqa: E402
+from inssim_ros.core.truth import TruthStream  # noqa: E402
+
+HOUR_S = 3600.0
+REPEATS = 3
+COLD_START_SNIPPET = (
+    "import time; t0 = time.perf_counter();"
+    "from inssim_ros.core.scenario import parse_scenario; from inssim_ros.core.truth import TruthStream;"
+    "s = parse_scenario({'initial': dict(lat_deg=30.0, lon_deg=114.0, h_m=0.0, speed_mps=1.0, roll_deg=0.0,"
+    " pitch_deg=0.0, yaw_deg=0.0), 'imu': {'rate_hz': 100}, 'motion': [[7, 1, 0, 10]]});"
+    "list(TruthStream(s).chunks()); print(time.perf_counter() - t0)"
+)
+
+
+def figure(name: str, value: float, unit: str) -> None:
+    """Print one figure."""
+    print(f"{name}: {value:.6g} {unit}", flush=True)
+
+
+def first_use_seconds(cache_dir: str) -> float:
+    """Seconds from import to the first chunk in a fresh process using ``cache_dir``."""
+    env = {**os.environ, "NUMBA_CACHE_DIR": cache_dir, "PYTHONPATH": str(ROOT)}
+    out = subprocess.run([sys.executable, "-c", COLD_START_SNIPPET], env=env, check=True, capture_output=True,
+                         text=True)
+    return float(out.stdout.strip())
+
+
+def hour_long_vehicle():
+    """The shipped vehicle drive, repeated and padded to exactly one hour."""
+    vehicle = load_scenario(ROOT / "config" / "scenarios" / "vehicle.yaml")
+    passes = int(HOUR_S // vehicle.profile.duration_s)
+    padding_s = HOUR_S - passes * vehicle.profile.duration_s
+    import yaml
+
+    data = yaml.safe_load((ROOT / "config" / "scenarios" / "vehicle.yaml").read_text())
+    data["motion"] = [{"repeat": {"count": passes, "motion": data["motion"]}}, [1, padding_s, 0, 0]]
+    return parse_scenario(data, source="vehicle x1h")
+
+
+def best_of(repeats: int, run) -> float:
+    """Shortest wall time of ``run()`` over ``repeats`` calls."""
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        run()
+        times.append(time.perf_counter() - t0)
+    return min(times)
+
+
+def closed_loop_error_m(yaw_rate_dps: float) -> float:
+    """Position error after 10 min at 10 m/s against solve_ivp(DOP853) of the kinematics."""
+    from scipy.integrate import solve_ivp
+
+    from inssim_ros.core import earth
+
+    speed, yaw0, lat0, lon0, h0, duration = 10.0, math.radians(30.0), math.radians(30.5), math.radians(114.3), 20.0, 600
+    scenario = parse_scenario({"initial": dict(lat_deg=30.5, lon_deg=114.3, h_m=h0, speed_mps=speed, roll_deg=0.0,
+                                               pitch_deg=0.0, yaw_deg=30.0),
+                               "imu": {"rate_hz": 200},
+                               "motion": [{"yaw_rate": {"duration_s": duration, "rate_dps": yaw_rate_dps}}]})
+    *_, last = TruthStream(scenario).chunks(chunk_size=200_000)
+
+    def rates(t, y):
+        yaw = yaw0 + math.radians(yaw_rate_dps) * t
+        meridian, prime_vertical = earth.radii_of_curvature(math.sin(y[0]))
+        return [speed * math.cos(yaw) / (meridian + y[2]), speed * math.sin(yaw) / ((prime_vertical + y[2])
+                * math.cos(y[0])), 0.0]
+
+    sol = solve_ivp(rates, (0.0, duration), [lat0, lon0, h0], method="DOP853", rtol=1e-13, atol=1e-15)
+    reference = earth.geodetic_to_ecef(*sol.y[:, -1])
+    simulated = earth.geodetic_to_ecef(last.nav.lat_rad[-1], last.nav.lon_rad[-1], last.nav.height_m[-1])
+    return float(np.linalg.norm(simulated - reference))
+
+
+def main() -> None:
+    """Run every benchmark."""
+    with tempfile.TemporaryDirectory() as cache_dir:
+        figure("jit_compile_cold", first_use_seconds(cache_dir), "s")
+        figure("jit_load_cached", first_use_seconds(cache_dir), "s")
+
+    scenario = hour_long_vehicle()
+    stream = TruthStream(scenario)
+    for _ in stream.chunks():  # warm-up (loads the kernels)
+        break
+    samples = stream.last_epoch
+
+    def consume() -> None:
+        for _ in stream.chunks():
+            pass
+
+    seconds = best_of(REPEATS, consume)
+    figure("truth_samples", samples, "samples")
+    figure("truth_time_1h_200hz", seconds, "s")
+    figure("truth_throughput", samples / seconds, "samples/s")
+
+    chunks = list(stream.chunks(chunk_size=samples))
+    dtheta, dvel = chunks[0].dtheta_b, chunks[0].dvel_b
+    Mechanizer(stream.initial, imu_interval_s=stream.imu_interval_s).run(dtheta[:10], dvel[:10])  # warm-up
+    seconds = best_of(REPEATS, lambda: Mechanizer(stream.initial, imu_interval_s=stream.imu_interval_s)
+                      .run(dtheta, dvel))
+    figure("mechanization_throughput", samples / seconds, "samples/s")
+
+    figure("closed_loop_straight_10min_position_error", closed_loop_error_m(0.0), "m")
+    figure("closed_loop_circle_3dps_10min_position_error", closed_loop_error_m(3.0), "m")
+
+
+if __name__ == "__main__":
+    main()
