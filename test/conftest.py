@@ -1,0 +1,78 @@
+"""Shared helpers: scenario builders, the installed console scripts, constants typed from the SPEC."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from inssim_ros.core.scenario import Scenario, parse_scenario
+from inssim_ros.core.truth import TruthChunk, TruthStream
+
+REPO = Path(__file__).resolve().parents[1]
+SCENARIOS = REPO / "config" / "scenarios"
+EPS = np.finfo(float).eps
+
+# SPEC section 2, typed here independently of inssim_ros.core.earth.
+SPEC_OMEGA_IE = 7.2921151467e-5
+SPEC_A = 6378137.0
+SPEC_F = 1.0 / 298.257223563
+
+MINIMAL_SCENARIO = """\
+initial: {lat_deg: 30.5, lon_deg: 114.3, h_m: 20.0, speed_mps: 0.0,
+          roll_deg: 0.0, pitch_deg: 0.0, yaw_deg: 0.0}
+imu: {rate_hz: 200}
+motion:
+  - [1, 60, 0, 0]
+  - [3, 10, 10, 0]
+  - [7, 20, 0, 90]
+"""
+
+
+def spec_gravity(lat_rad: float, height_m: float) -> float:
+    """Normal gravity as written in SPEC section 2."""
+    s2 = np.sin(lat_rad) ** 2
+    return (9.7803267715 * (1 + 0.0052790414 * s2 + 0.0000232718 * s2 * s2)
+            + height_m * (0.0000000043977311 * s2 - 0.0000030876910891) + 0.0000000000007211 * height_m**2)
+
+
+def rotation_zyx(roll: float, pitch: float, yaw: float) -> np.ndarray:
+    """``C_b^n = Rz(yaw) Ry(pitch) Rx(roll)`` from elementary rotations (independent of the core)."""
+    cr, sr, cp, sp, cy, sy = np.cos(roll), np.sin(roll), np.cos(pitch), np.sin(pitch), np.cos(yaw), np.sin(yaw)
+    rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
+    ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
+    rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
+    return rz @ ry @ rx
+
+
+def scenario(motion: list, *, rate_hz: float = 200.0, lat_deg: float = 30.5, lon_deg: float = 114.3,
+             h_m: float = 20.0, speed_mps: float = 0.0, roll_deg: float = 0.0, pitch_deg: float = 0.0,
+             yaw_deg: float = 0.0, **extra) -> Scenario:
+    """A scenario from Python values."""
+    data = {"initial": {"lat_deg": lat_deg, "lon_deg": lon_deg, "h_m": h_m, "speed_mps": speed_mps,
+                        "roll_deg": roll_deg, "pitch_deg": pitch_deg, "yaw_deg": yaw_deg},
+            "imu": {"rate_hz": rate_hz}, "motion": motion, **extra}
+    return parse_scenario(data, source="test")
+
+
+def run_whole(stream: TruthStream) -> TruthChunk:
+    """The whole stream as one chunk."""
+    (chunk,) = stream.chunks(chunk_size=stream.last_epoch)
+    return chunk
+
+
+def console_script(name: str) -> Path:
+    """An installed console script: ``<prefix>/lib/inssim_ros/<name>`` (setup.cfg, as ros2 run expects)."""
+    path = Path(sys.prefix) / "lib" / "inssim_ros" / name
+    if not path.exists():
+        pytest.fail(f"{name} is not installed at {path}; run `make setup`")
+    return path
+
+
+def run_program(name: str, *args: str | Path, cwd: Path | None = None) -> subprocess.CompletedProcess:
+    """Run an installed console script, capturing its output."""
+    return subprocess.run([str(console_script(name)), *map(str, args)], capture_output=True, text=True, cwd=cwd,
+                          timeout=300)

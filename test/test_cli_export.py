@@ -1,0 +1,131 @@
+"""inssim_export as a user runs it: the installed console script, its files and its errors."""
+
+from __future__ import annotations
+
+import csv
+
+import numpy as np
+import pytest
+from conftest import MINIMAL_SCENARIO, run_program
+
+from inssim_ros.core.attitude import euler_from_quat_array
+from inssim_ros.core.scenario import load_scenario
+from inssim_ros.core.truth import TruthStream
+from inssim_ros.outputs.csv_files import IMU_COLUMNS, TRUTH_COLUMNS
+
+
+@pytest.fixture
+def minimal(tmp_path):
+    """The issue's minimal scenario as a file."""
+    path = tmp_path / "minimal.yaml"
+    path.write_text(MINIMAL_SCENARIO)
+    return path
+
+
+def read_csv(path) -> tuple[list[str], np.ndarray]:
+    """Header and values of a CSV file."""
+    with path.open() as handle:
+        rows = list(csv.reader(handle))
+    return rows[0], np.array([[float(x) for x in row] for row in rows[1:]])
+
+
+def test_export_writes_the_truth_and_true_imu_exactly(minimal, tmp_path):
+    """truth.csv has one row per epoch from t = 0 and imu_true.csv one per interval; every value reads
+    back to the stream's double exactly."""
+    out = tmp_path / "out"
+    result = run_program("inssim_export", minimal, "-o", out)
+    assert result.returncode == 0, result.stderr
+    truth_header, truth = read_csv(out / "truth.csv")
+    imu_header, imu = read_csv(out / "imu_true.csv")
+    assert tuple(truth_header) == TRUTH_COLUMNS and tuple(imu_header) == IMU_COLUMNS
+    assert truth.shape == (18001, 10) and imu.shape == (18000, 7)
+
+    stream = TruthStream(load_scenario(minimal))
+    (chunk,) = stream.chunks(chunk_size=stream.last_epoch)
+    np.testing.assert_array_equal(truth[0], [0.0, 30.5, 114.3, 20.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    np.testing.assert_array_equal(truth[1:, 0], chunk.time_s)
+    np.testing.assert_array_equal(truth[1:, 1], np.degrees(chunk.nav.lat_rad))
+    np.testing.assert_array_equal(truth[1:, 4:7], chunk.nav.velocity_n)
+    np.testing.assert_array_equal(truth[1:, 7:], np.degrees(euler_from_quat_array(chunk.nav.quat_nb)))
+    np.testing.assert_array_equal(imu[:, 0], chunk.time_s)
+    np.testing.assert_array_equal(imu[:, 1:4], chunk.dtheta_b)
+    np.testing.assert_array_equal(imu[:, 4:7], chunk.dvel_b)
+
+
+def test_export_prints_a_summary(minimal, tmp_path):
+    """Distance (60 s rest, 10 s to 10 m/s: 50 m, 20 s at 10 m/s: 200 m), duration, max speed, files."""
+    result = run_program("inssim_export", minimal, "-o", tmp_path / "out")
+    assert "duration: 90.000 s, 18001 epochs at 200 Hz" in result.stdout
+    assert "distance: 250.000 m" in result.stdout
+    assert "max speed: 10.000 m/s" in result.stdout
+    assert "truth.csv (18001 rows)" in result.stdout and "imu_true.csv (18000 rows)" in result.stdout
+
+
+def test_imu_rate_override(minimal, tmp_path):
+    """--imu-rate-hz replaces the scenario's rate."""
+    result = run_program("inssim_export", minimal, "-o", tmp_path / "out", "--imu-rate-hz", "50")
+    assert result.returncode == 0, result.stderr
+    _, imu = read_csv(tmp_path / "out" / "imu_true.csv")
+    assert imu.shape[0] == 4500 and imu[0, 0] == 0.02
+
+
+def test_discontinuities_and_unsampled_time_are_noted(tmp_path):
+    """A jump in specific force and a duration off the IMU grid are told, not silently accepted."""
+    path = tmp_path / "jumpy.yaml"
+    path.write_text(MINIMAL_SCENARIO.replace("[7, 20, 0, 90]", "[4, 20.0025, 0.2, 0]"))
+    result = run_program("inssim_export", path, "-o", tmp_path / "out")
+    assert result.returncode == 0, result.stderr
+    notes = result.stderr.splitlines()
+    assert any("discontinuous motion at t = 70.000000 s, start of motion[2] (type 4): specific force jumps by 0.2"
+               in n for n in notes)
+    assert any("the last 0.0025 s are after the last IMU epoch" in n for n in notes)
+
+
+@pytest.mark.parametrize(("change", "field"), [
+    (lambda t: t.replace("[3, 10, 10, 0]", "[12, 10, 10, 0]"), "motion[1]: unknown segment type 12"),
+    (lambda t: t.replace("h_m: 20.0, ", ""), "initial.h_m: missing"),
+    (lambda t: t.replace("rate_hz: 200", "rate_hz: '200'"), "imu.rate_hz: expected a number, got str '200'"),
+    (lambda t: t.replace("[1, 60, 0, 0]", "[1, -60, 0, 0]"), "motion[0][1]: duration_s must be > 0, got -60"),
+    (lambda t: t.replace("motion:", "motion: [").replace("]\n", "]\n", 1), "YAML syntax error at line"),
+])
+def test_bad_input_is_one_line_and_status_2(tmp_path, change, field):
+    """Bad scenarios end with exit status 2 and one line naming the file and the field; no traceback,
+    and nothing is written."""
+    path = tmp_path / "bad.yaml"
+    path.write_text(change(MINIMAL_SCENARIO))
+    out = tmp_path / "out"
+    result = run_program("inssim_export", path, "-o", out)
+    assert result.returncode == 2
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in result.stderr
+    assert lines[0].startswith(f"inssim_export: error: {path}")
+    assert field in lines[0]
+    assert not out.exists()
+
+
+def test_bad_rate_override_and_missing_file_are_status_2(minimal, tmp_path):
+    """--imu-rate-hz 0 and a scenario that does not exist are bad input too."""
+    result = run_program("inssim_export", minimal, "-o", tmp_path / "out", "--imu-rate-hz", "0")
+    assert result.returncode == 2 and "--imu-rate-hz: the IMU rate must be a positive number" in result.stderr
+    result = run_program("inssim_export", tmp_path / "missing.yaml", "-o", tmp_path / "out")
+    assert result.returncode == 2 and "missing.yaml: cannot read the file" in result.stderr
+
+
+def test_unwritable_output_is_a_runtime_error(minimal, tmp_path):
+    """An output path under a regular file cannot be created: status 1, one line, no partial files."""
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    result = run_program("inssim_export", minimal, "-o", blocker / "out")
+    assert result.returncode == 1
+    assert result.stderr.startswith(f"inssim_export: error: cannot write to {blocker / 'out'}")
+    assert "Traceback" not in result.stderr
+
+
+def test_no_partial_files_are_left_when_writing_fails(minimal, tmp_path):
+    """Files are written under temporary names and only renamed at the end."""
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "truth.csv").mkdir()  # renaming onto a directory fails after everything was written
+    result = run_program("inssim_export", minimal, "-o", out)
+    assert result.returncode == 1
+    assert sorted(p.name for p in out.iterdir()) == ["truth.csv"]

@@ -1,0 +1,244 @@
+"""Truth stream (SPEC section 4): analytic cases, an independent ODE integration, exactness, chunking."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from conftest import EPS, SPEC_A, SPEC_OMEGA_IE, rotation_zyx, run_whole, scenario, spec_gravity
+from scipy.integrate import quad, solve_ivp
+
+from inssim_ros.core import earth
+from inssim_ros.core.attitude import dcm_from_quat_array, euler_from_quat_array
+from inssim_ros.core.truth import TruthStream
+
+RATE_HZ = 200.0
+DT = 1.0 / RATE_HZ
+
+
+def wrap(angle: np.ndarray) -> np.ndarray:
+    """Angle wrapped to (-pi, pi]."""
+    return (np.asarray(angle) + np.pi) % (2 * np.pi) - np.pi
+
+
+@pytest.mark.parametrize(("lat_deg", "euler_deg"), [(30.5, (0, 0, 0)), (-62.0, (5.0, -3.0, 120.0)),
+                                                    (0.0, (-20.0, 45.0, -170.0))])
+def test_static_imu_reads_earth_rate_and_normal_gravity(lat_deg, euler_deg):
+    """At rest, dtheta/dt = C_n^b w_ie^n and dv/dt = -C_n^b g^n, to 1e-12 relative, for every sample."""
+    stream = TruthStream(scenario([[1, 60, 0, 0]], lat_deg=lat_deg, h_m=350.0, roll_deg=euler_deg[0],
+                                  pitch_deg=euler_deg[1], yaw_deg=euler_deg[2]))
+    chunk = run_whole(stream)
+    lat = math.radians(lat_deg)
+    mat_nb = rotation_zyx(*np.radians(euler_deg))
+    w_ie_n = SPEC_OMEGA_IE * np.array([math.cos(lat), 0.0, -math.sin(lat)])
+    g_n = np.array([0.0, 0.0, spec_gravity(lat, 350.0)])
+    np.testing.assert_allclose(chunk.dtheta_b / DT, np.tile(mat_nb.T @ w_ie_n, (len(chunk), 1)), rtol=0,
+                               atol=1e-12 * SPEC_OMEGA_IE)
+    np.testing.assert_allclose(chunk.dvel_b / DT, np.tile(-mat_nb.T @ g_n, (len(chunk), 1)), rtol=0,
+                               atol=1e-12 * g_n[2])
+
+
+def test_static_truth_does_not_move():
+    """At rest for 10 min the truth stays put within the mechanization's rounding budget
+    (see test_mechanization.test_rest_stays_at_rest_within_the_rounding_budget)."""
+    stream = TruthStream(scenario([[1, 600, 0, 0]], roll_deg=2.0, pitch_deg=-1.0, yaw_deg=75.0))
+    chunk = run_whole(stream)
+    n, duration = len(chunk), 600.0
+    gravity = spec_gravity(math.radians(30.5), 20.0)
+    attitude_budget = n * 4 * EPS
+    velocity_budget = gravity * attitude_budget * duration / 2 + n * gravity * DT**3 * SPEC_OMEGA_IE**2 / 4
+    position_budget = velocity_budget * duration
+    assert np.abs(chunk.nav.velocity_n).max() < velocity_budget
+    offset = earth.geodetic_to_ecef(chunk.nav.lat_rad, chunk.nav.lon_rad, chunk.nav.height_m) - earth.geodetic_to_ecef(
+        stream.initial.lat_rad, stream.initial.lon_rad, stream.initial.height_m)
+    assert np.linalg.norm(offset, axis=1).max() < position_budget
+    np.testing.assert_allclose(dcm_from_quat_array(chunk.nav.quat_nb),
+                               np.broadcast_to(rotation_zyx(*np.radians([2.0, -1.0, 75.0])), (n, 3, 3)),
+                               atol=attitude_budget)
+
+
+def kinematic_reference(speed_mps: float, yaw0_rad: float, yaw_rate_radps: float, lat0: float, lon0: float,
+                        h0: float, duration_s: float):
+    """Independent truth: integrate lat/lon of v^n = v [cos yaw, sin yaw, 0] with DOP853 (dense output)."""
+
+    def rates(t, y):
+        yaw = yaw0_rad + yaw_rate_radps * t
+        s = math.sin(y[0])
+        w = 1.0 - earth.ECCENTRICITY_SQ * s * s
+        prime_vertical = SPEC_A / math.sqrt(w)
+        meridian = SPEC_A * (1.0 - earth.ECCENTRICITY_SQ) / w**1.5
+        return [speed_mps * math.cos(yaw) / (meridian + y[2]),
+                speed_mps * math.sin(yaw) / ((prime_vertical + y[2]) * math.cos(y[0])), 0.0]
+
+    return solve_ivp(rates, (0.0, duration_s), [lat0, lon0, h0], method="DOP853", rtol=1e-13, atol=1e-15,
+                     dense_output=True)
+
+
+@pytest.mark.parametrize("yaw_rate_dps", [0.0, 3.0, -3.0])
+def test_straight_run_and_circle_match_an_independent_ode_integration(yaw_rate_dps):
+    """10 min at 10 m/s, straight or circling at 3 deg/s: IMU -> mechanization stays within 1 mm and
+    1e-6 deg of a DOP853 integration of the same motion at every second. Velocity within the
+    algorithm's own bound: the velocity update drops w x (w x f) dt^3/6, turning the velocity faster
+    than the heading by w (w dt)^2 / 6, i.e. v w^3 dt^2 T / 6 after T (plus 1e-7 m/s of slack)."""
+    speed, yaw0, duration = 10.0, math.radians(30.0), 600.0
+    lat0, lon0, h0 = math.radians(30.5), math.radians(114.3), 20.0
+    stream = TruthStream(scenario([{"yaw_rate": {"duration_s": duration, "rate_dps": yaw_rate_dps}}],
+                                  speed_mps=speed, yaw_deg=30.0))
+    chunk = run_whole(stream)
+    every_second = slice(int(RATE_HZ) - 1, None, int(RATE_HZ))
+    t = chunk.time_s[every_second]
+    omega = math.radians(yaw_rate_dps)
+    reference = kinematic_reference(speed, yaw0, omega, lat0, lon0, h0, duration).sol(t)
+    simulated_e = earth.geodetic_to_ecef(chunk.nav.lat_rad[every_second], chunk.nav.lon_rad[every_second],
+                                         chunk.nav.height_m[every_second])
+    position_error = np.linalg.norm(simulated_e - earth.geodetic_to_ecef(*reference), axis=1)
+    assert position_error.max() <= 1e-3
+
+    yaw = yaw0 + omega * t
+    euler = euler_from_quat_array(chunk.nav.quat_nb[every_second])
+    attitude_error_deg = np.degrees(np.abs(np.column_stack([euler[:, 0], euler[:, 1], wrap(euler[:, 2] - yaw)])))
+    assert attitude_error_deg.max() <= 1e-6
+
+    velocity_expected = speed * np.column_stack([np.cos(yaw), np.sin(yaw), np.zeros_like(yaw)])
+    velocity_bound = speed * abs(omega) ** 3 * DT**2 * duration / 6 + 1e-7
+    assert np.abs(chunk.nav.velocity_n[every_second] - velocity_expected).max() <= velocity_bound
+
+
+def test_circle_gives_centripetal_acceleration_and_its_yaw_rate():
+    """Level circle at v, w: f^b = [0, v w, -g] and w_ib^b = [0, 0, w] up to the Earth terms, whose size
+    is bounded by |2 w_ie + w_en| v and |w_ie| + v / R."""
+    speed, omega = 15.0, math.radians(8.0)
+    chunk = run_whole(TruthStream(scenario([{"yaw_rate": {"duration_s": 60, "rate_dps": 8.0}}], speed_mps=speed)))
+    gravity = spec_gravity(math.radians(30.5), 20.0)
+    earth_force_bound = (2 * SPEC_OMEGA_IE + speed / SPEC_A) * speed + 1e-9
+    earth_rate_bound = SPEC_OMEGA_IE + speed / SPEC_A
+    np.testing.assert_allclose(chunk.dvel_b / DT, np.tile([0.0, speed * omega, -gravity], (len(chunk), 1)), rtol=0,
+                               atol=earth_force_bound)
+    np.testing.assert_allclose(chunk.dtheta_b / DT, np.tile([0.0, 0.0, omega], (len(chunk), 1)), rtol=0,
+                               atol=earth_rate_bound)
+
+
+@pytest.mark.parametrize(("angle_deg", "ramp_fraction"), [(90.0, 0.25), (-45.0, 0.1), (180.0, 0.5), (720.0, 0.3)])
+def test_type7_turn_turns_by_exactly_its_angle(angle_deg, ramp_fraction):
+    """A type-7 turn changes the mechanized yaw by its angle and leaves roll and pitch alone.
+
+    Budget: rounding (N x 16 eps) plus the algorithm's transport-rate term: the mean velocity
+    (v_k-1 + v_k) / 2 of a velocity turning at w is short by (w dt)^2 / 8, so w_en = v / R is off by
+    that fraction for the whole turn (yaw sees it through tan(lat)); a factor 2 covers the constant.
+    """
+    duration, speed, lat = 20.0, 12.0, math.radians(30.5)
+    stream = TruthStream(scenario([{"turn": {"duration_s": duration, "angle_deg": angle_deg,
+                                             "ramp_fraction": ramp_fraction}}], speed_mps=speed, yaw_deg=10.0))
+    chunk = run_whole(stream)
+    roll, pitch, yaw = euler_from_quat_array(chunk.nav.quat_nb[-1])
+    peak_rate = abs(math.radians(angle_deg)) / (duration * (1.0 - ramp_fraction))  # thesis eq. 3-12
+    transport_term = 2.0 * speed / SPEC_A * (peak_rate * DT) ** 2 / 8.0 * duration
+    rounding = len(chunk) * 16 * EPS
+    assert abs(wrap(yaw - math.radians(10.0 + angle_deg))) <= rounding + transport_term * math.tan(lat)
+    assert abs(roll) <= rounding + transport_term
+    assert abs(pitch) <= rounding + transport_term
+
+
+def test_increments_are_interval_integrals_not_point_samples():
+    """Spinning in place with a sinusoidal yaw rate at 10 Hz: dtheta_z = integral of the yaw rate minus
+    W sin(L) dt, and dtheta_x, dtheta_y = W cos(L) integral of (cos, -sin)(yaw): to 1e-14 rad. A point
+    sample times dt would be off by ~yaw_acc dt^2 / 2 = 8e-3 rad here."""
+    rate_hz, amplitude, period = 10.0, math.radians(30.0), 2.0
+    chunk = run_whole(TruthStream(scenario([[9, 20, period, 30.0]], rate_hz=rate_hz)))
+    lat = math.radians(30.5)
+    omega = 2 * math.pi / period
+
+    def yaw(t: float) -> float:
+        return amplitude / omega * (1.0 - math.cos(omega * t))
+
+    t_end = chunk.time_s
+    t_start = t_end - 1.0 / rate_hz
+    yaw_change = np.array([yaw(b) - yaw(a) for a, b in zip(t_start, t_end, strict=True)])
+    np.testing.assert_allclose(chunk.dtheta_b[:, 2], yaw_change - SPEC_OMEGA_IE * math.sin(lat) / rate_hz, rtol=0,
+                               atol=1e-14)
+    horizontal = SPEC_OMEGA_IE * math.cos(lat) * np.array(
+        [[quad(lambda t: math.cos(yaw(t)), a, b, epsabs=1e-16)[0],
+          quad(lambda t: -math.sin(yaw(t)), a, b, epsabs=1e-16)[0]] for a, b in zip(t_start, t_end, strict=True)])
+    np.testing.assert_allclose(chunk.dtheta_b[:, :2], horizontal, rtol=0, atol=1e-14)
+    point_sample_error = np.abs(amplitude * np.sin(omega * t_end) / rate_hz - yaw_change).max()
+    assert point_sample_error > 1e-3
+
+
+def test_chunk_size_does_not_change_a_bit():
+    """Consuming the stream in chunks of 1, 7, 4096 or all at once gives identical arrays."""
+    stream = TruthStream(scenario([[1, 2, 0, 0], [3, 3, 8, 0], [7, 3, 0, 60], [9, 2, 2, 5]]))
+    whole = run_whole(stream)
+    for chunk_size in (1, 7, 4096):
+        parts = list(stream.chunks(chunk_size=chunk_size))
+        assert max(len(p) for p in parts) <= chunk_size
+        for name in ("dtheta_b", "dvel_b"):
+            np.testing.assert_array_equal(np.concatenate([getattr(p, name) for p in parts]), getattr(whole, name))
+        for name in ("lat_rad", "lon_rad", "height_m", "velocity_n", "quat_nb"):
+            np.testing.assert_array_equal(np.concatenate([getattr(p.nav, name) for p in parts]),
+                                          getattr(whole.nav, name))
+        np.testing.assert_array_equal(np.concatenate([p.epoch for p in parts]), np.arange(1, stream.last_epoch + 1))
+
+
+SMOOTH_JOINS = [
+    [1, 5, 0, 0], [2, 6, 8, 0], [3, 6, 4, 0], [7, 8, 0, 75], [9, 6, 6, 20], [10, 3, 0, 5], [10, 3, 5, 0],
+    [5, 4, 4, 0.5], [1, 2, 0, 0],
+    {"pitch_change": {"duration_s": 4, "angle_deg": 5}}, {"roll_change": {"duration_s": 4, "angle_deg": 10}},
+    {"combined": {"duration_s": 5, "parts": [{"pitch_to": {"angle_deg": 0}}, {"roll_to": {"angle_deg": 0}},
+                                             {"speed_to": {"speed_mps": 3}}]}},
+    [1, 2, 0, 0],
+]
+
+
+def join_steps(stream: TruthStream) -> list[tuple[float, float, float]]:
+    """At every segment join: (largest sample-to-sample change of f and w there, same in the +-0.5 s around)."""
+    chunk = run_whole(stream)
+    signal = np.column_stack([chunk.dvel_b, chunk.dtheta_b]) / DT
+    steps = np.linalg.norm(np.diff(signal[:, :3], axis=0), axis=1), np.linalg.norm(np.diff(signal[:, 3:], axis=0),
+                                                                                   axis=1)
+    result = []
+    for t_join in stream.scenario.profile.segment_starts_s[1:]:
+        k = round(t_join * RATE_HZ)  # diff index k-1 compares the samples just before/after t_join
+        near = np.r_[k - 100:k - 2, k + 1:k + 100]
+        result.append((t_join, *(max(s[k - 2:k + 1].max() / max(s[near].max(), 1e-300), 0.0) for s in steps)))
+    return result
+
+
+def test_builtin_profiles_keep_specific_force_and_angular_rate_continuous_across_joins():
+    """Across every join of the built-in smooth profiles, the sample-to-sample change of f and w is no
+    larger than the changes around it (mean-value theorem: |x_k - x_k-1| <= sup|x'| dt), and no jump is
+    reported; a type-4 start after uniform motion, by contrast, shows a step far larger than the
+    changes around it and is reported with its time and size."""
+    smooth = TruthStream(scenario(SMOOTH_JOINS))
+    assert smooth.scenario.profile.joins == ()
+    for t_join, force_ratio, rate_ratio in join_steps(smooth):
+        assert force_ratio <= 2.0, f"specific force steps at t = {t_join}"
+        assert rate_ratio <= 2.0, f"angular rate steps at t = {t_join}"
+
+    jumping = TruthStream(scenario([[1, 5, 0, 0], [2, 6, 8, 0], [1, 2, 0, 0], [4, 5, 0.5, 0]]))
+    (report,) = jumping.scenario.profile.joins
+    assert report.time_s == 13.0
+    assert report.specific_force_jump_mps2 == pytest.approx(0.5, rel=1e-12)
+    assert report.angular_rate_jump_radps == 0.0
+    assert "motion[3] (type 4)" in report.where
+    *_, (t_join, force_ratio, _) = join_steps(jumping)
+    assert t_join == 13.0 and force_ratio > 1e3
+
+
+def test_duration_not_a_whole_number_of_intervals_is_reported():
+    """A 10.0025 s motion at 200 Hz has epochs up to 10.0 s and reports the 2.5 ms it does not sample."""
+    stream = TruthStream(scenario([[1, 10.0025, 0, 0]]))
+    assert stream.last_epoch == 2000
+    assert stream.unsampled_tail_s == pytest.approx(0.0025, abs=1e-12)
+    assert TruthStream(scenario([[1, 0.1, 0, 0], [1, 0.2, 0, 0]])).unsampled_tail_s == 0.0
+
+
+def test_imu_rate_override_and_invalid_rates():
+    """The rate can be overridden; zero, negative and sub-interval durations are refused."""
+    base = scenario([[1, 1, 0, 0]])
+    assert TruthStream(base, imu_rate_hz=1000).last_epoch == 1000
+    for bad in (0.0, -5.0, math.inf):
+        with pytest.raises(ValueError, match="IMU rate"):
+            TruthStream(base, imu_rate_hz=bad)
+    with pytest.raises(ValueError, match="shorter than one IMU interval"):
+        TruthStream(base, imu_rate_hz=0.5)
