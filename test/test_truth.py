@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import tracemalloc
 
 import numpy as np
 import pytest
@@ -11,7 +12,7 @@ from scipy.integrate import quad, solve_ivp
 
 from inssim_ros.core import earth
 from inssim_ros.core.attitude import dcm_from_quat_array, euler_from_quat_array
-from inssim_ros.core.truth import TruthStream
+from inssim_ros.core.truth import DEFAULT_CHUNK_SIZE, TruthStream
 
 RATE_HZ = 200.0
 DT = 1.0 / RATE_HZ
@@ -40,22 +41,30 @@ def test_static_imu_reads_earth_rate_and_normal_gravity(lat_deg, euler_deg):
 
 
 def test_static_truth_does_not_move():
-    """At rest for 10 min the truth stays put within the mechanization's rounding budget
-    (see test_mechanization.test_rest_stays_at_rest_within_the_rounding_budget)."""
+    """At rest for 10 min the truth moves only by the two-sample algorithm's own second-order term.
+
+    (I - zeta x / 2)(dv + dtheta x dv / 2) leaves d = -0.25 g dt^3 W^2 cos(L) [sin L, 0, cos L] of
+    velocity per step, so after N steps v = N d (turned by Coriolis by at most W T) and the position
+    has moved by N^2 |d| dt / 2 (4e-8 m). Rounding adds nothing that accumulates: the attitude stays
+    within 8 eps of its start. (Rounding that did accumulate, 1.7e-16 rad a step, moved it 1e-4 m.)
+    """
     stream = TruthStream(scenario([[1, 600, 0, 0]], roll_deg=2.0, pitch_deg=-1.0, yaw_deg=75.0))
     chunk = run_whole(stream)
-    n, duration = len(chunk), 600.0
-    gravity = spec_gravity(math.radians(30.5), 20.0)
-    attitude_budget = n * 4 * EPS
-    velocity_budget = gravity * attitude_budget * duration / 2 + n * gravity * DT**3 * SPEC_OMEGA_IE**2 / 4
-    position_budget = velocity_budget * duration
-    assert np.abs(chunk.nav.velocity_n).max() < velocity_budget
-    offset = earth.geodetic_to_ecef(chunk.nav.lat_rad, chunk.nav.lon_rad, chunk.nav.height_m) - earth.geodetic_to_ecef(
-        stream.initial.lat_rad, stream.initial.lon_rad, stream.initial.height_m)
-    assert np.linalg.norm(offset, axis=1).max() < position_budget
+    n, duration, lat = len(chunk), 600.0, math.radians(30.5)
+    gravity = spec_gravity(lat, 20.0)
+    per_step = -0.25 * gravity * DT**3 * SPEC_OMEGA_IE**2 * math.cos(lat) * np.array([math.sin(lat), 0.0,
+                                                                                    math.cos(lat)])
+    expected_velocity = n * per_step
+    coriolis_turn = SPEC_OMEGA_IE * duration * np.linalg.norm(expected_velocity)
+    assert np.abs(chunk.nav.velocity_n[-1] - expected_velocity).max() <= coriolis_turn
+    offset = earth.geodetic_to_enu(chunk.nav.lat_rad, chunk.nav.lon_rad, chunk.nav.height_m,
+                                   origin_lat_rad=stream.initial.lat_rad, origin_lon_rad=stream.initial.lon_rad,
+                                   origin_height_m=stream.initial.height_m)
+    initial_conversion = 8 * EPS * SPEC_A  # lat/lon -> q_ne -> lat/lon at t = 0
+    assert np.linalg.norm(offset, axis=1).max() <= 1.5 * n**2 * np.linalg.norm(per_step) * DT / 2 + initial_conversion
     np.testing.assert_allclose(dcm_from_quat_array(chunk.nav.quat_nb),
                                np.broadcast_to(rotation_zyx(*np.radians([2.0, -1.0, 75.0])), (n, 3, 3)),
-                               atol=attitude_budget)
+                               rtol=0, atol=8 * EPS)
 
 
 def kinematic_reference(speed_mps: float, yaw0_rad: float, yaw_rate_radps: float, lat0: float, lon0: float,
@@ -242,3 +251,21 @@ def test_imu_rate_override_and_invalid_rates():
             TruthStream(base, imu_rate_hz=bad)
     with pytest.raises(ValueError, match="shorter than one IMU interval"):
         TruthStream(base, imu_rate_hz=0.5)
+
+
+def test_a_day_long_scenario_streams_in_bounded_memory():
+    """A 24 h, 200 Hz scenario (17.28 M epochs, 2.6 GB as whole arrays) streams chunk by chunk: drawing
+    chunks allocates about one chunk (4096 epochs x 21 doubles = 0.7 MB), not the day."""
+    stream = TruthStream(scenario([{"repeat": {"count": 24, "motion": [[3, 600, 10, 0], [7, 2400, 0, 360],
+                                                                       [3, 600, 0, 0]]}}]))
+    assert stream.last_epoch == 24 * 3600 * 200
+    one_chunk_bytes = DEFAULT_CHUNK_SIZE * 21 * 8
+    tracemalloc.start()
+    try:
+        chunks = stream.chunks()
+        for _ in range(5):
+            next(chunks)
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert peak < 4 * one_chunk_bytes
