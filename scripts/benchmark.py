@@ -7,7 +7,7 @@ Figures
 - jit_compile_cold / jit_load_cached: first use of the kernels in a new process,
   with an empty numba cache and then with the cache it left behind.
 - truth_*: truth + true IMU of a 1 h, 200 Hz vehicle scenario (720,000 samples),
-  consumed as a stream, after warm-up; best of 3.
+  consumed as a stream, after warm-up; best of 5 (the machine jitters by +-20%).
 - mechanization_*: the forward mechanization alone over the same increments.
 - closed_loop_*: a 10 min straight run and a 3 deg/s circle against an
   independent DOP853 integration of the same motion (position error, m).
@@ -33,7 +33,7 @@ from inssim_ros.core.scenario import load_scenario, parse_scenario  # noqa: E402
 from inssim_ros.core.truth import TruthStream  # noqa: E402
 
 HOUR_S = 3600.0
-REPEATS = 3
+REPEATS = 5
 COLD_START_SNIPPET = (
     "import time; t0 = time.perf_counter();"
     "from inssim_ros.core.scenario import parse_scenario; from inssim_ros.core.truth import TruthStream;"

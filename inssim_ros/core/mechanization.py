@@ -184,8 +184,21 @@ def mechanization_step(state, dtheta, dvel, dt):
         state[11 + i] = q_nb_new[i]
     state[4] = height_new
     for i in range(3):
-        state[8 + i] = velocity[i]
         state[5 + i] = velocity_new[i]
+    set_previous_terms(state, velocity, dtheta, dvel)
+
+
+@jit
+def current_position_velocity(state):
+    """``(q_ne, height_m, velocity_n)`` of the epoch the state is at."""
+    return (state[0], state[1], state[2], state[3]), state[4], (state[5], state[6], state[7])
+
+
+@jit
+def set_previous_terms(state, velocity_n, dtheta, dvel):
+    """Store the previous epoch's velocity and increments (two-sample terms, velocity extrapolation)."""
+    for i in range(3):
+        state[8 + i] = velocity_n[i]
         state[15 + i] = dtheta[i]
         state[18 + i] = dvel[i]
 

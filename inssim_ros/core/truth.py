@@ -48,8 +48,10 @@ from inssim_ros.core.mechanization import (
     Mechanizer,
     NavSolution,
     NavState,
+    current_position_velocity,
     make_state,
     mechanization_step,
+    set_previous_terms,
     solution_from_arrays,
     store_state,
 )
@@ -147,6 +149,15 @@ def _integrate_smooth(tables, piece, t_start, length, t_ref, sin_lat_ref, cos_la
 
 
 @jit
+def _reference(state):
+    """What the quadrature needs of the state at the interval start: sin/cos(lat), h, v^n, M."""
+    q_ne, height, velocity = current_position_velocity(state)
+    sin_lat, cos_lat = sin_cos_lat_from_quat_ne(q_ne)
+    meridian, _ = radii_of_curvature(sin_lat)
+    return sin_lat, cos_lat, height, velocity, meridian
+
+
+@jit
 def _increments(tables, piece, t_a, dt, state):
     """True increments over ``(t_a, t_a + dt]`` from the state at ``t_a``; returns them and the piece at the end.
 
@@ -154,10 +165,7 @@ def _increments(tables, piece, t_a, dt, state):
     eps * t, would otherwise reach 1e-8 of the increments after a day); only the split points use ``t``.
     """
     boundaries = tables[0]
-    sin_lat, cos_lat = sin_cos_lat_from_quat_ne((state[0], state[1], state[2], state[3]))
-    height = state[4]
-    velocity = (state[5], state[6], state[7])
-    meridian, _ = radii_of_curvature(sin_lat)
+    sin_lat, cos_lat, height, velocity, meridian = _reference(state)
     while boundaries[piece + 1] <= t_a:
         piece += 1
     dtheta = (0.0, 0.0, 0.0)
@@ -184,15 +192,10 @@ def _increments(tables, piece, t_a, dt, state):
 def _prime_state(tables, state, rate_hz):
     """Fill the state's "previous" terms with the motion over ``(-dt, 0]`` (the first piece continued back)."""
     dt = 1.0 / rate_hz
-    sin_lat, cos_lat = sin_cos_lat_from_quat_ne((state[0], state[1], state[2], state[3]))
-    velocity = (state[5], state[6], state[7])
-    meridian, _ = radii_of_curvature(sin_lat)
-    dtheta, dvel = _integrate_smooth(tables, 0, -dt, dt, 0.0, sin_lat, cos_lat, state[4], velocity, meridian)
-    _, _, velocity_before = _rates_at(tables, 0, -dt, 0.0, sin_lat, cos_lat, state[4], velocity, meridian)
-    for i in range(3):
-        state[8 + i] = velocity_before[i]
-        state[15 + i] = dtheta[i]
-        state[18 + i] = dvel[i]
+    sin_lat, cos_lat, height, velocity, meridian = _reference(state)
+    dtheta, dvel = _integrate_smooth(tables, 0, -dt, dt, 0.0, sin_lat, cos_lat, height, velocity, meridian)
+    _, _, velocity_before = _rates_at(tables, 0, -dt, 0.0, sin_lat, cos_lat, height, velocity, meridian)
+    set_previous_terms(state, velocity_before, dtheta, dvel)
 
 
 @jit
