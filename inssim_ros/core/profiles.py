@@ -23,6 +23,7 @@ channel value (hence specific force or angular rate) jumps.
 from __future__ import annotations
 
 import bisect
+import dataclasses
 import itertools
 import math
 from dataclasses import dataclass, field
@@ -395,7 +396,7 @@ def build_profile_table(
         coef=np.array([r[3] for r in rows]),
         segment_starts_s=tuple(segment_starts),
     )
-    return ProfileTable(**{**table.__dict__, "joins": tuple(_find_jumps(table, segments))})
+    return dataclasses.replace(table, joins=tuple(_find_jumps(table, segments)))
 
 
 def _channel_run(pieces: list[Piece], t0: float, integral_at_start: float) -> _ChannelRun:
