@@ -20,8 +20,12 @@ from inssim_ros.core.attitude import (
     dcm_from_quat,
     dcm_rotate,
     dcm_transpose_rotate,
+    quat_conj,
+    quat_from_rotvec,
+    quat_mul,
     quat_renormalize,
     quat_rotated_by_small,
+    rotvec_from_quat,
     scale,
 )
 from inssim_ros.core.earth import (
@@ -128,18 +132,18 @@ def _moved_frame(q_ne, earth_turn_n, zeta):
 
 
 @jit
-def mechanization_step(state, dtheta, dvel, dt):
-    """Advance ``state`` in place by one epoch with increments ``dtheta``, ``dvel`` (3-tuples, b frame)."""
+def _velocity_update_terms(state, dt):
+    """Everything the velocity update takes from the state alone (SPEC 3.1): the mid-epoch extrapolation.
+
+    Returns ``(zeta, dvel_gn, mat_nb, q_ne_mid, earth_turn, w_ie_mid)``: the n-frame rotation over the
+    interval, the gravity/Coriolis increment, ``C_b^n(k-1)``, the mid-epoch position, ``C_e^n(k-1) xi`` and
+    ``w_ie^n`` there.
+    """
     q_ne = (state[0], state[1], state[2], state[3])
     height = state[4]
     velocity = (state[5], state[6], state[7])
     velocity_prev = (state[8], state[9], state[10])
-    q_nb = (state[11], state[12], state[13], state[14])
-    dtheta_prev = (state[15], state[16], state[17])
-    dvel_prev = (state[18], state[19], state[20])
     earth_turn = scale(_earth_rate_in_n(q_ne), dt)  # C_e^n(k-1) [0, 0, w_ie dt]
-
-    # 1. Velocity: extrapolate position and velocity to the mid-epoch k-1/2.
     w_ie, w_en, _ = _w_in(q_ne, height, velocity)
     q_ne_mid = _moved_frame(q_ne, scale(earth_turn, 0.5), scale(add(w_ie, w_en), 0.5 * dt))
     height_mid = height - 0.5 * dt * velocity[2]
@@ -150,35 +154,62 @@ def mechanization_step(state, dtheta, dvel, dt):
     )
     w_ie_mid, w_en_mid, sin_lat_mid = _w_in(q_ne_mid, height_mid, velocity_mid)
     zeta = scale(add(w_ie_mid, w_en_mid), dt)
-    # Rotation and sculling compensation (two-sample).
+    gravity = normal_gravity(sin_lat_mid, height_mid)
+    coriolis = cross(add(scale(w_ie_mid, 2.0), w_en_mid), velocity_mid)
+    dvel_gn = (-coriolis[0] * dt, -coriolis[1] * dt, (gravity - coriolis[2]) * dt)
+    mat_nb = dcm_from_quat((state[11], state[12], state[13], state[14]))
+    return zeta, dvel_gn, mat_nb, q_ne_mid, earth_turn, w_ie_mid
+
+
+@jit
+def _sculled_dvel_n(dtheta, dvel, dtheta_prev, dvel_prev, mat_nb, zeta):
+    """``dv_f^n = (I - [zeta x]/2) C_b^n(k-1) dv_f^b``, with the rotation and two-sample sculling terms."""
     dvel_fb = add(
         add(dvel, scale(cross(dtheta, dvel), 0.5)),
         scale(add(cross(dtheta_prev, dvel), cross(dvel_prev, dtheta)), 1.0 / 12.0),
     )
-    mat_nb = dcm_from_quat(q_nb)
     dvel_fn_prev_frame = dcm_rotate(mat_nb, dvel_fb)
-    dvel_fn = add(dvel_fn_prev_frame, scale(cross(zeta, dvel_fn_prev_frame), -0.5))
-    gravity = normal_gravity(sin_lat_mid, height_mid)
-    coriolis = cross(add(scale(w_ie_mid, 2.0), w_en_mid), velocity_mid)
-    dvel_gn = (-coriolis[0] * dt, -coriolis[1] * dt, (gravity - coriolis[2]) * dt)
-    velocity_new = add(add(velocity, dvel_fn), dvel_gn)
+    return add(dvel_fn_prev_frame, scale(cross(zeta, dvel_fn_prev_frame), -0.5))
 
-    # 2. Position, with the mean velocity over the interval.
-    velocity_avg = scale(add(velocity, velocity_new), 0.5)
+
+@jit
+def _position_and_frame_rotation(state, velocity_new, dt, q_ne_mid, earth_turn, w_ie_mid, mat_nb):
+    """Position update (SPEC 3.2) given the new velocity, and the n-frame rotation the attitude update
+    undoes (SPEC 3.3), expressed in b: ``(q_ne_new, height_new, -C_n^b w_in^n dt)``."""
+    q_ne = (state[0], state[1], state[2], state[3])
+    height = state[4]
+    velocity_avg = scale(add((state[5], state[6], state[7]), velocity_new), 0.5)
     height_new = height - velocity_avg[2] * dt
     height_avg = 0.5 * (height + height_new)
     _, w_en_pos, _ = _w_in(q_ne_mid, height_avg, velocity_avg)
     zeta_pos = scale(add(w_ie_mid, w_en_pos), dt)
     q_ne_new = quat_renormalize(_moved_frame(q_ne, earth_turn, zeta_pos))
-
-    # 3. Attitude, with w_in at the updated mid position and velocity: q(-zeta) * q_nb * q(phi) (SPEC 3.3)
-    # evaluated as q_nb * q(-C_n^b zeta) * q(phi), for the reason given in _moved_frame.
+    # w_in at the updated mid position and velocity: q(-zeta) * q_nb * q(phi) is evaluated as
+    # q_nb * q(-C_n^b zeta) * q(phi), for the reason given in _moved_frame.
     q_ne_mid_updated = _moved_frame(q_ne, scale(earth_turn, 0.5), scale(zeta_pos, 0.5))
     w_ie_att, w_en_att, _ = _w_in(q_ne_mid_updated, height_avg, velocity_avg)
     zeta_att_b = dcm_transpose_rotate(mat_nb, scale(add(w_ie_att, w_en_att), -dt))
-    phi = add(dtheta, scale(cross(dtheta_prev, dtheta), 1.0 / 12.0))
-    q_nb_new = quat_renormalize(quat_rotated_by_small(q_nb, zeta_att_b, phi))
+    return q_ne_new, height_new, zeta_att_b
 
+
+@jit
+def _coning_rotation(dtheta, dtheta_prev):
+    """``Phi_k = dtheta_k + dtheta_(k-1) x dtheta_k / 12`` (two-sample coning)."""
+    return add(dtheta, scale(cross(dtheta_prev, dtheta), 1.0 / 12.0))
+
+
+@jit
+def mechanization_step(state, dtheta, dvel, dt):
+    """Advance ``state`` in place by one epoch with increments ``dtheta``, ``dvel`` (3-tuples, b frame)."""
+    velocity = (state[5], state[6], state[7])
+    dtheta_prev = (state[15], state[16], state[17])
+    dvel_prev = (state[18], state[19], state[20])
+    zeta, dvel_gn, mat_nb, q_ne_mid, earth_turn, w_ie_mid = _velocity_update_terms(state, dt)
+    velocity_new = add(add(velocity, _sculled_dvel_n(dtheta, dvel, dtheta_prev, dvel_prev, mat_nb, zeta)), dvel_gn)
+    q_ne_new, height_new, zeta_att_b = _position_and_frame_rotation(state, velocity_new, dt, q_ne_mid, earth_turn,
+                                                                    w_ie_mid, mat_nb)
+    q_nb = (state[11], state[12], state[13], state[14])
+    q_nb_new = quat_renormalize(quat_rotated_by_small(q_nb, zeta_att_b, _coning_rotation(dtheta, dtheta_prev)))
     for i in range(4):
         state[i] = q_ne_new[i]
         state[11 + i] = q_nb_new[i]
@@ -186,6 +217,47 @@ def mechanization_step(state, dtheta, dvel, dt):
     for i in range(3):
         state[5 + i] = velocity_new[i]
     set_previous_terms(state, velocity, dtheta, dvel)
+
+
+@jit
+def _solve_identity_plus_skew(a, y):
+    """``x`` with ``x + a x x = y``: ``(y - a x y + a (a . y)) / (1 + |a|^2)``."""
+    a_dot_y = a[0] * y[0] + a[1] * y[1] + a[2] * y[2]
+    a_cross_y = cross(a, y)
+    inv = 1.0 / (1.0 + a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
+    return ((y[0] - a_cross_y[0] + a[0] * a_dot_y) * inv, (y[1] - a_cross_y[1] + a[1] * a_dot_y) * inv,
+            (y[2] - a_cross_y[2] + a[2] * a_dot_y) * inv)
+
+
+@jit
+def inverse_increments(state, velocity_target, quat_target, dt):
+    """The increments ``(dtheta, dvel)`` with which :func:`mechanization_step` takes ``state`` to
+    ``velocity_target`` (v^n) and ``quat_target`` (q_b^n) in one step (SPEC section 5).
+
+    Position depends only on the new velocity, so the position update and the n-frame rotation follow
+    from the target velocity; then the coning relation is linear in the current dtheta,
+    ``Phi = (I + [dtheta_prev x] / 12) dtheta``, and the sculling relation linear in the current dvel,
+    ``dv_f^b = (I + [(dtheta / 2 + dtheta_prev / 12) x]) dvel + dvel_prev x dtheta / 12``; both are
+    solved in closed form.
+    """
+    velocity = (state[5], state[6], state[7])
+    q_nb = (state[11], state[12], state[13], state[14])
+    dtheta_prev = (state[15], state[16], state[17])
+    dvel_prev = (state[18], state[19], state[20])
+    zeta, dvel_gn, mat_nb, q_ne_mid, earth_turn, w_ie_mid = _velocity_update_terms(state, dt)
+    _, _, zeta_att_b = _position_and_frame_rotation(state, velocity_target, dt, q_ne_mid, earth_turn, w_ie_mid,
+                                                    mat_nb)
+    # Attitude: q_target = q_nb * q(zeta_att_b) * q(Phi).
+    q_phi = quat_mul(quat_conj(quat_from_rotvec(zeta_att_b)), quat_mul(quat_conj(q_nb), quat_target))
+    dtheta = _solve_identity_plus_skew(scale(dtheta_prev, 1.0 / 12.0), rotvec_from_quat(q_phi))
+    # Velocity: v_target = v + (I - [zeta x]/2) C_b^n dv_f^b + dvel_gn.
+    dvel_fn = (velocity_target[0] - velocity[0] - dvel_gn[0], velocity_target[1] - velocity[1] - dvel_gn[1],
+               velocity_target[2] - velocity[2] - dvel_gn[2])
+    dvel_fb = dcm_transpose_rotate(mat_nb, _solve_identity_plus_skew(scale(zeta, -0.5), dvel_fn))
+    coupling = scale(cross(dvel_prev, dtheta), 1.0 / 12.0)
+    dvel = _solve_identity_plus_skew(add(scale(dtheta, 0.5), scale(dtheta_prev, 1.0 / 12.0)),
+                                     (dvel_fb[0] - coupling[0], dvel_fb[1] - coupling[1], dvel_fb[2] - coupling[2]))
+    return dtheta, dvel
 
 
 @jit
