@@ -1,6 +1,8 @@
-"""Scenario files: YAML in, a validated :class:`Scenario` (SI units) out (SPEC section 4).
+"""Scenario files: YAML in, a validated :class:`Scenario` (SI units) out (SPEC sections 4, 5).
 
-A scenario is an initial state, an IMU rate and a list of motion segments.
+A scenario is an IMU rate and either an initial state with a list of motion segments, or a
+trajectory file (``trajectory: {file: path, format: csv|gins}``, the path relative to the
+scenario file).
 Every segment is either a thesis row ``[type, duration_s, p3, p4]``
 (:data:`THESIS_ROWS`) or a named form ``{name: {duration_s: ..., key: ...}}``
 (:data:`SEGMENT_FORMS`); a thesis row is translated to its named form and
@@ -36,17 +38,8 @@ from inssim_ros.core.profiles import (
     Trapezoid,
     build_profile_table,
 )
-
-
-class ScenarioError(ValueError):
-    """A scenario that cannot be used: ``source`` (file), ``field`` (path inside it), ``message``."""
-
-    def __init__(self, source: str, field: str, message: str) -> None:
-        super().__init__(f"{source}: {field}: {message}" if field else f"{source}: {message}")
-        self.source = source
-        self.field = field
-        self.message = message
-
+from inssim_ros.core.scenario_error import ScenarioError
+from inssim_ros.core.trajectory_file import TrajectoryData, TrajectoryFormat, read_trajectory
 
 # Unit suffix of a configuration key -> factor to SI.
 UNIT_SUFFIXES: dict[str, float] = {
@@ -149,9 +142,14 @@ REPEAT_FORM = "repeat"
 DURATION_KEY = "duration_s"
 
 INITIAL_KEYS = ("lat_deg", "lon_deg", "h_m", "speed_mps", "roll_deg", "pitch_deg", "yaw_deg")
-TOP_LEVEL_REQUIRED = ("initial", "imu", "motion")
-TOP_LEVEL_OPTIONAL = ("name", "description", RAMP_FRACTION_KEY)
+# The two kinds of scenario: motion segments from an initial state, or a trajectory file.
+MOTION_KEYS = ("initial", "motion")
+TRAJECTORY_KEY = "trajectory"
+TOP_LEVEL_OPTIONAL = ("name", "description")
+MOTION_OPTIONAL = (RAMP_FRACTION_KEY,)
 IMU_KEYS = ("rate_hz",)
+TRAJECTORY_KEYS = ("file",)
+TRAJECTORY_OPTIONAL = ("format",)
 
 
 @dataclass(frozen=True)
@@ -169,14 +167,16 @@ class InitialConditions:
 
 @dataclass(frozen=True)
 class Scenario:
-    """A validated scenario: where it came from, its start, IMU rate and motion."""
+    """A validated scenario: where it came from, its IMU rate, and its motion, which is either
+    ``initial`` + ``segments`` (+ their ``profile``) or a ``trajectory`` file's data."""
 
     source: str
     name: str
-    initial: InitialConditions
     imu_rate_hz: float
-    segments: tuple[Segment, ...]
-    profile: ProfileTable = field(repr=False)
+    initial: InitialConditions | None = None
+    segments: tuple[Segment, ...] = ()
+    profile: ProfileTable | None = field(default=None, repr=False)
+    trajectory: TrajectoryData | None = field(default=None, repr=False)
 
 
 # ----------------------------------------------------------------------------- YAML
@@ -269,24 +269,32 @@ def _ramp_fraction(source: str, path: str, value: Any) -> float:
 
 
 def parse_scenario(data: Any, *, source: str = "<scenario>") -> Scenario:
-    """Validate a scenario given as parsed YAML (a mapping)."""
+    """Validate a scenario given as parsed YAML (a mapping); file paths in it are relative to ``source``."""
     top = _Fields(source, "", data)
-    top.check_keys(TOP_LEVEL_REQUIRED, TOP_LEVEL_OPTIONAL)
+    by_file = TRAJECTORY_KEY in data
+    if by_file and any(key in data for key in MOTION_KEYS):
+        raise ScenarioError(source, TRAJECTORY_KEY, "a scenario has either a trajectory file or initial + motion, "
+                            "not both")
+    if by_file:
+        top.check_keys(("imu", TRAJECTORY_KEY), TOP_LEVEL_OPTIONAL)
+    else:
+        top.check_keys(("imu", *MOTION_KEYS), TOP_LEVEL_OPTIONAL + MOTION_OPTIONAL)
     name = data.get("name", Path(source).stem)
     if not isinstance(name, str):
         raise ScenarioError(source, "name", f"expected a string, got {_describe(name)}")
-    ramp = _ramp_fraction(source, RAMP_FRACTION_KEY, data.get(RAMP_FRACTION_KEY, DEFAULT_RAMP_FRACTION))
-
-    initial = _parse_initial(_Fields(source, "initial", data["initial"]))
     imu = _Fields(source, "imu", data["imu"])
     imu.check_keys(IMU_KEYS)
     imu_rate_hz = imu.number("rate_hz", positive=True)
+    if by_file:
+        trajectory = _parse_trajectory(_Fields(source, TRAJECTORY_KEY, data[TRAJECTORY_KEY]))
+        return Scenario(source=source, name=name, imu_rate_hz=imu_rate_hz, trajectory=trajectory)
 
+    ramp = _ramp_fraction(source, RAMP_FRACTION_KEY, data.get(RAMP_FRACTION_KEY, DEFAULT_RAMP_FRACTION))
+    initial = _parse_initial(_Fields(source, "initial", data["initial"]))
     motion = data["motion"]
     if not isinstance(motion, list) or not motion:
         raise ScenarioError(source, "motion", f"expected a non-empty list of segments, got {_describe(motion)}")
     segments = _parse_motion(source, "motion", motion, ramp)
-
     try:
         profile = build_profile_table(
             segments,
@@ -298,8 +306,23 @@ def parse_scenario(data: Any, *, source: str = "<scenario>") -> Scenario:
         )
     except ProfileError as exc:
         raise ScenarioError(source, exc.label, exc.message) from None
-    return Scenario(source=source, name=name, initial=initial, imu_rate_hz=imu_rate_hz, segments=tuple(segments),
+    return Scenario(source=source, name=name, imu_rate_hz=imu_rate_hz, initial=initial, segments=tuple(segments),
                     profile=profile)
+
+
+def _parse_trajectory(fields: _Fields) -> TrajectoryData:
+    """``trajectory: {file, format}``: read the file (relative to the scenario's directory)."""
+    fields.check_keys(TRAJECTORY_KEYS, TRAJECTORY_OPTIONAL)
+    file = fields.data["file"]
+    if not isinstance(file, str) or not file:
+        raise ScenarioError(fields.source, fields.sub("file"), f"expected a file path, got {_describe(file)}")
+    format_name = fields.data.get("format", TrajectoryFormat.CSV.value)
+    accepted = [f.value for f in TrajectoryFormat]
+    if format_name not in accepted:
+        raise ScenarioError(fields.source, fields.sub("format"), f"unknown format {format_name!r} (accepted: "
+                            f"{', '.join(accepted)})")
+    path = Path(fields.source).parent / file if not Path(file).is_absolute() else Path(file)
+    return read_trajectory(path, TrajectoryFormat(format_name))
 
 
 def _parse_initial(fields: _Fields) -> InitialConditions:

@@ -66,7 +66,7 @@ _GAUSS_WEIGHT_OUTER = 5.0 / 9.0
 _GAUSS_WEIGHT_CENTER = 8.0 / 9.0
 
 # Relative slack when counting whole IMU intervals in the scenario duration.
-_EPOCH_COUNT_SLACK = 1e-9
+EPOCH_COUNT_SLACK = 1e-9
 
 
 @dataclass(frozen=True)
@@ -239,12 +239,12 @@ class TruthStream:
         self.imu_rate_hz = rate
         self.imu_interval_s = 1.0 / rate
         intervals = scenario.profile.duration_s * rate
-        self.last_epoch = math.floor(intervals * (1.0 + _EPOCH_COUNT_SLACK))
+        self.last_epoch = math.floor(intervals * (1.0 + EPOCH_COUNT_SLACK))
         if self.last_epoch < 1:
             raise ValueError(f"the motion lasts {scenario.profile.duration_s} s, shorter than one IMU interval "
                              f"({self.imu_interval_s} s)")
         tail_s = scenario.profile.duration_s - self.last_epoch / rate
-        self.unsampled_tail_s = tail_s if tail_s > _EPOCH_COUNT_SLACK * scenario.profile.duration_s else 0.0
+        self.unsampled_tail_s = tail_s if tail_s > EPOCH_COUNT_SLACK * scenario.profile.duration_s else 0.0
         self._tables = scenario.profile.kernel_tables()
         _, speed, roll, pitch, yaw, *_ = motion_at(self._tables, 0, 0.0)
         quat = np.array(quat_from_euler(roll, pitch, yaw))
@@ -261,6 +261,14 @@ class TruthStream:
     def epoch_count(self) -> int:
         """Number of truth epochs, including t = 0."""
         return self.last_epoch + 1
+
+    def notes(self) -> list[str]:
+        """What the user should know about this run: jumps in the motion, time not sampled."""
+        notes = [f"discontinuous motion at {join.describe()}" for join in self.scenario.profile.joins]
+        if self.unsampled_tail_s > 0.0:
+            notes.append(f"the motion lasts {self.scenario.profile.duration_s} s; the last "
+                         f"{self.unsampled_tail_s:.6g} s are after the last IMU epoch and are not sampled")
+        return notes
 
     def _primed_state(self) -> np.ndarray:
         state = make_state(self.initial)

@@ -1,0 +1,272 @@
+"""Trajectory files (SPEC section 5): read, validate, and describe them in SI units.
+
+Two layouts, :class:`TrajectoryFormat`:
+
+- ``csv``: a header naming ``t_s,lat_deg,lon_deg,h_m,vn_mps,ve_mps,vd_mps,roll_deg,pitch_deg,yaw_deg``
+  (any order, other columns ignored): the layout of ``truth.csv`` from ``inssim_export``.
+- ``gins``: 11 whitespace-separated columns ``week sow lat lon h vn ve vd roll pitch yaw`` (degrees,
+  m, m/s), as GNSS/INS post-processing tools write them; lines starting with ``#`` or ``%`` are comments.
+
+Time must increase strictly; it is kept relative to the first row (``first_time_s`` keeps the file's
+own value, and for ``gins`` the GPS week and seconds of week). Every problem raises
+:class:`ScenarioError` naming the file and the row or column.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import Enum
+from pathlib import Path
+
+import numpy as np
+
+from inssim_ros.core.attitude import quat_from_euler_array
+from inssim_ros.core.earth import radii_of_curvature
+from inssim_ros.core.scenario_error import ScenarioError
+
+SECONDS_PER_WEEK = 604800.0
+MIN_ROWS = 4  # the clamped spline's end slopes come from four points
+CSV_COLUMNS = ("t_s", "lat_deg", "lon_deg", "h_m", "vn_mps", "ve_mps", "vd_mps", "roll_deg", "pitch_deg", "yaw_deg")
+GINS_COLUMNS = ("week", "sow", "lat_deg", "lon_deg", "h_m", "vn_mps", "ve_mps", "vd_mps", "roll_deg", "pitch_deg",
+                "yaw_deg")
+GINS_COMMENT_PREFIXES = ("#", "%")
+
+# Unit checks (see check_units): speeds and overlap below these say nothing about the units.
+_MIN_TRAVEL_FOR_UNIT_CHECK_M = 100.0
+_MIN_SPEED_FOR_HEADING_CHECK_MPS = 2.0
+_DEGREES_PER_RADIAN = 180.0 / math.pi
+
+
+class TrajectoryFormat(Enum):
+    """Layouts a trajectory file can have."""
+
+    CSV = "csv"
+    GINS = "gins"
+
+
+@dataclass(frozen=True)
+class TrajectoryData:
+    """A trajectory, SI units, one row per input epoch; time relative to the first row."""
+
+    source: str
+    time_s: np.ndarray  # (N,)
+    lat_rad: np.ndarray  # (N,)
+    lon_rad: np.ndarray  # (N,)
+    height_m: np.ndarray  # (N,)
+    velocity_n: np.ndarray  # (N, 3) NED
+    quat_nb: np.ndarray  # (N, 4) q_b^n, signs made continuous
+    first_time_s: float  # the file's own time of the first row (t_s, or week * 604800 + sow)
+
+    def __len__(self) -> int:
+        return self.time_s.shape[0]
+
+    @property
+    def duration_s(self) -> float:
+        """Time from the first to the last row."""
+        return float(self.time_s[-1])
+
+
+def read_trajectory(path: str | Path, trajectory_format: TrajectoryFormat) -> TrajectoryData:
+    """Read and validate a trajectory file."""
+    source = str(path)
+    try:
+        with Path(path).open(encoding="utf-8") as handle:
+            first_line = handle.readline()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ScenarioError(source, "", f"cannot read the file: {getattr(exc, 'strerror', None) or exc}") from None
+    layout = _LAYOUTS[trajectory_format]
+    lines = _DataLines(path, layout)
+    names = layout.column_names(source, first_line)
+    wanted = layout.fixed_columns or CSV_COLUMNS
+    used = [names.index(name) for name in wanted]
+    values = _parse_numbers(source, path, layout, len(names), used, lines)
+    columns = {name: values[:, i] for i, name in enumerate(wanted)}
+    time, first_time_s = layout.time(columns)
+    return _validated(source, time, first_time_s, columns, lines)
+
+
+@dataclass(frozen=True)
+class _Layout:
+    """How a format lays out its numbers."""
+
+    separator: str | None
+    header_rows: int
+    comments: tuple[str, ...] | None
+    fixed_columns: tuple[str, ...] | None  # None: named by the header
+
+    def column_names(self, source: str, first_line: str) -> list[str]:
+        if self.fixed_columns is not None:
+            return list(self.fixed_columns)
+        if not first_line.strip():
+            raise ScenarioError(source, "line 1", "expected a header line naming " + ",".join(CSV_COLUMNS))
+        header = [name.strip() for name in first_line.split(",")]
+        missing = [name for name in CSV_COLUMNS if name not in header]
+        if missing:
+            raise ScenarioError(source, "line 1", f"missing column{'s' if len(missing) > 1 else ''} "
+                                f"{', '.join(missing)} (a trajectory CSV has {','.join(CSV_COLUMNS)})")
+        return header
+
+    def time(self, columns: dict[str, np.ndarray]) -> tuple[np.ndarray, float]:
+        """Time since the first row, and the file's own time of the first row. Weeks are combined only
+        after subtracting the first row: week * 604800 + sow is ~1.4e9 s, where doubles resolve 2.4e-7 s."""
+        if "t_s" in columns:
+            return columns["t_s"] - columns["t_s"][0], float(columns["t_s"][0])
+        week, sow = columns["week"], columns["sow"]
+        relative = (week - week[0]) * SECONDS_PER_WEEK + (sow - sow[0])
+        return relative, float(week[0]) * SECONDS_PER_WEEK + float(sow[0])
+
+
+_LAYOUTS = {
+    TrajectoryFormat.CSV: _Layout(separator=",", header_rows=1, comments=None, fixed_columns=None),
+    TrajectoryFormat.GINS: _Layout(separator=None, header_rows=0, comments=GINS_COMMENT_PREFIXES,
+                                   fixed_columns=GINS_COLUMNS),
+}
+
+
+class _DataLines:
+    """The file's data lines and their line numbers, read only when a message needs them."""
+
+    def __init__(self, path: str | Path, layout: _Layout) -> None:
+        self._path, self._layout = path, layout
+        self._numbered: list[tuple[int, str]] | None = None
+
+    def numbered(self) -> list[tuple[int, str]]:
+        if self._numbered is None:
+            lines = Path(self._path).read_text(encoding="utf-8").splitlines()
+            comments = self._layout.comments or ()
+            self._numbered = [(i + 1, line) for i, line in enumerate(lines)
+                              if i >= self._layout.header_rows and line.strip()
+                              and not (comments and line.lstrip().startswith(comments))]
+        return self._numbered
+
+    def line_of(self, row: int) -> int:
+        """File line number of data row ``row``."""
+        return self.numbered()[row][0]
+
+
+def _parse_numbers(source: str, path: str | Path, layout: _Layout, width: int, used: list[int],
+                   lines: _DataLines) -> np.ndarray:
+    """The ``used`` columns of the data lines, ``(rows, len(used))``: numpy's C reader, and on failure a
+    line-by-line scan that names the first bad line."""
+    try:
+        values = np.loadtxt(path, delimiter=layout.separator, skiprows=layout.header_rows, comments=layout.comments,
+                            usecols=used, ndmin=2, dtype=np.float64)
+        return values.reshape(-1, len(used))
+    except ValueError:
+        pass
+    for number, line in lines.numbered():
+        fields = line.split(layout.separator)
+        if len(fields) != width:
+            raise ScenarioError(source, f"line {number}", f"expected {width} values, got {len(fields)}")
+        for column in used:
+            try:
+                float(fields[column])
+            except ValueError:
+                raise ScenarioError(source, f"line {number}", f"not a number: {fields[column].strip()!r}") from None
+    raise ScenarioError(source, "", "cannot read the numbers of the file")
+
+
+def _validated(source: str, time: np.ndarray, first_time_s: float, columns: dict[str, np.ndarray],
+               lines: _DataLines) -> TrajectoryData:
+    """Checks on the parsed columns (``lines`` maps rows to file lines for the messages)."""
+    rows = time.shape[0]
+    if rows < MIN_ROWS:
+        raise ScenarioError(source, "", f"too few rows: {rows}; a trajectory needs at least {MIN_ROWS}")
+    for name, values in columns.items():
+        bad = np.flatnonzero(~np.isfinite(values))
+        if bad.size:
+            raise ScenarioError(source, f"line {lines.line_of(bad[0])}",
+                                f"{name} is {float(values[bad[0]])!r}, not a number")
+    step = np.diff(time)
+    if (step <= 0).any():
+        row = int(np.flatnonzero(step <= 0)[0]) + 1
+        raise ScenarioError(source, f"line {lines.line_of(row)}", "time does not increase: "
+                            f"{float(time[row])!r} s after {float(time[row - 1])!r} s (counted from the first row)")
+    _check_ranges(source, columns, lines)
+    velocity_n = np.column_stack([columns["vn_mps"], columns["ve_mps"], columns["vd_mps"]])
+    euler = np.radians(np.column_stack([columns["roll_deg"], columns["pitch_deg"], columns["yaw_deg"]]))
+    data = TrajectoryData(
+        source=source,
+        time_s=time,
+        lat_rad=np.radians(columns["lat_deg"]),
+        lon_rad=np.radians(columns["lon_deg"]),
+        height_m=columns["h_m"].copy(),
+        velocity_n=velocity_n,
+        quat_nb=continuous_signs(quat_from_euler_array(euler)),
+        first_time_s=first_time_s,
+    )
+    check_units(data)
+    return data
+
+
+def _check_ranges(source: str, columns: dict[str, np.ndarray], lines: _DataLines) -> None:
+    """Angles a file in degrees can have: |lat| < 90, |lon| <= 360, |pitch| < 90, |roll| <= 360."""
+    limits = (("lat_deg", 90.0, False), ("lon_deg", 360.0, True), ("pitch_deg", 90.0, False),
+              ("roll_deg", 360.0, True))
+    for name, limit, inclusive in limits:
+        values = np.abs(columns[name])
+        bad = np.flatnonzero(values > limit if inclusive else values >= limit)
+        if bad.size:
+            raise ScenarioError(source, f"line {lines.line_of(bad[0])}",
+                                f"{name} = {float(columns[name][bad[0]])!r} is out of range "
+                                f"(|{name}| {'<=' if inclusive else '<'} {limit:g} deg)")
+
+
+
+def continuous_signs(quat: np.ndarray) -> np.ndarray:
+    """Flip quaternion signs so that consecutive rows are on the same hemisphere (same rotations)."""
+    flips = np.einsum("ij,ij->i", quat[1:], quat[:-1]) < 0.0
+    sign = np.concatenate([[1.0], np.where(np.cumsum(flips) % 2 == 1, -1.0, 1.0)])
+    return quat * sign[:, None]
+
+
+def check_units(data: TrajectoryData) -> None:
+    """Refuse angles that are evidently radians in ``_deg`` columns.
+
+    Two checks, each applied only when the data can show it: the positions must move as far as the
+    velocities say (lat/lon in radians move them 57.3 times less), and for a vehicle moving forward the
+    yaw must be near the heading of the horizontal velocity (yaw in radians is not, its degree reading is).
+    """
+    step_n, step_e, step_d = position_steps_ned(data)
+    travel_from_positions = float(np.sum(np.sqrt(step_n**2 + step_e**2 + step_d**2)))
+    mean_velocity = 0.5 * (data.velocity_n[1:] + data.velocity_n[:-1])
+    travel_from_velocity = float(np.sum(np.linalg.norm(mean_velocity, axis=1) * np.diff(data.time_s)))
+    if travel_from_velocity > _MIN_TRAVEL_FOR_UNIT_CHECK_M:
+        ratio = travel_from_positions / travel_from_velocity
+        if 0.5 / _DEGREES_PER_RADIAN < ratio < 2.0 / _DEGREES_PER_RADIAN:
+            raise ScenarioError(data.source, "lat_deg, lon_deg",
+                                f"look like radians: the positions move {1 / ratio:.1f} times less than the "
+                                f"velocities say ({travel_from_positions:.4g} m against {travel_from_velocity:.4g} m)")
+    horizontal_speed = np.hypot(data.velocity_n[:, 0], data.velocity_n[:, 1])
+    moving = horizontal_speed > _MIN_SPEED_FOR_HEADING_CHECK_MPS
+    if moving.sum() >= 10:
+        heading = np.arctan2(data.velocity_n[moving, 1], data.velocity_n[moving, 0])
+        yaw = _yaw_from_quat(data.quat_nb[moving])
+        as_read = np.median(np.abs(_wrap(yaw - heading)))
+        # A yaw column in radians was read as degrees: the true yaw is the value read times 57.3.
+        as_radians = np.median(np.abs(_wrap(yaw * _DEGREES_PER_RADIAN - heading)))
+        if as_read > math.radians(20.0) and as_radians < math.radians(5.0):
+            raise ScenarioError(data.source, "yaw_deg",
+                                "looks like radians: read as degrees it is "
+                                f"{math.degrees(as_read):.1f} deg off the direction of travel, read as radians "
+                                f"{math.degrees(as_radians):.2f} deg")
+
+
+def position_steps_ned(data: TrajectoryData) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """North, east, down steps (m) between consecutive rows, on the ellipsoid at the mid-latitude."""
+    lat_mid = 0.5 * (data.lat_rad[1:] + data.lat_rad[:-1])
+    h_mid = 0.5 * (data.height_m[1:] + data.height_m[:-1])
+    meridian, prime_vertical = radii_of_curvature(np.sin(lat_mid))
+    dlon = _wrap(np.diff(data.lon_rad))
+    return (np.diff(data.lat_rad) * (meridian + h_mid), dlon * (prime_vertical + h_mid) * np.cos(lat_mid),
+            -np.diff(data.height_m))
+
+
+def _yaw_from_quat(quat: np.ndarray) -> np.ndarray:
+    q0, q1, q2, q3 = quat.T
+    return np.arctan2(2.0 * (q1 * q2 + q0 * q3), q0 * q0 + q1 * q1 - q2 * q2 - q3 * q3)
+
+
+def _wrap(angle: np.ndarray) -> np.ndarray:
+    return (angle + np.pi) % (2.0 * np.pi) - np.pi
