@@ -2,6 +2,7 @@
 
     inssim_export SCENARIO.yaml -o DIR [--imu-rate-hz N]
 
+The scenario gives motion segments or a trajectory file; either way the same files come out.
 Writes ``truth.csv`` and ``imu_true.csv`` (see :mod:`inssim_ros.outputs.csv_files`)
 and prints a summary. Exit status 2 for bad input, with one line naming the
 file and the field.
@@ -15,8 +16,8 @@ from pathlib import Path
 
 from inssim_ros.cli.common import ExitStatus, report
 from inssim_ros.core.scenario import ScenarioError, load_scenario
+from inssim_ros.core.sources import TruthSource, open_truth_stream
 from inssim_ros.core.summary import TrajectorySummary
-from inssim_ros.core.truth import TruthStream
 from inssim_ros.outputs.csv_files import IMU_TRUE_CSV, TRUTH_CSV, TruthCsvWriter
 from inssim_ros.outputs.files import AtomicOutputFiles
 
@@ -33,23 +34,20 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def open_stream(scenario_path: Path, imu_rate_hz: float | None) -> TruthStream:
+def open_stream(scenario_path: Path, imu_rate_hz: float | None) -> TruthSource:
     """Load and validate; raises ScenarioError with the file and field named."""
     scenario = load_scenario(scenario_path)
     try:
-        return TruthStream(scenario, imu_rate_hz=imu_rate_hz)
+        return open_truth_stream(scenario, imu_rate_hz=imu_rate_hz)
     except ValueError as exc:
         raise ScenarioError(str(scenario_path), "imu.rate_hz" if imu_rate_hz is None else "--imu-rate-hz",
                             str(exc)) from None
 
 
-def print_notes(stream: TruthStream) -> None:
-    """Tell the user about anything in the motion they may not have intended."""
-    for join in stream.scenario.profile.joins:
-        report(PROGRAM, "note", f"discontinuous motion at {join.describe()}")
-    if stream.unsampled_tail_s > 0.0:
-        report(PROGRAM, "note", f"the motion lasts {stream.scenario.profile.duration_s} s; the last "
-               f"{stream.unsampled_tail_s:.6g} s are after the last IMU epoch and are not sampled")
+def print_notes(stream: TruthSource) -> None:
+    """Tell the user about anything in the input they may not have intended."""
+    for note in stream.notes():
+        report(PROGRAM, "note", note)
 
 
 def main(argv: list[str] | None = None) -> int:
