@@ -17,9 +17,10 @@ IMU_COLUMNS = ("t_s", "dtheta_x_rad", "dtheta_y_rad", "dtheta_z_rad", "dvel_x_mp
 
 
 def write_rows(handle: TextIO, rows: np.ndarray) -> None:
-    """Write a 2-D float array as CSV rows; ``repr`` gives the shortest exact decimal form
+    """Write a 2-D float array as CSV rows; ``%r`` gives the shortest exact decimal form
     (``+ 0.0`` turns negative zeros into plain zeros)."""
-    handle.write("".join(",".join(map(repr, row)) + "\n" for row in (rows + 0.0).tolist()))
+    line = ",".join(["%r"] * rows.shape[1]) + "\n"
+    handle.write("".join(map(line.__mod__, map(tuple, (rows + 0.0).tolist()))))
 
 
 def truth_rows(time_s: np.ndarray, nav: NavSolution) -> np.ndarray:
