@@ -15,6 +15,7 @@ setup(
         ("share/" + package_name, ["package.xml"]),
         ("share/" + package_name + "/config", glob("config/*.yaml")),
         ("share/" + package_name + "/config/scenarios", glob("config/scenarios/*.yaml")),
+        ("share/" + package_name + "/config/trajectories", glob("config/trajectories/*")),
     ],
     install_requires=["setuptools", "numpy", "numba", "pyyaml"],
     zip_safe=True,
