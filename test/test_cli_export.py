@@ -129,3 +129,28 @@ def test_no_partial_files_are_left_when_writing_fails(minimal, tmp_path):
     result = run_program("inssim_export", minimal, "-o", out)
     assert result.returncode == 1
     assert sorted(p.name for p in out.iterdir()) == ["truth.csv"]
+
+
+def test_a_trajectory_scenario_exports_like_any_other(tmp_path):
+    """A scenario naming a trajectory file (relative to the scenario) exports truth and true IMU."""
+    from conftest import REPO
+
+    result = run_program("inssim_export", REPO / "config" / "trajectories" / "projectile.yaml", "-o", tmp_path / "out")
+    assert result.returncode == 0, result.stderr
+    _, imu = read_csv(tmp_path / "out" / "imu_true.csv")
+    assert imu.shape == (10000, 7) and imu[0, 0] == 0.001
+
+
+@pytest.mark.parametrize(("body", "message"), [
+    ("t_s,lat_deg\n0,1\n", "line 1: missing columns lon_deg, h_m"),
+    ("t_s,lat_deg,lon_deg,h_m,vn_mps,ve_mps,vd_mps,roll_deg,pitch_deg,yaw_deg\n" + "0,30,114,0,0,0,0,0,0,0\n" * 5,
+     "line 3: time does not increase"),
+])
+def test_a_bad_trajectory_file_is_one_line_and_status_2(tmp_path, body, message):
+    """Bad trajectory files end like bad scenarios: status 2, one line naming the file and the line."""
+    (tmp_path / "t.csv").write_text(body)
+    (tmp_path / "s.yaml").write_text("imu: {rate_hz: 100}\ntrajectory: {file: t.csv}\n")
+    result = run_program("inssim_export", tmp_path / "s.yaml", "-o", tmp_path / "out")
+    assert result.returncode == 2
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"inssim_export: error: {tmp_path / 't.csv'}: {message}")

@@ -156,6 +156,13 @@ BAD_SCENARIOS = [
     (GOOD_INITIAL + "motion:\n  - [1, 6, 0, 0]\ngnss: {rate_hz: 1}\n", "gnss", "unknown key"),
     (GOOD_INITIAL + "motion:\n  - {uniform: {duration_s: 1}, turn: {duration_s: 1, angle_deg: 3}}\n", "motion[0]",
      "exactly one name, got 2"),
+    (GOOD_INITIAL + "motion:\n  - [1, 6, 0, 0]\ntrajectory: {file: t.csv}\n", "trajectory",
+     "either a trajectory file or initial + motion"),
+    ("imu: {rate_hz: 100}\ntrajectory: {file: t.csv, format: kml}\n", "trajectory.format",
+     "unknown format 'kml' (accepted: csv, gins)"),
+    ("imu: {rate_hz: 100}\ntrajectory: {file: t.csv, rate_hz: 5}\n", "trajectory.rate_hz",
+     "unknown key (accepted: file, format)"),
+    ("imu: {rate_hz: 100}\ntrajectory: {format: csv}\n", "trajectory.file", "missing"),
 ]
 
 
@@ -200,3 +207,9 @@ def test_the_design_notes_list_every_named_form():
     notes = (REPO / "docs" / "design.md").read_text()
     missing = [name for name in [*SEGMENT_FORMS, "combined", "repeat"] if f"`{name}`" not in notes]
     assert not missing
+
+
+def test_a_missing_trajectory_file_is_named_relative_to_the_scenario(tmp_path):
+    """trajectory.file is resolved next to the scenario file, and a missing one is named."""
+    with pytest.raises(ScenarioError, match=rf"^{tmp_path / 'gone.csv'}: cannot read the file"):
+        parse_scenario_text("imu: {rate_hz: 100}\ntrajectory: {file: gone.csv}\n", source=str(tmp_path / "s.yaml"))
