@@ -9,6 +9,9 @@ Figures
 - truth_*: truth + true IMU of a 1 h, 200 Hz vehicle scenario (720,000 samples),
   consumed as a stream, after warm-up; best of 5 (the machine jitters by +-20%).
 - mechanization_*: the forward mechanization alone over the same increments.
+- inverse_*: the same hour's truth fed back as a trajectory (in memory, so file
+  parsing is not timed): exact inverse mechanization at 200 Hz (the rows are the
+  epochs), and from the same trajectory decimated to 10 Hz (splines to 200 Hz).
 - closed_loop_*: a 10 min straight run and a 3 deg/s circle against an
   independent DOP853 integration of the same motion (position error, m).
 """
@@ -28,9 +31,11 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from inssim_ros.core.inverse import TrajectoryTruthStream  # noqa: E402
 from inssim_ros.core.mechanization import Mechanizer  # noqa: E402
-from inssim_ros.core.scenario import load_scenario, parse_scenario  # noqa: E402
-from inssim_ros.core.truth import TruthStream  # noqa: E402
+from inssim_ros.core.scenario import Scenario, load_scenario, parse_scenario  # noqa: E402
+from inssim_ros.core.trajectory_file import TrajectoryData  # noqa: E402
+from inssim_ros.core.truth import TruthChunk, TruthStream  # noqa: E402
 
 HOUR_S = 3600.0
 REPEATS = 5
@@ -76,6 +81,21 @@ def best_of(repeats: int, run) -> float:
         run()
         times.append(time.perf_counter() - t0)
     return min(times)
+
+
+def as_trajectory(stream: TruthStream, chunk: TruthChunk, every: int) -> Scenario:
+    """Every ``every``-th epoch of a truth stream (t = 0 included) as a trajectory-file scenario."""
+    def rows(values, first):
+        return np.concatenate([[first], values])[::every]
+
+    nav = chunk.nav
+    data = TrajectoryData(source="memory", time_s=rows(chunk.time_s, 0.0),
+                          lat_rad=rows(nav.lat_rad, stream.initial.lat_rad),
+                          lon_rad=rows(nav.lon_rad, stream.initial.lon_rad),
+                          height_m=rows(nav.height_m, stream.initial.height_m),
+                          velocity_n=np.concatenate([[stream.initial.velocity_n], nav.velocity_n])[::every],
+                          quat_nb=np.concatenate([[stream.initial.quat_nb], nav.quat_nb])[::every], first_time_s=0.0)
+    return Scenario(source="memory", name="fed back", imu_rate_hz=stream.imu_rate_hz, trajectory=data)
 
 
 def closed_loop_error_m(yaw_rate_dps: float) -> float:
@@ -130,6 +150,17 @@ def main() -> None:
     seconds = best_of(REPEATS, lambda: Mechanizer(stream.initial, imu_interval_s=stream.imu_interval_s)
                       .run(dtheta, dvel))
     figure("mechanization_throughput", samples / seconds, "samples/s")
+
+    for name, every in (("inverse_throughput", 1), ("inverse_from_10hz_throughput", 20)):
+        inverse = TrajectoryTruthStream(as_trajectory(stream, chunks[0], every))
+        for _ in inverse.chunks():  # warm-up
+            break
+
+        def consume_inverse(inverse=inverse) -> None:
+            for _ in inverse.chunks():
+                pass
+
+        figure(name, inverse.last_epoch / best_of(REPEATS, consume_inverse), "samples/s")
 
     figure("closed_loop_straight_10min_position_error", closed_loop_error_m(0.0), "m")
     figure("closed_loop_circle_3dps_10min_position_error", closed_loop_error_m(3.0), "m")
