@@ -16,8 +16,9 @@ from pathlib import Path
 
 from inssim_ros.cli.common import ExitStatus, report
 from inssim_ros.core.scenario import ScenarioError, load_scenario
-from inssim_ros.core.sources import TruthSource, open_truth_stream
+from inssim_ros.core.sources import open_truth_stream
 from inssim_ros.core.summary import TrajectorySummary
+from inssim_ros.core.truth import EpochStream
 from inssim_ros.outputs.csv_files import IMU_TRUE_CSV, TRUTH_CSV, TruthCsvWriter
 from inssim_ros.outputs.files import AtomicOutputFiles
 
@@ -34,7 +35,7 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def open_stream(scenario_path: Path, imu_rate_hz: float | None) -> TruthSource:
+def open_stream(scenario_path: Path, imu_rate_hz: float | None) -> EpochStream:
     """Load and validate; raises ScenarioError with the file and field named."""
     scenario = load_scenario(scenario_path)
     try:
@@ -44,7 +45,7 @@ def open_stream(scenario_path: Path, imu_rate_hz: float | None) -> TruthSource:
                             str(exc)) from None
 
 
-def print_notes(stream: TruthSource) -> None:
+def print_notes(stream: EpochStream) -> None:
     """Tell the user about anything in the input they may not have intended."""
     for note in stream.notes():
         report(PROGRAM, "note", note)

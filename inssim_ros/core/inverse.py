@@ -11,26 +11,21 @@ data), the stream says by how much.
 
 from __future__ import annotations
 
-import math
-from collections.abc import Iterator
-
 import numpy as np
 
 from inssim_ros.core._jit import jit
 from inssim_ros.core.interpolation import AttitudeSpline, CubicSpline
 from inssim_ros.core.mechanization import (
-    Mechanizer,
     NavState,
     inverse_increments,
     make_state,
     mechanization_step,
     set_previous_terms,
-    solution_from_arrays,
     store_state,
 )
 from inssim_ros.core.scenario import Scenario
 from inssim_ros.core.trajectory_file import TrajectoryData, position_steps_ned
-from inssim_ros.core.truth import DEFAULT_CHUNK_SIZE, EPOCH_COUNT_SLACK, TruthChunk
+from inssim_ros.core.truth import EpochStream
 
 PRIMING_ITERATIONS = 4  # the fixed point for the first step's "previous" increments contracts by |dtheta| / 12
 EPOCH_MATCH_TOLERANCE_S = 1e-9  # a file row this close to an IMU epoch is taken as that epoch's sample
@@ -61,8 +56,8 @@ def _inverse_block(state, velocity_targets, quat_targets, dt, lat_lon_h, velocit
             dvel_b[row, i] = dvel[i]
 
 
-class TrajectoryTruthStream:
-    """The truth of a trajectory-file scenario as a stream of chunks (same interface as TruthStream).
+class TrajectoryTruthStream(EpochStream):
+    """The truth of a trajectory-file scenario as a stream of chunks (the :class:`EpochStream` interface).
 
     Epochs are ``t_k = k / imu_rate_hz`` from the file's first row. When every epoch is a row of the
     file the rows are used as they are; otherwise velocity and attitude are interpolated
@@ -71,19 +66,8 @@ class TrajectoryTruthStream:
 
     def __init__(self, scenario: Scenario, *, imu_rate_hz: float | None = None) -> None:
         data: TrajectoryData = scenario.trajectory
-        rate = float(scenario.imu_rate_hz if imu_rate_hz is None else imu_rate_hz)
-        if not (rate > 0.0 and math.isfinite(rate)):
-            raise ValueError(f"the IMU rate must be a positive number of Hz, got {imu_rate_hz}")
-        self.scenario = scenario
+        super().__init__(scenario, imu_rate_hz=imu_rate_hz, duration_s=data.duration_s, input_name="trajectory")
         self.data = data
-        self.imu_rate_hz = rate
-        self.imu_interval_s = 1.0 / rate
-        self.last_epoch = math.floor(data.duration_s * rate * (1.0 + EPOCH_COUNT_SLACK))
-        if self.last_epoch < 1:
-            raise ValueError(f"the trajectory lasts {data.duration_s} s, shorter than one IMU interval "
-                             f"({self.imu_interval_s} s)")
-        tail_s = data.duration_s - self.last_epoch / rate
-        self.unsampled_tail_s = tail_s if tail_s > EPOCH_COUNT_SLACK * data.duration_s else 0.0
         self.velocity_spline = CubicSpline(data.time_s, data.velocity_n)
         self._row_of_epoch = self._rows_at_epochs()
         self._attitude_spline = None if self._row_of_epoch is not None else AttitudeSpline(data.time_s, data.quat_nb)
@@ -91,11 +75,6 @@ class TrajectoryTruthStream:
                                 height_m=float(data.height_m[0]), velocity_n=data.velocity_n[0].copy(),
                                 quat_nb=data.quat_nb[0].copy())
         self.position_mismatch_m, self.position_mismatch_time_s = self._position_velocity_mismatch()
-
-    @property
-    def epoch_count(self) -> int:
-        """Number of truth epochs, including t = 0."""
-        return self.last_epoch + 1
 
     @property
     def interpolated(self) -> bool:
@@ -131,45 +110,21 @@ class TrajectoryTruthStream:
         return float(distance[worst]), float(self.data.time_s[worst + 1])
 
     def notes(self) -> list[str]:
-        """What the user should know about this run."""
+        """Positions that disagree with the velocities, and time not sampled."""
         notes = []
         if self.position_mismatch_m > MISMATCH_NOTE_THRESHOLD_M:
             notes.append(f"positions and velocities in {self.data.source} disagree: the velocities, integrated, "
                          f"are up to {self.position_mismatch_m:.6g} m from the positions (at t = "
                          f"{self.position_mismatch_time_s:.6g} s); the truth follows the velocities")
-        if self.unsampled_tail_s > 0.0:
-            notes.append(f"the trajectory lasts {self.data.duration_s} s; the last {self.unsampled_tail_s:.6g} s are "
-                         "after the last IMU epoch and are not sampled")
-        return notes
+        return notes + super().notes()
 
-    def _primed_state(self) -> np.ndarray:
+    def _start(self) -> tuple[np.ndarray, None]:
         velocity, quat = self.targets(np.array([0, 1]))
         state = make_state(self.initial, previous_velocity_n=2.0 * velocity[0] - velocity[1])
         _prime(state, tuple(velocity[1]), tuple(quat[1]), self.imu_interval_s, PRIMING_ITERATIONS)
-        return state
+        return state, None
 
-    def mechanizer(self) -> Mechanizer:
-        """A :class:`Mechanizer` in the stream's state at t = 0: fed the stream's increments, it
-        reproduces the stream's truth bit for bit."""
-        mechanizer = Mechanizer(self.initial, imu_interval_s=self.imu_interval_s)
-        mechanizer.state[:] = self._primed_state()
-        return mechanizer
-
-    def chunks(self, *, chunk_size: int = DEFAULT_CHUNK_SIZE) -> Iterator[TruthChunk]:
-        """Epochs 1 .. last_epoch in chunks of at most ``chunk_size`` (the state at t = 0 is ``initial``)."""
-        if chunk_size < 1:
-            raise ValueError(f"chunk_size must be >= 1, got {chunk_size}")
-        state = self._primed_state()
-        first = 1
-        while first <= self.last_epoch:
-            n = min(chunk_size, self.last_epoch - first + 1)
-            epochs = np.arange(first, first + n, dtype=np.int64)
-            velocity_targets, quat_targets = self.targets(epochs)
-            lat_lon_h, velocity_n, quat_nb = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 4))
-            dtheta_b, dvel_b = np.empty((n, 3)), np.empty((n, 3))
-            _inverse_block(state, np.ascontiguousarray(velocity_targets), np.ascontiguousarray(quat_targets),
-                           self.imu_interval_s, lat_lon_h, velocity_n, quat_nb, dtheta_b, dvel_b)
-            yield TruthChunk(epoch=epochs, time_s=epochs / self.imu_rate_hz,
-                             nav=solution_from_arrays(lat_lon_h, velocity_n, quat_nb), dtheta_b=dtheta_b,
-                             dvel_b=dvel_b)
-            first += n
+    def _fill(self, state, carried, epochs, lat_lon_h, velocity_n, quat_nb, dtheta_b, dvel_b) -> None:
+        velocity_targets, quat_targets = self.targets(epochs)
+        _inverse_block(state, np.ascontiguousarray(velocity_targets), np.ascontiguousarray(quat_targets),
+                       self.imu_interval_s, lat_lon_h, velocity_n, quat_nb, dtheta_b, dvel_b)

@@ -23,6 +23,7 @@ the result does not depend on the chunk size, bit for bit.
 from __future__ import annotations
 
 import math
+from abc import ABC, abstractmethod
 from collections.abc import Iterator
 from dataclasses import dataclass
 
@@ -199,16 +200,14 @@ def _prime_state(tables, state, rate_hz):
 
 
 @jit
-def _generate_block(tables, state, cursor, first_epoch, rate_hz, time_s, lat_lon_h, velocity_n, quat_nb,
-                    dtheta_b, dvel_b):
+def _generate_block(tables, state, cursor, first_epoch, rate_hz, lat_lon_h, velocity_n, quat_nb, dtheta_b, dvel_b):
     """Epochs ``first_epoch ..`` (one per output row): increments, then one mechanization step each."""
     dt = 1.0 / rate_hz
     piece = cursor[0]
-    for row in range(time_s.shape[0]):
+    for row in range(lat_lon_h.shape[0]):
         epoch = first_epoch + row
         dtheta, dvel, piece = _increments(tables, piece, (epoch - 1) / rate_hz, dt, state)
         mechanization_step(state, dtheta, dvel, dt)
-        time_s[row] = epoch / rate_hz
         store_state(state, row, lat_lon_h, velocity_n, quat_nb)
         for i in range(3):
             dtheta_b[row, i] = dtheta[i]
@@ -216,46 +215,32 @@ def _generate_block(tables, state, cursor, first_epoch, rate_hz, time_s, lat_lon
     cursor[0] = piece
 
 
-class TruthStream:
-    """The truth of a scenario as a stream of chunks.
+class EpochStream(ABC):
+    """What every truth stream shares: the IMU epoch grid, the chunk loop, a primed mechanizer.
 
-    Parameters
-    ----------
-    scenario : Scenario
-        A validated scenario.
-    imu_rate_hz : float, optional
-        Overrides the scenario's IMU rate.
-
-    Epochs are ``t_k = k / imu_rate_hz`` for ``k = 0 .. last_epoch``, the last one
-    at or before the end of the motion; ``unsampled_tail_s`` is what is left after
-    it (non-zero when the duration is not a whole number of intervals).
+    Epochs are ``t_k = k / imu_rate_hz`` for ``k = 0 .. last_epoch``, the last one at or before the
+    end of the input; ``unsampled_tail_s`` is what is left after it (non-zero when the duration is
+    not a whole number of intervals). Subclasses set ``initial`` and give the state at t = 0
+    (:meth:`_start`) and how a block of epochs is filled (:meth:`_fill`).
     """
 
-    def __init__(self, scenario: Scenario, *, imu_rate_hz: float | None = None) -> None:
+    initial: NavState
+
+    def __init__(self, scenario: Scenario, *, imu_rate_hz: float | None, duration_s: float, input_name: str) -> None:
         rate = float(scenario.imu_rate_hz if imu_rate_hz is None else imu_rate_hz)
         if not (rate > 0.0 and math.isfinite(rate)):
             raise ValueError(f"the IMU rate must be a positive number of Hz, got {imu_rate_hz}")
         self.scenario = scenario
         self.imu_rate_hz = rate
         self.imu_interval_s = 1.0 / rate
-        intervals = scenario.profile.duration_s * rate
-        self.last_epoch = math.floor(intervals * (1.0 + EPOCH_COUNT_SLACK))
+        self.duration_s = duration_s
+        self._input_name = input_name
+        self.last_epoch = math.floor(duration_s * rate * (1.0 + EPOCH_COUNT_SLACK))
         if self.last_epoch < 1:
-            raise ValueError(f"the motion lasts {scenario.profile.duration_s} s, shorter than one IMU interval "
+            raise ValueError(f"the {input_name} lasts {duration_s} s, shorter than one IMU interval "
                              f"({self.imu_interval_s} s)")
-        tail_s = scenario.profile.duration_s - self.last_epoch / rate
-        self.unsampled_tail_s = tail_s if tail_s > EPOCH_COUNT_SLACK * scenario.profile.duration_s else 0.0
-        self._tables = scenario.profile.kernel_tables()
-        _, speed, roll, pitch, yaw, *_ = motion_at(self._tables, 0, 0.0)
-        quat = np.array(quat_from_euler(roll, pitch, yaw))
-        mat = dcm_from_euler(roll, pitch, yaw)
-        self.initial = NavState(
-            lat_rad=scenario.initial.lat_rad,
-            lon_rad=scenario.initial.lon_rad,
-            height_m=scenario.initial.height_m,
-            velocity_n=np.array([mat[0] * speed, mat[3] * speed, mat[6] * speed]),
-            quat_nb=quat,
-        )
+        tail_s = duration_s - self.last_epoch / rate
+        self.unsampled_tail_s = tail_s if tail_s > EPOCH_COUNT_SLACK * duration_s else 0.0
 
     @property
     def epoch_count(self) -> int:
@@ -263,44 +248,80 @@ class TruthStream:
         return self.last_epoch + 1
 
     def notes(self) -> list[str]:
-        """What the user should know about this run: jumps in the motion, time not sampled."""
-        notes = [f"discontinuous motion at {join.describe()}" for join in self.scenario.profile.joins]
-        if self.unsampled_tail_s > 0.0:
-            notes.append(f"the motion lasts {self.scenario.profile.duration_s} s; the last "
-                         f"{self.unsampled_tail_s:.6g} s are after the last IMU epoch and are not sampled")
-        return notes
+        """What the user should know about this run."""
+        if self.unsampled_tail_s == 0.0:
+            return []
+        return [f"the {self._input_name} lasts {self.duration_s} s; the last {self.unsampled_tail_s:.6g} s are "
+                "after the last IMU epoch and are not sampled"]
 
-    def _primed_state(self) -> np.ndarray:
-        state = make_state(self.initial)
-        _prime_state(self._tables, state, self.imu_rate_hz)
-        return state
+    @abstractmethod
+    def _start(self) -> tuple[np.ndarray, object]:
+        """The mechanization state at t = 0 and whatever else a pass over the epochs carries."""
+
+    @abstractmethod
+    def _fill(self, state: np.ndarray, carried: object, epochs: np.ndarray, lat_lon_h: np.ndarray,
+              velocity_n: np.ndarray, quat_nb: np.ndarray, dtheta_b: np.ndarray, dvel_b: np.ndarray) -> None:
+        """Advance ``state`` over ``epochs`` (consecutive), writing one row per epoch."""
 
     def mechanizer(self) -> Mechanizer:
         """A :class:`Mechanizer` in the stream's state at t = 0 (including the motion just before it):
         fed the stream's increments, it reproduces the stream's truth bit for bit."""
         mechanizer = Mechanizer(self.initial, imu_interval_s=self.imu_interval_s)
-        mechanizer.state[:] = self._primed_state()
+        mechanizer.state[:] = self._start()[0]
         return mechanizer
 
     def chunks(self, *, chunk_size: int = DEFAULT_CHUNK_SIZE) -> Iterator[TruthChunk]:
         """Epochs 1 .. last_epoch in chunks of at most ``chunk_size`` (the state at t = 0 is ``initial``)."""
         if chunk_size < 1:
             raise ValueError(f"chunk_size must be >= 1, got {chunk_size}")
-        state = self._primed_state()
-        cursor = np.zeros(1, dtype=np.int64)
+        state, carried = self._start()
         first = 1
         while first <= self.last_epoch:
-            n = min(chunk_size, self.last_epoch - first + 1)
-            time_s = np.empty(n)
+            epochs = np.arange(first, min(first + chunk_size, self.last_epoch + 1), dtype=np.int64)
+            n = epochs.shape[0]
             lat_lon_h, velocity_n, quat_nb = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 4))
             dtheta_b, dvel_b = np.empty((n, 3)), np.empty((n, 3))
-            _generate_block(self._tables, state, cursor, first, self.imu_rate_hz, time_s, lat_lon_h, velocity_n,
-                            quat_nb, dtheta_b, dvel_b)
-            yield TruthChunk(
-                epoch=np.arange(first, first + n, dtype=np.int64),
-                time_s=time_s,
-                nav=solution_from_arrays(lat_lon_h, velocity_n, quat_nb),
-                dtheta_b=dtheta_b,
-                dvel_b=dvel_b,
-            )
+            self._fill(state, carried, epochs, lat_lon_h, velocity_n, quat_nb, dtheta_b, dvel_b)
+            yield TruthChunk(epoch=epochs, time_s=epochs / self.imu_rate_hz,
+                             nav=solution_from_arrays(lat_lon_h, velocity_n, quat_nb), dtheta_b=dtheta_b,
+                             dvel_b=dvel_b)
             first += n
+
+
+class TruthStream(EpochStream):
+    """The truth of a motion-segment scenario as a stream of chunks.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        A validated scenario with motion segments.
+    imu_rate_hz : float, optional
+        Overrides the scenario's IMU rate.
+    """
+
+    def __init__(self, scenario: Scenario, *, imu_rate_hz: float | None = None) -> None:
+        super().__init__(scenario, imu_rate_hz=imu_rate_hz, duration_s=scenario.profile.duration_s,
+                         input_name="motion")
+        self._tables = scenario.profile.kernel_tables()
+        _, speed, roll, pitch, yaw, *_ = motion_at(self._tables, 0, 0.0)
+        mat = dcm_from_euler(roll, pitch, yaw)
+        self.initial = NavState(
+            lat_rad=scenario.initial.lat_rad,
+            lon_rad=scenario.initial.lon_rad,
+            height_m=scenario.initial.height_m,
+            velocity_n=np.array([mat[0] * speed, mat[3] * speed, mat[6] * speed]),
+            quat_nb=np.array(quat_from_euler(roll, pitch, yaw)),
+        )
+
+    def notes(self) -> list[str]:
+        """Jumps in the motion, and time not sampled."""
+        return [f"discontinuous motion at {join.describe()}" for join in self.scenario.profile.joins] + super().notes()
+
+    def _start(self) -> tuple[np.ndarray, np.ndarray]:
+        state = make_state(self.initial)
+        _prime_state(self._tables, state, self.imu_rate_hz)
+        return state, np.zeros(1, dtype=np.int64)  # the profile piece the pass is in
+
+    def _fill(self, state, carried, epochs, lat_lon_h, velocity_n, quat_nb, dtheta_b, dvel_b) -> None:
+        _generate_block(self._tables, state, carried, int(epochs[0]), self.imu_rate_hz, lat_lon_h, velocity_n,
+                        quat_nb, dtheta_b, dvel_b)
