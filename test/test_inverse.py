@@ -254,3 +254,10 @@ def test_shipped_trajectories_run_and_are_what_the_script_writes(tmp_path):
         stream = open_truth_stream(load_scenario(REPO / "config" / "trajectories" / f"{name}.yaml"))
         chunk = run_whole(stream)
         assert np.isfinite(chunk.dvel_b).all() and stream.notes() == []
+
+
+def test_rows_between_imu_epochs_are_not_dropped_silently(tmp_path):
+    """A 50 Hz file for a 20 Hz IMU: the notes say the rows between epochs only shape the interpolation."""
+    stream = TrajectoryTruthStream(trajectory_scenario(turning_file(tmp_path), rate_hz=20.0))
+    assert stream.interpolated
+    assert any("400 rows for 160 IMU epochs" in note for note in stream.notes())

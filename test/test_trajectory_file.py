@@ -155,3 +155,11 @@ def test_a_vehicle_at_rest_passes_the_unit_checks(tmp_path):
     rows[:, 4:7] = 0.0
     write_csv(tmp_path / "rest.csv", rows)
     assert len(read_trajectory(tmp_path / "rest.csv", TrajectoryFormat.CSV)) == 50
+
+
+def test_a_binary_file_is_refused_clearly(tmp_path):
+    """Bytes that are not UTF-8 text, past the first read buffer, give a message, not a traceback."""
+    text = HEADER + "\n" + "".join(",".join(map(repr, r)) + "\n" for r in straight_rows(400).tolist())
+    (tmp_path / "bad.csv").write_bytes(text.encode() + b"\xff\xfe\x00\x01garbage\n")
+    with pytest.raises(ScenarioError, match="not a text file"):
+        read_trajectory(tmp_path / "bad.csv", TrajectoryFormat.CSV)

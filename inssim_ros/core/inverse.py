@@ -116,6 +116,10 @@ class TrajectoryTruthStream(EpochStream):
             notes.append(f"positions and velocities in {self.data.source} disagree: the velocities, integrated, "
                          f"are up to {self.position_mismatch_m:.6g} m from the positions (at t = "
                          f"{self.position_mismatch_time_s:.6g} s); the truth follows the velocities")
+        if len(self.data) > self.epoch_count:
+            notes.append(f"{self.data.source} has {len(self.data)} rows for {self.epoch_count} IMU epochs: the IMU "
+                         "reaches the trajectory at its epochs only, the rows between them shape nothing but the "
+                         "interpolation")
         return notes + super().notes()
 
     def _start(self) -> tuple[np.ndarray, None]:

@@ -26,7 +26,7 @@ from inssim_ros.core.earth import radii_of_curvature
 from inssim_ros.core.scenario_error import ScenarioError
 
 SECONDS_PER_WEEK = 604800.0
-MIN_ROWS = 4  # the clamped spline's end slopes come from four points
+MIN_ROWS = 4  # the velocity spline's not-a-knot ends need four knots
 CSV_COLUMNS = ("t_s", "lat_deg", "lon_deg", "h_m", "vn_mps", "ve_mps", "vd_mps", "roll_deg", "pitch_deg", "yaw_deg")
 GINS_COLUMNS = ("week", "sow", "lat_deg", "lon_deg", "h_m", "vn_mps", "ve_mps", "vd_mps", "roll_deg", "pitch_deg",
                 "yaw_deg")
@@ -151,8 +151,10 @@ def _parse_numbers(source: str, path: str | Path, layout: _Layout, width: int, u
     line-by-line scan that names the first bad line."""
     try:
         values = np.loadtxt(path, delimiter=layout.separator, skiprows=layout.header_rows, comments=layout.comments,
-                            usecols=used, ndmin=2, dtype=np.float64)
+                            usecols=used, ndmin=2, dtype=np.float64, encoding="utf-8")
         return values.reshape(-1, len(used))
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(source, "", f"not a text file (UTF-8): {exc.reason} at byte {exc.start}") from None
     except ValueError:
         pass
     for number, line in lines.numbered():
