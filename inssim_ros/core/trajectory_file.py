@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from inssim_ros.core.attitude import quat_from_euler_array
+from inssim_ros.core.attitude import euler_from_quat_array, quat_from_euler_array
 from inssim_ros.core.earth import radii_of_curvature
 from inssim_ros.core.scenario_error import ScenarioError
 
@@ -244,7 +244,7 @@ def check_units(data: TrajectoryData) -> None:
     moving = horizontal_speed > _MIN_SPEED_FOR_HEADING_CHECK_MPS
     if moving.sum() >= 10:
         heading = np.arctan2(data.velocity_n[moving, 1], data.velocity_n[moving, 0])
-        yaw = _yaw_from_quat(data.quat_nb[moving])
+        yaw = euler_from_quat_array(data.quat_nb[moving])[:, 2]
         as_read = np.median(np.abs(_wrap(yaw - heading)))
         # A yaw column in radians was read as degrees: the true yaw is the value read times 57.3.
         as_radians = np.median(np.abs(_wrap(yaw * _DEGREES_PER_RADIAN - heading)))
@@ -263,11 +263,6 @@ def position_steps_ned(data: TrajectoryData) -> tuple[np.ndarray, np.ndarray, np
     dlon = _wrap(np.diff(data.lon_rad))
     return (np.diff(data.lat_rad) * (meridian + h_mid), dlon * (prime_vertical + h_mid) * np.cos(lat_mid),
             -np.diff(data.height_m))
-
-
-def _yaw_from_quat(quat: np.ndarray) -> np.ndarray:
-    q0, q1, q2, q3 = quat.T
-    return np.arctan2(2.0 * (q1 * q2 + q0 * q3), q0 * q0 + q1 * q1 - q2 * q2 - q3 * q3)
 
 
 def _wrap(angle: np.ndarray) -> np.ndarray:
