@@ -15,7 +15,7 @@ from inssim_ros.core.inverse import TrajectoryTruthStream
 from inssim_ros.core.scenario import parse_scenario
 from inssim_ros.core.sources import open_truth_stream
 from inssim_ros.core.truth import TruthStream
-from inssim_ros.outputs.csv_files import TRUTH_COLUMNS, truth_rows, write_rows
+from inssim_ros.outputs.csv_files import TRUTH_COLUMNS, initial_solution, truth_rows, write_rows
 
 
 def trajectory_scenario(path, rate_hz: float = 200.0, fmt: str = "csv"):
@@ -80,7 +80,7 @@ def test_an_hour_of_driving_fed_back_closes_to_a_millimetre(tmp_path):
     path = tmp_path / "truth.csv"
     with path.open("w") as handle:
         handle.write(",".join(TRUTH_COLUMNS) + "\n")
-        write_rows(handle, truth_rows(np.zeros(1), _initial_as_solution(original)))
+        write_rows(handle, truth_rows(np.zeros(1), initial_solution(original.initial)))
         for chunk in original.chunks(chunk_size=50_000):
             write_rows(handle, truth_rows(chunk.time_s, chunk.nav))
     again = TrajectoryTruthStream(trajectory_scenario(path))
@@ -93,12 +93,6 @@ def test_an_hour_of_driving_fed_back_closes_to_a_millimetre(tmp_path):
         attitude = np.degrees(attitude_difference_rad(a.nav.quat_nb, b.nav.quat_nb))
         worst = np.maximum(worst, [position.max(), velocity.max(), attitude.max()])
     assert worst[0] <= 1e-3 and worst[1] <= 1e-6 and worst[2] <= 1e-7, worst
-
-
-def _initial_as_solution(stream):
-    from inssim_ros.outputs.csv_files import initial_solution
-
-    return initial_solution(stream.initial)
 
 
 # A closed-form path for the interpolation test: east at V, weaving north A sin(W t), climbing B (1 - cos(W2 t)).
