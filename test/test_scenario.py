@@ -153,7 +153,7 @@ BAD_SCENARIOS = [
      "strictly between -90 and 90"),
     (GOOD_INITIAL.replace("rate_hz: 200", "rate_hz: fast") + "motion:\n  - [1, 6, 0, 0]\n", "imu.rate_hz",
      "expected a number"),
-    (GOOD_INITIAL + "motion:\n  - [1, 6, 0, 0]\ngnss: {rate_hz: 1}\n", "gnss", "unknown key"),
+    (GOOD_INITIAL + "motion:\n  - [1, 6, 0, 0]\ncamera: {rate_hz: 1}\n", "camera", "unknown key"),
     (GOOD_INITIAL + "motion:\n  - {uniform: {duration_s: 1}, turn: {duration_s: 1, angle_deg: 3}}\n", "motion[0]",
      "exactly one name, got 2"),
     (GOOD_INITIAL + "motion:\n  - [1, 6, 0, 0]\ntrajectory: {file: t.csv}\n", "trajectory",

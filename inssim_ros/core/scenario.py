@@ -7,7 +7,7 @@ Every segment is either a thesis row ``[type, duration_s, p3, p4]``
 (:data:`THESIS_ROWS`) or a named form ``{name: {duration_s: ..., key: ...}}``
 (:data:`SEGMENT_FORMS`); a thesis row is translated to its named form and
 parsed by the same code. Every key that carries a unit says it in its suffix
-(:data:`UNIT_SUFFIXES`).
+(:data:`inssim_ros.core.fields.UNIT_SUFFIXES`).
 
 Any problem raises :class:`ScenarioError`, naming the file and the field.
 """
@@ -16,13 +16,17 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 import yaml
 
 from inssim_ros.core.earth import normal_gravity
+from inssim_ros.core.fields import Fields, describe, number
+from inssim_ros.core.gnss import GnssModel
+from inssim_ros.core.imu_errors import ImuErrorModel, Sensor, VibrationMode
+from inssim_ros.core.oscillation import Oscillation
 from inssim_ros.core.profiles import (
     Ballistic,
     ChangeTo,
@@ -39,27 +43,8 @@ from inssim_ros.core.profiles import (
     build_profile_table,
 )
 from inssim_ros.core.scenario_error import ScenarioError
+from inssim_ros.core.sensor_config import parse_gnss, parse_imu, parse_seed
 from inssim_ros.core.trajectory_file import TrajectoryData, TrajectoryFormat, read_trajectory
-
-# Unit suffix of a configuration key -> factor to SI.
-UNIT_SUFFIXES: dict[str, float] = {
-    "_deg": math.pi / 180.0,
-    "_dps": math.pi / 180.0,
-    "_s": 1.0,
-    "_m": 1.0,
-    "_mps": 1.0,
-    "_mps2": 1.0,
-    "_hz": 1.0,
-}
-
-
-def _si_factor(key: str) -> float:
-    """SI factor of a key from its unit suffix; unitless keys (``ramp_fraction``) give 1."""
-    for suffix in sorted(UNIT_SUFFIXES, key=len, reverse=True):
-        if key.endswith(suffix):
-            return UNIT_SUFFIXES[suffix]
-    return 1.0
-
 
 DEFAULT_RAMP_FRACTION = 0.25
 RAMP_FRACTION_KEY = "ramp_fraction"
@@ -145,9 +130,22 @@ INITIAL_KEYS = ("lat_deg", "lon_deg", "h_m", "speed_mps", "roll_deg", "pitch_deg
 # The two kinds of scenario: motion segments from an initial state, or a trajectory file.
 MOTION_KEYS = ("initial", "motion")
 TRAJECTORY_KEY = "trajectory"
-TOP_LEVEL_OPTIONAL = ("name", "description")
-MOTION_OPTIONAL = (RAMP_FRACTION_KEY,)
-IMU_KEYS = ("rate_hz",)
+TOP_LEVEL_OPTIONAL = ("name", "description", "seed", "gnss")
+SWAY_KEY = "sway"
+MOTION_OPTIONAL = (RAMP_FRACTION_KEY, SWAY_KEY)
+DEFAULT_SEED = 0
+# sway: {roll|pitch|yaw: {amplitude_deg, period_s, phase_deg?}, heave: {amplitude_m, period_s, phase_deg?}}
+SWAY_AXES: dict[str, tuple[Oscillation, str]] = {
+    "roll": (Oscillation.ROLL, "amplitude_deg"),
+    "pitch": (Oscillation.PITCH, "amplitude_deg"),
+    "yaw": (Oscillation.YAW, "amplitude_deg"),
+    "heave": (Oscillation.HEAVE, "amplitude_m"),
+}
+# Kinematic vibration: the sensor axis a sinusoid is given on -> what it moves (None: cannot be motion).
+KINEMATIC_TARGETS: dict[Sensor, tuple[Oscillation | None, ...]] = {
+    Sensor.GYRO: (Oscillation.ROLL, Oscillation.PITCH, Oscillation.YAW),
+    Sensor.ACCEL: (Oscillation.SURGE, None, Oscillation.HEAVE),
+}
 TRAJECTORY_KEYS = ("file",)
 TRAJECTORY_OPTIONAL = ("format",)
 
@@ -177,6 +175,11 @@ class Scenario:
     segments: tuple[Segment, ...] = ()
     profile: ProfileTable | None = field(default=None, repr=False)
     trajectory: TrajectoryData | None = field(default=None, repr=False)
+    imu_errors: ImuErrorModel = field(default_factory=ImuErrorModel)
+    gnss: GnssModel | None = None
+    seed: int = DEFAULT_SEED
+    # Kinematic oscillations (sway, kinematic vibration): rows (target, amplitude, omega_radps, phase_rad).
+    oscillations: tuple[tuple[float, float, float, float], ...] = ()
 
 
 # ----------------------------------------------------------------------------- YAML
@@ -222,47 +225,8 @@ def parse_scenario_text(text: str, *, source: str = "<scenario>") -> Scenario:
 
 
 # ----------------------------------------------------------------------------- validation
-class _Fields:
-    """Typed access to a mapping with errors that name the field."""
-
-    def __init__(self, source: str, path: str, data: Any) -> None:
-        if not isinstance(data, Mapping):
-            raise ScenarioError(source, path, f"expected a mapping, got {_describe(data)}")
-        self.source, self.path, self.data = source, path, data
-
-    def sub(self, key: str) -> str:
-        return f"{self.path}.{key}" if self.path else key
-
-    def check_keys(self, required: tuple[str, ...], optional: tuple[str, ...] = ()) -> None:
-        for key in self.data:
-            if key not in required and key not in optional:
-                accepted = ", ".join(required + optional) or "none"
-                raise ScenarioError(self.source, self.sub(str(key)), f"unknown key (accepted: {accepted})")
-        for key in required:
-            if key not in self.data:
-                raise ScenarioError(self.source, self.sub(key), "missing")
-
-    def number(self, key: str, *, positive: bool = False) -> float:
-        """The value of ``key`` in SI units (by its suffix)."""
-        return _number(self.source, self.sub(key), self.data[key], positive=positive) * _si_factor(key)
-
-
-def _describe(value: Any) -> str:
-    return "nothing" if value is None else f"{type(value).__name__} {value!r}"
-
-
-def _number(source: str, path: str, value: Any, *, positive: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise ScenarioError(source, path, f"expected a number, got {_describe(value)}")
-    if not math.isfinite(value):
-        raise ScenarioError(source, path, f"expected a finite number, got {value}")
-    if positive and not value > 0:
-        raise ScenarioError(source, path, f"must be > 0, got {value}")
-    return float(value)
-
-
 def _ramp_fraction(source: str, path: str, value: Any) -> float:
-    ramp = _number(source, path, value)
+    ramp = number(source, path, value)
     if not 0.0 < ramp <= 0.5:
         raise ScenarioError(source, path, f"must be in (0, 0.5] (ramp time / segment duration), got {ramp}")
     return ramp
@@ -270,7 +234,7 @@ def _ramp_fraction(source: str, path: str, value: Any) -> float:
 
 def parse_scenario(data: Any, *, source: str = "<scenario>") -> Scenario:
     """Validate a scenario given as parsed YAML (a mapping); file paths in it are relative to ``source``."""
-    top = _Fields(source, "", data)
+    top = Fields(source, "", data)
     by_file = TRAJECTORY_KEY in data
     if by_file and any(key in data for key in MOTION_KEYS):
         raise ScenarioError(source, TRAJECTORY_KEY, "a scenario has either a trajectory file or initial + motion, "
@@ -281,19 +245,29 @@ def parse_scenario(data: Any, *, source: str = "<scenario>") -> Scenario:
         top.check_keys(("imu", *MOTION_KEYS), TOP_LEVEL_OPTIONAL + MOTION_OPTIONAL)
     name = data.get("name", Path(source).stem)
     if not isinstance(name, str):
-        raise ScenarioError(source, "name", f"expected a string, got {_describe(name)}")
-    imu = _Fields(source, "imu", data["imu"])
-    imu.check_keys(IMU_KEYS)
-    imu_rate_hz = imu.number("rate_hz", positive=True)
+        raise ScenarioError(source, "name", f"expected a string, got {describe(name)}")
+    imu_rate_hz, imu_errors = parse_imu(source, data["imu"])
+    sensors = {"imu_errors": imu_errors, "seed": parse_seed(source, data.get("seed", DEFAULT_SEED)),
+               "gnss": parse_gnss(source, data["gnss"]) if "gnss" in data else None}
+    oscillations = _kinematic_vibration(source, imu_errors)
     if by_file:
-        trajectory = _parse_trajectory(_Fields(source, TRAJECTORY_KEY, data[TRAJECTORY_KEY]))
-        return Scenario(source=source, name=name, imu_rate_hz=imu_rate_hz, trajectory=trajectory)
+        if oscillations:
+            raise ScenarioError(source, "imu.vibration_mode", "kinematic vibration needs motion segments; a "
+                                "trajectory file already is the motion (use vibration_mode: sensor)")
+        trajectory = _parse_trajectory(Fields(source, TRAJECTORY_KEY, data[TRAJECTORY_KEY]))
+        return Scenario(source=source, name=name, imu_rate_hz=imu_rate_hz, trajectory=trajectory, **sensors)
+    if SWAY_KEY in data:
+        oscillations += _parse_sway(Fields(source, SWAY_KEY, data[SWAY_KEY]))
+    if oscillations:
+        imu_errors = replace(imu_errors, gyro=replace(imu_errors.gyro, vibration=()),
+                             accel=replace(imu_errors.accel, vibration=()))
+        sensors["imu_errors"] = imu_errors
 
     ramp = _ramp_fraction(source, RAMP_FRACTION_KEY, data.get(RAMP_FRACTION_KEY, DEFAULT_RAMP_FRACTION))
-    initial = _parse_initial(_Fields(source, "initial", data["initial"]))
+    initial = _parse_initial(Fields(source, "initial", data["initial"]))
     motion = data["motion"]
     if not isinstance(motion, list) or not motion:
-        raise ScenarioError(source, "motion", f"expected a non-empty list of segments, got {_describe(motion)}")
+        raise ScenarioError(source, "motion", f"expected a non-empty list of segments, got {describe(motion)}")
     segments = _parse_motion(source, "motion", motion, ramp)
     try:
         profile = build_profile_table(
@@ -307,15 +281,52 @@ def parse_scenario(data: Any, *, source: str = "<scenario>") -> Scenario:
     except ProfileError as exc:
         raise ScenarioError(source, exc.label, exc.message) from None
     return Scenario(source=source, name=name, imu_rate_hz=imu_rate_hz, initial=initial, segments=tuple(segments),
-                    profile=profile)
+                    profile=profile, oscillations=oscillations, **sensors)
 
 
-def _parse_trajectory(fields: _Fields) -> TrajectoryData:
+def _parse_sway(fields: Fields) -> tuple[tuple[float, float, float, float], ...]:
+    """``sway``: roll/pitch/yaw angle and heave oscillations, part of the motion."""
+    fields.check_keys((), tuple(SWAY_AXES))
+    rows = []
+    for axis, (target, amplitude_key) in SWAY_AXES.items():
+        if axis not in fields.data:
+            continue
+        entry = Fields(fields.source, fields.sub(axis), fields.data[axis])
+        entry.check_keys((amplitude_key, "period_s"), ("phase_deg",))
+        omega = 2.0 * math.pi / entry.number("period_s", positive=True)
+        phase = entry.number("phase_deg") if "phase_deg" in entry.data else 0.0
+        rows.append((float(target), entry.number(amplitude_key), omega, phase))
+    return tuple(rows)
+
+
+def _kinematic_vibration(source: str, imu_errors: ImuErrorModel) -> tuple[tuple[float, float, float, float], ...]:
+    """In ``kinematic`` mode, the vibration sinusoids as motion: a rate ``R sin(w t + p)`` is the angle
+    ``(R / w) sin(w t + p - pi/2)``; an acceleration ``a sin(w t + p)`` along x is the speed
+    ``(a / w) sin(w t + p - pi/2)``, along z the heave ``(a / w^2) sin(w t + p + pi)``."""
+    if imu_errors.vibration_mode is not VibrationMode.KINEMATIC:
+        return ()
+    rows = []
+    for sensor in Sensor:
+        for index, vibration in enumerate(imu_errors.sensor(sensor).vibration):
+            target = KINEMATIC_TARGETS[sensor][vibration.axis]
+            if target is None:
+                raise ScenarioError(source, f"imu.{sensor.value}.vibration[{index}].axis", "the vehicle model has "
+                                    "no side-slip, so a lateral (y) acceleration cannot be motion; use "
+                                    "vibration_mode: sensor for it")
+            omega = 2.0 * math.pi * vibration.frequency_hz
+            if target is Oscillation.HEAVE:
+                rows.append((float(target), vibration.amplitude / omega**2, omega, vibration.phase_rad + math.pi))
+            else:
+                rows.append((float(target), vibration.amplitude / omega, omega, vibration.phase_rad - 0.5 * math.pi))
+    return tuple(rows)
+
+
+def _parse_trajectory(fields: Fields) -> TrajectoryData:
     """``trajectory: {file, format}``: read the file (relative to the scenario's directory)."""
     fields.check_keys(TRAJECTORY_KEYS, TRAJECTORY_OPTIONAL)
     file = fields.data["file"]
     if not isinstance(file, str) or not file:
-        raise ScenarioError(fields.source, fields.sub("file"), f"expected a file path, got {_describe(file)}")
+        raise ScenarioError(fields.source, fields.sub("file"), f"expected a file path, got {describe(file)}")
     format_name = fields.data.get("format", TrajectoryFormat.CSV.value)
     accepted = [f.value for f in TrajectoryFormat]
     if format_name not in accepted:
@@ -325,7 +336,7 @@ def _parse_trajectory(fields: _Fields) -> TrajectoryData:
     return read_trajectory(path, TrajectoryFormat(format_name))
 
 
-def _parse_initial(fields: _Fields) -> InitialConditions:
+def _parse_initial(fields: Fields) -> InitialConditions:
     fields.check_keys(INITIAL_KEYS)
     values = {key: fields.number(key) for key in INITIAL_KEYS}
     # Open intervals: NED and ZYX Euler angles are singular at the poles and at pitch +-90 deg.
@@ -351,14 +362,14 @@ def _parse_motion(source: str, path: str, entries: list, ramp: float, label_suff
             segments.extend(_parse_named(source, entry_path, entry, ramp, label_suffix))
         else:
             raise ScenarioError(source, entry_path, "expected a thesis row [type, duration_s, p3, p4] or a named "
-                                f"segment {{name: {{...}}}}, got {_describe(entry)}")
+                                f"segment {{name: {{...}}}}, got {describe(entry)}")
     return segments
 
 
 def _parse_thesis_row(source: str, path: str, row: list, ramp: float, label_suffix: str) -> Segment:
     if len(row) != 4:
         raise ScenarioError(source, path, f"a thesis row has 4 entries [type, duration_s, p3, p4], got {len(row)}")
-    values = [_number(source, f"{path}[{i}]", v) for i, v in enumerate(row)]
+    values = [number(source, f"{path}[{i}]", v) for i, v in enumerate(row)]
     segment_type = values[0]
     if segment_type not in THESIS_ROWS or not float(segment_type).is_integer():
         accepted = ", ".join(str(t) for t in THESIS_ROWS)
@@ -406,7 +417,7 @@ def _build_segment(source: str, path: str, name: Any, params: Any, ramp: float, 
         accepted = ", ".join([*SEGMENT_FORMS, COMBINED_FORM, REPEAT_FORM])
         raise ScenarioError(source, path, f"unknown segment name {name!r} (accepted: {accepted})")
     form = SEGMENT_FORMS[name]
-    fields = _Fields(source, path, {} if params is None and not form.keys and not duration_given else params)
+    fields = Fields(source, path, {} if params is None and not form.keys and not duration_given else params)
     optional = (RAMP_FRACTION_KEY,) if form.ramped else ()
     required = ((DURATION_KEY,) if duration_given else ()) + form.keys
     fields.check_keys(required, optional)
@@ -421,13 +432,13 @@ def _build_segment(source: str, path: str, name: Any, params: Any, ramp: float, 
 
 
 def _parse_combined(source: str, path: str, params: Any, ramp: float, label: str) -> Segment:
-    fields = _Fields(source, path, params)
+    fields = Fields(source, path, params)
     fields.check_keys((DURATION_KEY, "parts"))
     duration_s = fields.number(DURATION_KEY, positive=True)
     parts = fields.data["parts"]
     parts_path = fields.sub("parts")
     if not isinstance(parts, list) or not parts:
-        raise ScenarioError(source, parts_path, f"expected a non-empty list of named segments, got {_describe(parts)}")
+        raise ScenarioError(source, parts_path, f"expected a non-empty list of named segments, got {describe(parts)}")
     shapes: dict[Channel, Shape] = {}
     for index, part in enumerate(parts):
         part_path = f"{parts_path}[{index}]"
@@ -448,15 +459,15 @@ def _parse_combined(source: str, path: str, params: Any, ramp: float, label: str
 
 
 def _parse_repeat(source: str, path: str, params: Any, ramp: float, label_suffix: str) -> list[Segment]:
-    fields = _Fields(source, path, params)
+    fields = Fields(source, path, params)
     fields.check_keys(("count", "motion"))
     count = fields.data["count"]
     if isinstance(count, bool) or not isinstance(count, int) or count < 1:
-        raise ScenarioError(source, fields.sub("count"), f"expected a whole number >= 1, got {_describe(count)}")
+        raise ScenarioError(source, fields.sub("count"), f"expected a whole number >= 1, got {describe(count)}")
     motion = fields.data["motion"]
     if not isinstance(motion, list) or not motion:
         raise ScenarioError(source, fields.sub("motion"), f"expected a non-empty list of segments, got "
-                            f"{_describe(motion)}")
+                            f"{describe(motion)}")
     segments = []
     for repetition in range(count):
         suffix = f"{label_suffix} [pass {repetition + 1} of {count}]"

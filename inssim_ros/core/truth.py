@@ -56,6 +56,7 @@ from inssim_ros.core.mechanization import (
     solution_from_arrays,
     store_state,
 )
+from inssim_ros.core.oscillation import Oscillation
 from inssim_ros.core.profiles import motion_at
 from inssim_ros.core.scenario import Scenario
 
@@ -88,13 +89,56 @@ class TruthChunk:
         return self.epoch.shape[0]
 
 
+OSCILLATION_COLUMNS = 4  # target, amplitude (rad, m/s or m), omega (rad/s), phase (rad)
+# Panel length times the fastest oscillation's angular frequency: the 3-point rule's relative error on a
+# sinusoid is then (h w)^6 / 2016000 < 1e-14.
+MAX_PANEL_PHASE_RAD = 0.05
+_HEAVE = int(Oscillation.HEAVE)
+_ROLL = int(Oscillation.ROLL)
+_PITCH = int(Oscillation.PITCH)
+_SURGE = int(Oscillation.SURGE)
+
+
+@jit
+def motion_with_oscillations(tables, piece, t):
+    """:func:`motion_at` plus the kinematic oscillations (``tables[5]``), and the heave velocity and
+    acceleration (n-frame down): ``(accel, speed, roll, pitch, yaw, roll_rate, pitch_rate, yaw_rate,
+    heave_velocity, heave_accel)``."""
+    accel, speed, roll, pitch, yaw, roll_rate, pitch_rate, yaw_rate = motion_at(tables, piece, t)
+    heave_velocity = 0.0
+    heave_accel = 0.0
+    rows = tables[5]
+    for row in range(rows.shape[0]):
+        target = int(rows[row, 0])
+        amplitude, omega, phase = rows[row, 1], rows[row, 2], rows[row, 3]
+        value = amplitude * math.sin(omega * t + phase)
+        rate = amplitude * omega * math.cos(omega * t + phase)
+        if target == _HEAVE:
+            heave_velocity += rate
+            heave_accel -= omega * omega * value
+        elif target == _SURGE:
+            speed += value
+            accel += rate
+        elif target == _ROLL:
+            roll += value
+            roll_rate += rate
+        elif target == _PITCH:
+            pitch += value
+            pitch_rate += rate
+        else:
+            yaw += value
+            yaw_rate += rate
+    return accel, speed, roll, pitch, yaw, roll_rate, pitch_rate, yaw_rate, heave_velocity, heave_accel
+
+
 @jit
 def _rates_at(tables, piece, t, t_ref, sin_lat_ref, cos_lat_ref, height_ref, velocity_ref, meridian_ref):
     """True ``(w_ib^b, f^b, v^n)`` at time ``t``; position advanced from the reference epoch ``t_ref``."""
-    accel, speed, roll, pitch, yaw, roll_rate, pitch_rate, yaw_rate = motion_at(tables, piece, t)
+    (accel, speed, roll, pitch, yaw, roll_rate, pitch_rate, yaw_rate, heave_velocity,
+     heave_accel) = motion_with_oscillations(tables, piece, t)
     mat_nb, w_nb_b = dcm_and_body_rate_from_euler(roll, pitch, yaw, roll_rate, pitch_rate, yaw_rate)
     accel_b = (accel, w_nb_b[2] * speed, -w_nb_b[1] * speed)  # [a_x, 0, 0] + w_nb^b x [v, 0, 0]
-    velocity_n = (mat_nb[0] * speed, mat_nb[3] * speed, mat_nb[6] * speed)
+    velocity_n = (mat_nb[0] * speed, mat_nb[3] * speed, mat_nb[6] * speed + heave_velocity)
 
     # Position at t by the trapezoid rule from t_ref (its error is far below what it feeds: g, w_ie, w_en).
     elapsed = t - t_ref
@@ -110,8 +154,26 @@ def _rates_at(tables, piece, t, t_ref, sin_lat_ref, cos_lat_ref, height_ref, vel
     w_ib_b = add(w_nb_b, dcm_transpose_rotate(mat_nb, add(w_ie, w_en)))
     coriolis = cross((2.0 * w_ie[0] + w_en[0], 2.0 * w_ie[1] + w_en[1], 2.0 * w_ie[2] + w_en[2]), velocity_n)
     gravity = normal_gravity(sin_lat, height)
-    f_b = add(accel_b, dcm_transpose_rotate(mat_nb, (coriolis[0], coriolis[1], coriolis[2] - gravity)))
+    # f = C_b^n^T (dv^n/dt - g + coriolis); dv^n/dt = C_b^n a^b + [0, 0, heave_accel].
+    f_b = add(accel_b, dcm_transpose_rotate(mat_nb, (coriolis[0], coriolis[1], coriolis[2] + heave_accel - gravity)))
     return w_ib_b, f_b, velocity_n
+
+
+@jit
+def _angular_rates(tables, pieces, times, lat, height, velocity_n, out):
+    """Exact ``w_ib^b`` at ``times`` (in table pieces ``pieces``) at the given positions and velocities."""
+    for row in range(times.shape[0]):
+        (_, _, roll, pitch, yaw, roll_rate, pitch_rate, yaw_rate, _, _) = motion_with_oscillations(
+            tables, pieces[row], times[row])
+        mat_nb, w_nb_b = dcm_and_body_rate_from_euler(roll, pitch, yaw, roll_rate, pitch_rate, yaw_rate)
+        sin_lat, cos_lat = math.sin(lat[row]), math.cos(lat[row])
+        meridian, prime_vertical = radii_of_curvature(sin_lat)
+        velocity = (velocity_n[row, 0], velocity_n[row, 1], velocity_n[row, 2])
+        w_in = add(earth_rate_n(sin_lat, cos_lat),
+                   transport_rate_n(velocity, sin_lat, cos_lat, meridian, prime_vertical, height[row]))
+        w_ib_b = add(w_nb_b, dcm_transpose_rotate(mat_nb, w_in))
+        for i in range(3):
+            out[row, i] = w_ib_b[i]
 
 
 @jit
@@ -133,11 +195,13 @@ def _gauss_panel(tables, piece, mid, half, t_ref, sin_lat_ref, cos_lat_ref, heig
 def _integrate_smooth(tables, piece, t_start, length, t_ref, sin_lat_ref, cos_lat_ref, height_ref, velocity_ref,
                       meridian_ref):
     """Integrals of ``w_ib^b`` and ``f^b`` over ``[t_start, t_start + length]`` inside one piece, in equal
-    Gauss-Legendre panels no longer than ``MAX_QUADRATURE_PANEL_S``."""
-    if length <= MAX_QUADRATURE_PANEL_S:
+    Gauss-Legendre panels no longer than ``tables[6][0]`` (:data:`MAX_QUADRATURE_PANEL_S`, shorter with fast
+    kinematic oscillations)."""
+    max_panel = tables[6][0]
+    if length <= max_panel:
         return _gauss_panel(tables, piece, t_start + 0.5 * length, 0.5 * length, t_ref, sin_lat_ref, cos_lat_ref,
                             height_ref, velocity_ref, meridian_ref)
-    panels = math.ceil(length / MAX_QUADRATURE_PANEL_S)
+    panels = math.ceil(length / max_panel)
     half = 0.5 * length / panels
     dtheta = (0.0, 0.0, 0.0)
     dvel = (0.0, 0.0, 0.0)
@@ -263,6 +327,12 @@ class EpochStream(ABC):
               velocity_n: np.ndarray, quat_nb: np.ndarray, dtheta_b: np.ndarray, dvel_b: np.ndarray) -> None:
         """Advance ``state`` over ``epochs`` (consecutive), writing one row per epoch."""
 
+    def angular_rate_b(self, epochs: np.ndarray, nav: NavSolution, dtheta_b: np.ndarray) -> np.ndarray:
+        """``w_ib^b`` ``(n, 3)`` at ``epochs`` (truth ``nav``, increments ``dtheta_b`` of the intervals ending
+        there). Here the mean rate of the interval ending at each epoch, off by ``|dw/dt| dt / 2``; streams
+        that know the motion in closed form give it exactly."""
+        return dtheta_b * self.imu_rate_hz
+
     def mechanizer(self) -> Mechanizer:
         """A :class:`Mechanizer` in the stream's state at t = 0 (including the motion just before it):
         fed the stream's increments, it reproduces the stream's truth bit for bit."""
@@ -302,16 +372,29 @@ class TruthStream(EpochStream):
     def __init__(self, scenario: Scenario, *, imu_rate_hz: float | None = None) -> None:
         super().__init__(scenario, imu_rate_hz=imu_rate_hz, duration_s=scenario.profile.duration_s,
                          input_name="motion")
-        self._tables = scenario.profile.kernel_tables()
-        _, speed, roll, pitch, yaw, *_ = motion_at(self._tables, 0, 0.0)
+        oscillations = np.array(scenario.oscillations, dtype=np.float64).reshape(-1, OSCILLATION_COLUMNS)
+        fastest = float(np.max(np.abs(oscillations[:, 2]), initial=0.0))
+        max_panel = MAX_QUADRATURE_PANEL_S if fastest == 0.0 else min(MAX_QUADRATURE_PANEL_S,
+                                                                       MAX_PANEL_PHASE_RAD / fastest)
+        self._tables = (*scenario.profile.kernel_tables(), oscillations, np.array([max_panel]))
+        _, speed, roll, pitch, yaw, _, _, _, heave_velocity, _ = motion_with_oscillations(self._tables, 0, 0.0)
         mat = dcm_from_euler(roll, pitch, yaw)
         self.initial = NavState(
             lat_rad=scenario.initial.lat_rad,
             lon_rad=scenario.initial.lon_rad,
             height_m=scenario.initial.height_m,
-            velocity_n=np.array([mat[0] * speed, mat[3] * speed, mat[6] * speed]),
+            velocity_n=np.array([mat[0] * speed, mat[3] * speed, mat[6] * speed + heave_velocity]),
             quat_nb=np.array(quat_from_euler(roll, pitch, yaw)),
         )
+
+    def angular_rate_b(self, epochs: np.ndarray, nav: NavSolution, dtheta_b: np.ndarray) -> np.ndarray:
+        """Exact ``w_ib^b`` ``(n, 3)`` at ``epochs`` from the motion and the truth ``nav`` there."""
+        times = epochs / self.imu_rate_hz
+        pieces = np.searchsorted(self._tables[0], times, side="right") - 1
+        out = np.empty((times.shape[0], 3))
+        _angular_rates(self._tables, pieces.astype(np.int64), times, nav.lat_rad, nav.height_m,
+                       np.ascontiguousarray(nav.velocity_n), out)
+        return out
 
     def notes(self) -> list[str]:
         """Jumps in the motion, and time not sampled."""

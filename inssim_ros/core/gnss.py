@@ -1,0 +1,271 @@
+"""GNSS receiver output: the antenna's position and velocity with errors (SPEC section 6; thesis 3.4).
+
+At every GNSS epoch (every ``imu_rate_hz / rate_hz``-th IMU epoch, from ``t = 1 / rate_hz``):
+
+- antenna position exactly through ECEF: ``r_ant^e = r^e + C_n^e C_b^n l^b``;
+- antenna velocity (Earth-referenced, NED axes of the IMU point):
+  ``v_ant = v^n + C_b^n (w_ib^b x l^b) - w_ie^n x (C_b^n l^b)`` (the ``w_ie^n`` form of the SPEC);
+- errors per N/E/D axis: white noise plus an optional Gauss-Markov term advanced at the GNSS rate,
+  position errors applied as small NED offsets (``dlat = dN/(M+h)``, ``dlon = dE/((N+h) cos lat)``,
+  ``dh = -dD``);
+- outages (listed intervals and/or a periodic pattern): the epoch reports no fix (NaN values,
+  status ``NO_FIX``) or is left out, as configured; the error processes keep running through them;
+- latency: the fix output at ``t`` is the antenna state at ``t - latency_s`` (a receiver whose
+  solution arrives late and is stamped on arrival).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from enum import Enum, IntEnum
+
+import numpy as np
+
+from inssim_ros.core.attitude import dcm_from_quat_array
+from inssim_ros.core.earth import (
+    EARTH_RATE_RADPS,
+    ecef_to_geodetic,
+    geodetic_to_ecef,
+    radii_of_curvature,
+)
+from inssim_ros.core.imu_errors import GaussMarkov, NoiseSource, noise_generator
+from inssim_ros.core.mechanization import NavSolution
+
+_NAV_FIELDS = ("lat_rad", "lon_rad", "height_m", "velocity_n", "quat_nb")
+
+
+class FixStatus(IntEnum):
+    """Fix status per epoch; the values are ``sensor_msgs/NavSatStatus``'s."""
+
+    NO_FIX = -1
+    FIX = 0
+    SBAS_FIX = 1
+    GBAS_FIX = 2
+
+
+class GnssGrade(Enum):
+    """Receiver classes of the thesis (section 3.4)."""
+
+    HIGH = "high"
+    MID = "mid"
+    LOW = "low"
+
+
+@dataclass(frozen=True)
+class GradeFigures:
+    """White-noise 1-sigma per N/E/D axis and the fix status a receiver of that class reports."""
+
+    position_sigma_m: float
+    velocity_sigma_mps: float
+    status: FixStatus
+
+
+# Thesis section 3.4: position 0.03 / 0.3 / 3 m, velocity 0.05 / 0.5 / 5 m/s (RTK, differential, single point).
+GNSS_GRADES: dict[GnssGrade, GradeFigures] = {
+    GnssGrade.HIGH: GradeFigures(0.03, 0.05, FixStatus.GBAS_FIX),
+    GnssGrade.MID: GradeFigures(0.3, 0.5, FixStatus.SBAS_FIX),
+    GnssGrade.LOW: GradeFigures(3.0, 5.0, FixStatus.FIX),
+}
+
+
+class OutageOutput(Enum):
+    """What an epoch inside an outage produces."""
+
+    NO_FIX = "no_fix"  # a row / message with status NO_FIX and NaN values
+    SILENT = "silent"  # nothing
+
+
+@dataclass(frozen=True)
+class OutagePattern:
+    """``duration_s`` of outage every ``period_s``, the first starting at ``first_start_s``."""
+
+    period_s: float
+    duration_s: float
+    first_start_s: float = 0.0
+
+    def contains(self, time_s: np.ndarray) -> np.ndarray:
+        """Whether each time is inside an outage of the pattern (start included, end excluded)."""
+        since = time_s - self.first_start_s
+        return (since >= 0.0) & (np.mod(since, self.period_s) < self.duration_s)
+
+
+@dataclass(frozen=True)
+class GnssModel:
+    """A receiver: rate, lever arm ``l^b`` (FRD, m), errors per N/E/D axis, outages, latency."""
+
+    grade: str = "mid"
+    rate_hz: float = 1.0
+    lever_arm_b_m: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    position_sigma_m: np.ndarray = field(default_factory=lambda: np.full(3, 0.3))
+    velocity_sigma_mps: np.ndarray = field(default_factory=lambda: np.full(3, 0.5))
+    position_gm: GaussMarkov = field(default_factory=GaussMarkov)
+    velocity_gm: GaussMarkov = field(default_factory=GaussMarkov)
+    outages_s: tuple[tuple[float, float], ...] = ()
+    outage_pattern: OutagePattern | None = None
+    outage_output: OutageOutput = OutageOutput.NO_FIX
+    latency_s: float = 0.0
+    status: FixStatus = FixStatus.SBAS_FIX
+
+    @property
+    def position_std_m(self) -> np.ndarray:
+        """The reported 1-sigma per N/E/D axis: white and Gauss-Markov together."""
+        return np.sqrt(self.position_sigma_m**2 + self.position_gm.sigma**2)
+
+    @property
+    def velocity_std_mps(self) -> np.ndarray:
+        """The reported velocity 1-sigma per N/E/D axis."""
+        return np.sqrt(self.velocity_sigma_mps**2 + self.velocity_gm.sigma**2)
+
+    def in_outage(self, time_s: np.ndarray) -> np.ndarray:
+        """Whether each time falls in an outage (intervals: start included, end excluded)."""
+        inside = np.zeros(time_s.shape, dtype=bool)
+        for start, end in self.outages_s:
+            inside |= (time_s >= start) & (time_s < end)
+        if self.outage_pattern is not None:
+            inside |= self.outage_pattern.contains(time_s)
+        return inside
+
+
+@dataclass(frozen=True)
+class GnssChunk:
+    """GNSS epochs ``(m,)``: output time, antenna position (rad, m), NED velocity, 1-sigma, status."""
+
+    epoch: np.ndarray
+    time_s: np.ndarray
+    lat_rad: np.ndarray
+    lon_rad: np.ndarray
+    height_m: np.ndarray
+    velocity_n: np.ndarray
+    position_std_m: np.ndarray
+    velocity_std_mps: np.ndarray
+    status: np.ndarray
+
+    def __len__(self) -> int:
+        return self.epoch.shape[0]
+
+
+def antenna_position(nav: NavSolution, mat_nb: np.ndarray, lever_arm_b: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Geodetic antenna position ``r^e + C_n^e C_b^n l^b``, exactly through ECEF."""
+    lever_n = mat_nb @ lever_arm_b
+    sin_lat, cos_lat = np.sin(nav.lat_rad), np.cos(nav.lat_rad)
+    sin_lon, cos_lon = np.sin(nav.lon_rad), np.cos(nav.lon_rad)
+    north, east, down = lever_n[:, 0], lever_n[:, 1], lever_n[:, 2]
+    # C_n^e [N, E, D]: the NED axes expressed in ECEF.
+    offset_e = np.column_stack([
+        -sin_lat * cos_lon * north - sin_lon * east - cos_lat * cos_lon * down,
+        -sin_lat * sin_lon * north + cos_lon * east - cos_lat * sin_lon * down,
+        cos_lat * north - sin_lat * down,
+    ])
+    return ecef_to_geodetic(geodetic_to_ecef(nav.lat_rad, nav.lon_rad, nav.height_m) + offset_e)
+
+
+def antenna_velocity(nav: NavSolution, mat_nb: np.ndarray, rate_ib_b: np.ndarray,
+                     lever_arm_b: np.ndarray) -> np.ndarray:
+    """``v^n + C_b^n (w_ib^b x l^b) - w_ie^n x (C_b^n l^b)``, ``(n, 3)``."""
+    lever = np.broadcast_to(lever_arm_b, rate_ib_b.shape)
+    lever_n = mat_nb @ lever_arm_b
+    w_ie = np.column_stack([EARTH_RATE_RADPS * np.cos(nav.lat_rad), np.zeros_like(nav.lat_rad),
+                            -EARTH_RATE_RADPS * np.sin(nav.lat_rad)])
+    return (nav.velocity_n + np.einsum("nij,nj->ni", mat_nb, np.cross(rate_ib_b, lever))
+            - np.cross(w_ie, lever_n))
+
+
+class GnssGenerator:
+    """Produces the :class:`GnssChunk` of each block of truth epochs (consecutive blocks)."""
+
+    def __init__(self, model: GnssModel, *, seed: int, imu_rate_hz: float) -> None:
+        ratio = imu_rate_hz / model.rate_hz
+        self.epoch_step = round(ratio)
+        if abs(ratio - self.epoch_step) > 1e-9 * ratio or self.epoch_step < 1:
+            raise ValueError(f"the GNSS rate {model.rate_hz:g} Hz must divide the IMU rate {imu_rate_hz:g} Hz "
+                             "(GNSS epochs are IMU epochs)")
+        delay = model.latency_s * imu_rate_hz
+        self.delay_epochs = round(delay)
+        if abs(delay - self.delay_epochs) > 1e-9 * max(delay, 1.0):
+            raise ValueError(f"the latency {model.latency_s:g} s must be a whole number of IMU intervals "
+                             f"({1.0 / imu_rate_hz:g} s)")
+        self.model = model
+        self.imu_rate_hz = imu_rate_hz
+        dt = 1.0 / model.rate_hz
+        self._white = (noise_generator(seed, NoiseSource.GNSS_POSITION_WHITE),
+                       noise_generator(seed, NoiseSource.GNSS_VELOCITY_WHITE))
+        gm_generators = (noise_generator(seed, NoiseSource.GNSS_POSITION_GM),
+                         noise_generator(seed, NoiseSource.GNSS_VELOCITY_GM))
+        self._gm = [(generator, process, *process.step_terms(dt), process.sigma * generator.standard_normal(3))
+                    for generator, process in zip(gm_generators, (model.position_gm, model.velocity_gm), strict=True)]
+        # Truth and increments of the last delay_epochs epochs (for the latency).
+        self._history: tuple[NavSolution, np.ndarray] | None = None
+        self._history_first_epoch = 1
+
+    def process(self, epochs: np.ndarray, nav: NavSolution, dtheta_b: np.ndarray, rate_source) -> GnssChunk:
+        """The GNSS epochs among ``epochs`` (truth ``nav``, true increments ``dtheta_b``);
+        ``rate_source(epochs, nav, dtheta_b)`` gives ``w_ib^b`` there."""
+        nav_all, dtheta_all, first = self._with_history(epochs, nav, dtheta_b)
+        output = epochs[epochs % self.epoch_step == 0]
+        source = output - self.delay_epochs
+        valid = source >= 1
+        output, source = output[valid], source[valid]
+        rows = source - first
+        truth = NavSolution(*(getattr(nav_all, name)[rows] for name in _NAV_FIELDS))
+        m = output.shape[0]
+        mat_nb = dcm_from_quat_array(truth.quat_nb)
+        lat, lon, height = antenna_position(truth, mat_nb, self.model.lever_arm_b_m)
+        velocity = antenna_velocity(truth, mat_nb, rate_source(source, truth, dtheta_all[rows]),
+                                    self.model.lever_arm_b_m)
+        position_error = self.model.position_sigma_m * self._white[0].standard_normal((m, 3))
+        velocity_error = self.model.velocity_sigma_mps * self._white[1].standard_normal((m, 3))
+        position_error += self._advance_gm(0, m)
+        velocity_error += self._advance_gm(1, m)
+        meridian, prime_vertical = radii_of_curvature(np.sin(lat))
+        lat, lon, height = (lat + position_error[:, 0] / (meridian + height),
+                            lon + position_error[:, 1] / ((prime_vertical + height) * np.cos(lat)),
+                            height - position_error[:, 2])
+        velocity = velocity + velocity_error
+        time_s = output / self.imu_rate_hz
+        status = np.full(m, int(self.model.status), dtype=np.int8)
+        outage = self.model.in_outage(time_s)
+        if self.model.outage_output is OutageOutput.SILENT:
+            keep = ~outage
+            output, time_s, lat, lon, height, velocity, status = (
+                a[keep] for a in (output, time_s, lat, lon, height, velocity, status))
+        else:
+            status[outage] = FixStatus.NO_FIX
+            for values in (lat, lon, height):
+                values[outage] = math.nan
+            velocity[outage] = math.nan
+        count = output.shape[0]
+        return GnssChunk(epoch=output, time_s=time_s, lat_rad=lat, lon_rad=lon, height_m=height,
+                         velocity_n=velocity, position_std_m=np.tile(self.model.position_std_m, (count, 1)),
+                         velocity_std_mps=np.tile(self.model.velocity_std_mps, (count, 1)), status=status)
+
+    def _advance_gm(self, which: int, count: int) -> np.ndarray:
+        """``count`` steps of one Gauss-Markov error (position or velocity), ``(count, 3)``."""
+        generator, process, phi, drive, state = self._gm[which]
+        out = np.zeros((count, 3))
+        if not process.enabled:
+            return out
+        noise = generator.standard_normal((count, 3))
+        for row in range(count):
+            state = phi * state + drive * noise[row]
+            out[row] = state
+        self._gm[which] = (generator, process, phi, drive, state)
+        return out
+
+    def _with_history(self, epochs: np.ndarray, nav: NavSolution,
+                      dtheta_b: np.ndarray) -> tuple[NavSolution, np.ndarray, int]:
+        """This block's truth preceded by the last ``delay_epochs`` epochs of the previous blocks."""
+        if self.delay_epochs == 0:
+            return nav, dtheta_b, int(epochs[0])
+        if self._history is None:
+            combined, dtheta, first = nav, dtheta_b, int(epochs[0])
+        else:
+            history, history_dtheta = self._history
+            combined = NavSolution(*(np.concatenate([getattr(history, name), getattr(nav, name)])
+                                     for name in _NAV_FIELDS))
+            dtheta = np.concatenate([history_dtheta, dtheta_b])
+            first = self._history_first_epoch
+        keep = min(self.delay_epochs, len(combined))
+        self._history = (NavSolution(*(getattr(combined, name)[-keep:] for name in _NAV_FIELDS)), dtheta[-keep:])
+        self._history_first_epoch = int(epochs[-1]) - keep + 1
+        return combined, dtheta, first

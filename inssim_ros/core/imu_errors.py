@@ -1,0 +1,274 @@
+"""IMU measurement errors (SPEC section 6; thesis sections 2.5, 3.2).
+
+Per sensor axis, in the IMU frame b, on the increments of each interval ``(t_{k-1}, t_k]``:
+
+- gyro:  ``dtheta~ = (I + S_g + N_g) dtheta + b_g dt + G_g dvel + n_g``
+- accel: ``dvel~   = (I + S_a + N_a) dvel + b_a dt + n_a``
+
+with ``S`` the diagonal scale-factor error (constant + random constant + first-order Gauss-Markov),
+``N`` the cross-coupling (off-diagonal constants), ``G_g`` the g-sensitivity, ``b`` the bias (fixed +
+random constant drawn once per run + random walk + first-order Gauss-Markov) and ``n`` white noise.
+Then, when configured, saturation at the sensor's range and quantization of the increments (with
+the remainder carried to the next sample, as an IMU that outputs accumulated counts does).
+
+Discrete forms (SPEC section 6): Gauss-Markov ``x_k = exp(-dt/T) x_{k-1} + w_k``,
+``var(w) = sigma^2 (1 - exp(-2 dt/T))``, started stationary; random walk ``var(w) = q dt``; white
+rate noise of density ``N`` gives increment noise of std ``N sqrt(dt)``.
+
+Every random term has its own generator (:class:`NoiseSource`), derived from the run's seed and a
+fixed key: the same seed reproduces every term bit for bit, whatever the chunk size, and switching
+one term on or off never changes the realization of another.
+
+A datasheet bias instability ``B`` becomes a Gauss-Markov bias with ``sigma = B / GM_ADEV_PEAK_RATIO``:
+the Allan deviation of a Gauss-Markov process peaks at ``0.6174 sigma`` at ``tau = 1.8926 T``, so the
+simulated Allan curve's bias-instability plateau equals ``B`` (``docs/design.md``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from enum import Enum, IntEnum
+
+import numpy as np
+
+from inssim_ros.core._jit import jit
+
+# Allan deviation of a first-order Gauss-Markov process (sigma, T):
+# AVAR(tau) = sigma^2 (2x - 3 + 4 exp(-x) - exp(-2x)) / x^2, x = tau / T; its maximum:
+GM_ADEV_PEAK_RATIO = 0.6173642831444414  # max ADEV / sigma
+GM_ADEV_PEAK_TAU_RATIO = 1.892617863485724  # tau of the maximum / T
+
+
+def gauss_markov_allan_variance(tau_s: np.ndarray, sigma: float, correlation_time_s: float) -> np.ndarray:
+    """Allan variance of a stationary first-order Gauss-Markov process at averaging times ``tau_s``."""
+    x = np.asarray(tau_s, dtype=np.float64) / correlation_time_s
+    small = x < 1e-3
+    # Series for small x (the closed form cancels catastrophically there): 2x/3 - x^2/2 + 7x^3/30.
+    closed = (2.0 * x - 3.0 + 4.0 * np.exp(-x) - np.exp(-2.0 * x)) / np.where(small, 1.0, x * x)
+    series = 2.0 * x / 3.0 - 0.5 * x * x + 7.0 * x**3 / 30.0
+    return sigma * sigma * np.where(small, series, closed)
+
+
+def sigma_from_bias_instability(bias_instability: float) -> float:
+    """Gauss-Markov sigma whose Allan-deviation peak equals a datasheet bias instability."""
+    return bias_instability / GM_ADEV_PEAK_RATIO
+
+
+class Sensor(Enum):
+    """The two sensor triads."""
+
+    GYRO = "gyro"
+    ACCEL = "accel"
+
+
+class NoiseSource(IntEnum):
+    """One independent random generator per term; the values are the seed-sequence keys (never reuse)."""
+
+    GYRO_TURN_ON_BIAS = 1
+    ACCEL_TURN_ON_BIAS = 2
+    GYRO_TURN_ON_SCALE_FACTOR = 3
+    ACCEL_TURN_ON_SCALE_FACTOR = 4
+    GYRO_WHITE = 5
+    ACCEL_WHITE = 6
+    GYRO_BIAS_WALK = 7
+    ACCEL_BIAS_WALK = 8
+    GYRO_BIAS_GM = 9
+    ACCEL_BIAS_GM = 10
+    GYRO_SCALE_FACTOR_GM = 11
+    ACCEL_SCALE_FACTOR_GM = 12
+    GNSS_POSITION_WHITE = 20
+    GNSS_VELOCITY_WHITE = 21
+    GNSS_POSITION_GM = 22
+    GNSS_VELOCITY_GM = 23
+
+
+def noise_generator(seed: int, source: NoiseSource) -> np.random.Generator:
+    """The generator of one noise source for a run's seed."""
+    return np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed, spawn_key=(int(source),))))
+
+
+_ZERO3 = np.zeros(3)
+
+
+@dataclass(frozen=True)
+class GaussMarkov:
+    """A first-order Gauss-Markov process per axis: stationary ``sigma`` (SI), ``correlation_time_s``."""
+
+    sigma: np.ndarray = field(default_factory=lambda: _ZERO3.copy())
+    correlation_time_s: np.ndarray = field(default_factory=lambda: np.full(3, np.inf))
+
+    @property
+    def enabled(self) -> bool:
+        """Whether any axis has a non-zero sigma."""
+        return bool(np.any(self.sigma > 0.0))
+
+    def step_terms(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """``(exp(-dt/T), sigma sqrt(1 - exp(-2 dt/T)))`` per axis (zero-sigma axes give (1, 0))."""
+        phi = np.exp(-dt / self.correlation_time_s)
+        return phi, self.sigma * np.sqrt(-np.expm1(-2.0 * dt / self.correlation_time_s))
+
+
+@dataclass(frozen=True)
+class Vibration:
+    """A sensor-frame sinusoid ``amplitude sin(2 pi f t + phase)`` on one axis (rate or specific force, SI)."""
+
+    axis: int
+    amplitude: float
+    frequency_hz: float
+    phase_rad: float = 0.0
+
+
+class VibrationMode(Enum):
+    """``sensor``: added to the IMU output only (thesis); ``kinematic``: part of the motion, in the truth."""
+
+    SENSOR = "sensor"
+    KINEMATIC = "kinematic"
+
+
+@dataclass(frozen=True)
+class SensorErrorModel:
+    """The error terms of one triad in SI units (rad/s or m/s^2 based); all zero is an ideal sensor.
+
+    ``white_noise_density``: rad/s/sqrt(Hz) or m/s^2/sqrt(Hz); ``bias_random_walk``: per sqrt(s);
+    scale factors and cross-coupling are fractions; ``g_sensitivity`` (gyro): rad/s per m/s^2;
+    ``quantization``: rad or m/s per count (0: off); ``range``: rad/s or m/s^2 (inf: off).
+    """
+
+    bias: np.ndarray = field(default_factory=lambda: _ZERO3.copy())
+    bias_turn_on_sigma: np.ndarray = field(default_factory=lambda: _ZERO3.copy())
+    bias_random_walk: np.ndarray = field(default_factory=lambda: _ZERO3.copy())
+    bias_gm: GaussMarkov = field(default_factory=GaussMarkov)
+    white_noise_density: np.ndarray = field(default_factory=lambda: _ZERO3.copy())
+    scale_factor: np.ndarray = field(default_factory=lambda: _ZERO3.copy())
+    scale_factor_turn_on_sigma: np.ndarray = field(default_factory=lambda: _ZERO3.copy())
+    scale_factor_gm: GaussMarkov = field(default_factory=GaussMarkov)
+    cross_coupling: np.ndarray = field(default_factory=lambda: np.zeros((3, 3)))
+    g_sensitivity: np.ndarray = field(default_factory=lambda: np.zeros((3, 3)))
+    quantization: float = 0.0
+    range: float = math.inf
+    vibration: tuple[Vibration, ...] = ()
+
+
+@dataclass(frozen=True)
+class ImuErrorModel:
+    """Both triads, the mounting of the IMU in the vehicle and where the vibration goes.
+
+    ``mounting_rad``: ZYX Euler angles (roll, pitch, yaw) of the IMU frame b in the vehicle frame v,
+    ``C_b^v = Rz(yaw) Ry(pitch) Rx(roll)``.
+    """
+
+    grade: str = "ideal"
+    gyro: SensorErrorModel = field(default_factory=SensorErrorModel)
+    accel: SensorErrorModel = field(default_factory=SensorErrorModel)
+    mounting_rad: np.ndarray = field(default_factory=lambda: _ZERO3.copy())
+    vibration_mode: VibrationMode = VibrationMode.SENSOR
+
+    def sensor(self, sensor: Sensor) -> SensorErrorModel:
+        """The model of one triad."""
+        return self.gyro if sensor is Sensor.GYRO else self.accel
+
+    def with_sensor(self, sensor: Sensor, model: SensorErrorModel) -> ImuErrorModel:
+        """A copy with one triad replaced."""
+        return replace(self, **{sensor.value: model})
+
+
+@jit
+def _apply_sensor(true_inc, other_inc, dt, bias_const, walk_std, gm_phi, gm_drive, white_std, sf_const, sf_phi,
+                  sf_drive, coupling, g_sens, quantum, limit, state, w_white, w_walk, w_gm, w_sf, measured,
+                  bias_out, sf_out):
+    """The measurement model over one block; ``state`` = [walk(3), bias GM(3), scale GM(3), remainder(3)]."""
+    for k in range(true_inc.shape[0]):
+        for i in range(3):
+            state[i] += walk_std[i] * w_walk[k, i]
+            state[3 + i] = gm_phi[i] * state[3 + i] + gm_drive[i] * w_gm[k, i]
+            state[6 + i] = sf_phi[i] * state[6 + i] + sf_drive[i] * w_sf[k, i]
+            bias = bias_const[i] + state[i] + state[3 + i]
+            scale_factor = sf_const[i] + state[6 + i]
+            x = true_inc[k, i]
+            y = x + scale_factor * x + bias * dt + white_std[i] * w_white[k, i]
+            for j in range(3):
+                y += coupling[i, j] * true_inc[k, j] + g_sens[i, j] * other_inc[k, j]
+            if y > limit:
+                y = limit
+            elif y < -limit:
+                y = -limit
+            if quantum > 0.0:
+                total = y + state[9 + i]
+                y = quantum * math.floor(total / quantum + 0.5)
+                state[9 + i] = total - y
+            measured[k, i] = y
+            bias_out[k, i] = bias
+            sf_out[k, i] = scale_factor
+
+
+def vibration_increments(vibrations: tuple[Vibration, ...], epochs: np.ndarray, rate_hz: float) -> np.ndarray:
+    """Exact integrals ``(n, 3)`` of the sinusoids over the intervals ending at ``epochs``."""
+    out = np.zeros((epochs.shape[0], 3))
+    end = epochs / rate_hz
+    start = (epochs - 1) / rate_hz
+    for vibration in vibrations:
+        omega = 2.0 * math.pi * vibration.frequency_hz
+        # integral of A sin(w t + p) over (t0, t1] = (A / w) (cos(w t0 + p) - cos(w t1 + p))
+        out[:, vibration.axis] += vibration.amplitude / omega * (np.cos(omega * start + vibration.phase_rad)
+                                                                 - np.cos(omega * end + vibration.phase_rad))
+    return out
+
+
+@dataclass(frozen=True)
+class SensorOutput:
+    """One block of one triad: measured increments and the realized error states ``(n, 3)``."""
+
+    measured: np.ndarray
+    bias: np.ndarray
+    scale_factor: np.ndarray
+
+
+class SensorErrorGenerator:
+    """Applies one triad's :class:`SensorErrorModel` to consecutive blocks of true increments."""
+
+    def __init__(self, model: SensorErrorModel, sensor: Sensor, *, seed: int, rate_hz: float) -> None:
+        self.model = model
+        self.rate_hz = rate_hz
+        self.dt = 1.0 / rate_hz
+        sources = {Sensor.GYRO: (NoiseSource.GYRO_TURN_ON_BIAS, NoiseSource.GYRO_TURN_ON_SCALE_FACTOR,
+                                 NoiseSource.GYRO_WHITE, NoiseSource.GYRO_BIAS_WALK, NoiseSource.GYRO_BIAS_GM,
+                                 NoiseSource.GYRO_SCALE_FACTOR_GM),
+                   Sensor.ACCEL: (NoiseSource.ACCEL_TURN_ON_BIAS, NoiseSource.ACCEL_TURN_ON_SCALE_FACTOR,
+                                  NoiseSource.ACCEL_WHITE, NoiseSource.ACCEL_BIAS_WALK, NoiseSource.ACCEL_BIAS_GM,
+                                  NoiseSource.ACCEL_SCALE_FACTOR_GM)}[sensor]
+        turn_on_bias, turn_on_scale, white, walk, bias_gm, scale_gm = (noise_generator(seed, s) for s in sources)
+        # Random constants, drawn once per run.
+        self.turn_on_bias = model.bias_turn_on_sigma * turn_on_bias.standard_normal(3)
+        self.turn_on_scale_factor = model.scale_factor_turn_on_sigma * turn_on_scale.standard_normal(3)
+        self._bias_const = model.bias + self.turn_on_bias
+        self._sf_const = model.scale_factor + self.turn_on_scale_factor
+        self._walk_std = model.bias_random_walk * math.sqrt(self.dt)
+        self._white_std = model.white_noise_density * math.sqrt(self.dt)
+        self._gm_phi, self._gm_drive = model.bias_gm.step_terms(self.dt)
+        self._sf_phi, self._sf_drive = model.scale_factor_gm.step_terms(self.dt)
+        self._coupling = np.array(model.cross_coupling, dtype=np.float64)
+        np.fill_diagonal(self._coupling, 0.0)
+        self._g_sens = np.ascontiguousarray(model.g_sensitivity, dtype=np.float64)
+        self._limit = model.range * self.dt
+        self._state = np.zeros(12)
+        # Gauss-Markov terms start stationary (their first draws).
+        self._state[3:6] = model.bias_gm.sigma * bias_gm.standard_normal(3)
+        self._state[6:9] = model.scale_factor_gm.sigma * scale_gm.standard_normal(3)
+        self._draws = [(white, bool(np.any(self._white_std > 0))), (walk, bool(np.any(self._walk_std > 0))),
+                       (bias_gm, model.bias_gm.enabled), (scale_gm, model.scale_factor_gm.enabled)]
+
+    def apply(self, epochs: np.ndarray, true_inc: np.ndarray, other_inc: np.ndarray) -> SensorOutput:
+        """Measured increments for the intervals ending at ``epochs`` (consecutive, continuing the last block)."""
+        n = epochs.shape[0]
+        noise = [generator.standard_normal((n, 3)) if enabled else np.zeros((n, 3))
+                 for generator, enabled in self._draws]
+        sensed = true_inc
+        if self.model.vibration:
+            sensed = true_inc + vibration_increments(self.model.vibration, epochs, self.rate_hz)
+        measured, bias, scale_factor = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
+        _apply_sensor(np.ascontiguousarray(sensed), np.ascontiguousarray(other_inc), self.dt, self._bias_const,
+                      self._walk_std, self._gm_phi, self._gm_drive, self._white_std, self._sf_const, self._sf_phi,
+                      self._sf_drive, self._coupling, self._g_sens, float(self.model.quantization), self._limit,
+                      self._state, *noise, measured, bias, scale_factor)
+        return SensorOutput(measured=measured, bias=bias, scale_factor=scale_factor)
