@@ -8,6 +8,8 @@ Figures
   with an empty numba cache and then with the cache it left behind.
 - truth_*: truth + true IMU of a 1 h, 200 Hz vehicle scenario (720,000 samples),
   consumed as a stream, after warm-up; best of 5 (the machine jitters by +-20%).
+- pipeline_*: the full sample stream of the same hour: truth, STIM300 errors (white noise, Gauss-Markov
+  bias, turn-on constants) and a 10 Hz GNSS with lever arm (the shipped vehicle scenario's sensors).
 - mechanization_*: the forward mechanization alone over the same increments.
 - inverse_*: the same hour's truth fed back as a trajectory (in memory, so file
   parsing is not timed): exact inverse mechanization at 200 Hz (the rows are the
@@ -34,6 +36,7 @@ sys.path.insert(0, str(ROOT))
 from inssim_ros.core.inverse import TrajectoryTruthStream  # noqa: E402
 from inssim_ros.core.mechanization import Mechanizer  # noqa: E402
 from inssim_ros.core.scenario import Scenario, load_scenario, parse_scenario  # noqa: E402
+from inssim_ros.core.sensors import SampleStream  # noqa: E402
 from inssim_ros.core.trajectory_file import TrajectoryData  # noqa: E402
 from inssim_ros.core.truth import TruthChunk, TruthStream  # noqa: E402
 
@@ -143,6 +146,18 @@ def main() -> None:
     figure("truth_samples", samples, "samples")
     figure("truth_time_1h_200hz", seconds, "s")
     figure("truth_throughput", samples / seconds, "samples/s")
+
+    pipeline = SampleStream(scenario)
+    for _ in pipeline.chunks():  # warm-up
+        break
+
+    def consume_pipeline() -> None:
+        for _ in pipeline.chunks():
+            pass
+
+    figure("pipeline_imu_grade", 0, pipeline.imu_errors.grade)
+    figure("pipeline_gnss_rate", pipeline.gnss_model.rate_hz, "Hz")
+    figure("pipeline_throughput", samples / best_of(REPEATS, consume_pipeline), "samples/s")
 
     chunks = list(stream.chunks(chunk_size=samples))
     dtheta, dvel = chunks[0].dtheta_b, chunks[0].dvel_b

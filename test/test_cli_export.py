@@ -58,7 +58,7 @@ def test_export_prints_a_summary(minimal, tmp_path):
     assert "duration: 90.000 s, 18001 epochs at 200 Hz" in result.stdout
     assert "distance: 250.000 m" in result.stdout
     assert "max speed: 10.000 m/s" in result.stdout
-    assert "truth.csv (18001 rows)" in result.stdout and "imu_true.csv (18000 rows)" in result.stdout
+    assert "18001 truth rows, 18000 IMU rows" in result.stdout
 
 
 def test_imu_rate_override(minimal, tmp_path):

@@ -4,7 +4,10 @@
 name: vehicle
 initial: {lat_deg: 30.5284, lon_deg: 114.3557, h_m: 23.0, speed_mps: 0.0,
           roll_deg: 0.0, pitch_deg: 0.0, yaw_deg: 0.0}
-imu: {rate_hz: 200}
+seed: 1
+imu: {rate_hz: 200, grade: stim300}
+# GNSS antenna on the roof: 0.8 m ahead of the IMU and 1.2 m above it (FRD lever arm).
+gnss: {grade: mid, rate_hz: 10, lever_arm_m: [0.8, 0.0, -1.2]}
 motion:
   - {uniform: {duration_s: 60}}                               # parked: alignment
   - {speed_to: {duration_s: 12, speed_mps: 12}}               # pull away

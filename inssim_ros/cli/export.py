@@ -1,11 +1,11 @@
-"""``inssim_export``: write the truth of a scenario as CSV files.
+"""``inssim_export``: write a scenario's truth and sensor outputs as CSV files.
 
-    inssim_export SCENARIO.yaml -o DIR [--imu-rate-hz N]
+    inssim_export SCENARIO.yaml -o DIR [--seed N] [--imu-rate-hz N]
 
-The scenario gives motion segments or a trajectory file; either way the same files come out.
-Writes ``truth.csv`` and ``imu_true.csv`` (see :mod:`inssim_ros.outputs.csv_files`)
-and prints a summary. Exit status 2 for bad input, with one line naming the
-file and the field.
+The scenario gives motion segments or a trajectory file; either way the same files come out
+(:mod:`inssim_ros.outputs.csv_files`): ``truth.csv``, ``imu_true.csv``, ``imu.csv``, ``errors.csv``,
+``gnss.csv`` (when the scenario has a receiver) and ``run.yaml`` (seed, grades, resolved error terms).
+Prints a summary. Exit status 2 for bad input, with one line naming the file and the field.
 """
 
 from __future__ import annotations
@@ -14,40 +14,65 @@ import argparse
 import sys
 from pathlib import Path
 
+import yaml
+
 from inssim_ros.cli.common import ExitStatus, report
 from inssim_ros.core.scenario import ScenarioError, load_scenario
-from inssim_ros.core.sources import open_truth_stream
+from inssim_ros.core.sensors import SampleStream
 from inssim_ros.core.summary import TrajectorySummary
-from inssim_ros.core.truth import EpochStream
-from inssim_ros.outputs.csv_files import IMU_TRUE_CSV, TRUTH_CSV, TruthCsvWriter
+from inssim_ros.outputs.csv_files import (
+    ERRORS_CSV,
+    GNSS_CSV,
+    IMU_CSV,
+    IMU_TRUE_CSV,
+    RUN_YAML,
+    TRUTH_CSV,
+    SensorCsvWriter,
+    TruthCsvWriter,
+    run_description,
+)
 from inssim_ros.outputs.files import AtomicOutputFiles
 
 PROGRAM = "inssim_export"
 
 
+def seed_argument(text: str) -> int:
+    """``--seed``: a whole number >= 0."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {text!r}")
+    return value
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The command line."""
-    parser = argparse.ArgumentParser(prog=PROGRAM, description="Write the truth (trajectory and true IMU) of a "
-                                     "scenario as CSV files.")
+    parser = argparse.ArgumentParser(prog=PROGRAM, description="Write the truth and the simulated IMU and GNSS "
+                                     "outputs of a scenario as CSV files.")
     parser.add_argument("scenario", type=Path, help="scenario YAML file")
     parser.add_argument("-o", "--output", type=Path, required=True, metavar="DIR", help="output directory")
+    parser.add_argument("--seed", type=seed_argument, metavar="N", help="override the scenario's seed")
     parser.add_argument("--imu-rate-hz", type=float, metavar="N", help="override the scenario's IMU rate")
     return parser
 
 
-def open_stream(scenario_path: Path, imu_rate_hz: float | None) -> EpochStream:
+def open_stream(scenario_path: Path, *, imu_rate_hz: float | None = None, seed: int | None = None) -> SampleStream:
     """Load and validate; raises ScenarioError with the file and field named."""
     scenario = load_scenario(scenario_path)
     try:
-        return open_truth_stream(scenario, imu_rate_hz=imu_rate_hz)
+        return SampleStream(scenario, seed=seed, imu_rate_hz=imu_rate_hz)
     except ValueError as exc:
-        raise ScenarioError(str(scenario_path), "imu.rate_hz" if imu_rate_hz is None else "--imu-rate-hz",
-                            str(exc)) from None
+        field = "imu.rate_hz" if imu_rate_hz is None else "--imu-rate-hz"
+        if "GNSS" in str(exc):
+            field = "gnss.rate_hz" if "rate" in str(exc) else "gnss.latency_s"
+        raise ScenarioError(str(scenario_path), field, str(exc)) from None
 
 
-def print_notes(stream: EpochStream) -> None:
+def print_notes(stream: SampleStream) -> None:
     """Tell the user about anything in the input they may not have intended."""
-    for note in stream.notes():
+    for note in stream.truth.notes():
         report(PROGRAM, "note", note)
 
 
@@ -55,29 +80,38 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point; returns the exit status."""
     args = build_parser().parse_args(argv)
     try:
-        stream = open_stream(args.scenario, args.imu_rate_hz)
+        stream = open_stream(args.scenario, imu_rate_hz=args.imu_rate_hz, seed=args.seed)
     except ScenarioError as exc:
         report(PROGRAM, "error", str(exc))
         return ExitStatus.BAD_INPUT
     print_notes(stream)
-    summary = TrajectorySummary(stream.initial)
+    summary = TrajectorySummary(stream.truth.initial)
     try:
         with AtomicOutputFiles(args.output) as files:
-            writer = TruthCsvWriter(files.open_text(TRUTH_CSV), files.open_text(IMU_TRUE_CSV), stream.initial)
+            truth = TruthCsvWriter(files.open_text(TRUTH_CSV), files.open_text(IMU_TRUE_CSV), stream.truth.initial)
+            sensors = SensorCsvWriter(files.open_text(IMU_CSV), files.open_text(ERRORS_CSV),
+                                      None if stream.gnss_model is None else files.open_text(GNSS_CSV))
+            yaml.safe_dump(run_description(stream), files.open_text(RUN_YAML), sort_keys=False)
             for chunk in stream.chunks():
-                writer.add(chunk)
-                summary.add(chunk)
+                truth.add(chunk.truth, chunk.dtheta_true_b, chunk.dvel_true_b)
+                sensors.add(chunk)
+                summary.add(chunk.truth)
     except OSError as exc:
         report(PROGRAM, "error", f"cannot write to {args.output}: {exc.strerror or exc}")
         return ExitStatus.RUNTIME_ERROR
     except KeyboardInterrupt:
         report(PROGRAM, "error", f"interrupted; nothing was written to {args.output}")
         return ExitStatus.INTERRUPTED
-    print(f"scenario: {stream.scenario.source} ({stream.scenario.name})")
-    print(f"duration: {summary.duration_s:.3f} s, {stream.epoch_count} epochs at {stream.imu_rate_hz:g} Hz")
+    scenario = stream.scenario
+    print(f"scenario: {scenario.source} ({scenario.name}), seed {stream.seed}")
+    print(f"duration: {summary.duration_s:.3f} s, {stream.truth.epoch_count} epochs at {stream.imu_rate_hz:g} Hz")
     print(f"distance: {summary.distance_m:.3f} m")
     print(f"max speed: {summary.max_speed_mps:.3f} m/s")
-    print(f"wrote: {files.paths[0]} ({writer.truth_rows} rows), {files.paths[1]} ({writer.imu_rows} rows)")
+    gnss = stream.gnss_model
+    print(f"imu: {stream.imu_errors.grade}; gnss: " + ("none" if gnss is None else
+                                                      f"{gnss.grade}, {gnss.rate_hz:g} Hz, {sensors.gnss_rows} rows"))
+    print(f"wrote: {args.output} ({', '.join(path.name for path in files.paths)}; {truth.truth_rows} truth rows, "
+          f"{truth.imu_rows} IMU rows)")
     return ExitStatus.OK
 
 

@@ -72,3 +72,9 @@ def jit(func: F) -> F:
     dispatcher = numba.njit(nogil=True, error_model="numpy")(func)
     dispatcher._cache = _CoreFunctionCache(dispatcher.py_func)  # what enable_caching() does, with our stamp
     return dispatcher
+
+
+def jit_inline(func: F) -> F:
+    """:func:`jit` for small hot helpers: inlined into every caller at numba IR level (LLVM does not always
+    inline a call that returns a large tuple, and the call then costs a third of the truth kernel)."""
+    return numba.njit(nogil=True, error_model="numpy", inline="always")(func)

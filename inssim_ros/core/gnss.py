@@ -174,7 +174,7 @@ def antenna_velocity(nav: NavSolution, mat_nb: np.ndarray, rate_ib_b: np.ndarray
 class GnssGenerator:
     """Produces the :class:`GnssChunk` of each block of truth epochs (consecutive blocks)."""
 
-    def __init__(self, model: GnssModel, *, seed: int, imu_rate_hz: float) -> None:
+    def __init__(self, model: GnssModel, *, seed: int, imu_rate_hz: float, mat_vb: np.ndarray | None = None) -> None:
         ratio = imu_rate_hz / model.rate_hz
         self.epoch_step = round(ratio)
         if abs(ratio - self.epoch_step) > 1e-9 * ratio or self.epoch_step < 1:
@@ -187,6 +187,8 @@ class GnssGenerator:
                              f"({1.0 / imu_rate_hz:g} s)")
         self.model = model
         self.imu_rate_hz = imu_rate_hz
+        # The truth is of the vehicle frame v; the lever arm is given in b: l^v = C_b^v l^b.
+        self._lever_v = model.lever_arm_b_m if mat_vb is None else mat_vb.T @ model.lever_arm_b_m
         dt = 1.0 / model.rate_hz
         self._white = (noise_generator(seed, NoiseSource.GNSS_POSITION_WHITE),
                        noise_generator(seed, NoiseSource.GNSS_VELOCITY_WHITE))
@@ -199,7 +201,7 @@ class GnssGenerator:
         self._history_first_epoch = 1
 
     def process(self, epochs: np.ndarray, nav: NavSolution, dtheta_b: np.ndarray, rate_source) -> GnssChunk:
-        """The GNSS epochs among ``epochs`` (truth ``nav``, true increments ``dtheta_b``);
+        """The GNSS epochs among ``epochs`` (truth ``nav`` and true increments ``dtheta_b``, vehicle frame);
         ``rate_source(epochs, nav, dtheta_b)`` gives ``w_ib^b`` there."""
         nav_all, dtheta_all, first = self._with_history(epochs, nav, dtheta_b)
         output = epochs[epochs % self.epoch_step == 0]
@@ -210,9 +212,9 @@ class GnssGenerator:
         truth = NavSolution(*(getattr(nav_all, name)[rows] for name in _NAV_FIELDS))
         m = output.shape[0]
         mat_nb = dcm_from_quat_array(truth.quat_nb)
-        lat, lon, height = antenna_position(truth, mat_nb, self.model.lever_arm_b_m)
+        lat, lon, height = antenna_position(truth, mat_nb, self._lever_v)
         velocity = antenna_velocity(truth, mat_nb, rate_source(source, truth, dtheta_all[rows]),
-                                    self.model.lever_arm_b_m)
+                                    self._lever_v)
         position_error = self.model.position_sigma_m * self._white[0].standard_normal((m, 3))
         velocity_error = self.model.velocity_sigma_mps * self._white[1].standard_normal((m, 3))
         position_error += self._advance_gm(0, m)

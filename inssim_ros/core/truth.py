@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from inssim_ros.core._jit import jit
+from inssim_ros.core._jit import jit, jit_inline
 from inssim_ros.core.attitude import (
     add,
     cross,
@@ -89,6 +89,7 @@ class TruthChunk:
         return self.epoch.shape[0]
 
 
+# Kinematic oscillation rows (tables[5] rows 1..; row 0 holds the quadrature panel length in its first column):
 OSCILLATION_COLUMNS = 4  # target, amplitude (rad, m/s or m), omega (rad/s), phase (rad)
 # Panel length times the fastest oscillation's angular frequency: the 3-point rule's relative error on a
 # sinusoid is then (h w)^6 / 2016000 < 1e-14.
@@ -99,16 +100,16 @@ _PITCH = int(Oscillation.PITCH)
 _SURGE = int(Oscillation.SURGE)
 
 
-@jit
+@jit_inline
 def motion_with_oscillations(tables, piece, t):
-    """:func:`motion_at` plus the kinematic oscillations (``tables[5]``), and the heave velocity and
+    """:func:`motion_at` plus the kinematic oscillations (rows 1.. of ``tables[5]``), and the heave velocity and
     acceleration (n-frame down): ``(accel, speed, roll, pitch, yaw, roll_rate, pitch_rate, yaw_rate,
     heave_velocity, heave_accel)``."""
     accel, speed, roll, pitch, yaw, roll_rate, pitch_rate, yaw_rate = motion_at(tables, piece, t)
     heave_velocity = 0.0
     heave_accel = 0.0
     rows = tables[5]
-    for row in range(rows.shape[0]):
+    for row in range(1, rows.shape[0]):
         target = int(rows[row, 0])
         amplitude, omega, phase = rows[row, 1], rows[row, 2], rows[row, 3]
         value = amplitude * math.sin(omega * t + phase)
@@ -131,7 +132,7 @@ def motion_with_oscillations(tables, piece, t):
     return accel, speed, roll, pitch, yaw, roll_rate, pitch_rate, yaw_rate, heave_velocity, heave_accel
 
 
-@jit
+@jit_inline
 def _rates_at(tables, piece, t, t_ref, sin_lat_ref, cos_lat_ref, height_ref, velocity_ref, meridian_ref):
     """True ``(w_ib^b, f^b, v^n)`` at time ``t``; position advanced from the reference epoch ``t_ref``."""
     (accel, speed, roll, pitch, yaw, roll_rate, pitch_rate, yaw_rate, heave_velocity,
@@ -195,9 +196,9 @@ def _gauss_panel(tables, piece, mid, half, t_ref, sin_lat_ref, cos_lat_ref, heig
 def _integrate_smooth(tables, piece, t_start, length, t_ref, sin_lat_ref, cos_lat_ref, height_ref, velocity_ref,
                       meridian_ref):
     """Integrals of ``w_ib^b`` and ``f^b`` over ``[t_start, t_start + length]`` inside one piece, in equal
-    Gauss-Legendre panels no longer than ``tables[6][0]`` (:data:`MAX_QUADRATURE_PANEL_S`, shorter with fast
+    Gauss-Legendre panels no longer than ``tables[5][0, 0]`` (:data:`MAX_QUADRATURE_PANEL_S`, shorter with fast
     kinematic oscillations)."""
-    max_panel = tables[6][0]
+    max_panel = tables[5][0, 0]
     if length <= max_panel:
         return _gauss_panel(tables, piece, t_start + 0.5 * length, 0.5 * length, t_ref, sin_lat_ref, cos_lat_ref,
                             height_ref, velocity_ref, meridian_ref)
@@ -376,7 +377,8 @@ class TruthStream(EpochStream):
         fastest = float(np.max(np.abs(oscillations[:, 2]), initial=0.0))
         max_panel = MAX_QUADRATURE_PANEL_S if fastest == 0.0 else min(MAX_QUADRATURE_PANEL_S,
                                                                        MAX_PANEL_PHASE_RAD / fastest)
-        self._tables = (*scenario.profile.kernel_tables(), oscillations, np.array([max_panel]))
+        header = np.array([[max_panel, 0.0, 0.0, 0.0]])
+        self._tables = (*scenario.profile.kernel_tables(), np.concatenate([header, oscillations]))
         _, speed, roll, pitch, yaw, _, _, _, heave_velocity, _ = motion_with_oscillations(self._tables, 0, 0.0)
         mat = dcm_from_euler(roll, pitch, yaw)
         self.initial = NavState(

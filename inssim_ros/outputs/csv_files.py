@@ -1,4 +1,4 @@
-"""CSV exports of the truth stream (full double precision, shortest round-trip form)."""
+"""CSV exports of the sample stream (full double precision, shortest round-trip form)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,10 @@ from typing import TextIO
 import numpy as np
 
 from inssim_ros.core.attitude import euler_from_quat_array
+from inssim_ros.core.gnss import GnssChunk
+from inssim_ros.core.imu_errors import SensorErrorModel
 from inssim_ros.core.mechanization import NavSolution, NavState
+from inssim_ros.core.sensors import SampleChunk, SampleStream
 from inssim_ros.core.truth import TruthChunk
 
 TRUTH_CSV = "truth.csv"
@@ -38,7 +41,8 @@ def initial_solution(initial: NavState) -> NavSolution:
 
 
 class TruthCsvWriter:
-    """``truth.csv`` (one row per epoch from t = 0) and ``imu_true.csv`` (one row per interval)."""
+    """``truth.csv`` (one row per epoch from t = 0; IMU point, vehicle attitude) and ``imu_true.csv`` (one row
+    per interval, increments in the IMU frame b)."""
 
     def __init__(self, truth: TextIO, imu_true: TextIO, initial: NavState) -> None:
         self.truth, self.imu_true = truth, imu_true
@@ -47,9 +51,87 @@ class TruthCsvWriter:
         write_rows(truth, truth_rows(np.zeros(1), initial_solution(initial)))
         self.truth_rows, self.imu_rows = 1, 0
 
-    def add(self, chunk: TruthChunk) -> None:
+    def add(self, truth: TruthChunk, dtheta_true_b: np.ndarray, dvel_true_b: np.ndarray) -> None:
+        """Append one chunk: the truth and the true increments in the IMU frame b."""
+        write_rows(self.truth, truth_rows(truth.time_s, truth.nav))
+        write_rows(self.imu_true, np.column_stack([truth.time_s, dtheta_true_b, dvel_true_b]))
+        self.truth_rows += len(truth)
+        self.imu_rows += len(truth)
+
+
+IMU_CSV = "imu.csv"
+GNSS_CSV = "gnss.csv"
+GNSS_COLUMNS = ("t_s", "lat_deg", "lon_deg", "h_m", "vn_mps", "ve_mps", "vd_mps", "std_n_m", "std_e_m", "std_d_m",
+                "std_vn_mps", "std_ve_mps", "std_vd_mps", "status")
+ERRORS_CSV = "errors.csv"
+ERRORS_COLUMNS = ("t_s", *(f"gyro_bias_{axis}_rad_s" for axis in "xyz"), *(f"accel_bias_{axis}_mps2" for axis in "xyz"),
+                  *(f"gyro_scale_factor_{axis}" for axis in "xyz"), *(f"accel_scale_factor_{axis}" for axis in "xyz"))
+RUN_YAML = "run.yaml"
+
+
+def gnss_rows(gnss: GnssChunk) -> np.ndarray:
+    """Rows in :data:`GNSS_COLUMNS` order (the status as a float column, written as an integer)."""
+    return np.column_stack([gnss.time_s, np.degrees(gnss.lat_rad), np.degrees(gnss.lon_rad), gnss.height_m,
+                            gnss.velocity_n, gnss.position_std_m, gnss.velocity_std_mps])
+
+
+class SensorCsvWriter:
+    """``imu.csv`` (measured increments, :data:`IMU_COLUMNS`), ``errors.csv`` (realized error states) and,
+    with a receiver, ``gnss.csv`` (antenna point)."""
+
+    def __init__(self, imu: TextIO, errors: TextIO, gnss: TextIO | None) -> None:
+        self.imu, self.errors, self.gnss = imu, errors, gnss
+        imu.write(",".join(IMU_COLUMNS) + "\n")
+        errors.write(",".join(ERRORS_COLUMNS) + "\n")
+        if gnss is not None:
+            gnss.write(",".join(GNSS_COLUMNS) + "\n")
+        self.imu_rows = self.gnss_rows = 0
+
+    def add(self, chunk: SampleChunk) -> None:
         """Append one chunk of the stream."""
-        write_rows(self.truth, truth_rows(chunk.time_s, chunk.nav))
-        write_rows(self.imu_true, np.column_stack([chunk.time_s, chunk.dtheta_b, chunk.dvel_b]))
-        self.truth_rows += len(chunk)
+        time_s = chunk.truth.time_s
+        write_rows(self.imu, np.column_stack([time_s, chunk.gyro.measured, chunk.accel.measured]))
+        write_rows(self.errors, np.column_stack([time_s, chunk.gyro.bias, chunk.accel.bias,
+                                                 chunk.gyro.scale_factor, chunk.accel.scale_factor]))
         self.imu_rows += len(chunk)
+        if self.gnss is not None and chunk.gnss is not None and len(chunk.gnss):
+            rows = gnss_rows(chunk.gnss)
+            line = ",".join(["%r"] * rows.shape[1]) + ",%d\n"
+            self.gnss.write("".join(line % (*row, status) for row, status in
+                                    zip((rows + 0.0).tolist(), chunk.gnss.status.tolist(), strict=True)))
+            self.gnss_rows += len(chunk.gnss)
+
+
+def _sensor_summary(model: SensorErrorModel) -> dict:
+    return {
+        "white_noise_density_si": model.white_noise_density.tolist(),
+        "bias_random_walk_si": model.bias_random_walk.tolist(),
+        "bias_gm_sigma_si": model.bias_gm.sigma.tolist(),
+        "bias_gm_correlation_time_s": model.bias_gm.correlation_time_s.tolist(),
+        "scale_factor_gm_sigma": model.scale_factor_gm.sigma.tolist(),
+        "scale_factor_gm_correlation_time_s": model.scale_factor_gm.correlation_time_s.tolist(),
+        "quantization_si": float(model.quantization),
+        "range_si": float(model.range),
+    }
+
+
+def run_description(stream: SampleStream) -> dict:
+    """What ``run.yaml`` records: the seed, the grades and the resolved error terms (SI) of the run."""
+    errors = stream.imu_errors
+    gnss = stream.gnss_model
+    return {
+        "scenario": stream.scenario.source,
+        "name": stream.scenario.name,
+        "seed": stream.seed,
+        "imu_rate_hz": stream.imu_rate_hz,
+        "imu_grade": errors.grade,
+        "imu_mounting_rad": errors.mounting_rad.tolist(),
+        "gyro": _sensor_summary(errors.gyro),
+        "accel": _sensor_summary(errors.accel),
+        "gnss_grade": None if gnss is None else gnss.grade,
+        "gnss_rate_hz": None if gnss is None else gnss.rate_hz,
+        "gnss_lever_arm_b_m": None if gnss is None else gnss.lever_arm_b_m.tolist(),
+        "gnss_position_std_m": None if gnss is None else gnss.position_std_m.tolist(),
+        "gnss_velocity_std_mps": None if gnss is None else gnss.velocity_std_mps.tolist(),
+        "turn_on": {key: value.tolist() for key, value in stream.turn_on_states().items()},
+    }

@@ -1,0 +1,100 @@
+"""The sample stream every output consumes: truth -> IMU errors -> GNSS (SPEC section 6).
+
+:class:`SampleStream` wraps a scenario's truth stream; each :class:`SampleChunk` holds the truth
+(IMU point, vehicle frame v), the true and measured increments in the IMU frame b
+(``x_b = C_v^b x_v``, from the mounting angles) with the realized error states, and the GNSS epochs
+that fall in the chunk. The CSV export, the live node and the bag writer all iterate this one stream;
+for a given seed it is bit-identical whatever the chunk size.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from dataclasses import dataclass
+
+import numpy as np
+
+from inssim_ros.core.attitude import dcm_from_euler_array
+from inssim_ros.core.gnss import GnssChunk, GnssGenerator
+from inssim_ros.core.imu_errors import Sensor, SensorErrorGenerator, SensorOutput
+from inssim_ros.core.prefetch import prefetch
+from inssim_ros.core.scenario import Scenario
+from inssim_ros.core.sources import open_truth_stream
+from inssim_ros.core.truth import DEFAULT_CHUNK_SIZE, EpochStream, TruthChunk
+
+
+@dataclass(frozen=True)
+class SampleChunk:
+    """One block of epochs: truth, true and measured IMU increments ``(n, 3)`` in b, GNSS epochs."""
+
+    truth: TruthChunk
+    dtheta_true_b: np.ndarray
+    dvel_true_b: np.ndarray
+    gyro: SensorOutput
+    accel: SensorOutput
+    gnss: GnssChunk | None
+
+    def __len__(self) -> int:
+        return len(self.truth)
+
+
+class SampleStream:
+    """A scenario's sensor outputs as a stream of :class:`SampleChunk`.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        A validated scenario.
+    seed : int, optional
+        Overrides the scenario's ``seed``.
+    imu_rate_hz : float, optional
+        Overrides the scenario's IMU rate.
+    """
+
+    def __init__(self, scenario: Scenario, *, seed: int | None = None, imu_rate_hz: float | None = None) -> None:
+        self.scenario = scenario
+        self.truth: EpochStream = open_truth_stream(scenario, imu_rate_hz=imu_rate_hz)
+        self.seed = scenario.seed if seed is None else int(seed)
+        if self.seed < 0:
+            raise ValueError(f"the seed must be a whole number >= 0, got {seed}")
+        self.imu_errors = scenario.imu_errors
+        self.gnss_model = scenario.gnss
+        self.mat_vb = dcm_from_euler_array(self.imu_errors.mounting_rad).T  # C_v^b
+        if self.gnss_model is not None:
+            GnssGenerator(self.gnss_model, seed=self.seed, imu_rate_hz=self.truth.imu_rate_hz)  # validates rates
+
+    @property
+    def imu_rate_hz(self) -> float:
+        """The IMU rate of the stream."""
+        return self.truth.imu_rate_hz
+
+    def chunks(self, *, chunk_size: int = DEFAULT_CHUNK_SIZE) -> Iterator[SampleChunk]:
+        """The whole run from the start (each call starts the random streams afresh); the truth of the next
+        chunk is computed in a worker thread while this one gets its errors (:mod:`prefetch`)."""
+        rate = self.truth.imu_rate_hz
+        gyro = SensorErrorGenerator(self.imu_errors.gyro, Sensor.GYRO, seed=self.seed, rate_hz=rate)
+        accel = SensorErrorGenerator(self.imu_errors.accel, Sensor.ACCEL, seed=self.seed, rate_hz=rate)
+        gnss = None
+        if self.gnss_model is not None:
+            gnss = GnssGenerator(self.gnss_model, seed=self.seed, imu_rate_hz=rate, mat_vb=self.mat_vb)
+        rotate = not np.array_equal(self.mat_vb, np.eye(3))
+        for truth in prefetch(self.truth.chunks(chunk_size=chunk_size)):
+            dtheta_b = truth.dtheta_b @ self.mat_vb.T if rotate else truth.dtheta_b
+            dvel_b = truth.dvel_b @ self.mat_vb.T if rotate else truth.dvel_b
+            yield SampleChunk(
+                truth=truth, dtheta_true_b=dtheta_b, dvel_true_b=dvel_b,
+                gyro=gyro.apply(truth.epoch, dtheta_b, dvel_b),
+                accel=accel.apply(truth.epoch, dvel_b, dvel_b),
+                gnss=None if gnss is None else gnss.process(truth.epoch, truth.nav, truth.dtheta_b,
+                                                            self.truth.angular_rate_b),
+            )
+
+    def turn_on_states(self) -> dict[str, np.ndarray]:
+        """The random constants this seed draws (turn-on bias and scale factor per triad, SI)."""
+        rate = self.truth.imu_rate_hz
+        out = {}
+        for sensor in Sensor:
+            generator = SensorErrorGenerator(self.imu_errors.sensor(sensor), sensor, seed=self.seed, rate_hz=rate)
+            out[f"{sensor.value}_turn_on_bias"] = generator.turn_on_bias
+            out[f"{sensor.value}_turn_on_scale_factor"] = generator.turn_on_scale_factor
+        return out
