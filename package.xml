@@ -17,10 +17,12 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-scipy</test_depend>
   <test_depend>pymap3d-pip</test_depend>
+  <test_depend>python3-allantools-pip</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

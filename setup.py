@@ -27,6 +27,7 @@ setup(
     entry_points={
         "console_scripts": [
             "inssim_export = inssim_ros.cli.export:main",
+            "inssim_allan = inssim_ros.cli.allan:main",
         ],
     },
 )

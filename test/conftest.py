@@ -50,11 +50,11 @@ def rotation_zyx(roll: float, pitch: float, yaw: float) -> np.ndarray:
 
 def scenario(motion: list, *, rate_hz: float = 200.0, lat_deg: float = 30.5, lon_deg: float = 114.3,
              h_m: float = 20.0, speed_mps: float = 0.0, roll_deg: float = 0.0, pitch_deg: float = 0.0,
-             yaw_deg: float = 0.0, **extra) -> Scenario:
-    """A scenario from Python values."""
+             yaw_deg: float = 0.0, imu: dict | None = None, **extra) -> Scenario:
+    """A scenario from Python values; ``imu`` adds keys (error terms) to the imu block."""
     data = {"initial": {"lat_deg": lat_deg, "lon_deg": lon_deg, "h_m": h_m, "speed_mps": speed_mps,
                         "roll_deg": roll_deg, "pitch_deg": pitch_deg, "yaw_deg": yaw_deg},
-            "imu": {"rate_hz": rate_hz}, "motion": motion, **extra}
+            "imu": {"rate_hz": rate_hz, **(imu or {})}, "motion": motion, **extra}
     return parse_scenario(data, source="test")
 
 
@@ -76,3 +76,11 @@ def run_program(name: str, *args: str | Path, cwd: Path | None = None) -> subpro
     """Run an installed console script, capturing its output."""
     return subprocess.run([str(console_script(name)), *map(str, args)], capture_output=True, text=True, cwd=cwd,
                           timeout=300)
+
+
+def allan_bounds(model_avar: float, dof: float, *, p_value: float = 1e-4) -> tuple[float, float]:
+    """Where an overlapping-AVAR estimate of a process with AVAR ``model_avar`` falls with probability
+    ``1 - p_value``: ``model * chi2(dof) / dof`` quantiles (NIST SP 1065 section 5.3)."""
+    from scipy.stats import chi2
+
+    return (model_avar * chi2.ppf(0.5 * p_value, dof) / dof, model_avar * chi2.ppf(1.0 - 0.5 * p_value, dof) / dof)

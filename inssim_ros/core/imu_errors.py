@@ -38,15 +38,18 @@ from inssim_ros.core._jit import jit
 # AVAR(tau) = sigma^2 (2x - 3 + 4 exp(-x) - exp(-2x)) / x^2, x = tau / T; its maximum:
 GM_ADEV_PEAK_RATIO = 0.6173642831444414  # max ADEV / sigma
 GM_ADEV_PEAK_TAU_RATIO = 1.892617863485724  # tau of the maximum / T
+_GM_SERIES_BELOW = 0.05
 
 
 def gauss_markov_allan_variance(tau_s: np.ndarray, sigma: float, correlation_time_s: float) -> np.ndarray:
     """Allan variance of a stationary first-order Gauss-Markov process at averaging times ``tau_s``."""
     x = np.asarray(tau_s, dtype=np.float64) / correlation_time_s
-    small = x < 1e-3
-    # Series for small x (the closed form cancels catastrophically there): 2x/3 - x^2/2 + 7x^3/30.
-    closed = (2.0 * x - 3.0 + 4.0 * np.exp(-x) - np.exp(-2.0 * x)) / np.where(small, 1.0, x * x)
-    series = 2.0 * x / 3.0 - 0.5 * x * x + 7.0 * x**3 / 30.0
+    small = x < _GM_SERIES_BELOW
+    # The closed form cancels catastrophically for small x (relative error eps / x^2); its Taylor series
+    # there, truncated after x^6 (next term 1.4e-3 x^7: below 1e-11 relative for x < 0.05).
+    safe = np.where(small, 1.0, x)
+    closed = (2.0 * safe - 3.0 + 4.0 * np.exp(-safe) - np.exp(-2.0 * safe)) / (safe * safe)
+    series = x * (2.0 / 3.0 + x * (-0.5 + x * (7.0 / 30.0 + x * (-1.0 / 12.0 + x * (31.0 / 1260.0 - x / 160.0)))))
     return sigma * sigma * np.where(small, series, closed)
 
 

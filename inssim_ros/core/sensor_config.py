@@ -137,8 +137,9 @@ class ImuGrade(Enum):
 
 
 # Thesis table 4-10 gives bias instability and ARW/VRW; the other terms are typical figures for the
-# class (datasheet +- limits taken as 3 sigma); see docs/design.md for the sources and the choice of
-# correlation times (long enough that the bias-instability plateau stands above the white noise).
+# class (datasheet +- limits taken as 3 sigma); see docs/design.md. Correlation times are the class's
+# typical ones, at least 9 N^2 / (1.89 B^2): the white noise at the plateau (tau = 1.89 T) is then at
+# most B / 3, so the plateau stands within 5.4% of B on the total curve.
 IMU_PRESETS: dict[ImuGrade, dict[str, dict[str, Any]]] = {
     ImuGrade.IDEAL: {"gyro": {}, "accel": {}},
     ImuGrade.POS830: {
@@ -148,7 +149,7 @@ IMU_PRESETS: dict[ImuGrade, dict[str, dict[str, Any]]] = {
                   "bias_turn_on_sigma_ug": 50.0, "scale_factor_turn_on_sigma_ppm": 20.0},
     },
     ImuGrade.STIM300: {
-        "gyro": {"bias_instability_deg_h": 0.5, "arw_deg_rt_h": 0.15, "bias_correlation_time_s": 1000.0,
+        "gyro": {"bias_instability_deg_h": 0.5, "arw_deg_rt_h": 0.15, "bias_correlation_time_s": 1600.0,
                  "bias_turn_on_sigma_deg_h": 3.3, "scale_factor_turn_on_sigma_ppm": 167.0},
         "accel": {"bias_instability_mgal": 50.0, "vrw_mps_rt_h": 0.07, "bias_correlation_time_s": 1000.0,
                   "bias_turn_on_sigma_mg": 0.25, "scale_factor_turn_on_sigma_ppm": 100.0},

@@ -1,0 +1,1 @@
+"""Analyses of simulated data (numpy only; no ROS)."""

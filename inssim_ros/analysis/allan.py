@@ -1,0 +1,208 @@
+"""Overlapping Allan variance of IMU increments, its confidence intervals and the noise-term models.
+
+Increments ``d_k`` (rad or m/s per interval ``tau0``) are summed into "phase" ``x_j = sum_{k<=j} d_k``
+(``x_0 = 0``, mean rate removed first, which changes nothing but rounding); then
+
+    AVAR(m tau0) = sum_j (x_{j+2m} - 2 x_{j+m} + x_j)^2 / (2 (m tau0)^2 (N - 2m)),   N = len(x) - 1
+
+(IEEE Std 952 / NIST SP 1065 eq. 14). Confidence intervals use the equivalent degrees of freedom of
+NIST SP 1065 table 5 for the noise type that dominates at that tau and the chi-squared distribution.
+
+Models of the configured terms (units: SI rate and time), summed:
+
+- white rate noise of density ``N``: ``N^2 / tau``;
+- bias random walk ``K``: ``K^2 tau / 3``;
+- first-order Gauss-Markov ``(sigma, T)``: :func:`~inssim_ros.core.imu_errors.gauss_markov_allan_variance`;
+- quantization ``Q`` (increment count): ``3 Q^2 / tau^2``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import Enum
+
+import numpy as np
+
+from inssim_ros.core.imu_errors import gauss_markov_allan_variance
+
+FLICKER_FLOOR_FACTOR = math.sqrt(2.0 * math.log(2.0) / math.pi)  # ADEV of flicker rate noise / its coefficient
+
+
+class NoiseType(Enum):
+    """Power-law noise types by the exponent alpha of the rate PSD (NIST SP 1065)."""
+
+    WHITE_PHASE = 2  # quantization of the increments
+    WHITE_RATE = 0  # angle / velocity random walk
+    FLICKER_RATE = -1  # bias instability
+    RANDOM_WALK_RATE = -2  # rate random walk; also the rising side of a Gauss-Markov bias
+
+
+def averaging_factors(increment_count: int, *, per_octave: int = 2, max_fraction: float = 0.25) -> np.ndarray:
+    """Averaging factors ``m`` spaced ``per_octave`` per factor of two, up to ``max_fraction`` of the data."""
+    limit = max(1, int(increment_count * max_fraction))
+    steps = math.floor(math.log2(limit) * per_octave) + 1
+    return np.unique(np.floor(2.0 ** (np.arange(steps) / per_octave)).astype(np.int64))
+
+
+@dataclass(frozen=True)
+class AllanResult:
+    """Overlapping Allan variance ``(len(tau_s), k)`` of ``k`` channels; ``phase_count`` = N + 1."""
+
+    tau_s: np.ndarray
+    factors: np.ndarray
+    avar: np.ndarray
+    phase_count: int
+
+    @property
+    def adev(self) -> np.ndarray:
+        """Allan deviation."""
+        return np.sqrt(self.avar)
+
+
+def overlapping_allan_variance(increments: np.ndarray, interval_s: float,
+                               factors: np.ndarray | None = None) -> AllanResult:
+    """Overlapping Allan variance of increments ``(n,)`` or ``(n, k)`` sampled every ``interval_s``."""
+    data = np.asarray(increments, dtype=np.float64)
+    flat = data.ndim == 1
+    data = data[:, None] if flat else data
+    n = data.shape[0]
+    factors = averaging_factors(n) if factors is None else np.asarray(factors, dtype=np.int64)
+    if np.any(factors < 1) or np.any(2 * factors > n):
+        raise ValueError(f"averaging factors must be within [1, {n // 2}] for {n} increments")
+    phase = np.zeros((n + 1, data.shape[1]))
+    np.cumsum(data - data.mean(axis=0), axis=0, out=phase[1:])
+    avar = np.empty((factors.shape[0], data.shape[1]))
+    for row, m in enumerate(factors):
+        second_difference = phase[2 * m:] - 2.0 * phase[m:n + 1 - m] + phase[:n + 1 - 2 * m]
+        tau = m * interval_s
+        avar[row] = np.sum(second_difference**2, axis=0) / (2.0 * tau * tau * (n - 2 * m + 1))
+    return AllanResult(tau_s=factors * interval_s, factors=factors, avar=avar[:, 0:1] if flat else avar,
+                       phase_count=n + 1)
+
+
+def equivalent_dof(phase_count: int, factor: int, noise: NoiseType) -> float:
+    """Equivalent degrees of freedom of an overlapping AVAR estimate (NIST SP 1065, table 5)."""
+    n, m = float(phase_count), float(factor)
+    if noise is NoiseType.WHITE_PHASE:
+        return (n + 1.0) * (n - 2.0 * m) / (2.0 * (n - m))
+    if noise is NoiseType.WHITE_RATE:
+        return (3.0 * (n - 1.0) / (2.0 * m) - 2.0 * (n - 2.0) / n) * 4.0 * m * m / (4.0 * m * m + 5.0)
+    if noise is NoiseType.FLICKER_RATE:
+        return 2.0 * (n - 2.0) / (2.3 * n - 4.9) if m == 1 else 5.0 * n * n / (4.0 * m * (n + 3.0 * m))
+    return (n - 2.0) / (m * (n - 3.0) ** 2) * ((n - 1.0) ** 2 - 3.0 * m * (n - 1.0) + 4.0 * m * m)
+
+
+def chi2_quantile(probability: float, dof: float) -> float:
+    """Quantile of the chi-squared distribution (Wilson-Hilferty; relative error < 1e-3 for dof >= 3)."""
+    z = _normal_quantile(probability)
+    h = 2.0 / (9.0 * dof)
+    return dof * (1.0 - h + z * math.sqrt(h)) ** 3
+
+
+def _normal_quantile(probability: float) -> float:
+    """Standard normal quantile, by bisection on ``erfc`` (to double precision; no scipy needed)."""
+    if not 0.0 < probability < 1.0:
+        raise ValueError(f"probability must be in (0, 1), got {probability}")
+    low, high = -8.0, 8.0
+    for _ in range(80):
+        mid = 0.5 * (low + high)
+        if 0.5 * math.erfc(-mid / math.sqrt(2.0)) < probability:
+            low = mid
+        else:
+            high = mid
+    return 0.5 * (low + high)
+
+
+def confidence_interval(avar: float, dof: float, *, confidence: float = 0.683) -> tuple[float, float]:
+    """Interval of the true AVAR given an estimate with ``dof`` degrees of freedom."""
+    tail = 0.5 * (1.0 - confidence)
+    return avar * dof / chi2_quantile(1.0 - tail, dof), avar * dof / chi2_quantile(tail, dof)
+
+
+@dataclass(frozen=True)
+class NoiseTerms:
+    """The terms of one sensor axis that shape a static Allan curve (SI rate units)."""
+
+    white_density: float = 0.0
+    random_walk: float = 0.0
+    gm_sigma: float = 0.0
+    gm_correlation_time_s: float = math.inf
+    quantization: float = 0.0
+
+    def allan_variance(self, tau_s: np.ndarray) -> np.ndarray:
+        """The model AVAR at ``tau_s``."""
+        tau = np.asarray(tau_s, dtype=np.float64)
+        avar = self.white_density**2 / tau + self.random_walk**2 * tau / 3.0 + 3.0 * self.quantization**2 / tau**2
+        if self.gm_sigma > 0.0 and math.isfinite(self.gm_correlation_time_s):
+            avar = avar + gauss_markov_allan_variance(tau, self.gm_sigma, self.gm_correlation_time_s)
+        return avar
+
+    def dominant_noise(self, tau_s: float) -> NoiseType:
+        """The noise type contributing most at ``tau_s`` (for the degrees of freedom); a Gauss-Markov term
+        counts as random-walk rate noise, the type with the fewest degrees of freedom (conservative)."""
+        parts = {
+            NoiseType.WHITE_RATE: self.white_density**2 / tau_s,
+            NoiseType.RANDOM_WALK_RATE: self.random_walk**2 * tau_s / 3.0 + (
+                float(gauss_markov_allan_variance(np.array([tau_s]), self.gm_sigma, self.gm_correlation_time_s)[0])
+                if self.gm_sigma > 0.0 and math.isfinite(self.gm_correlation_time_s) else 0.0),
+            NoiseType.WHITE_PHASE: 3.0 * self.quantization**2 / tau_s**2,
+        }
+        return max(parts, key=parts.get)
+
+
+@dataclass(frozen=True)
+class FittedTerms:
+    """Classic Allan fit (IEEE Std 952): quantization, white noise, flat floor, random walk (SI)."""
+
+    quantization: float
+    white_density: float
+    bias_instability: float  # the floor's Allan deviation (the datasheet figure)
+    random_walk: float
+
+
+def fit_power_law_terms(tau_s: np.ndarray, avar: np.ndarray, weights: np.ndarray | None = None) -> FittedTerms:
+    """Non-negative weighted least squares of ``AVAR = 3Q^2/tau^2 + N^2/tau + B^2 + K^2 tau/3`` (relative
+    residuals; terms that come out negative are dropped and the rest refitted)."""
+    tau = np.asarray(tau_s, dtype=np.float64)
+    target = np.asarray(avar, dtype=np.float64)
+    basis = np.column_stack([3.0 / tau**2, 1.0 / tau, np.ones_like(tau), tau / 3.0])
+    w = (np.ones_like(tau) if weights is None else np.asarray(weights)) / target
+    active = np.ones(4, dtype=bool)
+    coefficients = np.zeros(4)
+    while active.any():
+        solution, *_ = np.linalg.lstsq(basis[:, active] * w[:, None], target * w, rcond=None)
+        if np.all(solution >= 0.0):
+            coefficients[active] = solution
+            break
+        indices = np.flatnonzero(active)
+        active[indices[np.argmin(solution)]] = False
+    q2, n2, b2, k2 = coefficients
+    return FittedTerms(quantization=math.sqrt(q2), white_density=math.sqrt(n2), bias_instability=math.sqrt(b2),
+                       random_walk=math.sqrt(k2))
+
+
+def gauss_markov_from_two_taus(tau_short_s: float, avar_short: float, tau_long_s: float,
+                               avar_long: float) -> tuple[float, float]:
+    """``(sigma, T)`` of a pure Gauss-Markov process from its AVAR at two averaging times.
+
+    The ratio ``AVAR(tau_long) / AVAR(tau_short)`` depends on ``T`` alone and is monotonic in it, so ``T``
+    follows by bisection (log scale), then ``sigma`` from the short-tau value. Monotonic in both inputs:
+    bounds on the two AVARs give bounds on ``T``.
+    """
+    ratio = avar_long / avar_short
+
+    def model_ratio(time_s: float) -> float:
+        values = gauss_markov_allan_variance(np.array([tau_short_s, tau_long_s]), 1.0, time_s)
+        return float(values[1] / values[0])
+
+    low, high = math.log(tau_short_s * 1e-4), math.log(tau_long_s * 1e4)
+    for _ in range(200):
+        mid = 0.5 * (low + high)
+        if model_ratio(math.exp(mid)) > ratio:  # the ratio grows with T (the long tau moves up the slope)
+            high = mid
+        else:
+            low = mid
+    time_s = math.exp(0.5 * (low + high))
+    sigma = math.sqrt(avar_short / float(gauss_markov_allan_variance(np.array([tau_short_s]), 1.0, time_s)[0]))
+    return sigma, time_s

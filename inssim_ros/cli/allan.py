@@ -1,0 +1,247 @@
+"""``inssim_allan``: overlapping Allan deviation of an IMU file, printed and plotted.
+
+    inssim_allan DIR/imu.csv [-o allan.png] [--model DIR/run.yaml] [--start-s S] [--end-s S]
+
+Reads increments in the ``imu.csv`` / ``imu_true.csv`` layout, computes the overlapping Allan
+deviation of each gyro and accelerometer axis (for a static stretch of the data), fits the classic
+terms (quantization, white noise, bias-instability floor, random walk) and prints them in datasheet
+units. With the run's ``run.yaml`` (found next to the file, or ``--model``) the configured terms'
+expected curve is printed and drawn beside the data, with the slopes of the individual terms.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from inssim_ros.analysis.allan import (
+    AllanResult,
+    NoiseTerms,
+    NoiseType,
+    confidence_interval,
+    equivalent_dof,
+    fit_power_law_terms,
+    overlapping_allan_variance,
+)
+from inssim_ros.cli.common import ExitStatus, report
+from inssim_ros.outputs.csv_files import IMU_COLUMNS, RUN_YAML
+
+PROGRAM = "inssim_allan"
+MIN_INCREMENTS = 100
+_DEG = math.pi / 180.0
+
+
+@dataclass(frozen=True)
+class DisplayUnits:
+    """How one triad's terms are printed: name and factor from SI for each."""
+
+    rate: tuple[str, float]
+    white: tuple[str, float]
+    floor: tuple[str, float]
+    walk: tuple[str, float]
+    quantization: tuple[str, float]
+
+
+DISPLAY = {
+    "gyro": DisplayUnits(rate=("deg/h", 3600.0 / _DEG), white=("deg/sqrt(h)", 60.0 / _DEG),
+                         floor=("deg/h", 3600.0 / _DEG), walk=("deg/h/sqrt(h)", 3600.0 * 60.0 / _DEG),
+                         quantization=("rad", 1.0)),
+    "accel": DisplayUnits(rate=("mGal", 1e5), white=("m/s/sqrt(h)", 60.0), floor=("mGal", 1e5),
+                          walk=("m/s/h/sqrt(h)", 3600.0 * 60.0), quantization=("m/s", 1.0)),
+}
+CHANNELS = (("gyro", 0), ("gyro", 1), ("gyro", 2), ("accel", 0), ("accel", 1), ("accel", 2))
+
+
+class InputError(Exception):
+    """A file that cannot be analysed: the message names the file."""
+
+
+def read_increments(path: Path, start_s: float | None, end_s: float | None) -> tuple[np.ndarray, np.ndarray]:
+    """Times ``(n,)`` and increments ``(n, 6)`` of an IMU CSV file, within [start_s, end_s]."""
+    try:
+        with path.open(encoding="utf-8") as handle:
+            header = handle.readline().strip()
+            if header != ",".join(IMU_COLUMNS):
+                raise InputError(f"{path}: line 1: expected the header {','.join(IMU_COLUMNS)}, got {header!r}")
+            data = np.loadtxt(handle, delimiter=",", ndmin=2)
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read the file: {exc.strerror or exc}") from None
+    except ValueError as exc:
+        raise InputError(f"{path}: not a table of {len(IMU_COLUMNS)} numbers per row ({exc})") from None
+    if data.shape[1] != len(IMU_COLUMNS):
+        raise InputError(f"{path}: expected {len(IMU_COLUMNS)} columns, got {data.shape[1]}")
+    keep = np.ones(data.shape[0], dtype=bool)
+    if start_s is not None:
+        keep &= data[:, 0] >= start_s
+    if end_s is not None:
+        keep &= data[:, 0] <= end_s
+    data = data[keep]
+    if data.shape[0] < MIN_INCREMENTS:
+        raise InputError(f"{path}: {data.shape[0]} increments in the selected time; at least {MIN_INCREMENTS} "
+                         "are needed")
+    steps = np.diff(data[:, 0])
+    if not np.allclose(steps, steps[0], rtol=1e-6, atol=0.0):
+        raise InputError(f"{path}: t_s: the samples are not evenly spaced (steps from {steps.min():.9g} to "
+                         f"{steps.max():.9g} s)")
+    return data[:, 0], data[:, 1:]
+
+
+def configured_terms(run: dict, triad: str, axis: int) -> NoiseTerms:
+    """The terms of one axis recorded in ``run.yaml`` (SI)."""
+    terms = run[triad]
+    return NoiseTerms(white_density=terms["white_noise_density_si"][axis],
+                      random_walk=terms["bias_random_walk_si"][axis],
+                      gm_sigma=terms["bias_gm_sigma_si"][axis],
+                      gm_correlation_time_s=float(terms["bias_gm_correlation_time_s"][axis]),
+                      quantization=terms["quantization_si"])
+
+
+def load_run(path: Path | None) -> dict | None:
+    """``run.yaml`` if there is one."""
+    if path is None or not path.is_file():
+        return None
+    try:
+        return yaml.safe_load(path.read_text(encoding="utf-8"))
+    except (OSError, yaml.YAMLError) as exc:
+        raise InputError(f"{path}: cannot read the run description: {exc}") from None
+
+
+def analyse(result: AllanResult, run: dict | None) -> list[str]:
+    """One line per channel: fitted terms, and the configured ones when known."""
+    lines = []
+    for column, (triad, axis) in enumerate(CHANNELS):
+        units = DISPLAY[triad]
+        terms = configured_terms(run, triad, axis) if run is not None else None
+        noise = [terms.dominant_noise(float(tau)) if terms is not None else None for tau in result.tau_s]
+        dof = np.array([equivalent_dof(result.phase_count, int(m), kind) if kind is not None else
+                        equivalent_dof(result.phase_count, int(m), _noise_from_slope(result, column, row))
+                        for row, (m, kind) in enumerate(zip(result.factors, noise, strict=True))])
+        fit = fit_power_law_terms(result.tau_s, result.avar[:, column], np.sqrt(dof))
+        name = f"{triad} {'xyz'[axis]}"
+        line = (f"{name}: white {fit.white_density * units.white[1]:.4g} {units.white[0]}, bias instability "
+                f"(flattest point) {flattest_adev(result, column) * units.floor[1]:.4g} {units.floor[0]}, random walk "
+                f"{fit.random_walk * units.walk[1]:.4g} {units.walk[0]}, quantization "
+                f"{fit.quantization * units.quantization[1]:.3g} {units.quantization[0]}")
+        if terms is not None:
+            line += (f" | configured: white {terms.white_density * units.white[1]:.4g}, Gauss-Markov sigma "
+                     f"{terms.gm_sigma * units.rate[1]:.4g} {units.rate[0]} (T {terms.gm_correlation_time_s:g} s), "
+                     f"random walk {terms.random_walk * units.walk[1]:.4g}")
+        lines.append(line)
+    return lines
+
+
+def flattest_adev(result: AllanResult, column: int) -> float:
+    """The ADEV where the log-log slope is closest to zero: the floor of a flicker curve, the plateau of a
+    Gauss-Markov bias (both what datasheets call bias instability)."""
+    log_tau, log_adev = np.log(result.tau_s), np.log(result.adev[:, column])
+    slopes = np.diff(log_adev) / np.diff(log_tau)
+    flattest = int(np.argmin(np.abs(slopes)))
+    return float(np.exp(0.5 * (log_adev[flattest] + log_adev[flattest + 1])))
+
+
+def _noise_from_slope(result: AllanResult, column: int, row: int) -> NoiseType:
+    """Without a model: the noise type from the local log-log slope of the AVAR."""
+    lo, hi = max(row - 1, 0), min(row + 1, len(result.tau_s) - 1)
+    slope = (math.log(result.avar[hi, column] / result.avar[lo, column])
+             / math.log(result.tau_s[hi] / result.tau_s[lo])) if hi > lo else -1.0
+    if slope < -1.5:
+        return NoiseType.WHITE_PHASE
+    if slope < -0.5:
+        return NoiseType.WHITE_RATE
+    if slope < 0.5:
+        return NoiseType.FLICKER_RATE
+    return NoiseType.RANDOM_WALK_RATE
+
+
+def plot(result: AllanResult, run: dict | None, output: Path, title: str) -> None:
+    """Two panels (gyro, accel): measured ADEV with 1-sigma intervals, configured model and its terms."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figure, axes = plt.subplots(1, 2, figsize=(12, 5), constrained_layout=True)
+    colors = ("tab:red", "tab:green", "tab:blue")
+    for panel, triad in zip(axes, ("gyro", "accel"), strict=True):
+        units = DISPLAY[triad]
+        factor = units.rate[1]
+        for axis in range(3):
+            column = CHANNELS.index((triad, axis))
+            adev = result.adev[:, column] * factor
+            terms = configured_terms(run, triad, axis) if run is not None else None
+            low, high = [], []
+            for row, m in enumerate(result.factors):
+                kind = terms.dominant_noise(float(result.tau_s[row])) if terms is not None else \
+                    _noise_from_slope(result, column, row)
+                a, b = confidence_interval(result.avar[row, column], equivalent_dof(result.phase_count, int(m), kind))
+                low.append(math.sqrt(a) * factor)
+                high.append(math.sqrt(b) * factor)
+            panel.fill_between(result.tau_s, low, high, color=colors[axis], alpha=0.15, linewidth=0)
+            panel.loglog(result.tau_s, adev, "o-", color=colors[axis], markersize=3, label=f"{'xyz'[axis]} measured")
+            if terms is not None:
+                panel.loglog(result.tau_s, np.sqrt(terms.allan_variance(result.tau_s)) * factor, "--",
+                             color=colors[axis], linewidth=1, label=f"{'xyz'[axis]} configured")
+        if run is not None:
+            terms = configured_terms(run, triad, 0)
+            tau = result.tau_s
+            for value, curve, label in (
+                    (terms.white_density, terms.white_density / np.sqrt(tau), "white: slope -1/2"),
+                    (terms.random_walk, terms.random_walk * np.sqrt(tau / 3.0), "random walk: slope +1/2"),
+                    (terms.quantization, math.sqrt(3.0) * terms.quantization / tau, "quantization: slope -1")):
+                if value > 0.0:
+                    panel.loglog(tau, curve * factor, ":", color="0.4", linewidth=1, label=label)
+        panel.set_xlabel("averaging time tau (s)")
+        panel.set_ylabel(f"Allan deviation ({units.rate[0]})")
+        panel.set_title(f"{triad}: {title}")
+        panel.grid(True, which="both", alpha=0.3)
+        panel.legend(fontsize=7)
+    figure.savefig(output, dpi=110)
+    plt.close(figure)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The command line."""
+    parser = argparse.ArgumentParser(prog=PROGRAM, description="Overlapping Allan deviation of an IMU CSV file "
+                                     "(imu.csv layout), with the configured error terms when run.yaml is known.")
+    parser.add_argument("file", type=Path, help="imu.csv (or imu_true.csv) from inssim_export")
+    parser.add_argument("-o", "--output", type=Path, metavar="PNG", help="plot file (default: FILE with .png)")
+    parser.add_argument("--model", type=Path, metavar="RUN_YAML", help=f"the run's {RUN_YAML} (default: next to FILE)")
+    parser.add_argument("--start-s", type=float, metavar="S", help="use samples from this time on (a static stretch)")
+    parser.add_argument("--end-s", type=float, metavar="S", help="use samples up to this time")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point; returns the exit status."""
+    args = build_parser().parse_args(argv)
+    if args.model is not None and not args.model.is_file():
+        report(PROGRAM, "error", f"{args.model}: no such file")
+        return ExitStatus.BAD_INPUT
+    try:
+        time_s, increments = read_increments(args.file, args.start_s, args.end_s)
+        run = load_run(args.model or args.file.parent / RUN_YAML)
+    except InputError as exc:
+        report(PROGRAM, "error", str(exc))
+        return ExitStatus.BAD_INPUT
+    interval = float(time_s[1] - time_s[0])
+    result = overlapping_allan_variance(increments, interval)
+    for line in analyse(result, run):
+        print(line)
+    output = args.output or args.file.with_suffix(".png")
+    try:
+        plot(result, run, output, f"{args.file.name}, {time_s.shape[0]} samples at {1.0 / interval:g} Hz")
+    except OSError as exc:
+        report(PROGRAM, "error", f"cannot write {output}: {exc.strerror or exc}")
+        return ExitStatus.RUNTIME_ERROR
+    print(f"wrote: {output}")
+    return ExitStatus.OK
+
+
+if __name__ == "__main__":
+    sys.exit(main())
