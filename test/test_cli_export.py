@@ -154,3 +154,68 @@ def test_a_bad_trajectory_file_is_one_line_and_status_2(tmp_path, body, message)
     assert result.returncode == 2
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith(f"inssim_export: error: {tmp_path / 't.csv'}: {message}")
+
+
+SENSOR_SCENARIO = MINIMAL_SCENARIO.replace("imu: {rate_hz: 200}", """seed: 5
+imu: {rate_hz: 200, grade: stim300}
+gnss: {grade: mid, rate_hz: 5, lever_arm_m: [0.5, 0.0, -1.0], outages: [{start_s: 30, end_s: 40}]}""")
+
+
+def test_export_writes_the_sensor_files_of_the_stream(tmp_path):
+    """imu.csv, errors.csv and gnss.csv hold exactly the sample stream's values for the scenario's seed (NaN and
+    status -1 in the outage); run.yaml records seed and grades; the same seed writes the same bytes."""
+    path = tmp_path / "sensors.yaml"
+    path.write_text(SENSOR_SCENARIO)
+    out = tmp_path / "out"
+    assert run_program("inssim_export", path, "-o", out).returncode == 0
+    from inssim_ros.core.sensors import SampleStream
+    from inssim_ros.outputs.csv_files import ERRORS_COLUMNS, GNSS_COLUMNS
+
+    stream = SampleStream(load_scenario(path))
+    (chunk,) = stream.chunks(chunk_size=stream.truth.last_epoch)
+    header, imu = read_csv(out / "imu.csv")
+    assert tuple(header) == IMU_COLUMNS
+    np.testing.assert_array_equal(imu[:, 1:4], chunk.gyro.measured)
+    np.testing.assert_array_equal(imu[:, 4:7], chunk.accel.measured)
+    header, errors = read_csv(out / "errors.csv")
+    assert tuple(header) == ERRORS_COLUMNS
+    np.testing.assert_array_equal(errors[:, 1:4], chunk.gyro.bias)
+    np.testing.assert_array_equal(errors[:, 10:13], chunk.accel.scale_factor)
+    header, gnss = read_csv(out / "gnss.csv")
+    assert tuple(header) == GNSS_COLUMNS and gnss.shape == (450, 14)
+    np.testing.assert_array_equal(gnss[:, 1], np.degrees(chunk.gnss.lat_rad))
+    np.testing.assert_array_equal(gnss[:, 4:7], chunk.gnss.velocity_n)
+    outage = (gnss[:, 0] >= 30) & (gnss[:, 0] < 40)
+    assert np.all(gnss[outage, 13] == -1) and np.all(np.isnan(gnss[outage, 1:7]))
+    assert np.all(gnss[~outage, 13] == 1) and np.all(gnss[:, 7:10] == 0.3)
+    import yaml
+
+    run = yaml.safe_load((out / "run.yaml").read_text())
+    assert (run["seed"], run["imu_grade"], run["gnss_grade"]) == (5, "stim300", "mid")
+    again = tmp_path / "again"
+    run_program("inssim_export", path, "-o", again)
+    assert all((out / name).read_bytes() == (again / name).read_bytes()
+               for name in ("imu.csv", "errors.csv", "gnss.csv", "run.yaml"))
+    reseeded = tmp_path / "reseeded"
+    result = run_program("inssim_export", path, "-o", reseeded, "--seed", "7")
+    assert "seed 7" in result.stdout
+    _, other = read_csv(reseeded / "imu.csv")
+    assert not np.any(other[:, 1:] == imu[:, 1:])
+    assert (reseeded / "truth.csv").read_bytes() == (out / "truth.csv").read_bytes()
+
+
+@pytest.mark.parametrize("edit, args, expected", [
+    (("grade: stim300", "grade: stim300, gyro: {arw_deg_h: 1}"), (),
+     "imu.gyro.arw_deg_h: unit 'deg_h' not accepted for arw (accepted: arw_deg_rt_h, arw_rad_rt_s)"),
+    (("rate_hz: 5,", "rate_hz: 3,"), (), "gnss.rate_hz: the GNSS rate 3 Hz must divide the IMU rate 200 Hz"),
+    (("seed: 5", "seed: -5"), (), "seed: expected a whole number >= 0"),
+    (("", ""), ("--seed", "x"), "--seed: expected a whole number >= 0"),
+])
+def test_sensor_mistakes_give_one_line_and_exit_2(tmp_path, edit, args, expected):
+    """A wrong unit, a GNSS rate off the IMU grid or a bad seed: one line naming it, exit status 2, no files."""
+    path = tmp_path / "bad.yaml"
+    path.write_text(SENSOR_SCENARIO.replace(*edit))
+    result = run_program("inssim_export", path, "-o", tmp_path / "out", *args)
+    assert result.returncode == 2
+    assert expected in result.stderr and len(result.stderr.strip().splitlines()) <= 2, result.stderr
+    assert "Traceback" not in result.stderr and not (tmp_path / "out").exists()

@@ -55,11 +55,12 @@ def test_gauss_markov_allan_formula_and_its_peak():
     (0.6174 sigma at 1.8926 T) are the maximum of that formula."""
     sigma, time_s = 2.0, 7.0
     for tau in (0.01, 0.5, 7.0, 40.0, 500.0):
-        # AVAR = (2/tau^2) [ int_0^tau (tau - s) R(s) ds - int_0^{2tau} ... ] written via var and covariance.
+        # AVAR = var(mean over tau) - cov(two adjacent means), each a single integral of the autocovariance R.
         def cov(s):
             return sigma**2 * math.exp(-abs(s) / time_s)
-        var_mean = 2.0 / tau**2 * quad(lambda s: (tau - s) * cov(s), 0.0, tau, epsabs=0, epsrel=1e-12)[0]
-        cov_means = quad(lambda s: (tau - abs(s - tau)) * cov(s), 0.0, 2 * tau, epsabs=0, epsrel=1e-12)[0] / tau**2
+        var_mean = 2.0 / tau**2 * quad(lambda s, tau=tau: (tau - s) * cov(s), 0.0, tau, epsabs=0, epsrel=1e-12)[0]
+        cov_means = quad(lambda s, tau=tau: (tau - abs(s - tau)) * cov(s), 0.0, 2 * tau, epsabs=0,
+                         epsrel=1e-12)[0] / tau**2
         expected = var_mean - cov_means
         assert gauss_markov_allan_variance(np.array([tau]), sigma, time_s)[0] == pytest.approx(expected, rel=1e-9)
     peak = minimize_scalar(lambda x: -gauss_markov_allan_variance(np.array([x]), 1.0, 1.0)[0], bounds=(0.5, 5.0),

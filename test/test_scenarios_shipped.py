@@ -82,3 +82,20 @@ def test_aircraft_turn_is_coordinated():
     lateral = chunk.dvel_b[turning, 1] * stream.imu_rate_hz
     bound = 2 * SPEC_OMEGA_IE * 120.0 + 120.0**2 / SPEC_A + 5e-4 * 9.8 * math.tan(math.radians(25.0))
     assert np.abs(lateral).max() < bound
+
+
+def test_ship_sways_as_configured():
+    """The ship's sway is motion: the truth rolls by 4 deg, pitches by 1.5 deg (its course changes are level)
+    and heaves by 0.6 m around sea level (judged over the first minute: the mechanized height then walks
+    away from the analytic heave by the two-sample algorithm's dt^2 residual under sway, 0.18 m after
+    20 min at 100 Hz, see docs/design.md), and the IMU x gyro sees the roll rate to 3.1e-4 rad/s: the Earth rate
+    (7.3e-5) plus the turns' peak yaw rate (8.7e-3 rad/s) times sin(1.5 deg) of pitch sway."""
+    stream = TruthStream(load_scenario(SCENARIOS / "ship.yaml"))
+    (chunk,) = stream.chunks(chunk_size=stream.last_epoch)
+    euler = np.degrees(euler_from_quat_array(chunk.nav.quat_nb))
+    assert np.max(np.abs(euler[:, 0])) == pytest.approx(4.0, rel=1e-3)
+    assert np.max(np.abs(euler[:, 1])) == pytest.approx(1.5, rel=1e-3)
+    first_minute = chunk.time_s <= 60.0
+    assert np.max(np.abs(chunk.nav.height_m[first_minute])) == pytest.approx(0.6, rel=1e-3)
+    roll_rate_amplitude = math.radians(4.0) * 2 * math.pi / 9.0
+    assert np.max(np.abs(chunk.dtheta_b[:, 0])) * stream.imu_rate_hz == pytest.approx(roll_rate_amplitude, abs=3.1e-4)

@@ -94,24 +94,55 @@ def equivalent_dof(phase_count: int, factor: int, noise: NoiseType) -> float:
 
 
 def chi2_quantile(probability: float, dof: float) -> float:
-    """Quantile of the chi-squared distribution (Wilson-Hilferty; relative error < 1e-3 for dof >= 3)."""
-    z = _normal_quantile(probability)
-    h = 2.0 / (9.0 * dof)
-    return dof * (1.0 - h + z * math.sqrt(h)) ** 3
-
-
-def _normal_quantile(probability: float) -> float:
-    """Standard normal quantile, by bisection on ``erfc`` (to double precision; no scipy needed)."""
+    """Quantile of the chi-squared distribution with ``dof`` (real) degrees of freedom: bisection on the
+    regularized incomplete gamma function (to ~1e-12 relative; no scipy needed)."""
     if not 0.0 < probability < 1.0:
         raise ValueError(f"probability must be in (0, 1), got {probability}")
-    low, high = -8.0, 8.0
-    for _ in range(80):
+    low, high = 0.0, dof + 20.0 * math.sqrt(2.0 * dof) + 50.0
+    for _ in range(200):
         mid = 0.5 * (low + high)
-        if 0.5 * math.erfc(-mid / math.sqrt(2.0)) < probability:
+        if _regularized_lower_gamma(0.5 * dof, 0.5 * mid) < probability:
             low = mid
         else:
             high = mid
+        if high - low <= 1e-13 * high:
+            break
     return 0.5 * (low + high)
+
+
+def _regularized_lower_gamma(a: float, x: float) -> float:
+    """P(a, x): its series below x = a + 1, one minus the continued fraction of Q(a, x) above
+    (Numerical Recipes 6.2)."""
+    if x <= 0.0:
+        return 0.0
+    log_prefactor = a * math.log(x) - x - math.lgamma(a)
+    if x < a + 1.0:
+        term = total = 1.0 / a
+        n = a
+        while abs(term) > 1e-17 * abs(total):
+            n += 1.0
+            term *= x / n
+            total += term
+        return total * math.exp(log_prefactor)
+    tiny = 1e-300
+    b = x + 1.0 - a
+    c, d = 1.0 / tiny, 1.0 / b
+    h = d
+    i = 1
+    while True:
+        an = -i * (i - a)
+        b += 2.0
+        d = an * d + b
+        d = tiny if abs(d) < tiny else d
+        c = b + an / c
+        c = tiny if abs(c) < tiny else c
+        d = 1.0 / d
+        delta = d * c
+        h *= delta
+        if abs(delta - 1.0) < 1e-16:
+            break
+        i += 1
+    return 1.0 - math.exp(log_prefactor) * h
 
 
 def confidence_interval(avar: float, dof: float, *, confidence: float = 0.683) -> tuple[float, float]:

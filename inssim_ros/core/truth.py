@@ -34,7 +34,7 @@ from inssim_ros.core.attitude import (
     add,
     cross,
     dcm_and_body_rate_from_euler,
-    dcm_from_euler,
+    dcm_rotate,
     dcm_transpose_rotate,
     quat_from_euler,
 )
@@ -101,13 +101,11 @@ _SURGE = int(Oscillation.SURGE)
 
 
 @jit_inline
-def motion_with_oscillations(tables, piece, t):
-    """:func:`motion_at` plus the kinematic oscillations (rows 1.. of ``tables[5]``), and the heave velocity and
-    acceleration (n-frame down): ``(accel, speed, roll, pitch, yaw, roll_rate, pitch_rate, yaw_rate,
-    heave_velocity, heave_accel)``."""
-    accel, speed, roll, pitch, yaw, roll_rate, pitch_rate, yaw_rate = motion_at(tables, piece, t)
-    heave_velocity = 0.0
-    heave_accel = 0.0
+def oscillation_at(tables, t):
+    """The kinematic oscillations (rows 1.. of ``tables[5]``) at ``t``: Euler-angle offsets and their rates,
+    surge (speed, acceleration) and heave (n-frame down velocity, acceleration)."""
+    d_roll = d_pitch = d_yaw = d_roll_rate = d_pitch_rate = d_yaw_rate = 0.0
+    d_speed = d_accel = heave_velocity = heave_accel = 0.0
     rows = tables[5]
     for row in range(1, rows.shape[0]):
         target = int(rows[row, 0])
@@ -118,28 +116,49 @@ def motion_with_oscillations(tables, piece, t):
             heave_velocity += rate
             heave_accel -= omega * omega * value
         elif target == _SURGE:
-            speed += value
-            accel += rate
+            d_speed += value
+            d_accel += rate
         elif target == _ROLL:
-            roll += value
-            roll_rate += rate
+            d_roll += value
+            d_roll_rate += rate
         elif target == _PITCH:
-            pitch += value
-            pitch_rate += rate
+            d_pitch += value
+            d_pitch_rate += rate
         else:
-            yaw += value
-            yaw_rate += rate
-    return accel, speed, roll, pitch, yaw, roll_rate, pitch_rate, yaw_rate, heave_velocity, heave_accel
+            d_yaw += value
+            d_yaw_rate += rate
+    return (d_roll, d_pitch, d_yaw, d_roll_rate, d_pitch_rate, d_yaw_rate, d_speed, d_accel, heave_velocity,
+            heave_accel)
 
 
 @jit_inline
+def body_and_path(tables, piece, t):
+    """The body attitude and rate (path attitude + angle oscillations) and the path's velocity and acceleration
+    in n: ``(C_b^n, w_nb^b, v^n, dv^n/dt)``. The vehicle moves along the x axis of the *path* frame (the
+    segments' attitude); sway and kinematic vibration turn the body about it without steering the path."""
+    accel, speed, roll, pitch, yaw, roll_rate, pitch_rate, yaw_rate = motion_at(tables, piece, t)
+    mat_path, w_path = dcm_and_body_rate_from_euler(roll, pitch, yaw, roll_rate, pitch_rate, yaw_rate)
+    heave_velocity = 0.0
+    heave_accel = 0.0
+    mat_nb, w_nb_b = mat_path, w_path
+    if tables[5].shape[0] > 1:
+        (d_roll, d_pitch, d_yaw, d_roll_rate, d_pitch_rate, d_yaw_rate, d_speed, d_accel, heave_velocity,
+         heave_accel) = oscillation_at(tables, t)
+        speed += d_speed
+        accel += d_accel
+        mat_nb, w_nb_b = dcm_and_body_rate_from_euler(roll + d_roll, pitch + d_pitch, yaw + d_yaw,
+                                                      roll_rate + d_roll_rate, pitch_rate + d_pitch_rate,
+                                                      yaw_rate + d_yaw_rate)
+    accel_path = (accel, w_path[2] * speed, -w_path[1] * speed)  # [a_x, 0, 0] + w x [v, 0, 0] in the path frame
+    velocity_n = (mat_path[0] * speed, mat_path[3] * speed, mat_path[6] * speed + heave_velocity)
+    accel_n = dcm_rotate(mat_path, accel_path)
+    return mat_nb, w_nb_b, velocity_n, (accel_n[0], accel_n[1], accel_n[2] + heave_accel)
+
+
+@jit
 def _rates_at(tables, piece, t, t_ref, sin_lat_ref, cos_lat_ref, height_ref, velocity_ref, meridian_ref):
     """True ``(w_ib^b, f^b, v^n)`` at time ``t``; position advanced from the reference epoch ``t_ref``."""
-    (accel, speed, roll, pitch, yaw, roll_rate, pitch_rate, yaw_rate, heave_velocity,
-     heave_accel) = motion_with_oscillations(tables, piece, t)
-    mat_nb, w_nb_b = dcm_and_body_rate_from_euler(roll, pitch, yaw, roll_rate, pitch_rate, yaw_rate)
-    accel_b = (accel, w_nb_b[2] * speed, -w_nb_b[1] * speed)  # [a_x, 0, 0] + w_nb^b x [v, 0, 0]
-    velocity_n = (mat_nb[0] * speed, mat_nb[3] * speed, mat_nb[6] * speed + heave_velocity)
+    mat_nb, w_nb_b, velocity_n, accel_n = body_and_path(tables, piece, t)
 
     # Position at t by the trapezoid rule from t_ref (its error is far below what it feeds: g, w_ie, w_en).
     elapsed = t - t_ref
@@ -155,8 +174,9 @@ def _rates_at(tables, piece, t, t_ref, sin_lat_ref, cos_lat_ref, height_ref, vel
     w_ib_b = add(w_nb_b, dcm_transpose_rotate(mat_nb, add(w_ie, w_en)))
     coriolis = cross((2.0 * w_ie[0] + w_en[0], 2.0 * w_ie[1] + w_en[1], 2.0 * w_ie[2] + w_en[2]), velocity_n)
     gravity = normal_gravity(sin_lat, height)
-    # f = C_b^n^T (dv^n/dt - g + coriolis); dv^n/dt = C_b^n a^b + [0, 0, heave_accel].
-    f_b = add(accel_b, dcm_transpose_rotate(mat_nb, (coriolis[0], coriolis[1], coriolis[2] + heave_accel - gravity)))
+    # f^b = C_n^b (dv^n/dt + (2 w_ie + w_en) x v - g^n)
+    f_b = dcm_transpose_rotate(mat_nb, (accel_n[0] + coriolis[0], accel_n[1] + coriolis[1],
+                                        accel_n[2] + coriolis[2] - gravity))
     return w_ib_b, f_b, velocity_n
 
 
@@ -164,9 +184,7 @@ def _rates_at(tables, piece, t, t_ref, sin_lat_ref, cos_lat_ref, height_ref, vel
 def _angular_rates(tables, pieces, times, lat, height, velocity_n, out):
     """Exact ``w_ib^b`` at ``times`` (in table pieces ``pieces``) at the given positions and velocities."""
     for row in range(times.shape[0]):
-        (_, _, roll, pitch, yaw, roll_rate, pitch_rate, yaw_rate, _, _) = motion_with_oscillations(
-            tables, pieces[row], times[row])
-        mat_nb, w_nb_b = dcm_and_body_rate_from_euler(roll, pitch, yaw, roll_rate, pitch_rate, yaw_rate)
+        mat_nb, w_nb_b, _, _ = body_and_path(tables, pieces[row], times[row])
         sin_lat, cos_lat = math.sin(lat[row]), math.cos(lat[row])
         meridian, prime_vertical = radii_of_curvature(sin_lat)
         velocity = (velocity_n[row, 0], velocity_n[row, 1], velocity_n[row, 2])
@@ -379,14 +397,15 @@ class TruthStream(EpochStream):
                                                                        MAX_PANEL_PHASE_RAD / fastest)
         header = np.array([[max_panel, 0.0, 0.0, 0.0]])
         self._tables = (*scenario.profile.kernel_tables(), np.concatenate([header, oscillations]))
-        _, speed, roll, pitch, yaw, _, _, _, heave_velocity, _ = motion_with_oscillations(self._tables, 0, 0.0)
-        mat = dcm_from_euler(roll, pitch, yaw)
+        _, _, velocity_n, _ = body_and_path(self._tables, 0, 0.0)
+        _, _, roll, pitch, yaw, *_ = motion_at(self._tables, 0, 0.0)
+        d_roll, d_pitch, d_yaw, *_ = oscillation_at(self._tables, 0.0)
         self.initial = NavState(
             lat_rad=scenario.initial.lat_rad,
             lon_rad=scenario.initial.lon_rad,
             height_m=scenario.initial.height_m,
-            velocity_n=np.array([mat[0] * speed, mat[3] * speed, mat[6] * speed + heave_velocity]),
-            quat_nb=np.array(quat_from_euler(roll, pitch, yaw)),
+            velocity_n=np.array(velocity_n),
+            quat_nb=np.array(quat_from_euler(roll + d_roll, pitch + d_pitch, yaw + d_yaw)),
         )
 
     def angular_rate_b(self, epochs: np.ndarray, nav: NavSolution, dtheta_b: np.ndarray) -> np.ndarray:

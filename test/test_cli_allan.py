@@ -1,0 +1,42 @@
+"""inssim_allan as a user runs it on an inssim_export folder."""
+
+from __future__ import annotations
+
+from conftest import run_program
+
+STATIC = """\
+seed: 2
+initial: {lat_deg: 30.5, lon_deg: 114.3, h_m: 20.0, speed_mps: 0.0, roll_deg: 0.0, pitch_deg: 0.0, yaw_deg: 0.0}
+imu: {rate_hz: 100, grade: adis16488}
+motion:
+  - [1, 1200, 0, 0]
+"""
+
+
+def test_allan_prints_fitted_and_configured_terms_and_writes_a_png(tmp_path):
+    """Six lines (gyro and accel x, y, z), the configured terms from run.yaml, and a PNG file. The classic fit's
+    white noise is within 3% of the preset's 0.26 deg/sqrt(h) and 0.029 m/s/sqrt(h): the short-tau points it
+    rests on have 1-sigma 0.4% at 120,000 samples, and the rest allows for the classic basis lacking the
+    Gauss-Markov term (the statistical recovery of every term is in test_imu_errors.py)."""
+    scenario = tmp_path / "static.yaml"
+    scenario.write_text(STATIC)
+    out = tmp_path / "out"
+    assert run_program("inssim_export", scenario, "-o", out).returncode == 0
+    result = run_program("inssim_allan", out / "imu.csv", "-o", tmp_path / "allan.png")
+    assert result.returncode == 0, result.stderr
+    lines = [line for line in result.stdout.splitlines() if line.startswith(("gyro", "accel"))]
+    assert len(lines) == 6 and all("| configured: white" in line for line in lines)
+    for line, expected in zip(lines, [0.26] * 3 + [0.029] * 3, strict=True):
+        fitted = float(line.split("white ")[1].split()[0])
+        assert abs(fitted / expected - 1) < 0.03, line
+    png = (tmp_path / "allan.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 20_000
+
+
+def test_allan_refuses_a_file_that_is_not_an_imu_file(tmp_path):
+    """A truth file (wrong header): one line naming the file and line 1, exit 2."""
+    bad = tmp_path / "truth.csv"
+    bad.write_text("t_s,lat_deg\n0,1\n")
+    result = run_program("inssim_allan", bad)
+    assert result.returncode == 2 and "line 1: expected the header t_s,dtheta_x_rad" in result.stderr
+    assert "Traceback" not in result.stderr
