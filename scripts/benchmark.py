@@ -155,9 +155,8 @@ def main() -> None:
         for _ in pipeline.chunks():
             pass
 
-    figure("pipeline_imu_grade", 0, pipeline.imu_errors.grade)
-    figure("pipeline_gnss_rate", pipeline.gnss_model.rate_hz, "Hz")
-    figure("pipeline_throughput", samples / best_of(REPEATS, consume_pipeline), "samples/s")
+    assert pipeline.imu_errors.grade == "stim300" and pipeline.gnss_model.rate_hz == 10.0  # what the name says
+    figure("pipeline_stim300_gnss10hz_throughput", samples / best_of(REPEATS, consume_pipeline), "samples/s")
 
     chunks = list(stream.chunks(chunk_size=samples))
     dtheta, dvel = chunks[0].dtheta_b, chunks[0].dvel_b

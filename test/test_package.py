@@ -14,9 +14,10 @@ import pytest
 from conftest import REPO, console_script
 
 CORE = REPO / "inssim_ros" / "core"
+PURE_PACKAGES = (CORE, REPO / "inssim_ros" / "analysis")  # numpy only: no ROS
 ROS_MODULE_PREFIXES = ("rclpy", "rosidl", "rosbag", "sensor_msgs", "nav_msgs", "geometry_msgs", "std_msgs",
                        "builtin_interfaces", "rosgraph_msgs", "inssim_ros.ros")
-CONSOLE_SCRIPTS = ("inssim_export",)
+CONSOLE_SCRIPTS = ("inssim_export", "inssim_allan")
 BUILD_LEFTOVERS = (".venv", ".git", "out", "build", "install", "log", "__pycache__", "*.nbi", "*.nbc",
                    ".pytest_cache", ".ruff_cache")
 
@@ -33,23 +34,25 @@ def imported_modules(path: Path) -> set[str]:
 
 
 def test_core_source_imports_nothing_from_ros():
-    """No module of inssim_ros.core names rclpy, message packages or the ROS edge in an import."""
-    for path in CORE.glob("*.py"):
+    """No module of inssim_ros.core or .analysis names rclpy, message packages or the ROS edge in an import."""
+    for path in (p for package in PURE_PACKAGES for p in package.glob("*.py")):
         offending = {m for m in imported_modules(path) if m.startswith(ROS_MODULE_PREFIXES)}
         assert not offending, f"{path.name} imports {offending}"
 
 
 def test_importing_the_core_loads_no_ros_module():
-    """In a fresh interpreter, importing every core module (and running a scenario) loads no ROS module."""
-    modules = sorted(f"inssim_ros.core.{p.stem}" for p in CORE.glob("*.py") if p.stem != "__init__")
+    """In a fresh interpreter, importing every core and analysis module (and running a scenario with sensor
+    errors) loads no ROS module."""
+    modules = sorted(f"inssim_ros.{package.name}.{p.stem}" for package in PURE_PACKAGES for p in package.glob("*.py")
+                     if p.stem != "__init__")
     code = ("import importlib, sys\n"
             f"for name in {modules!r}: importlib.import_module(name)\n"
             "from inssim_ros.core.scenario import parse_scenario_text\n"
-            "from inssim_ros.core.truth import TruthStream\n"
-            "list(TruthStream(parse_scenario_text(open(sys.argv[1]).read())).chunks())\n"
+            "from inssim_ros.core.sensors import SampleStream\n"
+            "list(SampleStream(parse_scenario_text(open(sys.argv[1]).read())).chunks())\n"
             f"loaded = [m for m in sys.modules if m.startswith({ROS_MODULE_PREFIXES!r})]\n"
             "print(loaded)\n")
-    result = subprocess.run([sys.executable, "-c", code, str(REPO / "config" / "scenarios" / "l_turn.yaml")],
+    result = subprocess.run([sys.executable, "-c", code, str(REPO / "config" / "scenarios" / "vehicle.yaml")],
                             capture_output=True, text=True, check=True)
     assert result.stdout.strip() == "[]"
 
@@ -62,7 +65,7 @@ def test_package_xml_is_format_3_with_the_real_dependency_keys():
     assert root.find("export/build_type").text == "ament_python"
     exec_depends = {e.text for e in root.findall("exec_depend")}
     assert {"rclpy", "sensor_msgs", "nav_msgs", "geometry_msgs", "std_msgs", "python3-numpy", "python3-yaml",
-            "python3-numba", "python3-rosbags-pip"} <= exec_depends
+            "python3-numba", "python3-rosbags-pip", "python3-matplotlib"} <= exec_depends
     assert {"python3-pytest", "python3-scipy", "pymap3d-pip"} <= {e.text for e in root.findall("test_depend")}
 
 
