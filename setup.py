@@ -28,6 +28,7 @@ setup(
         "console_scripts": [
             "inssim_export = inssim_ros.cli.export:main",
             "inssim_allan = inssim_ros.cli.allan:main",
+            "inssim_node = inssim_ros.ros.node:main",
         ],
     },
 )

@@ -22,7 +22,7 @@ EXECUTABLES = VENV / "lib" / "inssim_ros"
 REQUIREMENTS = ROOT / "requirements" / "dev.txt"
 STAMP = VENV / ".setup-complete"
 SETUP_INPUTS = (REQUIREMENTS, ROOT / "setup.py", ROOT / "setup.cfg", ROOT / "package.xml")
-DEFAULT_OUTPUT = ROOT / "out" / "default"
+DEFAULT_SCENARIO = ROOT / "config" / "scenarios" / "vehicle.yaml"
 
 
 def _call(*command: str | Path) -> None:
@@ -49,9 +49,14 @@ def setup() -> None:
 
 
 def run() -> None:
-    """The main job on the default scenario."""
+    """The main job: the live node on the default scenario, in real time."""
     setup()
-    _exec(EXECUTABLES / "inssim_export", ROOT / "config" / "scenarios" / "vehicle.yaml", "-o", DEFAULT_OUTPUT)
+    print(f"starting inssim_node on {DEFAULT_SCENARIO.relative_to(ROOT)} (ROS_DOMAIN_ID="
+          f"{os.environ.get('ROS_DOMAIN_ID', '0')}); Ctrl-C stops it.\n"
+          f"see the data from another shell:  {(VENV / 'bin' / 'python').relative_to(ROOT)} scripts/listen.py\n"
+          f"write the same run to files:     {(EXECUTABLES / 'inssim_export').relative_to(ROOT)} "
+          f"{DEFAULT_SCENARIO.relative_to(ROOT)} -o out/default", flush=True)
+    _exec(EXECUTABLES / "inssim_node", "--ros-args", "-p", f"scenario:={DEFAULT_SCENARIO}")
 
 
 def test(pytest_args: list[str]) -> None:

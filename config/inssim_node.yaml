@@ -1,0 +1,23 @@
+# Parameters of inssim_node (every one it accepts, at its default unless said otherwise).
+#   inssim_node --ros-args --params-file config/inssim_node.yaml
+# "/**" applies to the node whatever its name.
+/**:
+  ros__parameters:
+    scenario: ""                  # scenario YAML file; "" = the packaged default (vehicle.yaml)
+    seed: -1                      # -1 = the scenario's seed
+    realtime_factor: 1.0          # simulated s per wall s; 0 = as fast as the subscribers acknowledge
+    publish_clock: false          # /clock, published before the data it covers
+    start_time: -1.0              # stamp of t = 0, s since 1970; negative = the wall clock at start
+    truth_rate_hz: 0.0            # ground-truth odometry rate (divides the IMU rate); 0 = IMU rate
+    publish_orientation: false    # true attitude in the Imu messages, topic imu/data
+    wait_for_subscribers: 0       # start once this many subscriptions exist on the IMU topic
+    loop: false                   # start the scenario again at its end
+    qos_depth: 100                # reliable, keep last; QoS overrides: qos_overrides./imu/data_raw.publisher...
+    imu_topic: ""                 # "" = imu/data_raw (imu/data with orientation)
+    gnss_fix_topic: gnss/fix
+    gnss_velocity_topic: gnss/vel
+    truth_topic: ground_truth/odom
+    imu_frame: imu_link
+    gnss_frame: gnss_link
+    map_frame: map
+    base_frame: base_link

@@ -1,0 +1,59 @@
+"""The frame flips between the core (NED, FRD) and ROS (ENU, FLU; REP-103/105), SPEC section 1.
+
+This module is the only place where a NED or FRD quantity becomes ENU or FLU; every flip is one
+named function, and each is tested. Arrays are ``(..., 3)`` vectors or ``(..., 4)`` quaternions;
+core quaternions are ``[w, x, y, z]``, ROS quaternions ``[x, y, z, w]`` (as in geometry_msgs).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+# q_NED^ENU: C = [[0, 1, 0], [1, 0, 0], [0, 0, -1]], a half turn about (x + y) / sqrt(2).
+QUAT_ENU_FROM_NED = np.array([0.0, math.sqrt(0.5), math.sqrt(0.5), 0.0])
+# q_FLU^FRD: C = diag(1, -1, -1), a half turn about x.
+QUAT_FRD_FROM_FLU = np.array([0.0, 1.0, 0.0, 0.0])
+
+
+def ned_to_enu(vector_ned: np.ndarray) -> np.ndarray:
+    """World vectors: ``[E, N, -D]``."""
+    v = np.asarray(vector_ned, dtype=np.float64)
+    return np.stack([v[..., 1], v[..., 0], -v[..., 2]], axis=-1)
+
+
+def frd_to_flu(vector_frd: np.ndarray) -> np.ndarray:
+    """Body vectors: ``[F, -R, -D]``."""
+    v = np.asarray(vector_frd, dtype=np.float64)
+    return np.stack([v[..., 0], -v[..., 1], -v[..., 2]], axis=-1)
+
+
+def ned_variances_to_enu(variances_ned: np.ndarray) -> np.ndarray:
+    """Per-axis variances (a diagonal covariance): reordered ``[E, N, D]`` (signs do not change a variance)."""
+    v = np.asarray(variances_ned, dtype=np.float64)
+    return np.stack([v[..., 1], v[..., 0], v[..., 2]], axis=-1)
+
+
+def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton product of ``[w, x, y, z]`` quaternions (broadcasting)."""
+    aw, ax, ay, az = np.moveaxis(np.asarray(a), -1, 0)
+    bw, bx, by, bz = np.moveaxis(np.asarray(b), -1, 0)
+    return np.stack([aw * bw - ax * bx - ay * by - az * bz,
+                     aw * bx + ax * bw + ay * bz - az * by,
+                     aw * by - ax * bz + ay * bw + az * bx,
+                     aw * bz + ax * by - ay * bx + az * bw], axis=-1)
+
+
+def quat_nb_to_ros(quat_nb: np.ndarray) -> np.ndarray:
+    """Attitude ``q_b^n`` (FRD in NED, ``[w, x, y, z]``) to ``q_FLU^ENU`` as ROS ``[x, y, z, w]``:
+    ``q_NED^ENU * q_b^n * q_FLU^FRD``, sign chosen with ``w >= 0``."""
+    q = _quat_mul(_quat_mul(QUAT_ENU_FROM_NED, quat_nb), QUAT_FRD_FROM_FLU)
+    q = np.where(q[..., :1] < 0.0, -q, q)
+    return np.concatenate([q[..., 1:], q[..., :1]], axis=-1)
+
+
+def ros_yaw_from_ned_yaw(yaw_ned_rad: np.ndarray) -> np.ndarray:
+    """Heading (from north, clockwise) to ROS yaw (from east, counter-clockwise): ``pi/2 - yaw``, in (-pi, pi]."""
+    yaw = 0.5 * math.pi - np.asarray(yaw_ned_rad, dtype=np.float64)
+    return np.pi - np.mod(np.pi - yaw, 2.0 * np.pi)

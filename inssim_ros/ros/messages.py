@@ -1,0 +1,264 @@
+"""ROS 2 messages from the sample stream: what the live node publishes and the bag writer records.
+
+One :class:`MessageFactory` turns each :class:`~inssim_ros.core.sensors.SampleChunk` into the
+serialized messages (CDR bytes, vectorized per chunk: :mod:`inssim_ros.ros.cdr`) of its epochs, in
+publishing order (per epoch: Imu, then NavSatFix and GNSS velocity on
+GNSS epochs, then the truth Odometry on truth epochs), each with its topic key and stamp. Frames
+(SPEC section 7, REP-103/105/145), all conversions through :mod:`inssim_ros.ros.frames`:
+
+- ``Imu`` (frame ``imu_link``): ``angular_velocity = dtheta~/dt``, ``linear_acceleration = dvel~/dt`` in FLU;
+  covariances diagonal, the white-noise variance of one sample (``N^2 / dt``); orientation unknown
+  (``orientation_covariance[0] = -1``) unless published, then the true attitude of the IMU frame.
+- ``NavSatFix`` (frame ``gnss_link``): degrees, ellipsoidal height, ENU diagonal covariance
+  ``COVARIANCE_TYPE_DIAGONAL_KNOWN``; during an outage status ``NO_FIX``, NaN values, covariance unknown.
+- GNSS velocity, ``TwistWithCovarianceStamped`` (frame ``gnss_link``, ENU components); angular part not
+  measured (variance 1e6 on its diagonal).
+- ``Odometry``: pose of the IMU point in ``map`` (ENU tangent plane at the initial position, exact through
+  ECEF) with the vehicle attitude, twist in ``base_link`` (FLU), covariance zero (truth).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from dataclasses import dataclass
+from enum import Enum
+from fractions import Fraction
+
+import numpy as np
+from geometry_msgs.msg import TwistWithCovarianceStamped
+from nav_msgs.msg import Odometry
+from sensor_msgs.msg import Imu, NavSatFix, NavSatStatus
+
+from inssim_ros.core.attitude import dcm_from_quat_array, quat_from_dcm_array
+from inssim_ros.core.earth import EARTH_RATE_RADPS, geodetic_to_enu, radii_of_curvature
+from inssim_ros.core.gnss import FixStatus
+from inssim_ros.core.mechanization import NavSolution
+from inssim_ros.core.sensors import SampleChunk, SampleStream
+from inssim_ros.ros.cdr import ENCAPSULATION_LE, Layout, set_stamps, split_rows
+from inssim_ros.ros.frames import frd_to_flu, ned_to_enu, ned_variances_to_enu, quat_nb_to_ros
+
+NANOSECONDS = 1_000_000_000
+_NO_ORIENTATION = [0.0, 0.0, 0.0, 1.0]
+UNMEASURED_VARIANCE = 1e6
+
+
+class Topic(Enum):
+    """The data topics (their names and frames are node parameters)."""
+
+    IMU = "imu"
+    GNSS_FIX = "gnss_fix"
+    GNSS_VELOCITY = "gnss_velocity"
+    TRUTH = "truth"
+
+
+MESSAGE_TYPES = {Topic.IMU: Imu, Topic.GNSS_FIX: NavSatFix, Topic.GNSS_VELOCITY: TwistWithCovarianceStamped,
+                 Topic.TRUTH: Odometry}
+
+
+@dataclass(frozen=True)
+class FrameIds:
+    """Frame ids of the messages."""
+
+    imu: str = "imu_link"
+    gnss: str = "gnss_link"
+    map: str = "map"
+    base: str = "base_link"
+
+
+class StampGrid:
+    """``stamp_k = start + k / rate`` in integer nanoseconds, exact (the rate as a binary fraction)."""
+
+    def __init__(self, start_ns: int, rate_hz: float) -> None:
+        self.start_ns = int(start_ns)
+        self._period = Fraction(NANOSECONDS) / Fraction(rate_hz)
+
+    def __call__(self, epoch: int) -> int:
+        """The stamp of epoch ``epoch``."""
+        return self.start_ns + round(epoch * self._period)
+
+    def stamps(self, epochs: np.ndarray) -> np.ndarray:
+        """Stamps of many epochs (int64 ns); exact integer arithmetic when the period is whole nanoseconds."""
+        if self._period.denominator == 1:
+            return self.start_ns + np.asarray(epochs, dtype=np.int64) * int(self._period)
+        return np.array([self(int(epoch)) for epoch in epochs], dtype=np.int64)
+
+
+@dataclass(frozen=True)
+class EpochMessages:
+    """The messages of one IMU epoch, in publishing order."""
+
+    epoch: int
+    stamp_ns: int
+    messages: tuple[tuple[Topic, bytes], ...]  # serialized (CDR) payloads
+
+
+class MessageFactory:
+    """Messages for a :class:`SampleStream`'s chunks.
+
+    Parameters
+    ----------
+    stream : SampleStream
+        The stream the chunks come from (its models give the covariances).
+    start_ns : int
+        Stamp of epoch 0 (the scenario's t = 0), nanoseconds since the epoch.
+    truth_rate_hz : float
+        Odometry rate; must divide the IMU rate (0: the IMU rate).
+    publish_orientation : bool
+        Fill the Imu orientation with the true attitude.
+    frames : FrameIds
+        Frame ids.
+    """
+
+    def __init__(self, stream: SampleStream, *, start_ns: int, truth_rate_hz: float = 0.0,
+                 publish_orientation: bool = False, frames: FrameIds | None = None) -> None:
+        self.stream = stream
+        self.frames = frames or FrameIds()
+        self.publish_orientation = publish_orientation
+        rate = stream.imu_rate_hz
+        self.dt = 1.0 / rate
+        self.grid = StampGrid(start_ns, rate)
+        truth_rate = rate if truth_rate_hz == 0.0 else truth_rate_hz
+        ratio = rate / truth_rate
+        self.truth_step = round(ratio)
+        if self.truth_step < 1 or abs(ratio - self.truth_step) > 1e-9 * ratio:
+            raise ValueError(f"truth_rate_hz {truth_rate_hz:g} must divide the IMU rate {rate:g} Hz")
+        errors = stream.imu_errors
+        self._gyro_covariance = _diagonal3(errors.gyro.white_noise_density**2 / self.dt)
+        self._accel_covariance = _diagonal3(errors.accel.white_noise_density**2 / self.dt)
+        self._orientation_covariance = np.zeros(9) if publish_orientation else np.array([-1.0] + [0.0] * 8)
+        self._layouts = message_layouts(self.frames)
+        self._quat_bv = quat_from_dcm_array(stream.mat_vb.T)  # q_b^v
+        initial = stream.truth.initial
+        self._origin = (initial.lat_rad, initial.lon_rad, initial.height_m)
+        gnss = stream.gnss_model
+        if gnss is not None:
+            self._fix_covariance = _diagonal3(ned_variances_to_enu(gnss.position_std_m**2))
+            velocity = ned_variances_to_enu(gnss.velocity_std_mps**2).tolist()
+            self._velocity_covariance = _diagonal6([*velocity, *[UNMEASURED_VARIANCE] * 3])
+
+    def epochs(self, chunk: SampleChunk) -> Iterator[EpochMessages]:
+        """The serialized messages (CDR bytes, :mod:`inssim_ros.ros.cdr`) of every epoch of ``chunk``."""
+        epochs = chunk.truth.epoch
+        stamps = self.grid.stamps(epochs)
+        imu = self._imu_payloads(chunk, stamps)
+        first = int(epochs[0])
+        gnss: dict[int, tuple[bytes, bytes]] = {}
+        if chunk.gnss is not None and len(chunk.gnss):
+            rows = chunk.gnss.epoch - first
+            fixes, velocities = self._gnss_payloads(chunk, stamps[rows])
+            gnss = dict(zip(rows.tolist(), zip(fixes, velocities, strict=True), strict=True))
+        truth_rows = np.flatnonzero(epochs % self.truth_step == 0)
+        truth = dict(zip(truth_rows.tolist(), self._odometry_payloads(chunk, truth_rows, stamps[truth_rows]),
+                         strict=True))
+        for row, (epoch, stamp_ns) in enumerate(zip(epochs.tolist(), stamps.tolist(), strict=True)):
+            messages = [(Topic.IMU, imu[row])]
+            if row in gnss:
+                fix, velocity = gnss[row]
+                messages.extend(((Topic.GNSS_FIX, fix), (Topic.GNSS_VELOCITY, velocity)))
+            if row in truth:
+                messages.append((Topic.TRUTH, truth[row]))
+            yield EpochMessages(epoch, stamp_ns, tuple(messages))
+
+    def _imu_payloads(self, chunk: SampleChunk, stamps: np.ndarray) -> list[bytes]:
+        block = self._layouts[Topic.IMU].block(len(chunk))
+        set_stamps(block, stamps)
+        rate = 1.0 / self.dt
+        block["angular_velocity"] = frd_to_flu(chunk.gyro.measured * rate)
+        block["linear_acceleration"] = frd_to_flu(chunk.accel.measured * rate)
+        block["angular_velocity_covariance"] = self._gyro_covariance
+        block["linear_acceleration_covariance"] = self._accel_covariance
+        block["orientation_covariance"] = self._orientation_covariance
+        if self.publish_orientation:
+            block["orientation"] = quat_nb_to_ros(_quat_mul_rows(chunk.truth.nav.quat_nb, self._quat_bv))
+        else:
+            block["orientation"] = _NO_ORIENTATION
+        return split_rows(block)
+
+    def _gnss_payloads(self, chunk: SampleChunk, stamps: np.ndarray) -> tuple[list[bytes], list[bytes]]:
+        gnss = chunk.gnss
+        count = len(gnss)
+        fix = self._layouts[Topic.GNSS_FIX].block(count)
+        set_stamps(fix, stamps)
+        fix["status"] = gnss.status
+        fix["service"] = NavSatStatus.SERVICE_GPS
+        fix["position"] = np.column_stack([np.degrees(gnss.lat_rad), np.degrees(gnss.lon_rad), gnss.height_m])
+        known = gnss.status != FixStatus.NO_FIX
+        fix["position_covariance"][known] = self._fix_covariance
+        fix["position_covariance_type"] = np.where(known, NavSatFix.COVARIANCE_TYPE_DIAGONAL_KNOWN,
+                                                   NavSatFix.COVARIANCE_TYPE_UNKNOWN)
+        velocity = self._layouts[Topic.GNSS_VELOCITY].block(count)
+        set_stamps(velocity, stamps)
+        velocity["twist"][:, :3] = ned_to_enu(gnss.velocity_n)
+        velocity["covariance"] = self._velocity_covariance
+        return split_rows(fix), split_rows(velocity)
+
+    def _odometry_payloads(self, chunk: SampleChunk, rows: np.ndarray, stamps: np.ndarray) -> list[bytes]:
+        truth = chunk.truth
+        nav = truth.nav
+        lat, lon, height = nav.lat_rad[rows], nav.lon_rad[rows], nav.height_m[rows]
+        block = self._layouts[Topic.TRUTH].block(rows.shape[0])
+        set_stamps(block, stamps)
+        block["pose"][:, :3] = geodetic_to_enu(lat, lon, height, origin_lat_rad=self._origin[0],
+                                               origin_lon_rad=self._origin[1], origin_height_m=self._origin[2])
+        quat = nav.quat_nb[rows]
+        block["pose"][:, 3:] = quat_nb_to_ros(quat)
+        mat_nv = dcm_from_quat_array(quat)
+        velocity_n = nav.velocity_n[rows]
+        block["twist"][:, :3] = frd_to_flu(np.einsum("nji,nj->ni", mat_nv, velocity_n))
+        rate_iv = self.stream.truth.angular_rate_b(truth.epoch[rows], _rows(nav, rows), truth.dtheta_b[rows])
+        rate_nv = rate_iv - np.einsum("nji,nj->ni", mat_nv, _w_in_n(lat, height, velocity_n))
+        block["twist"][:, 3:] = frd_to_flu(rate_nv)
+        return split_rows(block)
+
+
+def message_layouts(frames: FrameIds) -> dict[Topic, Layout]:
+    """The CDR layout of each data message with these frame ids (field order of the .msg definitions)."""
+    def header(frame_id: str) -> Layout:
+        return Layout().stamp().string(frame_id)
+
+    return {
+        Topic.IMU: header(frames.imu).field("orientation", "<f8", 4).field("orientation_covariance", "<f8", 9)
+        .field("angular_velocity", "<f8", 3).field("angular_velocity_covariance", "<f8", 9)
+        .field("linear_acceleration", "<f8", 3).field("linear_acceleration_covariance", "<f8", 9),
+        Topic.GNSS_FIX: header(frames.gnss).field("status", "<i1").field("service", "<u2")
+        .field("position", "<f8", 3).field("position_covariance", "<f8", 9).field("position_covariance_type", "<u1"),
+        Topic.GNSS_VELOCITY: header(frames.gnss).field("twist", "<f8", 6).field("covariance", "<f8", 36),
+        Topic.TRUTH: header(frames.map).string(frames.base).field("pose", "<f8", 7).field("pose_covariance", "<f8", 36)
+        .field("twist", "<f8", 6).field("twist_covariance", "<f8", 36),
+    }
+
+
+def clock_payload(stamp_ns: int) -> bytes:
+    """A serialized ``rosgraph_msgs/Clock``."""
+    seconds, nanoseconds = divmod(int(stamp_ns), NANOSECONDS)
+    return ENCAPSULATION_LE + seconds.to_bytes(4, "little", signed=True) + nanoseconds.to_bytes(4, "little")
+
+
+def _diagonal3(values) -> np.ndarray:
+    return np.diag(np.asarray(values, dtype=np.float64)).ravel()
+
+
+def _diagonal6(values) -> np.ndarray:
+    return np.diag(np.asarray(values, dtype=np.float64)).ravel()
+
+
+def _quat_mul_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise ``a * b`` of ``[w, x, y, z]`` quaternions (``b`` may be one quaternion)."""
+    mat = dcm_from_quat_array(a) @ dcm_from_quat_array(b)
+    return quat_from_dcm_array(mat)
+
+
+def _rows(nav: NavSolution, rows: np.ndarray) -> NavSolution:
+    return NavSolution(lat_rad=nav.lat_rad[rows], lon_rad=nav.lon_rad[rows], height_m=nav.height_m[rows],
+                       velocity_n=nav.velocity_n[rows], quat_nb=nav.quat_nb[rows])
+
+
+def _w_in_n(lat: np.ndarray, height: np.ndarray, velocity_n: np.ndarray) -> np.ndarray:
+    """``w_ie^n + w_en^n`` (SPEC section 2), ``(n, 3)``."""
+    sin_lat, cos_lat = np.sin(lat), np.cos(lat)
+    meridian, prime_vertical = radii_of_curvature(sin_lat)
+    v_n, v_e = velocity_n[:, 0], velocity_n[:, 1]
+    return np.column_stack([EARTH_RATE_RADPS * cos_lat + v_e / (prime_vertical + height),
+                            -v_n / (meridian + height),
+                            -EARTH_RATE_RADPS * sin_lat - v_e * sin_lat / cos_lat / (prime_vertical + height)])
+

@@ -1,0 +1,385 @@
+"""``inssim_node``: the simulator publishing in real time over DDS (SPEC section 7).
+
+    inssim_node [--ros-args -p scenario:=FILE -p realtime_factor:=1.0 ... | --params-file FILE]
+
+A publishing thread walks the sample stream epoch by epoch: it sleeps until each epoch's scheduled
+wall time (``start + k / (rate * realtime_factor)``), publishes ``/clock`` (when asked) and then the
+epoch's messages, and builds the next epoch's messages while it waits. Every sample is published once,
+in order, stamped on the exact grid; when it falls behind it publishes the backlog without sleeping
+(and says so); with ``realtime_factor: 0`` it publishes as fast as the subscribers acknowledge. The
+executor thread serves the node's parameters and services. At the end: a summary line, exit 0.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import threading
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import rclpy
+import rclpy.utilities
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.duration import Duration
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
+from rclpy.qos_overriding_options import QoSOverridingOptions
+from rosgraph_msgs.msg import Clock
+
+from inssim_ros.cli.common import ExitStatus
+from inssim_ros.core.prefetch import prefetch
+from inssim_ros.core.scenario import ScenarioError, load_scenario
+from inssim_ros.core.sensors import SampleStream
+from inssim_ros.paths import default_scenario
+from inssim_ros.ros.messages import MESSAGE_TYPES, EpochMessages, FrameIds, MessageFactory, Topic, clock_payload
+
+NODE_NAME = "inssim_node"
+LIVE_CHUNK_SIZE = 256  # epochs per computed chunk: small, so the first sample goes out quickly
+ACK_EVERY_EPOCHS = 50  # realtime_factor 0: wait for the subscribers' acknowledgements this often
+ACK_TIMEOUT_S = 10.0
+LAG_REPORT_S = 0.05  # say so when a publish is this late ...
+LAG_REPORT_PERIOD_S = 1.0  # ... at most once a second
+SUBSCRIBER_SETTLE_S = 0.5  # after the IMU topic has its subscribers, let the other topics' match too
+SUBSCRIBER_SETTLE_MAX_S = 3.0
+GIL_SWITCH_INTERVAL_S = 0.0005  # so the publishing thread gets the interpreter within 0.5 ms of waking
+READY_LINE = "publishing"  # the first stdout line starts with "inssim_node: publishing" (the Python API waits for it)
+
+DEFAULT_TOPICS = {Topic.GNSS_FIX: "gnss/fix", Topic.GNSS_VELOCITY: "gnss/vel", Topic.TRUTH: "ground_truth/odom"}
+IMU_TOPIC_RAW, IMU_TOPIC_ORIENTED = "imu/data_raw", "imu/data"
+TOPIC_PARAMETERS = {Topic.IMU: "imu_topic", Topic.GNSS_FIX: "gnss_fix_topic",
+                    Topic.GNSS_VELOCITY: "gnss_velocity_topic", Topic.TRUTH: "truth_topic"}
+
+
+class ConfigurationError(Exception):
+    """A parameter or scenario the node cannot run with; the message says which and why."""
+
+
+@dataclass(frozen=True)
+class ParameterSpec:
+    """A node parameter: default, description, and range for numbers."""
+
+    default: object
+    description: str
+    range: tuple[float, float] | None = None
+
+
+PARAMETERS: dict[str, ParameterSpec] = {
+    "scenario": ParameterSpec("", "scenario YAML file (empty: the packaged default scenario)"),
+    "seed": ParameterSpec(-1, "random seed (-1: the scenario's seed)", (-1, 2**31 - 1)),
+    "realtime_factor": ParameterSpec(1.0, "simulated seconds per wall second (0: as fast as subscribers allow)",
+                                     (0.0, 1000.0)),
+    "publish_clock": ParameterSpec(False, "publish /clock (before the data it covers)"),
+    "start_time": ParameterSpec(-1.0, "stamp of t = 0 in seconds since 1970 (negative: the wall clock at start)",
+                                (-1.0, 4.0e9)),
+    "truth_rate_hz": ParameterSpec(0.0, "ground-truth odometry rate, dividing the IMU rate (0: the IMU rate)",
+                                   (0.0, 10000.0)),
+    "publish_orientation": ParameterSpec(False, "fill the Imu orientation with the true attitude (topic imu/data)"),
+    "wait_for_subscribers": ParameterSpec(0, "start once this many subscriptions exist on the IMU topic", (0, 1000)),
+    "loop": ParameterSpec(False, "start the scenario again at its end (stamps keep increasing)"),
+    "qos_depth": ParameterSpec(100, "publisher history depth (reliable, keep last)", (1, 100000)),
+    "imu_topic": ParameterSpec("", "IMU topic (empty: imu/data_raw, or imu/data with orientation)"),
+    "gnss_fix_topic": ParameterSpec(DEFAULT_TOPICS[Topic.GNSS_FIX], "NavSatFix topic"),
+    "gnss_velocity_topic": ParameterSpec(DEFAULT_TOPICS[Topic.GNSS_VELOCITY], "GNSS velocity topic (ENU twist)"),
+    "truth_topic": ParameterSpec(DEFAULT_TOPICS[Topic.TRUTH], "ground-truth Odometry topic"),
+    "imu_frame": ParameterSpec("imu_link", "frame id of the Imu messages"),
+    "gnss_frame": ParameterSpec("gnss_link", "frame id of the GNSS messages"),
+    "map_frame": ParameterSpec("map", "frame id of the truth pose"),
+    "base_frame": ParameterSpec("base_link", "child frame id of the truth (the vehicle)"),
+}
+_TYPE_NAMES = {bool: "true or false", int: "an integer", float: "a double (with a decimal point)", str: "a string"}
+BUILT_IN_PARAMETERS = ("use_sim_time", "start_type_description_service")
+QOS_OVERRIDE_PREFIX = "qos_overrides."
+
+
+def _descriptor(name: str, spec: ParameterSpec) -> ParameterDescriptor:
+    descriptor = ParameterDescriptor(name=name, description=spec.description, read_only=True)
+    if spec.range is not None and isinstance(spec.default, float):
+        descriptor.floating_point_range = [FloatingPointRange(from_value=float(spec.range[0]),
+                                                              to_value=float(spec.range[1]))]
+    elif spec.range is not None:
+        descriptor.integer_range = [IntegerRange(from_value=int(spec.range[0]), to_value=int(spec.range[1]))]
+    return descriptor
+
+
+class LatenessHistogram:
+    """Lateness of the publishes against their scheduled wall times: 10 us bins to 1 s, in bounded memory."""
+
+    BIN_S = 1e-5
+    BINS = 100_000
+
+    def __init__(self) -> None:
+        self.counts = np.zeros(self.BINS + 1, dtype=np.int64)  # the last bin: 1 s or more
+        self.max_s = 0.0
+
+    def add(self, lateness_s: float) -> None:
+        """Record one publish (early counts as on time)."""
+        self.counts[min(int(max(lateness_s, 0.0) / self.BIN_S), self.BINS)] += 1
+        self.max_s = max(self.max_s, lateness_s)
+
+    def quantile_s(self, q: float) -> float:
+        """Upper edge of the bin holding the q-quantile."""
+        total = int(self.counts.sum())
+        if total == 0:
+            return 0.0
+        index = int(np.searchsorted(np.cumsum(self.counts), q * total))
+        return (index + 1) * self.BIN_S
+
+
+@dataclass
+class PublishStats:
+    """What the publishing thread did: counts, lateness against the schedule, CPU and wall time."""
+
+    counts: dict
+    lateness: LatenessHistogram
+    passes: int = 0
+    wall_s: float = 0.0
+    cpu_s: float = 0.0
+
+
+class SimulatorNode(Node):
+    """Publishes a scenario's IMU, GNSS, truth (and clock) in real time.
+
+    Parameters are declared in ``__init__`` (:data:`PARAMETERS`); bad ones raise
+    :class:`ConfigurationError`. Call :meth:`start` to begin publishing; :attr:`finished` is set at the end.
+    """
+
+    def __init__(self, *, node_name: str = NODE_NAME, parameter_overrides: list | None = None, **kwargs) -> None:
+        super().__init__(node_name, parameter_overrides=parameter_overrides, **kwargs)
+        values = self._declare_all()
+        self._check_unknown_overrides()
+        self.realtime_factor = float(values["realtime_factor"])
+        self.publish_clock = bool(values["publish_clock"])
+        self.loop = bool(values["loop"])
+        self.wait_for_subscribers = int(values["wait_for_subscribers"])
+        self.start_time_s = float(values["start_time"])
+        scenario_path = Path(values["scenario"]) if values["scenario"] else default_scenario()
+        try:
+            scenario = load_scenario(scenario_path)
+            self.stream = SampleStream(scenario, seed=None if values["seed"] < 0 else int(values["seed"]))
+            self._factory_args = {"truth_rate_hz": float(values["truth_rate_hz"]),
+                                  "publish_orientation": bool(values["publish_orientation"]),
+                                  "frames": FrameIds(imu=values["imu_frame"], gnss=values["gnss_frame"],
+                                                     map=values["map_frame"], base=values["base_frame"])}
+            MessageFactory(self.stream, start_ns=0, **self._factory_args)  # validates the truth rate
+        except ScenarioError as exc:
+            raise ConfigurationError(str(exc)) from None
+        except ValueError as exc:
+            raise ConfigurationError(f"{scenario_path}: {exc}") from None
+        self.scenario_path = scenario_path
+        imu_topic = values["imu_topic"] or (IMU_TOPIC_ORIENTED if values["publish_orientation"] else IMU_TOPIC_RAW)
+        self.topic_names = {Topic.IMU: imu_topic, **{t: values[TOPIC_PARAMETERS[t]] for t in DEFAULT_TOPICS}}
+        if self.stream.gnss_model is None:
+            del self.topic_names[Topic.GNSS_FIX], self.topic_names[Topic.GNSS_VELOCITY]
+        qos = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=int(values["qos_depth"]),
+                         reliability=QoSReliabilityPolicy.RELIABLE, durability=QoSDurabilityPolicy.VOLATILE)
+        overriding = QoSOverridingOptions.with_default_policies()
+        self.publishers_by_topic = {topic: self.create_publisher(MESSAGE_TYPES[topic], name, qos,
+                                                                 qos_overriding_options=overriding)
+                                    for topic, name in self.topic_names.items()}
+        self.clock_publisher = self.create_publisher(Clock, "/clock", 10) if self.publish_clock else None
+        self.finished = threading.Event()
+        self._stop = threading.Event()
+        self.stats = PublishStats(counts={topic: 0 for topic in self.topic_names}, lateness=LatenessHistogram())
+        self.error: BaseException | None = None
+        self._thread = threading.Thread(target=self._run, name="inssim-publisher", daemon=True)
+
+    # ------------------------------------------------------------------ parameters
+    def _declare_all(self) -> dict:
+        values = {}
+        for name, spec in PARAMETERS.items():
+            try:
+                values[name] = self.declare_parameter(name, spec.default, _descriptor(name, spec)).value
+            except InvalidParameterTypeException:
+                expected = _TYPE_NAMES[type(spec.default)]
+                raise ConfigurationError(f"parameter {name}: expected {expected} ({spec.description})") from None
+            except InvalidParameterValueException:
+                low, high = spec.range
+                raise ConfigurationError(f"parameter {name}: must be within [{low:g}, {high:g}] "
+                                         f"({spec.description})") from None
+        return values
+
+    def _check_unknown_overrides(self) -> None:
+        """Overrides from --ros-args / --params-file that name no parameter of this node."""
+        # rclpy keeps the command-line and params-file overrides here; it has no public accessor.
+        overrides = getattr(self, "_parameter_overrides", {})
+        unknown = sorted(name for name in overrides if name not in PARAMETERS and name not in BUILT_IN_PARAMETERS
+                         and not name.startswith(QOS_OVERRIDE_PREFIX))
+        if unknown:
+            raise ConfigurationError(f"unknown parameter {', '.join(unknown)} (accepted: {', '.join(PARAMETERS)})")
+
+    # ------------------------------------------------------------------ publishing
+    def start(self) -> None:
+        """Begin publishing (in the publishing thread)."""
+        self._thread.start()
+
+    def stop(self, timeout_s: float = 5.0) -> None:
+        """Ask the publishing thread to stop after the current epoch, and wait for it."""
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join(timeout_s)
+
+    def describe(self) -> str:
+        """Where the node publishes (one line)."""
+        topics = ", ".join(f"{topic.value} on {self.resolve_topic_name(name)}" for topic, name in
+                           self.topic_names.items())
+        clock = "; /clock" if self.publish_clock else ""
+        return (f"{NODE_NAME}: {READY_LINE} {self.stream.scenario.name} ({self.scenario_path}), seed "
+                f"{self.stream.seed}, IMU {self.stream.imu_rate_hz:g} Hz x realtime {self.realtime_factor:g}: "
+                f"{topics}{clock}")
+
+    def _wait_for_subscribers(self) -> None:
+        if self.wait_for_subscribers == 0:
+            return
+        imu = self.publishers_by_topic[Topic.IMU]
+        while not self._stop.is_set() and imu.get_subscription_count() < self.wait_for_subscribers:
+            time.sleep(0.01)
+        # The other topics' subscriptions are discovered in the same exchange, usually at once; wait until
+        # the counts stop changing.
+        counts, stable_since, begun = None, time.monotonic(), time.monotonic()
+        while not self._stop.is_set() and time.monotonic() - begun < SUBSCRIBER_SETTLE_MAX_S:
+            now_counts = [p.get_subscription_count() for p in self.publishers_by_topic.values()]
+            if now_counts != counts:
+                counts, stable_since = now_counts, time.monotonic()
+            elif time.monotonic() - stable_since >= SUBSCRIBER_SETTLE_S:
+                return
+            time.sleep(0.01)
+
+    def _chunks_of_messages(self) -> Iterator[list[EpochMessages]]:
+        """Each chunk's serialized messages, pass after pass when looping (stamps continuing)."""
+        start_ns = self._start_ns
+        period_count = self.stream.truth.last_epoch
+        while True:
+            factory = MessageFactory(self.stream, start_ns=start_ns, **self._factory_args)
+            for chunk in self.stream.chunks(chunk_size=LIVE_CHUNK_SIZE):
+                yield list(factory.epochs(chunk))
+            self.stats.passes += 1
+            if not self.loop:
+                return
+            start_ns = factory.grid(period_count)
+
+    def _passes(self) -> Iterator[EpochMessages]:
+        """Every epoch's messages; computed and serialized a chunk ahead in a worker thread, so the publishing
+        thread only sleeps and publishes."""
+        for epochs in prefetch(self._chunks_of_messages()):
+            yield from epochs
+
+    def _warm_up(self) -> None:
+        """Load the compiled kernels and build one epoch's messages, so the first samples go out on time."""
+        chunk = next(self.stream.chunks(chunk_size=1))
+        next(MessageFactory(self.stream, start_ns=0, **self._factory_args).epochs(chunk))
+
+    def _run(self) -> None:
+        try:
+            self._warm_up()
+            self._wait_for_subscribers()
+            if self._stop.is_set():
+                return
+            wall_ns = time.time_ns()
+            self._start_ns = wall_ns if self.start_time_s < 0 else round(self.start_time_s * 1e9)
+            wall, cpu = time.monotonic(), time.process_time()
+            try:
+                self._publish_all(wall)
+            finally:
+                self.stats.wall_s, self.stats.cpu_s = time.monotonic() - wall, time.process_time() - cpu
+        except BaseException as exc:  # reported by main(); the node must not hang
+            self.error = exc
+        finally:
+            self.finished.set()
+
+    def _publish_all(self, start_monotonic: float) -> None:
+        rtf = self.realtime_factor
+        last_report = -math.inf
+        stats = self.stats
+        publishers = self.publishers_by_topic
+        for index, epoch_messages in enumerate(self._passes()):
+            if self._stop.is_set():
+                return
+            if rtf > 0.0:
+                due = start_monotonic + (epoch_messages.stamp_ns - self._start_ns) * 1e-9 / rtf
+                delay = due - time.monotonic()
+                if delay > 0.0:
+                    time.sleep(delay)
+                lateness = time.monotonic() - due
+                stats.lateness.add(lateness)
+                if lateness > LAG_REPORT_S and time.monotonic() - last_report > LAG_REPORT_PERIOD_S:
+                    last_report = time.monotonic()
+                    self.get_logger().warning(f"{lateness * 1e3:.1f} ms behind the schedule; publishing the "
+                                              "backlog without pause")
+            elif index % ACK_EVERY_EPOCHS == 0:
+                for publisher in publishers.values():
+                    publisher.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
+            if self.clock_publisher is not None:
+                self.clock_publisher.publish(clock_payload(epoch_messages.stamp_ns))
+            for topic, message in epoch_messages.messages:
+                publishers[topic].publish(message)
+                stats.counts[topic] += 1
+        if rtf == 0.0:
+            for publisher in publishers.values():
+                publisher.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
+
+    def summary(self) -> str:
+        """One line: what was published, and how late it got at worst."""
+        stats = self.stats
+        counts = ", ".join(f"{count} {topic.value}" for topic, count in stats.counts.items())
+        lag = ""
+        if self.realtime_factor > 0:
+            late = stats.lateness
+            lag = (f"; lateness p50 {late.quantile_s(0.5) * 1e3:.2f} ms, p99 {late.quantile_s(0.99) * 1e3:.2f} ms, "
+                   f"max {late.max_s * 1e3:.2f} ms")
+        cpu = f"; cpu {stats.cpu_s:.2f} s in {stats.wall_s:.2f} s ({100 * stats.cpu_s / max(stats.wall_s, 1e-9):.0f}%)"
+        return f"{NODE_NAME}: done: published {counts} messages in {stats.passes} pass(es){lag}{cpu}"
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point (``inssim_node``, ``ros2 run inssim_ros inssim_node``); returns the exit status."""
+    argv = sys.argv if args is None else args
+    if any(arg in ("-h", "--help") for arg in rclpy.utilities.remove_ros_args(argv)[1:]):
+        print(f"usage: {NODE_NAME} [--ros-args -p name:=value ... --params-file FILE]\n")
+        print(__doc__.strip())
+        print("\nparameters:")
+        for name, spec in PARAMETERS.items():
+            print(f"  {name} (default {spec.default!r}): {spec.description}")
+        return ExitStatus.OK
+    sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
+    rclpy.init(args=argv)
+    node = None
+    status = ExitStatus.OK
+    try:
+        node = SimulatorNode()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        print(node.describe(), flush=True)
+        node.start()
+        while rclpy.ok() and not node.finished.is_set():
+            executor.spin_once(timeout_sec=0.05)
+        if node.error is not None:
+            raise node.error
+        if node.finished.is_set():
+            print(node.summary(), flush=True)
+    except ConfigurationError as exc:
+        print(f"{NODE_NAME}: error: {exc}", file=sys.stderr)
+        status = ExitStatus.BAD_INPUT
+    except (KeyboardInterrupt, ExternalShutdownException):
+        status = ExitStatus.INTERRUPTED
+        if node is not None:
+            node.stop()
+            print(f"{NODE_NAME}: interrupted; {node.summary().split(': done: ')[1]}", flush=True)
+    except Exception as exc:  # a failure while publishing: one line, not a traceback
+        print(f"{NODE_NAME}: error: {type(exc).__name__}: {exc}", file=sys.stderr)
+        status = ExitStatus.RUNTIME_ERROR
+    finally:
+        if node is not None:
+            node.stop()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return status
+
+
+if __name__ == "__main__":
+    sys.exit(main())

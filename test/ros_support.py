@@ -1,0 +1,85 @@
+"""Real rclpy over DDS for the tests: an isolated domain per test and a subscriber that keeps everything."""
+
+from __future__ import annotations
+
+import itertools
+import os
+import time
+
+import rclpy
+from geometry_msgs.msg import TwistWithCovarianceStamped
+from nav_msgs.msg import Odometry
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Imu, NavSatFix
+
+_DOMAINS = itertools.count((os.getpid() * 7) % 60)
+TOPICS = {"imu": ("/imu/data_raw", Imu), "fix": ("/gnss/fix", NavSatFix),
+          "vel": ("/gnss/vel", TwistWithCovarianceStamped), "truth": ("/ground_truth/odom", Odometry)}
+
+
+def ros_environment() -> dict[str, str]:
+    """A domain id no other test uses (1..100) and discovery on this machine only."""
+    return {"ROS_DOMAIN_ID": str(1 + next(_DOMAINS) % 100), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+
+
+def stamp_ns(msg) -> int:
+    """A message's header stamp in nanoseconds (a message, or its CDR bytes: the stamp opens the header)."""
+    if isinstance(msg, bytes):
+        return int.from_bytes(msg[4:8], "little", signed=True) * 1_000_000_000 + int.from_bytes(msg[8:12], "little")
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
+class Collector:
+    """A node in its own context on the given domain, subscribed (reliable, deep) to the simulator's topics;
+    ``received[name]`` lists ``(receive_time_ns, message)`` (``raw``: the serialized bytes, not deserialized)."""
+
+    def __init__(self, env: dict[str, str], *, topics: dict | None = None, clock: bool = False,
+                 use_sim_time: bool = False, raw: bool = False) -> None:
+        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = env["ROS_AUTOMATIC_DISCOVERY_RANGE"]
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=int(env["ROS_DOMAIN_ID"]))
+        self.node = Node("collector", context=self.context,
+                         parameter_overrides=[rclpy.parameter.Parameter("use_sim_time", value=use_sim_time)])
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        qos = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=100_000, reliability=QoSReliabilityPolicy.RELIABLE)
+        self.received: dict[str, list] = {}
+        self.sim_times: list[int] = []
+        for name, (topic, kind) in (topics or TOPICS).items():
+            self.received[name] = []
+            self.node.create_subscription(kind, topic, self._keeper(name), qos, raw=raw)
+        if clock:
+            self.received["clock"] = []
+            self.node.create_subscription(Clock, "/clock", self._keeper("clock"), qos)
+
+    def _keeper(self, name: str):
+        def keep(msg) -> None:
+            self.received[name].append((time.time_ns(), msg))
+            if name == "imu":
+                self.sim_times.append(self.node.get_clock().now().nanoseconds)
+        return keep
+
+    def spin_until(self, done, timeout_s: float) -> None:
+        """Spin until ``done()`` or the timeout."""
+        deadline = time.monotonic() + timeout_s
+        while not done() and time.monotonic() < deadline:
+            self.executor.spin_once(timeout_sec=0.02)
+
+    def drain(self, quiet_s: float = 0.5) -> None:
+        """Spin until nothing has arrived for ``quiet_s``."""
+        last = sum(map(len, self.received.values()))
+        quiet_since = time.monotonic()
+        while time.monotonic() - quiet_since < quiet_s:
+            self.executor.spin_once(timeout_sec=0.02)
+            count = sum(map(len, self.received.values()))
+            if count != last:
+                last, quiet_since = count, time.monotonic()
+
+    def close(self) -> None:
+        """Destroy the node and shut the context down."""
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.context)
