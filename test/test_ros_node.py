@@ -13,6 +13,7 @@ import numpy as np
 import pymap3d
 import pytest
 from conftest import SPEC_A, SPEC_F, SPEC_OMEGA_IE, rotation_zyx, run_program, spec_gravity
+from nav_msgs.msg import Odometry
 from ros_support import Collector, ros_environment, stamp_ns
 from scipy.spatial.transform import Rotation
 from sensor_msgs.msg import Imu
@@ -226,6 +227,55 @@ def test_in_process_simulator_beside_the_users_node(tmp_path):
         assert simulator.error is None and len(received) == 400
         assert [stamp_ns(m) for m in received] == sorted(stamp_ns(m) for m in received)
         simulator.stop()
+        simulator.destroy_node()
+        user.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)
+
+
+def test_qos_overrides_and_loop_in_process(tmp_path):
+    """QoSOverridingOptions: qos_overrides./imu/data_raw.publisher.reliability := best_effort switches the IMU
+    publisher (the others stay reliable); loop: the scenario starts again with stamps that keep increasing
+    by one IMU interval across the seam."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from rclpy.qos import QoSProfile, QoSReliabilityPolicy
+
+    from inssim_ros.ros.api import create_simulator_node
+    from inssim_ros.ros.messages import Topic
+
+    env = ros_environment()
+    scenario = tmp_path / "tiny.yaml"
+    scenario.write_text("initial: {lat_deg: 30.5, lon_deg: 114.3, h_m: 20.0, speed_mps: 0.0, roll_deg: 0.0, "
+                        "pitch_deg: 0.0, yaw_deg: 0.0}\nimu: {rate_hz: 100}\nmotion:\n  - [1, 0.5, 0, 0]\n")
+    context = Context()
+    rclpy.init(context=context, domain_id=int(env["ROS_DOMAIN_ID"]))
+    try:
+        simulator = create_simulator_node(context=context, scenario=str(scenario), realtime_factor=0.0, loop=True,
+                                          wait_for_subscribers=1, **{
+                                              "qos_overrides./imu/data_raw.publisher.reliability": "best_effort"})
+        publishers = simulator.publishers_by_topic
+        assert publishers[Topic.IMU].qos_profile.reliability == QoSReliabilityPolicy.BEST_EFFORT
+        assert publishers[Topic.TRUTH].qos_profile.reliability == QoSReliabilityPolicy.RELIABLE
+        user = Node("user", context=context)
+        received = []
+        user.create_subscription(Odometry, "/ground_truth/odom", received.append,
+                                 QoSProfile(depth=10_000, reliability=QoSReliabilityPolicy.RELIABLE))
+        user.create_subscription(Imu, "/imu/data_raw", lambda msg: None,
+                                 QoSProfile(depth=10, reliability=QoSReliabilityPolicy.BEST_EFFORT))
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(simulator)
+        executor.add_node(user)
+        simulator.start()
+        deadline = time.monotonic() + 60
+        while len(received) < 160 and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        simulator.stop()
+        stamps = [stamp_ns(m) for m in received[:160]]
+        assert len(stamps) == 160 and np.all(np.diff(stamps) == 10_000_000)  # 3 passes of 50, seamless grid
+        assert simulator.stats.passes >= 3
         simulator.destroy_node()
         user.destroy_node()
     finally:

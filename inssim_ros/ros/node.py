@@ -97,6 +97,12 @@ BUILT_IN_PARAMETERS = ("use_sim_time", "start_type_description_service")
 QOS_OVERRIDE_PREFIX = "qos_overrides."
 
 
+def _data_qos(depth: int) -> QoSProfile:
+    """Reliable, keep last ``depth``, volatile: the data topics' offered QoS (overridable per topic)."""
+    return QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=depth, reliability=QoSReliabilityPolicy.RELIABLE,
+                      durability=QoSDurabilityPolicy.VOLATILE)
+
+
 def _descriptor(name: str, spec: ParameterSpec) -> ParameterDescriptor:
     descriptor = ParameterDescriptor(name=name, description=spec.description, read_only=True)
     if spec.range is not None and isinstance(spec.default, float):
@@ -176,12 +182,13 @@ class SimulatorNode(Node):
         self.topic_names = {Topic.IMU: imu_topic, **{t: values[TOPIC_PARAMETERS[t]] for t in DEFAULT_TOPICS}}
         if self.stream.gnss_model is None:
             del self.topic_names[Topic.GNSS_FIX], self.topic_names[Topic.GNSS_VELOCITY]
-        qos = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=int(values["qos_depth"]),
-                         reliability=QoSReliabilityPolicy.RELIABLE, durability=QoSDurabilityPolicy.VOLATILE)
+        depth = int(values["qos_depth"])
         overriding = QoSOverridingOptions.with_default_policies()
-        self.publishers_by_topic = {topic: self.create_publisher(MESSAGE_TYPES[topic], name, qos,
-                                                                 qos_overriding_options=overriding)
-                                    for topic, name in self.topic_names.items()}
+        # A profile per publisher: rclpy applies qos_overrides.* to the profile object it is given, in place.
+        self.publishers_by_topic = {
+            topic: self.create_publisher(MESSAGE_TYPES[topic], name, _data_qos(depth),
+                                         qos_overriding_options=overriding)
+            for topic, name in self.topic_names.items()}
         self.clock_publisher = self.create_publisher(Clock, "/clock", 10) if self.publish_clock else None
         self.finished = threading.Event()
         self._stop = threading.Event()
