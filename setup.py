@@ -29,6 +29,7 @@ setup(
             "inssim_export = inssim_ros.cli.export:main",
             "inssim_allan = inssim_ros.cli.allan:main",
             "inssim_node = inssim_ros.ros.node:main",
+            "inssim_bag = inssim_ros.cli.bag:main",
         ],
     },
 )

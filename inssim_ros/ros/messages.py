@@ -228,9 +228,14 @@ def message_layouts(frames: FrameIds) -> dict[Topic, Layout]:
     }
 
 
+def time_fields(stamp_ns: int) -> tuple[int, int]:
+    """``(sec, nanosec)`` of an integer nanosecond stamp (``builtin_interfaces/Time``)."""
+    return divmod(int(stamp_ns), NANOSECONDS)
+
+
 def clock_payload(stamp_ns: int) -> bytes:
     """A serialized ``rosgraph_msgs/Clock``."""
-    seconds, nanoseconds = divmod(int(stamp_ns), NANOSECONDS)
+    seconds, nanoseconds = time_fields(stamp_ns)
     return ENCAPSULATION_LE + seconds.to_bytes(4, "little", signed=True) + nanoseconds.to_bytes(4, "little")
 
 

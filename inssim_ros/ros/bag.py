@@ -1,0 +1,164 @@
+"""rosbag2 output: the live node's topics and messages, from the same stream and serialization (SPEC section 7).
+
+The bag (rosbags' writer, metadata version 9, MCAP by default or sqlite3) is written under a temporary
+name beside the target and renamed when closed. Message log time = header stamp. Topics as the node's
+defaults with their offered QoS (reliable, keep last 100, volatile), plus ``/tf_static`` (transient
+local) with ``base_link -> imu_link`` (the mounting rotation) and ``base_link -> gnss_link`` (the lever
+arm). An interrupt (``stop`` set, e.g. by SIGINT) ends the bag after the current epoch: it is closed,
+readable, marked partial in its metadata, and holds a prefix of the full run.
+"""
+
+from __future__ import annotations
+
+import shutil
+import threading
+from collections.abc import Callable
+from dataclasses import dataclass
+from enum import Enum
+from pathlib import Path
+
+import numpy as np
+from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
+from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.typesys import Stores, get_typestore
+
+from inssim_ros.core.attitude import quat_from_dcm_array
+from inssim_ros.core.sensors import SampleStream
+from inssim_ros.ros.frames import frd_to_flu
+from inssim_ros.ros.messages import FrameIds, MessageFactory, Topic, time_fields
+
+BAG_TOPICS = {Topic.IMU: "/imu/data_raw", Topic.GNSS_FIX: "/gnss/fix", Topic.GNSS_VELOCITY: "/gnss/vel",
+              Topic.TRUTH: "/ground_truth/odom"}
+BAG_TYPES = {Topic.IMU: "sensor_msgs/msg/Imu", Topic.GNSS_FIX: "sensor_msgs/msg/NavSatFix",
+             Topic.GNSS_VELOCITY: "geometry_msgs/msg/TwistWithCovarianceStamped",
+             Topic.TRUTH: "nav_msgs/msg/Odometry"}
+TF_STATIC_TOPIC = "/tf_static"
+BAG_QOS_DEPTH = 100
+PARTIAL_KEY = "inssim_ros.partial"
+_NO_TIME = QosTime(sec=0, nsec=0)
+
+
+class BagStorage(Enum):
+    """rosbag2 storage plugins."""
+
+    MCAP = "mcap"
+    SQLITE3 = "sqlite3"
+
+
+STORAGE_PLUGINS = {BagStorage.MCAP: StoragePlugin.MCAP, BagStorage.SQLITE3: StoragePlugin.SQLITE3}
+
+
+def offered_qos(*, transient_local: bool = False, depth: int = BAG_QOS_DEPTH) -> Qos:
+    """The QoS a topic is offered with (recorded so ``ros2 bag play`` offers the same)."""
+    return Qos(history=QosHistory.KEEP_LAST, depth=depth, reliability=QosReliability.RELIABLE,
+               durability=QosDurability.TRANSIENT_LOCAL if transient_local else QosDurability.VOLATILE,
+               deadline=_NO_TIME, lifespan=_NO_TIME, liveliness=QosLiveliness.AUTOMATIC,
+               liveliness_lease_duration=_NO_TIME, avoid_ros_namespace_conventions=False)
+
+
+@dataclass
+class BagReport:
+    """What went into the bag."""
+
+    path: Path
+    counts: dict[str, int]
+    last_stamp_ns: int = 0
+    last_time_s: float = 0.0
+    partial: bool = False
+
+
+def tf_static_payload(typestore, stream: SampleStream, frames: FrameIds, stamp_ns: int) -> bytes:
+    """``tf2_msgs/TFMessage``: base_link -> imu_link (mounting), base_link -> gnss_link (lever arm), FLU."""
+    names = typestore.types
+    transform_stamped = names["geometry_msgs/msg/TransformStamped"]
+    header = names["std_msgs/msg/Header"]
+    time = names["builtin_interfaces/msg/Time"]
+    transform = names["geometry_msgs/msg/Transform"]
+    vector = names["geometry_msgs/msg/Vector3"]
+    quaternion = names["geometry_msgs/msg/Quaternion"]
+    sec, nanosec = time_fields(stamp_ns)
+    flip = np.diag([1.0, -1.0, -1.0])  # C_FLU^FRD (its own inverse)
+    mat_vb = stream.mat_vb
+    # imu_link (FLU of b) in base_link (FLU of v): C = flip C_b^v flip
+    w, x, y, z = quat_from_dcm_array(flip @ mat_vb.T @ flip)
+    lever_v = mat_vb.T @ (stream.gnss_model.lever_arm_b_m if stream.gnss_model is not None else np.zeros(3))
+    children = [(frames.imu, np.zeros(3), (x, y, z, w))]
+    if stream.gnss_model is not None:
+        children.append((frames.gnss, frd_to_flu(lever_v), (0.0, 0.0, 0.0, 1.0)))
+    transforms = [transform_stamped(header=header(stamp=time(sec=sec, nanosec=nanosec), frame_id=frames.base),
+                                    child_frame_id=child,
+                                    transform=transform(translation=vector(x=float(t[0]), y=float(t[1]), z=float(t[2])),
+                                                        rotation=quaternion(x=float(q[0]), y=float(q[1]),
+                                                                            z=float(q[2]), w=float(q[3]))))
+                  for child, t, q in children]
+    message = names["tf2_msgs/msg/TFMessage"](transforms=transforms)
+    return typestore.serialize_cdr(message, "tf2_msgs/msg/TFMessage")
+
+
+def write_bag(stream: SampleStream, output: Path, *, storage: BagStorage = BagStorage.MCAP, start_ns: int,
+              duration_s: float | None = None, force: bool = False, stop: threading.Event | None = None,
+              progress: Callable[[float], None] | None = None) -> BagReport:
+    """Write the stream to a rosbag2 directory ``output`` (see the module docstring); returns what was written.
+
+    Raises FileExistsError if ``output`` exists and not ``force``.
+    """
+    output = Path(output)
+    if output.exists() and not force:
+        raise FileExistsError(f"{output} exists (use --force to replace it)")
+    # The bag directory is built inside a hidden scratch directory beside OUT, under OUT's own name (the storage
+    # file inside is named after it), then moved into place.
+    scratch = output.parent / f".{output.name}.partial"
+    shutil.rmtree(scratch, ignore_errors=True)
+    scratch.mkdir(parents=True)
+    temporary = scratch / output.name
+    typestore = get_typestore(Stores.ROS2_JAZZY)
+    factory = MessageFactory(stream, start_ns=start_ns)
+    last_epoch = stream.truth.last_epoch
+    if duration_s is not None:
+        last_epoch = min(last_epoch, int(np.floor(duration_s * stream.imu_rate_hz * (1 + 1e-12))))
+    report = BagReport(path=output, counts={})
+    try:
+        with Writer(temporary, version=9, storage_plugin=STORAGE_PLUGINS[storage]) as writer:
+            connections = {}
+            for topic, name in BAG_TOPICS.items():
+                if topic in (Topic.GNSS_FIX, Topic.GNSS_VELOCITY) and stream.gnss_model is None:
+                    continue
+                connections[topic] = writer.add_connection(name, BAG_TYPES[topic], typestore=typestore,
+                                                           offered_qos_profiles=[offered_qos()])
+                report.counts[name] = 0
+            tf = writer.add_connection(TF_STATIC_TOPIC, "tf2_msgs/msg/TFMessage", typestore=typestore,
+                                       offered_qos_profiles=[offered_qos(transient_local=True, depth=1)])
+            writer.write(tf, start_ns, tf_static_payload(typestore, stream, factory.frames, start_ns))
+            report.counts[TF_STATIC_TOPIC] = 1
+            _write_epochs(stream, factory, writer, connections, report, last_epoch, stop, progress)
+            if report.partial:
+                writer.set_custom_data(PARTIAL_KEY, "true")
+        if output.exists():
+            shutil.rmtree(output)
+        temporary.rename(output)
+    finally:
+        shutil.rmtree(scratch, ignore_errors=True)
+    return report
+
+
+def _write_epochs(stream, factory, writer, connections, report, last_epoch, stop, progress) -> None:
+    names = {topic: BAG_TOPICS[topic] for topic in connections}
+    counts = report.counts
+    write = writer.write
+    next_progress = 0.0
+    for chunk in stream.chunks():
+        for epoch_messages in factory.epochs(chunk):
+            if epoch_messages.epoch > last_epoch:
+                return
+            stamp = epoch_messages.stamp_ns
+            for topic, payload in epoch_messages.messages:
+                write(connections[topic], stamp, payload)
+                counts[names[topic]] += 1
+            report.last_stamp_ns = stamp
+            report.last_time_s = epoch_messages.epoch / stream.imu_rate_hz
+            if stop is not None and stop.is_set():
+                report.partial = epoch_messages.epoch < last_epoch
+                return
+        if progress is not None and report.last_time_s >= next_progress:
+            progress(report.last_time_s / (last_epoch / stream.imu_rate_hz))
+            next_progress = report.last_time_s + 0.01 * last_epoch / stream.imu_rate_hz

@@ -1,0 +1,197 @@
+"""inssim_bag: rosbag2 files read back three independent ways, equal to inssim_export's prediction."""
+
+from __future__ import annotations
+
+import math
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import console_script, run_program
+from mcap_ros2.reader import read_ros2_messages
+from rclpy.serialization import deserialize_message
+from rosbags.highlevel import AnyReader
+from rosbags.typesys import Stores, get_typestore
+from test_ros_node import SCENARIO, read_csv
+
+from inssim_ros.ros.bag import PARTIAL_KEY
+from inssim_ros.ros.messages import MESSAGE_TYPES, Topic
+
+START = "1700000000"
+START_NS = 1_700_000_000 * 1_000_000_000
+TOPIC_CLASSES = {"/imu/data_raw": MESSAGE_TYPES[Topic.IMU], "/gnss/fix": MESSAGE_TYPES[Topic.GNSS_FIX],
+                 "/gnss/vel": MESSAGE_TYPES[Topic.GNSS_VELOCITY], "/ground_truth/odom": MESSAGE_TYPES[Topic.TRUTH]}
+
+
+def write(tmp_path: Path, name: str, *args: str) -> Path:
+    """The test scenario as a bag (and the scenario file)."""
+    scenario = tmp_path / "scenario.yaml"
+    scenario.write_text(SCENARIO)
+    out = tmp_path / name
+    result = run_program("inssim_bag", scenario, "-o", out, "--start-time", START, *args)
+    assert result.returncode == 0, result.stderr
+    return out
+
+
+def read_raw(bag: Path) -> dict[str, list[tuple[int, bytes]]]:
+    """(log time, payload) per topic, with rosbags' AnyReader."""
+    out: dict[str, list] = {}
+    with AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        for connection, timestamp, raw in reader.messages():
+            out.setdefault(connection.topic, []).append((timestamp, bytes(raw)))
+    return out
+
+
+@pytest.fixture(scope="module")
+def mcap_bag(tmp_path_factory):
+    """The test scenario as an MCAP bag and as inssim_export files, same seed."""
+    tmp_path = tmp_path_factory.mktemp("bag")
+    bag = write(tmp_path, "run")
+    export = tmp_path / "export"
+    assert run_program("inssim_export", tmp_path / "scenario.yaml", "-o", export).returncode == 0
+    return bag, export
+
+
+def test_three_readers_find_the_predicted_messages(mcap_bag):
+    """rosbags AnyReader (deserializing with the Jazzy type store), the mcap + mcap-ros2-support reader and
+    rclpy's deserialize_message of every payload agree; counts, log times (= header stamps) and values are
+    inssim_export's: IMU = FLU of imu.csv / dt, fixes = gnss.csv (NaN in the outage), to 1e-12."""
+    bag, export = mcap_bag
+    raw = read_raw(bag)
+    imu_csv, gnss_csv = read_csv(export / "imu.csv"), read_csv(export / "gnss.csv")
+    assert {topic: len(items) for topic, items in raw.items()} == {
+        "/tf_static": 1, "/imu/data_raw": 400, "/gnss/fix": 20, "/gnss/vel": 20, "/ground_truth/odom": 400}
+    rclpy_messages = {topic: [deserialize_message(payload, TOPIC_CLASSES[topic]) for _, payload in items]
+                      for topic, items in raw.items() if topic in TOPIC_CLASSES}
+    for topic, items in raw.items():
+        if topic in TOPIC_CLASSES:
+            stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in rclpy_messages[topic]]
+            assert [t for t, _ in items] == stamps
+    imu = rclpy_messages["/imu/data_raw"]
+    assert np.allclose([[m.angular_velocity.x, m.angular_velocity.y, m.angular_velocity.z] for m in imu],
+                       imu_csv[:, 1:4] * 100 * [1, -1, -1], rtol=1e-12, atol=1e-15)
+    assert [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in imu] == [
+        START_NS + k * 10_000_000 for k in range(1, 401)]
+    fixes = rclpy_messages["/gnss/fix"]
+    latitude = np.array([f.latitude for f in fixes])
+    assert np.allclose(latitude, gnss_csv[:, 1], rtol=1e-15, atol=0, equal_nan=True)
+    with bag.joinpath("run.mcap").open("rb") as handle:
+        mcap_messages = {}
+        for message in read_ros2_messages(handle):
+            mcap_messages.setdefault(message.channel.topic, []).append(message)
+    assert {topic: len(items) for topic, items in mcap_messages.items()} == {t: len(i) for t, i in raw.items()}
+    for a, b in zip(mcap_messages["/imu/data_raw"], imu, strict=True):
+        assert a.log_time_ns == b.header.stamp.sec * 10**9 + b.header.stamp.nanosec
+        assert (a.ros_msg.linear_acceleration.z, a.ros_msg.header.frame_id) == (b.linear_acceleration.z, "imu_link")
+    odometry = mcap_messages["/ground_truth/odom"][5].ros_msg
+    assert (odometry.header.frame_id, odometry.child_frame_id) == ("map", "base_link")
+
+
+def test_payloads_are_rosbags_own_serialization_and_qos_is_recorded(mcap_bag):
+    """Every payload is byte-identical to rosbags' serializer on the message it deserializes to; the metadata
+    (version 9) records reliable/volatile QoS for the data topics and transient-local for /tf_static, whose
+    transforms are base_link -> imu_link (no mounting: identity) and base_link -> gnss_link (the lever arm
+    [0.5, 0.2, -1.0] FRD = [0.5, -0.2, 1.0] FLU)."""
+    bag, _ = mcap_bag
+    typestore = get_typestore(Stores.ROS2_JAZZY)
+    with AnyReader([bag], default_typestore=typestore) as reader:
+        for connection, _, raw in reader.messages():
+            message = reader.deserialize(raw, connection.msgtype)
+            assert typestore.serialize_cdr(message, connection.msgtype) == bytes(raw), connection.topic
+            qos = connection.ext.offered_qos_profiles[0]
+            assert qos.reliability.name == "RELIABLE"
+            assert qos.durability.name == ("TRANSIENT_LOCAL" if connection.topic == "/tf_static" else "VOLATILE")
+            if connection.topic == "/tf_static":
+                transforms = {t.child_frame_id: t for t in message.transforms}
+    import yaml
+
+    metadata = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert metadata["version"] == 9 and metadata["storage_identifier"] == "mcap"
+    gnss = transforms["gnss_link"].transform.translation
+    assert (gnss.x, gnss.y, gnss.z) == (0.5, -0.2, 1.0)
+    rotation = transforms["imu_link"].transform.rotation
+    assert (rotation.x, rotation.y, rotation.z, rotation.w) == (0.0, 0.0, 0.0, 1.0)
+    assert all(t.header.frame_id == "base_link" for t in transforms.values())
+
+
+def test_sqlite3_bag_holds_the_same_payloads(mcap_bag, tmp_path):
+    """--storage sqlite3 stores the same payloads at the same times (rosbags and rclpy read it)."""
+    bag, _ = mcap_bag
+    sqlite = write(tmp_path, "sq", "--storage", "sqlite3")
+    assert (sqlite / "sq.db3").exists()
+    assert read_raw(sqlite) == read_raw(bag)
+    for _, payload in read_raw(sqlite)["/gnss/vel"]:
+        deserialize_message(payload, TOPIC_CLASSES["/gnss/vel"])
+
+
+def test_bag_messages_equal_the_live_nodes(mcap_bag, tmp_path):
+    """The live node at realtime_factor 0 with the same start time publishes the bag's payloads, in the same
+    order per topic: byte for byte, up to the zero padding DDS adds to a multiple of 4 bytes."""
+    from ros_support import Collector, ros_environment
+
+    from inssim_ros.ros.api import SimulatorProcess
+
+    bag, _ = mcap_bag
+    env = ros_environment()
+    collector = Collector(env, raw=True)
+    try:
+        with SimulatorProcess(env=env, scenario=str(bag.parent / "scenario.yaml"), realtime_factor=0.0,
+                              start_time=1_700_000_000.0, wait_for_subscribers=1) as simulator:
+            collector.spin_until(lambda: simulator.process.poll() is not None, timeout_s=60)
+            collector.drain()
+    finally:
+        collector.close()
+    raw = read_raw(bag)
+    for name, topic in (("imu", "/imu/data_raw"), ("fix", "/gnss/fix"), ("vel", "/gnss/vel"),
+                        ("truth", "/ground_truth/odom")):
+        received = [payload for _, payload in collector.received[name]]
+        written = [payload for _, payload in raw[topic]]
+        assert len(received) == len(written), name
+        for got, expected in zip(received, written, strict=True):
+            assert got[: len(expected)] == expected and set(got[len(expected):]) <= {0} and len(got) - len(
+                expected) == -len(expected) % 4, name
+
+
+def test_interrupted_bag_is_readable_and_a_prefix(tmp_path):
+    """SIGINT one second into a 20-minute scenario: exit 130, says it is partial; the bag is closed, readable,
+    marked partial, and its messages are the first ones of the complete bag."""
+    scenario = tmp_path / "long.yaml"
+    scenario.write_text(SCENARIO.replace("  - [1, 2, 0, 0]", "  - [1, 1200, 0, 0]"))
+    process = subprocess.Popen([str(console_script("inssim_bag")), str(scenario), "-o", str(tmp_path / "cut"),
+                                "--start-time", START], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(3.0)
+    process.send_signal(signal.SIGINT)
+    _, stderr = process.communicate(timeout=60)
+    assert process.returncode == 130 and "partial bag" in stderr and "Traceback" not in stderr, stderr
+    cut = read_raw(tmp_path / "cut")
+    assert 0 < len(cut["/imu/data_raw"]) < 240_000
+    import yaml
+
+    metadata = yaml.safe_load((tmp_path / "cut" / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert metadata["custom_data"][PARTIAL_KEY] == "true"
+    count = len(cut["/imu/data_raw"])
+    full = run_program("inssim_bag", scenario, "-o", tmp_path / "full", "--start-time", START, "--duration-s",
+                       str(math.ceil(count / 100) + 1))
+    assert full.returncode == 0
+    complete = read_raw(tmp_path / "full")
+    for topic, items in cut.items():
+        assert items == complete[topic][: len(items)], topic
+    assert not list(tmp_path.glob(".*partial*"))
+
+
+def test_existing_output_needs_force_and_bad_input_leaves_nothing(tmp_path):
+    """An existing OUT: exit 2 without --force, replaced with it; a bad scenario: exit 2, no OUT, no scratch."""
+    bag = write(tmp_path, "run", "--duration-s", "0.5")
+    again = run_program("inssim_bag", tmp_path / "scenario.yaml", "-o", bag)
+    assert again.returncode == 2 and "exists (use --force" in again.stderr
+    assert run_program("inssim_bag", tmp_path / "scenario.yaml", "-o", bag, "--force", "--duration-s",
+                       "1").returncode == 0
+    assert len(read_raw(bag)["/imu/data_raw"]) == 100
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(SCENARIO.replace("grade: stim300", "grade: stim3000"))
+    result = run_program("inssim_bag", bad, "-o", tmp_path / "nothing")
+    assert result.returncode == 2 and "imu.grade: unknown value 'stim3000'" in result.stderr
+    assert not (tmp_path / "nothing").exists() and not list(tmp_path.glob(".*partial*"))
