@@ -14,6 +14,8 @@ Figures
 - inverse_*: the same hour's truth fed back as a trajectory (in memory, so file
   parsing is not timed): exact inverse mechanization at 200 Hz (the rows are the
   epochs), and from the same trajectory decimated to 10 Hz (splines to 200 Hz).
+- bag_*: that hour (STIM300, truth at 200 Hz, GNSS at 1 Hz) written as an MCAP bag by write_bag
+  (720,000 IMU + 720,000 truth + 3,600 x 2 GNSS messages); one run, from a warm process.
 - closed_loop_*: a 10 min straight run and a 3 deg/s circle against an
   independent DOP853 integration of the same motion (position error, m).
 """
@@ -101,6 +103,22 @@ def as_trajectory(stream: TruthStream, chunk: TruthChunk, every: int) -> Scenari
     return Scenario(source="memory", name="fed back", imu_rate_hz=stream.imu_rate_hz, trajectory=data)
 
 
+def bag_writing(scenario: Scenario) -> tuple[float, int]:
+    """Seconds and messages to write the hour as an MCAP bag, GNSS at 1 Hz."""
+    import dataclasses
+
+    from inssim_ros.ros.bag import write_bag
+
+    one_hz = dataclasses.replace(scenario, gnss=dataclasses.replace(scenario.gnss, rate_hz=1.0))
+    stream = SampleStream(one_hz)
+    with tempfile.TemporaryDirectory() as directory:
+        write_bag(stream, Path(directory) / "warm", start_ns=0, duration_s=1.0)  # loads the kernels
+        t0 = time.perf_counter()
+        report = write_bag(stream, Path(directory) / "bag", start_ns=0)
+        seconds = time.perf_counter() - t0
+    return seconds, sum(report.counts.values())
+
+
 def closed_loop_error_m(yaw_rate_dps: float) -> float:
     """Position error after 10 min at 10 m/s against solve_ivp(DOP853) of the kinematics."""
     from scipy.integrate import solve_ivp
@@ -175,6 +193,10 @@ def main() -> None:
                 pass
 
         figure(name, inverse.last_epoch / best_of(REPEATS, consume_inverse), "samples/s")
+
+    bag_seconds, bag_messages = bag_writing(scenario)
+    figure("bag_time_1h_200hz_mcap", bag_seconds, "s")
+    figure("bag_throughput", bag_messages / bag_seconds, "messages/s")
 
     figure("closed_loop_straight_10min_position_error", closed_loop_error_m(0.0), "m")
     figure("closed_loop_circle_3dps_10min_position_error", closed_loop_error_m(3.0), "m")

@@ -217,5 +217,38 @@ def test_sensor_mistakes_give_one_line_and_exit_2(tmp_path, edit, args, expected
     path.write_text(SENSOR_SCENARIO.replace(*edit))
     result = run_program("inssim_export", path, "-o", tmp_path / "out", *args)
     assert result.returncode == 2
-    assert expected in result.stderr and len(result.stderr.strip().splitlines()) <= 2, result.stderr
+    lines = result.stderr.strip().splitlines()
+    assert expected in lines[-1], result.stderr  # one line (after argparse's usage, for a bad argument)
+    assert all(line.startswith(("usage:", " ")) for line in lines[:-1]), result.stderr
     assert "Traceback" not in result.stderr and not (tmp_path / "out").exists()
+
+
+def test_gins_text_export_uses_gps_week_and_seconds_of_week(tmp_path):
+    """--format gins --start-time 2025-01-01T00:00:00Z: GPS week 2347, t = 0 at 3 days + 18 leap seconds into
+    the week (computed here from the calendar); imu.txt holds imu.csv's increments, gnss.txt the fixes (the
+    outage left out), truth.nav truth.csv's rows with week and seconds of week."""
+    from datetime import UTC, datetime
+
+    path = tmp_path / "sensors.yaml"
+    path.write_text(SENSOR_SCENARIO)
+    out = tmp_path / "out"
+    result = run_program("inssim_export", path, "-o", out, "--format", "gins", "--format", "csv", "--start-time",
+                         "2025-01-01T00:00:00Z")
+    assert result.returncode == 0, result.stderr
+    since_gps_epoch = (datetime(2025, 1, 1, tzinfo=UTC) - datetime(1980, 1, 6, tzinfo=UTC)).total_seconds() + 18
+    week, sow0 = divmod(since_gps_epoch, 604800)
+    assert (week, sow0) == (2347, 3 * 86400 + 18)
+    imu_txt = np.loadtxt(out / "imu.txt")
+    _, imu = read_csv(out / "imu.csv")
+    np.testing.assert_array_equal(imu_txt[:, 0], sow0 + imu[:, 0])
+    np.testing.assert_array_equal(imu_txt[:, 1:], imu[:, 1:])
+    _, gnss = read_csv(out / "gnss.csv")
+    fixed = gnss[:, 13] != -1
+    gnss_txt = np.loadtxt(out / "gnss.txt")
+    np.testing.assert_array_equal(gnss_txt[:, 1:4], gnss[fixed, 1:4])
+    np.testing.assert_array_equal(gnss_txt[:, 4:], gnss[fixed, 7:10])
+    truth_nav = np.loadtxt(out / "truth.nav")
+    _, truth = read_csv(out / "truth.csv")
+    assert np.all(truth_nav[:, 0] == 2347) and (out / "truth.nav").read_text().startswith("2347 ")
+    np.testing.assert_array_equal(truth_nav[:, 1], sow0 + truth[:, 0])
+    np.testing.assert_array_equal(truth_nav[:, 2:], truth[:, 1:])

@@ -14,32 +14,15 @@ import argparse
 import signal
 import sys
 import threading
-from datetime import UTC, datetime
 from pathlib import Path
 
-from inssim_ros.cli.common import ExitStatus, report
-from inssim_ros.cli.export import open_stream, print_notes, seed_argument
+from inssim_ros.cli.common import ExitStatus, report, seed_argument, start_time_argument
+from inssim_ros.cli.export import open_stream, print_notes
+from inssim_ros.core.gps_time import DEFAULT_START_TIME, parse_start_time_ns
 from inssim_ros.core.scenario import ScenarioError
 from inssim_ros.ros.bag import BagStorage, write_bag
 
 PROGRAM = "inssim_bag"
-DEFAULT_START_TIME = "2025-01-01T00:00:00Z"
-
-
-def start_time_ns(text: str) -> int:
-    """``--start-time``: seconds since 1970, or an ISO 8601 time (UTC unless it says otherwise)."""
-    try:
-        return round(float(text) * 1e9)
-    except ValueError:
-        pass
-    try:
-        moment = datetime.fromisoformat(text.replace("Z", "+00:00"))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected seconds since 1970 or an ISO 8601 time such as "
-                                         f"{DEFAULT_START_TIME}, got {text!r}") from None
-    if moment.tzinfo is None:
-        moment = moment.replace(tzinfo=UTC)
-    return round(moment.timestamp() * 1e9)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -50,7 +33,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("-o", "--output", type=Path, required=True, metavar="OUT", help="bag directory to create")
     parser.add_argument("--storage", choices=[s.value for s in BagStorage], default=BagStorage.MCAP.value)
     parser.add_argument("--seed", type=seed_argument, metavar="N", help="override the scenario's seed")
-    parser.add_argument("--start-time", type=start_time_ns, default=start_time_ns(DEFAULT_START_TIME),
+    parser.add_argument("--start-time", type=start_time_argument, default=parse_start_time_ns(DEFAULT_START_TIME),
                         metavar="T", help=f"stamp of t = 0 (default {DEFAULT_START_TIME})")
     parser.add_argument("--duration-s", type=float, metavar="S", help="stop after S seconds of the scenario")
     parser.add_argument("--force", action="store_true", help="replace OUT if it exists")

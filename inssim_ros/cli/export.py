@@ -1,10 +1,11 @@
 """``inssim_export``: write a scenario's truth and sensor outputs as CSV files.
 
-    inssim_export SCENARIO.yaml -o DIR [--seed N] [--imu-rate-hz N]
+    inssim_export SCENARIO.yaml -o DIR [--seed N] [--imu-rate-hz N] [--format csv|gins ...] [--start-time T]
 
 The scenario gives motion segments or a trajectory file; either way the same files come out
 (:mod:`inssim_ros.outputs.csv_files`): ``truth.csv``, ``imu_true.csv``, ``imu.csv``, ``errors.csv``,
-``gnss.csv`` (when the scenario has a receiver) and ``run.yaml`` (seed, grades, resolved error terms).
+``gnss.csv`` (when the scenario has a receiver) and ``run.yaml`` (seed, grades, resolved error terms);
+with ``--format gins`` the text layout of :mod:`inssim_ros.outputs.gins_files`.
 Prints a summary. Exit status 2 for bad input, with one line naming the file and the field.
 """
 
@@ -12,11 +13,13 @@ from __future__ import annotations
 
 import argparse
 import sys
+from enum import Enum
 from pathlib import Path
 
 import yaml
 
-from inssim_ros.cli.common import ExitStatus, report
+from inssim_ros.cli.common import ExitStatus, report, seed_argument, start_time_argument
+from inssim_ros.core.gps_time import DEFAULT_START_TIME, gps_week_and_start_sow, parse_start_time_ns
 from inssim_ros.core.scenario import ScenarioError, load_scenario
 from inssim_ros.core.sensors import SampleStream
 from inssim_ros.core.summary import TrajectorySummary
@@ -32,19 +35,9 @@ from inssim_ros.outputs.csv_files import (
     run_description,
 )
 from inssim_ros.outputs.files import AtomicOutputFiles
+from inssim_ros.outputs.gins_files import GNSS_TXT, IMU_TXT, TRUTH_NAV, GinsTextWriter
 
 PROGRAM = "inssim_export"
-
-
-def seed_argument(text: str) -> int:
-    """``--seed``: a whole number >= 0."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {text!r}")
-    return value
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -55,7 +48,19 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("-o", "--output", type=Path, required=True, metavar="DIR", help="output directory")
     parser.add_argument("--seed", type=seed_argument, metavar="N", help="override the scenario's seed")
     parser.add_argument("--imu-rate-hz", type=float, metavar="N", help="override the scenario's IMU rate")
+    parser.add_argument("--format", choices=[f.value for f in ExportFormat], action="append",
+                        help="csv (default) and/or gins (imu.txt, gnss.txt, truth.nav); repeat for both")
+    parser.add_argument("--start-time", type=start_time_argument, default=parse_start_time_ns(DEFAULT_START_TIME),
+                        metavar="T", help=f"UTC of t = 0 for the GPS week/seconds of the gins files, seconds since "
+                        f"1970 or ISO 8601 (default {DEFAULT_START_TIME})")
     return parser
+
+
+class ExportFormat(Enum):
+    """What ``--format`` writes."""
+
+    CSV = "csv"
+    GINS = "gins"
 
 
 def open_stream(scenario_path: Path, *, imu_rate_hz: float | None = None, seed: int | None = None) -> SampleStream:
@@ -86,15 +91,33 @@ def main(argv: list[str] | None = None) -> int:
         return ExitStatus.BAD_INPUT
     print_notes(stream)
     summary = TrajectorySummary(stream.truth.initial)
+    formats = {ExportFormat(f) for f in args.format or [ExportFormat.CSV.value]}
+    try:
+        week, start_sow = gps_week_and_start_sow(args.start_time)
+    except ValueError as exc:
+        report(PROGRAM, "error", f"--start-time: {exc}")
+        return ExitStatus.BAD_INPUT
     try:
         with AtomicOutputFiles(args.output) as files:
-            truth = TruthCsvWriter(files.open_text(TRUTH_CSV), files.open_text(IMU_TRUE_CSV), stream.truth.initial)
-            sensors = SensorCsvWriter(files.open_text(IMU_CSV), files.open_text(ERRORS_CSV),
-                                      None if stream.gnss_model is None else files.open_text(GNSS_CSV))
-            yaml.safe_dump(run_description(stream), files.open_text(RUN_YAML), sort_keys=False)
+            writers = []
+            if ExportFormat.CSV in formats:
+                truth = TruthCsvWriter(files.open_text(TRUTH_CSV), files.open_text(IMU_TRUE_CSV),
+                                       stream.truth.initial)
+                sensors = SensorCsvWriter(files.open_text(IMU_CSV), files.open_text(ERRORS_CSV),
+                                          None if stream.gnss_model is None else files.open_text(GNSS_CSV))
+                writers += [lambda chunk: truth.add(chunk.truth, chunk.dtheta_true_b, chunk.dvel_true_b),
+                            sensors.add]
+            if ExportFormat.GINS in formats:
+                gins = GinsTextWriter(files.open_text(IMU_TXT),
+                                      None if stream.gnss_model is None else files.open_text(GNSS_TXT),
+                                      files.open_text(TRUTH_NAV), stream.truth.initial, week=week,
+                                      start_sow=start_sow)
+                writers.append(gins.add)
+            yaml.safe_dump({**run_description(stream), "start_time_unix_ns": args.start_time, "gps_week": week,
+                            "gps_start_sow": start_sow}, files.open_text(RUN_YAML), sort_keys=False)
             for chunk in stream.chunks():
-                truth.add(chunk.truth, chunk.dtheta_true_b, chunk.dvel_true_b)
-                sensors.add(chunk)
+                for write in writers:
+                    write(chunk)
                 summary.add(chunk.truth)
     except OSError as exc:
         report(PROGRAM, "error", f"cannot write to {args.output}: {exc.strerror or exc}")
@@ -108,10 +131,10 @@ def main(argv: list[str] | None = None) -> int:
     print(f"distance: {summary.distance_m:.3f} m")
     print(f"max speed: {summary.max_speed_mps:.3f} m/s")
     gnss = stream.gnss_model
-    print(f"imu: {stream.imu_errors.grade}; gnss: " + ("none" if gnss is None else
-                                                      f"{gnss.grade}, {gnss.rate_hz:g} Hz, {sensors.gnss_rows} rows"))
-    print(f"wrote: {args.output} ({', '.join(path.name for path in files.paths)}; {truth.truth_rows} truth rows, "
-          f"{truth.imu_rows} IMU rows)")
+    receiver = "none" if gnss is None else f"{gnss.grade}, {gnss.rate_hz:g} Hz"
+    print(f"imu: {stream.imu_errors.grade}; gnss: {receiver}")
+    print(f"wrote: {args.output} ({', '.join(path.name for path in files.paths)}; {stream.truth.epoch_count} truth "
+          f"rows, {stream.truth.last_epoch} IMU rows)")
     return ExitStatus.OK
 
 

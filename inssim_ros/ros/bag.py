@@ -142,23 +142,41 @@ def write_bag(stream: SampleStream, output: Path, *, storage: BagStorage = BagSt
 
 
 def _write_epochs(stream, factory, writer, connections, report, last_epoch, stop, progress) -> None:
-    names = {topic: BAG_TOPICS[topic] for topic in connections}
+    """Epoch by epoch, in publishing order; a tight loop (this is where the bag's time goes)."""
     counts = report.counts
     write = writer.write
+    imu, truth = connections[Topic.IMU], connections[Topic.TRUTH]
+    fix, velocity = connections.get(Topic.GNSS_FIX), connections.get(Topic.GNSS_VELOCITY)
     next_progress = 0.0
+    total_s = last_epoch / stream.imu_rate_hz
     for chunk in stream.chunks():
-        for epoch_messages in factory.epochs(chunk):
-            if epoch_messages.epoch > last_epoch:
-                return
-            stamp = epoch_messages.stamp_ns
-            for topic, payload in epoch_messages.messages:
-                write(connections[topic], stamp, payload)
-                counts[names[topic]] += 1
-            report.last_stamp_ns = stamp
-            report.last_time_s = epoch_messages.epoch / stream.imu_rate_hz
+        block = factory.payloads(chunk)
+        gnss, truths = block.gnss, block.truth
+        written = 0
+        for row, stamp in enumerate(block.stamps_ns):
+            if block.epochs[row] > last_epoch:
+                break
+            write(imu, stamp, block.imu[row])
+            if row in gnss:
+                fix_payload, velocity_payload = gnss[row]
+                write(fix, stamp, fix_payload)
+                write(velocity, stamp, velocity_payload)
+                counts[BAG_TOPICS[Topic.GNSS_FIX]] += 1
+                counts[BAG_TOPICS[Topic.GNSS_VELOCITY]] += 1
+            if row in truths:
+                write(truth, stamp, truths[row])
+                counts[BAG_TOPICS[Topic.TRUTH]] += 1
+            written = row + 1
             if stop is not None and stop.is_set():
-                report.partial = epoch_messages.epoch < last_epoch
-                return
+                break
+        counts[BAG_TOPICS[Topic.IMU]] += written
+        if written:
+            report.last_stamp_ns = block.stamps_ns[written - 1]
+            report.last_time_s = block.epochs[written - 1] / stream.imu_rate_hz
+        if written < len(block.epochs) or (stop is not None and stop.is_set()):
+            stopped = stop is not None and stop.is_set()
+            report.partial = stopped and (written == 0 or block.epochs[written - 1] < last_epoch)
+            return
         if progress is not None and report.last_time_s >= next_progress:
-            progress(report.last_time_s / (last_epoch / stream.imu_rate_hz))
-            next_progress = report.last_time_s + 0.01 * last_epoch / stream.imu_rate_hz
+            progress(report.last_time_s / total_s)
+            next_progress = report.last_time_s + 0.01 * total_s

@@ -92,6 +92,17 @@ class EpochMessages:
     messages: tuple[tuple[Topic, bytes], ...]  # serialized (CDR) payloads
 
 
+@dataclass(frozen=True)
+class ChunkPayloads:
+    """A chunk's payloads: one IMU message per row; GNSS (fix, velocity) and truth by row where they occur."""
+
+    epochs: list[int]
+    stamps_ns: list[int]
+    imu: list[bytes]
+    gnss: dict[int, tuple[bytes, bytes]]
+    truth: dict[int, bytes]
+
+
 class MessageFactory:
     """Messages for a :class:`SampleStream`'s chunks.
 
@@ -136,11 +147,10 @@ class MessageFactory:
             velocity = ned_variances_to_enu(gnss.velocity_std_mps**2).tolist()
             self._velocity_covariance = _diagonal6([*velocity, *[UNMEASURED_VARIANCE] * 3])
 
-    def epochs(self, chunk: SampleChunk) -> Iterator[EpochMessages]:
-        """The serialized messages (CDR bytes, :mod:`inssim_ros.ros.cdr`) of every epoch of ``chunk``."""
+    def payloads(self, chunk: SampleChunk) -> ChunkPayloads:
+        """The serialized messages (CDR bytes, :mod:`inssim_ros.ros.cdr`) of ``chunk``, by topic and row."""
         epochs = chunk.truth.epoch
         stamps = self.grid.stamps(epochs)
-        imu = self._imu_payloads(chunk, stamps)
         first = int(epochs[0])
         gnss: dict[int, tuple[bytes, bytes]] = {}
         if chunk.gnss is not None and len(chunk.gnss):
@@ -150,13 +160,19 @@ class MessageFactory:
         truth_rows = np.flatnonzero(epochs % self.truth_step == 0)
         truth = dict(zip(truth_rows.tolist(), self._odometry_payloads(chunk, truth_rows, stamps[truth_rows]),
                          strict=True))
-        for row, (epoch, stamp_ns) in enumerate(zip(epochs.tolist(), stamps.tolist(), strict=True)):
-            messages = [(Topic.IMU, imu[row])]
-            if row in gnss:
-                fix, velocity = gnss[row]
+        return ChunkPayloads(epochs=epochs.tolist(), stamps_ns=stamps.tolist(), imu=self._imu_payloads(chunk, stamps),
+                             gnss=gnss, truth=truth)
+
+    def epochs(self, chunk: SampleChunk) -> Iterator[EpochMessages]:
+        """The serialized messages of every epoch of ``chunk``, in publishing order."""
+        block = self.payloads(chunk)
+        for row, (epoch, stamp_ns) in enumerate(zip(block.epochs, block.stamps_ns, strict=True)):
+            messages = [(Topic.IMU, block.imu[row])]
+            if row in block.gnss:
+                fix, velocity = block.gnss[row]
                 messages.extend(((Topic.GNSS_FIX, fix), (Topic.GNSS_VELOCITY, velocity)))
-            if row in truth:
-                messages.append((Topic.TRUTH, truth[row]))
+            if row in block.truth:
+                messages.append((Topic.TRUTH, block.truth[row]))
             yield EpochMessages(epoch, stamp_ns, tuple(messages))
 
     def _imu_payloads(self, chunk: SampleChunk, stamps: np.ndarray) -> list[bytes]:
