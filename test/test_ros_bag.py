@@ -11,7 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import console_script, run_program
-from mcap_ros2.reader import read_ros2_messages
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
 from rclpy.serialization import deserialize_message
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
@@ -80,13 +81,14 @@ def test_three_readers_find_the_predicted_messages(mcap_bag):
     assert np.allclose(latitude, gnss_csv[:, 1], rtol=1e-15, atol=0, equal_nan=True)
     with bag.joinpath("run.mcap").open("rb") as handle:
         mcap_messages = {}
-        for message in read_ros2_messages(handle):
-            mcap_messages.setdefault(message.channel.topic, []).append(message)
+        reader = make_reader(handle, decoder_factories=[DecoderFactory()])
+        for _, channel, message, decoded in reader.iter_decoded_messages():
+            mcap_messages.setdefault(channel.topic, []).append((message.log_time, decoded))
     assert {topic: len(items) for topic, items in mcap_messages.items()} == {t: len(i) for t, i in raw.items()}
-    for a, b in zip(mcap_messages["/imu/data_raw"], imu, strict=True):
-        assert a.log_time_ns == b.header.stamp.sec * 10**9 + b.header.stamp.nanosec
-        assert (a.ros_msg.linear_acceleration.z, a.ros_msg.header.frame_id) == (b.linear_acceleration.z, "imu_link")
-    odometry = mcap_messages["/ground_truth/odom"][5].ros_msg
+    for (log_time, a), b in zip(mcap_messages["/imu/data_raw"], imu, strict=True):
+        assert log_time == b.header.stamp.sec * 10**9 + b.header.stamp.nanosec
+        assert (a.linear_acceleration.z, a.header.frame_id) == (b.linear_acceleration.z, "imu_link")
+    odometry = mcap_messages["/ground_truth/odom"][5][1]
     assert (odometry.header.frame_id, odometry.child_frame_id) == ("map", "base_link")
 
 
