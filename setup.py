@@ -30,6 +30,7 @@ setup(
             "inssim_allan = inssim_ros.cli.allan:main",
             "inssim_node = inssim_ros.ros.node:main",
             "inssim_bag = inssim_ros.cli.bag:main",
+            "inssim_report = inssim_ros.cli.report:main",
         ],
     },
 )

@@ -17,7 +17,7 @@ CORE = REPO / "inssim_ros" / "core"
 PURE_PACKAGES = (CORE, REPO / "inssim_ros" / "analysis")  # numpy only: no ROS
 ROS_MODULE_PREFIXES = ("rclpy", "rosidl", "rosbag", "sensor_msgs", "nav_msgs", "geometry_msgs", "std_msgs",
                        "builtin_interfaces", "rosgraph_msgs", "inssim_ros.ros")
-CONSOLE_SCRIPTS = ("inssim_export", "inssim_allan", "inssim_node", "inssim_bag")
+CONSOLE_SCRIPTS = ("inssim_export", "inssim_allan", "inssim_node", "inssim_bag", "inssim_report")
 BUILD_LEFTOVERS = (".venv", ".git", "out", "build", "install", "log", "__pycache__", "*.nbi", "*.nbc",
                    ".pytest_cache", ".ruff_cache")
 

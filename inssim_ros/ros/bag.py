@@ -10,6 +10,7 @@ readable, marked partial in its metadata, and holds a prefix of the full run.
 
 from __future__ import annotations
 
+import math
 import shutil
 import threading
 from collections.abc import Callable
@@ -18,12 +19,14 @@ from enum import Enum
 from pathlib import Path
 
 import numpy as np
+import yaml
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
 from inssim_ros.core.attitude import quat_from_dcm_array
 from inssim_ros.core.sensors import SampleStream
+from inssim_ros.outputs.csv_files import run_description
 from inssim_ros.ros.frames import frd_to_flu
 from inssim_ros.ros.messages import FrameIds, MessageFactory, Topic, time_fields
 
@@ -35,6 +38,8 @@ BAG_TYPES = {Topic.IMU: "sensor_msgs/msg/Imu", Topic.GNSS_FIX: "sensor_msgs/msg/
 TF_STATIC_TOPIC = "/tf_static"
 BAG_QOS_DEPTH = 100
 PARTIAL_KEY = "inssim_ros.partial"
+RUN_KEY = "inssim_ros.run"  # run.yaml's content: seed, grades, resolved error terms, start time
+ORIGIN_KEY = "inssim_ros.map_origin"  # lat_deg lon_deg h_m of the map frame's origin
 _NO_TIME = QosTime(sec=0, nsec=0)
 
 
@@ -133,6 +138,11 @@ def write_bag(stream: SampleStream, output: Path, *, storage: BagStorage = BagSt
             _write_epochs(stream, factory, writer, connections, report, last_epoch, stop, progress)
             if report.partial:
                 writer.set_custom_data(PARTIAL_KEY, "true")
+            initial = stream.truth.initial
+            writer.set_custom_data(RUN_KEY, yaml.safe_dump({**run_description(stream), "start_time_unix_ns": start_ns,
+                                                            "scenario_duration_s": stream.truth.duration_s}))
+            origin = (math.degrees(initial.lat_rad), math.degrees(initial.lon_rad), float(initial.height_m))
+            writer.set_custom_data(ORIGIN_KEY, " ".join(map(repr, origin)))
         if output.exists():
             shutil.rmtree(output)
         temporary.rename(output)

@@ -1,0 +1,225 @@
+"""``inssim_report``: one self-contained HTML page of the pictures a navigation engineer looks at first.
+
+    inssim_report INPUT -o report.html
+
+INPUT is an ``inssim_export`` folder or an ``inssim_bag`` directory. The page embeds PNG figures
+(matplotlib, Agg): plan view and altitude with the GNSS fixes and outages; speed, attitude and the IMU
+against time with the segment joins; GNSS position and velocity error against the truth with the
+configured 1-sigma band; the Allan deviation of every axis over the longest static stretch with the
+configured terms' curves; and a table of the run (duration, distance, maxima, grades, seed).
+"""
+
+from __future__ import annotations
+
+import argparse
+import base64
+import html
+import io
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from inssim_ros.analysis.allan import NoiseTerms, overlapping_allan_variance
+from inssim_ros.analysis.report_data import (
+    ReportData,
+    ReportInputError,
+    gnss_error_statistics,
+    load_export,
+    static_stretch,
+)
+from inssim_ros.cli.common import ExitStatus, report
+
+PROGRAM = "inssim_report"
+AXES = ("x", "y", "z")
+ENU = ("east", "north", "up")
+
+
+def load(path: Path) -> ReportData:
+    """An export folder or a bag."""
+    if (path / "metadata.yaml").is_file():
+        from inssim_ros.ros.bag_report import load_bag
+
+        return load_bag(path)
+    if not path.is_dir():
+        raise ReportInputError(f"{path}: no such directory (expected an inssim_export folder or an inssim_bag bag)")
+    return load_export(path)
+
+
+def _png(figure) -> str:
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format="png", dpi=100)
+    import matplotlib.pyplot as plt
+
+    plt.close(figure)
+    return base64.b64encode(buffer.getvalue()).decode("ascii")
+
+
+def _joins(axes, data: ReportData) -> None:
+    for ax in np.atleast_1d(axes).ravel():
+        for t in data.joins_s:
+            ax.axvline(t, color="0.7", linewidth=0.6, linestyle=":")
+
+
+def figures(data: ReportData) -> dict[str, str]:
+    """Every figure as base64 PNG, by name."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = {}
+    fig, (plan, altitude) = plt.subplots(1, 2, figsize=(12, 5), gridspec_kw={"width_ratios": [3, 2]},
+                                         constrained_layout=True)
+    plan.plot(data.position_enu[:, 0], data.position_enu[:, 1], color="k", linewidth=1, label="truth (IMU point)")
+    fixed = data.gnss_status != -1
+    if len(data.gnss_time_s):
+        plan.plot(data.gnss_enu[fixed, 0], data.gnss_enu[fixed, 1], ".", markersize=2, color="tab:blue",
+                  label="GNSS fixes")
+        if np.any(~fixed):
+            plan.plot(data.antenna_enu[~fixed, 0], data.antenna_enu[~fixed, 1], "x", color="tab:red", markersize=4,
+                      label="outage (no fix)")
+    plan.set_aspect("equal", adjustable="datalim")
+    plan.set_xlabel("east (m)")
+    plan.set_ylabel("north (m)")
+    plan.set_title("plan view (ENU at the start)")
+    plan.legend(fontsize=8)
+    altitude.plot(data.time_s, data.position_enu[:, 2], color="k", linewidth=1)
+    altitude.set_xlabel("time (s)")
+    altitude.set_ylabel("up (m)")
+    altitude.set_title("altitude")
+    _joins(altitude, data)
+    out["trajectory"] = _png(fig)
+
+    fig, axes = plt.subplots(4, 1, figsize=(12, 11), sharex=True, constrained_layout=True)
+    axes[0].plot(data.time_s, np.linalg.norm(data.velocity_enu, axis=1), color="k")
+    axes[0].set_ylabel("speed (m/s)")
+    for i, name in enumerate(("roll", "pitch", "yaw")):
+        axes[1].plot(data.time_s, data.euler_deg[:, i], label=name)
+    axes[1].set_ylabel("attitude (deg)")
+    axes[1].legend(fontsize=8)
+    for i in range(3):
+        axes[2].plot(data.imu_time_s, np.degrees(data.rate_b[:, i]), label=AXES[i], linewidth=0.8)
+        axes[3].plot(data.imu_time_s, data.accel_b[:, i], label=AXES[i], linewidth=0.8)
+    axes[2].set_ylabel(f"{data.imu_label}:\nangular rate (deg/s)")
+    axes[3].set_ylabel("specific force (m/s^2)")
+    axes[3].set_xlabel("time (s); dotted: segment joins")
+    for ax in axes[2:]:
+        ax.legend(fontsize=8)
+    _joins(axes, data)
+    out["motion"] = _png(fig)
+
+    if len(data.gnss_time_s):
+        fig, axes = plt.subplots(2, 3, figsize=(13, 6), sharex=True, constrained_layout=True)
+        for row, (errors, sigma, unit) in enumerate(((data.position_error_enu, data.gnss_std_enu, "m"),
+                                                     (data.velocity_error_enu, data.gnss_velocity_std_enu, "m/s"))):
+            for i in range(3):
+                ax = axes[row, i]
+                ax.fill_between(data.gnss_time_s, -sigma[:, i], sigma[:, i], color="tab:orange", alpha=0.3,
+                                label="configured 1 sigma")
+                ax.plot(data.gnss_time_s, errors[:, i], ".", markersize=2, color="tab:blue", label="fix - truth")
+                ax.set_title(f"{'position' if row == 0 else 'velocity'} {ENU[i]} ({unit})", fontsize=9)
+                ax.legend(fontsize=7)
+        axes[1, 1].set_xlabel("time (s)")
+        out["gnss_error"] = _png(fig)
+
+    stretch = static_stretch(data)
+    if stretch is not None:
+        inside = (data.imu_time_s > stretch[0]) & (data.imu_time_s <= stretch[1])
+        dt = float(np.median(np.diff(data.imu_time_s)))
+        increments = np.column_stack([data.measured_rate_b[inside], data.measured_accel_b[inside]]) * dt
+        result = overlapping_allan_variance(increments, dt)
+        fig, axes = plt.subplots(1, 2, figsize=(12, 5), constrained_layout=True)
+        for panel, triad, offset, scale, unit in ((axes[0], "gyro", 0, 3600 / (math.pi / 180), "deg/h"),
+                                                  (axes[1], "accel", 3, 1e5, "mGal")):
+            for i in range(3):
+                panel.loglog(result.tau_s, result.adev[:, offset + i] * scale, "o-", markersize=3, label=AXES[i])
+            terms = data.run.get(triad, {})
+            if terms:
+                model = NoiseTerms(white_density=terms["white_noise_density_si"][0],
+                                   random_walk=terms["bias_random_walk_si"][0], gm_sigma=terms["bias_gm_sigma_si"][0],
+                                   gm_correlation_time_s=float(terms["bias_gm_correlation_time_s"][0]),
+                                   quantization=terms["quantization_si"])
+                panel.loglog(result.tau_s, np.sqrt(model.allan_variance(result.tau_s)) * scale, "k--",
+                             label="configured (x)")
+            panel.set_title(f"{triad} Allan deviation, static {stretch[0]:.0f}-{stretch[1]:.0f} s")
+            panel.set_xlabel("tau (s)")
+            panel.set_ylabel(unit)
+            panel.grid(True, which="both", alpha=0.3)
+            panel.legend(fontsize=8)
+        out["allan"] = _png(fig)
+    return out
+
+
+def summary_rows(data: ReportData) -> list[tuple[str, str]]:
+    """The table of the run."""
+    steps = np.linalg.norm(np.diff(data.position_enu, axis=0), axis=1)
+    speed = np.linalg.norm(data.velocity_enu, axis=1)
+    dt = np.diff(data.time_s)
+    accel = np.linalg.norm(np.diff(data.velocity_enu, axis=0), axis=1) / dt if len(dt) else np.zeros(1)
+    rate = np.linalg.norm(data.rate_b, axis=1)
+    run = data.run
+    return [("duration", f"{data.time_s[-1]:.3f} s"), ("distance", f"{steps.sum():.3f} m"),
+            ("max speed", f"{speed.max():.3f} m/s"), ("max acceleration", f"{accel.max():.3f} m/s^2"),
+            ("max angular rate", f"{math.degrees(rate.max()):.3f} deg/s ({data.imu_label})"),
+            ("IMU grade", f"{run.get('imu_grade')} at {run.get('imu_rate_hz')} Hz"),
+            ("GNSS grade", f"{run.get('gnss_grade')} at {run.get('gnss_rate_hz')} Hz"),
+            ("seed", str(run.get("seed"))), ("scenario", str(run.get("scenario")))]
+
+
+def page(data: ReportData, images: dict[str, str]) -> str:
+    """The HTML page."""
+    rows = "".join(f"<tr><th>{html.escape(k)}</th><td>{html.escape(v)}</td></tr>" for k, v in summary_rows(data))
+    stats = ""
+    if len(data.gnss_time_s):
+        statistics = gnss_error_statistics(data)
+        stats = ("<h2>GNSS error against truth</h2><table id='gnss-error-stats'><tr><th></th>"
+                 + "".join(f"<th>{axis}</th>" for axis in ENU) + "</tr>"
+                 + "".join(f"<tr><th>{name}</th>" + "".join(f"<td data-value='{v!r}'>{v:.4g}</td>" for v in values)
+                           + "</tr>" for name, values in statistics.items()) + "</table>")
+    titles = {"trajectory": "Trajectory", "motion": "Motion and IMU", "gnss_error": "GNSS error",
+              "allan": "Allan deviation"}
+    body = "".join(f"<h2>{titles[name]}</h2><img id='{name}' alt='{name}' src='data:image/png;base64,{image}'>"
+                   for name, image in images.items())
+    return (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>inssim report: {html.escape(data.source)}"
+            "</title><style>body{font-family:sans-serif;max-width:1400px;margin:auto}img{max-width:100%}"
+            "td,th{padding:2px 8px;text-align:left}</style></head><body>"
+            f"<h1>inssim report</h1><p>{html.escape(data.source)}</p><table id='summary'>{rows}</table>{stats}"
+            f"{body}</body></html>")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The command line."""
+    parser = argparse.ArgumentParser(prog=PROGRAM, description="One HTML page of figures for an inssim_export "
+                                     "folder or an inssim_bag bag.")
+    parser.add_argument("input", type=Path, help="inssim_export folder or inssim_bag directory")
+    parser.add_argument("-o", "--output", type=Path, required=True, metavar="HTML", help="the page to write")
+    parser.add_argument("--png-dir", type=Path, metavar="DIR", help="also write each figure as DIR/NAME.png")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point; returns the exit status."""
+    args = build_parser().parse_args(argv)
+    try:
+        data = load(args.input)
+    except ReportInputError as exc:
+        report(PROGRAM, "error", str(exc))
+        return ExitStatus.BAD_INPUT
+    images = figures(data)
+    try:
+        args.output.write_text(page(data, images), encoding="utf-8")
+        if args.png_dir is not None:
+            args.png_dir.mkdir(parents=True, exist_ok=True)
+            for name, image in images.items():
+                (args.png_dir / f"{name}.png").write_bytes(base64.b64decode(image))
+    except OSError as exc:
+        report(PROGRAM, "error", f"cannot write {args.output}: {exc.strerror or exc}")
+        return ExitStatus.RUNTIME_ERROR
+    print(f"wrote {args.output} ({len(images)} figures: {', '.join(images)})")
+    return ExitStatus.OK
+
+
+if __name__ == "__main__":
+    sys.exit(main())

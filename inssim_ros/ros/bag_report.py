@@ -1,0 +1,99 @@
+"""Read an inssim_bag rosbag2 back into the report's :class:`~inssim_ros.analysis.report_data.ReportData`.
+
+The bag carries everything needed: the truth (``/ground_truth/odom``, ENU in ``map``), the measured IMU,
+the fixes, ``/tf_static`` (the lever arm), and in its metadata the run description and the map origin.
+Converting back from ENU/FLU uses the same frame functions as writing (each is its own inverse).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import yaml
+from rosbags.highlevel import AnyReader
+from rosbags.typesys import Stores, get_typestore
+
+from inssim_ros.analysis.report_data import C_ENU_NED, ReportData, ReportInputError, _segment_starts
+from inssim_ros.core.attitude import dcm_from_quat_array, euler_from_dcm_array
+from inssim_ros.core.earth import geodetic_to_enu
+from inssim_ros.ros.bag import ORIGIN_KEY, RUN_KEY
+from inssim_ros.ros.frames import frd_to_flu
+
+C_FLU_FRD = np.diag([1.0, -1.0, -1.0])
+
+
+def _stamp(message) -> float:
+    return message.header.stamp.sec + message.header.stamp.nanosec * 1e-9
+
+
+def load_bag(path: Path) -> ReportData:
+    """An inssim_bag directory."""
+    try:
+        metadata = yaml.safe_load((path / "metadata.yaml").read_text(encoding="utf-8"))
+        custom = metadata["rosbag2_bagfile_information"].get("custom_data") or {}
+    except (OSError, yaml.YAMLError, KeyError, TypeError, AttributeError) as exc:
+        raise ReportInputError(f"{path}: not a rosbag2 directory ({exc})") from None
+    if RUN_KEY not in custom or ORIGIN_KEY not in custom:
+        raise ReportInputError(f"{path}: not written by inssim_bag (no {RUN_KEY} in its metadata)")
+    run = yaml.safe_load(custom[RUN_KEY])
+    lat0, lon0, h0 = (float(v) for v in custom[ORIGIN_KEY].split())
+    by_topic: dict[str, list] = {}
+    with AnyReader([path], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        for connection, _, raw in reader.messages():
+            by_topic.setdefault(connection.topic, []).append(reader.deserialize(raw, connection.msgtype))
+    start_s = run["start_time_unix_ns"] * 1e-9
+    odometry = by_topic.get("/ground_truth/odom", [])
+    imu = by_topic.get("/imu/data_raw", [])
+    if not odometry or not imu:
+        raise ReportInputError(f"{path}: the bag has no /ground_truth/odom or /imu/data_raw messages")
+    time_s = np.array([_stamp(m) for m in odometry]) - start_s
+    position = np.array([[m.pose.pose.position.x, m.pose.pose.position.y, m.pose.pose.position.z] for m in odometry])
+    quat_ros = np.array([[m.pose.pose.orientation.w, m.pose.pose.orientation.x, m.pose.pose.orientation.y,
+                          m.pose.pose.orientation.z] for m in odometry])
+    mat_enu_flu = dcm_from_quat_array(quat_ros)
+    mat_nb = C_ENU_NED @ mat_enu_flu @ C_FLU_FRD  # both flips are their own inverses
+    body_velocity = np.array([[m.twist.twist.linear.x, m.twist.twist.linear.y, m.twist.twist.linear.z]
+                              for m in odometry])
+    body_rate = np.array([[m.twist.twist.angular.x, m.twist.twist.angular.y, m.twist.twist.angular.z]
+                          for m in odometry])
+    velocity_enu = np.einsum("nij,nj->ni", mat_enu_flu, body_velocity)
+    imu_time = np.array([_stamp(m) for m in imu]) - start_s
+    # FLU back to FRD: the flip is its own inverse.
+    rate = frd_to_flu(np.array([[m.angular_velocity.x, m.angular_velocity.y, m.angular_velocity.z] for m in imu]))
+    accel = frd_to_flu(np.array([[m.linear_acceleration.x, m.linear_acceleration.y, m.linear_acceleration.z]
+                                 for m in imu]))
+    data = ReportData(
+        source=str(path), time_s=time_s, position_enu=position, velocity_enu=velocity_enu,
+        euler_deg=np.degrees(euler_from_dcm_array(mat_nb)), imu_time_s=imu_time, rate_b=rate, accel_b=accel,
+        imu_label="measured IMU (the bag has no true IMU)", measured_rate_b=rate, measured_accel_b=accel,
+        gnss_time_s=np.zeros(0), gnss_enu=np.zeros((0, 3)), gnss_velocity_enu=np.zeros((0, 3)),
+        gnss_std_enu=np.zeros((0, 3)), gnss_velocity_std_enu=np.zeros((0, 3)), gnss_status=np.zeros(0),
+        antenna_enu=np.zeros((0, 3)), antenna_velocity_enu=np.zeros((0, 3)), run=run)
+    fixes, velocities = by_topic.get("/gnss/fix", []), by_topic.get("/gnss/vel", [])
+    if fixes:
+        lever_flu = np.zeros(3)
+        for message in by_topic.get("/tf_static", []):
+            for transform in message.transforms:
+                if transform.child_frame_id == "gnss_link":
+                    t = transform.transform.translation
+                    lever_flu = np.array([t.x, t.y, t.z])
+        gnss_time = np.array([_stamp(m) for m in fixes]) - start_s
+        rows = np.searchsorted(time_s, gnss_time - 1e-9)
+        data.gnss_time_s = gnss_time
+        data.gnss_status = np.array([m.status.status for m in fixes], dtype=float)
+        data.gnss_enu = geodetic_to_enu(np.radians([m.latitude for m in fixes]),
+                                        np.radians([m.longitude for m in fixes]),
+                                        np.array([m.altitude for m in fixes]), origin_lat_rad=np.radians(lat0),
+                                        origin_lon_rad=np.radians(lon0), origin_height_m=h0)
+        data.gnss_velocity_enu = np.array([[m.twist.twist.linear.x, m.twist.twist.linear.y, m.twist.twist.linear.z]
+                                           for m in velocities])
+        data.gnss_std_enu = np.sqrt(np.array([[m.position_covariance[0], m.position_covariance[4],
+                                               m.position_covariance[8]] for m in fixes]))
+        data.gnss_velocity_std_enu = np.sqrt(np.array([[m.twist.covariance[0], m.twist.covariance[7],
+                                                        m.twist.covariance[14]] for m in velocities]))
+        data.antenna_enu = position[rows] + mat_enu_flu[rows] @ lever_flu
+        data.antenna_velocity_enu = velocity_enu[rows] + np.einsum("nij,nj->ni", mat_enu_flu[rows],
+                                                                   np.cross(body_rate[rows], lever_flu))
+    data.joins_s = _segment_starts(run)
+    return data
