@@ -133,3 +133,17 @@ def test_earth_and_transport_rates_are_the_rotation_of_the_ned_frame():
     np.testing.assert_allclose(w_en, w_en_numeric, atol=1e-13)
     w_ie_n = c_ne(0).T @ np.array([0.0, 0.0, SPEC_OMEGA_IE])
     np.testing.assert_allclose(earth.earth_rate_n(sin_lat, cos_lat), w_ie_n, atol=4 * EPS * SPEC_OMEGA_IE)
+
+
+def test_rotation_rate_arrays_are_the_kernels_row_by_row():
+    """rotation_rates_n_array equals earth_rate_n and transport_rate_n on each row, bit for bit."""
+    from inssim_ros.core.earth import earth_rate_n, radii_of_curvature, rotation_rates_n_array, transport_rate_n
+
+    rng = np.random.default_rng(3)
+    lat, height, velocity = rng.uniform(-1.4, 1.4, 20), rng.uniform(-100, 9000, 20), rng.normal(0, 50, (20, 3))
+    w_ie, w_en = rotation_rates_n_array(lat, height, velocity)
+    for row in range(20):
+        s, c = np.sin(lat[row]), np.cos(lat[row])
+        meridian, prime = radii_of_curvature(s)
+        assert tuple(w_ie[row]) == earth_rate_n(s, c)
+        assert tuple(w_en[row]) == transport_rate_n(tuple(velocity[row]), s, c, meridian, prime, height[row])

@@ -9,7 +9,14 @@ import pytest
 from conftest import rotation_zyx
 from scipy.spatial.transform import Rotation
 
-from inssim_ros.ros.frames import frd_to_flu, ned_to_enu, ned_variances_to_enu, quat_nb_to_ros, ros_yaw_from_ned_yaw
+from inssim_ros.ros.frames import (
+    frd_to_flu,
+    mat_nb_from_ros,
+    ned_to_enu,
+    ned_variances_to_enu,
+    quat_nb_to_ros,
+    ros_yaw_from_ned_yaw,
+)
 
 C_ENU_NED = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
 C_FRD_FLU = np.diag([1.0, -1.0, -1.0])
@@ -47,3 +54,11 @@ def test_ros_yaw_is_the_yaw_of_the_published_orientation():
         quat_nb = Rotation.from_matrix(rotation_zyx(0.0, 0.0, heading)).as_quat(scalar_first=True)
         yaw = Rotation.from_quat(quat_nb_to_ros(quat_nb)).as_euler("ZYX")[0]
         assert yaw == pytest.approx(float(ros_yaw_from_ned_yaw(heading)), abs=1e-12)
+
+
+def test_ros_orientation_back_to_the_attitude_matrix():
+    """mat_nb_from_ros inverts quat_nb_to_ros: C_b^n comes back to 1e-15."""
+    for roll, pitch, yaw in ((0, 0, 0), (10, -20, 30), (-170, 80, -100)):
+        mat_nb = rotation_zyx(*np.radians([roll, pitch, yaw]))
+        quat_nb = Rotation.from_matrix(mat_nb).as_quat(scalar_first=True)
+        assert np.allclose(mat_nb_from_ros(quat_nb_to_ros(quat_nb)), mat_nb, rtol=0, atol=1e-15)

@@ -161,6 +161,15 @@ class NoiseTerms:
     gm_correlation_time_s: float = math.inf
     quantization: float = 0.0
 
+    @classmethod
+    def from_run(cls, run: dict, triad: str, axis: int) -> NoiseTerms:
+        """The terms of one axis as ``run.yaml`` records them (``triad``: gyro or accel; SI)."""
+        terms = run[triad]
+        return cls(white_density=terms["white_noise_density_si"][axis], random_walk=terms["bias_random_walk_si"][axis],
+                   gm_sigma=terms["bias_gm_sigma_si"][axis],
+                   gm_correlation_time_s=float(terms["bias_gm_correlation_time_s"][axis]),
+                   quantization=terms["quantization_si"])
+
     def allan_variance(self, tau_s: np.ndarray) -> np.ndarray:
         """The model AVAR at ``tau_s``."""
         tau = np.asarray(tau_s, dtype=np.float64)

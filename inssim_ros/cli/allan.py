@@ -92,16 +92,6 @@ def read_increments(path: Path, start_s: float | None, end_s: float | None) -> t
     return data[:, 0], data[:, 1:]
 
 
-def configured_terms(run: dict, triad: str, axis: int) -> NoiseTerms:
-    """The terms of one axis recorded in ``run.yaml`` (SI)."""
-    terms = run[triad]
-    return NoiseTerms(white_density=terms["white_noise_density_si"][axis],
-                      random_walk=terms["bias_random_walk_si"][axis],
-                      gm_sigma=terms["bias_gm_sigma_si"][axis],
-                      gm_correlation_time_s=float(terms["bias_gm_correlation_time_s"][axis]),
-                      quantization=terms["quantization_si"])
-
-
 def load_run(path: Path | None) -> dict | None:
     """``run.yaml`` if there is one."""
     if path is None or not path.is_file():
@@ -117,7 +107,7 @@ def analyse(result: AllanResult, run: dict | None) -> list[str]:
     lines = []
     for column, (triad, axis) in enumerate(CHANNELS):
         units = DISPLAY[triad]
-        terms = configured_terms(run, triad, axis) if run is not None else None
+        terms = NoiseTerms.from_run(run, triad, axis) if run is not None else None
         noise = [terms.dominant_noise(float(tau)) if terms is not None else None for tau in result.tau_s]
         dof = np.array([equivalent_dof(result.phase_count, int(m), kind) if kind is not None else
                         equivalent_dof(result.phase_count, int(m), _noise_from_slope(result, column, row))
@@ -174,7 +164,7 @@ def plot(result: AllanResult, run: dict | None, output: Path, title: str) -> Non
         for axis in range(3):
             column = CHANNELS.index((triad, axis))
             adev = result.adev[:, column] * factor
-            terms = configured_terms(run, triad, axis) if run is not None else None
+            terms = NoiseTerms.from_run(run, triad, axis) if run is not None else None
             low, high = [], []
             for row, m in enumerate(result.factors):
                 kind = terms.dominant_noise(float(result.tau_s[row])) if terms is not None else \
@@ -188,7 +178,7 @@ def plot(result: AllanResult, run: dict | None, output: Path, title: str) -> Non
                 panel.loglog(result.tau_s, np.sqrt(terms.allan_variance(result.tau_s)) * factor, "--",
                              color=colors[axis], linewidth=1, label=f"{'xyz'[axis]} configured")
         if run is not None:
-            terms = configured_terms(run, triad, 0)
+            terms = NoiseTerms.from_run(run, triad, 0)
             tau = result.tau_s
             for value, curve, label in (
                     (terms.white_density, terms.white_density / np.sqrt(tau), "white: slope -1/2"),

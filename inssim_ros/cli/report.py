@@ -135,12 +135,8 @@ def figures(data: ReportData) -> dict[str, str]:
                                                   (axes[1], "accel", 3, 1e5, "mGal")):
             for i in range(3):
                 panel.loglog(result.tau_s, result.adev[:, offset + i] * scale, "o-", markersize=3, label=AXES[i])
-            terms = data.run.get(triad, {})
-            if terms:
-                model = NoiseTerms(white_density=terms["white_noise_density_si"][0],
-                                   random_walk=terms["bias_random_walk_si"][0], gm_sigma=terms["bias_gm_sigma_si"][0],
-                                   gm_correlation_time_s=float(terms["bias_gm_correlation_time_s"][0]),
-                                   quantization=terms["quantization_si"])
+            if data.run.get(triad):
+                model = NoiseTerms.from_run(data.run, triad, 0)
                 panel.loglog(result.tau_s, np.sqrt(model.allan_variance(result.tau_s)) * scale, "k--",
                              label="configured (x)")
             panel.set_title(f"{triad} Allan deviation, static {stretch[0]:.0f}-{stretch[1]:.0f} s")

@@ -127,6 +127,19 @@ def ecef_to_geodetic(position_e) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return lat, np.arctan2(y, x), height
 
 
+def rotation_rates_n_array(lat_rad: np.ndarray, height_m: np.ndarray,
+                           velocity_n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(w_ie^n, w_en^n)`` ``(n, 3)`` for arrays of states: :func:`earth_rate_n` and :func:`transport_rate_n`
+    row by row."""
+    sin_lat, cos_lat = np.sin(lat_rad), np.cos(lat_rad)
+    meridian, prime_vertical = radii_of_curvature(sin_lat)
+    w_ie = np.column_stack([EARTH_RATE_RADPS * cos_lat, np.zeros_like(sin_lat), -EARTH_RATE_RADPS * sin_lat])
+    rn_h = prime_vertical + height_m
+    w_en = np.column_stack([velocity_n[:, 1] / rn_h, -velocity_n[:, 0] / (meridian + height_m),
+                            -velocity_n[:, 1] * (sin_lat / cos_lat) / rn_h])
+    return w_ie, w_en
+
+
 def mat_enu_from_ecef(lat_rad: float, lon_rad: float) -> np.ndarray:
     """``C_e^ENU`` (3, 3): rotates ECEF vectors into the ENU frame at (lat, lon)."""
     sl, cl = math.sin(lat_rad), math.cos(lat_rad)

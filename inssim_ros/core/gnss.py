@@ -24,15 +24,13 @@ import numpy as np
 
 from inssim_ros.core.attitude import dcm_from_quat_array
 from inssim_ros.core.earth import (
-    EARTH_RATE_RADPS,
     ecef_to_geodetic,
     geodetic_to_ecef,
     radii_of_curvature,
+    rotation_rates_n_array,
 )
 from inssim_ros.core.imu_errors import GaussMarkov, NoiseSource, noise_generator
 from inssim_ros.core.mechanization import NavSolution
-
-_NAV_FIELDS = ("lat_rad", "lon_rad", "height_m", "velocity_n", "quat_nb")
 
 
 class FixStatus(IntEnum):
@@ -165,8 +163,7 @@ def antenna_velocity(nav: NavSolution, mat_nb: np.ndarray, rate_ib_b: np.ndarray
     """``v^n + C_b^n (w_ib^b x l^b) - w_ie^n x (C_b^n l^b)``, ``(n, 3)``."""
     lever = np.broadcast_to(lever_arm_b, rate_ib_b.shape)
     lever_n = mat_nb @ lever_arm_b
-    w_ie = np.column_stack([EARTH_RATE_RADPS * np.cos(nav.lat_rad), np.zeros_like(nav.lat_rad),
-                            -EARTH_RATE_RADPS * np.sin(nav.lat_rad)])
+    w_ie, _ = rotation_rates_n_array(nav.lat_rad, nav.height_m, nav.velocity_n)
     return (nav.velocity_n + np.einsum("nij,nj->ni", mat_nb, np.cross(rate_ib_b, lever))
             - np.cross(w_ie, lever_n))
 
@@ -209,7 +206,7 @@ class GnssGenerator:
         valid = source >= 1
         output, source = output[valid], source[valid]
         rows = source - first
-        truth = NavSolution(*(getattr(nav_all, name)[rows] for name in _NAV_FIELDS))
+        truth = nav_all.rows(rows)
         m = output.shape[0]
         mat_nb = dcm_from_quat_array(truth.quat_nb)
         lat, lon, height = antenna_position(truth, mat_nb, self._lever_v)
@@ -263,11 +260,10 @@ class GnssGenerator:
             combined, dtheta, first = nav, dtheta_b, int(epochs[0])
         else:
             history, history_dtheta = self._history
-            combined = NavSolution(*(np.concatenate([getattr(history, name), getattr(nav, name)])
-                                     for name in _NAV_FIELDS))
+            combined = history.then(nav)
             dtheta = np.concatenate([history_dtheta, dtheta_b])
             first = self._history_first_epoch
         keep = min(self.delay_epochs, len(combined))
-        self._history = (NavSolution(*(getattr(combined, name)[-keep:] for name in _NAV_FIELDS)), dtheta[-keep:])
+        self._history = (combined.rows(slice(-keep, None)), dtheta[-keep:])
         self._history_first_epoch = int(epochs[-1]) - keep + 1
         return combined, dtheta, first

@@ -74,6 +74,17 @@ class NavSolution:
     def __len__(self) -> int:
         return self.lat_rad.shape[0]
 
+    def rows(self, index: np.ndarray | slice) -> NavSolution:
+        """The states at ``index`` (an index array or a slice)."""
+        return NavSolution(lat_rad=self.lat_rad[index], lon_rad=self.lon_rad[index], height_m=self.height_m[index],
+                           velocity_n=self.velocity_n[index], quat_nb=self.quat_nb[index])
+
+    def then(self, other: NavSolution) -> NavSolution:
+        """These states followed by ``other``'s."""
+        return NavSolution(*(np.concatenate([a, b]) for a, b in (
+            (self.lat_rad, other.lat_rad), (self.lon_rad, other.lon_rad), (self.height_m, other.height_m),
+            (self.velocity_n, other.velocity_n), (self.quat_nb, other.quat_nb))))
+
 
 def make_state(
     initial: NavState,

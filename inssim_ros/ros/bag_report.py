@@ -14,13 +14,11 @@ import yaml
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
-from inssim_ros.analysis.report_data import C_ENU_NED, ReportData, ReportInputError, _segment_starts
+from inssim_ros.analysis.report_data import ReportData, ReportInputError, _segment_starts
 from inssim_ros.core.attitude import dcm_from_quat_array, euler_from_dcm_array
 from inssim_ros.core.earth import geodetic_to_enu
 from inssim_ros.ros.bag import ORIGIN_KEY, RUN_KEY
-from inssim_ros.ros.frames import frd_to_flu
-
-C_FLU_FRD = np.diag([1.0, -1.0, -1.0])
+from inssim_ros.ros.frames import frd_to_flu, mat_nb_from_ros
 
 
 def _stamp(message) -> float:
@@ -49,10 +47,10 @@ def load_bag(path: Path) -> ReportData:
         raise ReportInputError(f"{path}: the bag has no /ground_truth/odom or /imu/data_raw messages")
     time_s = np.array([_stamp(m) for m in odometry]) - start_s
     position = np.array([[m.pose.pose.position.x, m.pose.pose.position.y, m.pose.pose.position.z] for m in odometry])
-    quat_ros = np.array([[m.pose.pose.orientation.w, m.pose.pose.orientation.x, m.pose.pose.orientation.y,
-                          m.pose.pose.orientation.z] for m in odometry])
-    mat_enu_flu = dcm_from_quat_array(quat_ros)
-    mat_nb = C_ENU_NED @ mat_enu_flu @ C_FLU_FRD  # both flips are their own inverses
+    quat_ros = np.array([[m.pose.pose.orientation.x, m.pose.pose.orientation.y, m.pose.pose.orientation.z,
+                          m.pose.pose.orientation.w] for m in odometry])
+    mat_nb = mat_nb_from_ros(quat_ros)
+    mat_enu_flu = dcm_from_quat_array(quat_ros[:, [3, 0, 1, 2]])  # the orientation itself: FLU into ENU
     body_velocity = np.array([[m.twist.twist.linear.x, m.twist.twist.linear.y, m.twist.twist.linear.z]
                               for m in odometry])
     body_rate = np.array([[m.twist.twist.angular.x, m.twist.twist.angular.y, m.twist.twist.angular.z]

@@ -30,12 +30,11 @@ from nav_msgs.msg import Odometry
 from sensor_msgs.msg import Imu, NavSatFix, NavSatStatus
 
 from inssim_ros.core.attitude import dcm_from_quat_array, quat_from_dcm_array
-from inssim_ros.core.earth import EARTH_RATE_RADPS, geodetic_to_enu, radii_of_curvature
+from inssim_ros.core.earth import geodetic_to_enu, rotation_rates_n_array
 from inssim_ros.core.gnss import FixStatus
-from inssim_ros.core.mechanization import NavSolution
 from inssim_ros.core.sensors import SampleChunk, SampleStream
 from inssim_ros.ros.cdr import ENCAPSULATION_LE, Layout, set_stamps, split_rows
-from inssim_ros.ros.frames import frd_to_flu, ned_to_enu, ned_variances_to_enu, quat_nb_to_ros
+from inssim_ros.ros.frames import frd_to_flu, ned_to_enu, ned_variances_to_enu, quat_mul_rows, quat_nb_to_ros
 
 NANOSECONDS = 1_000_000_000
 _NO_ORIENTATION = [0.0, 0.0, 0.0, 1.0]
@@ -134,8 +133,8 @@ class MessageFactory:
         if self.truth_step < 1 or abs(ratio - self.truth_step) > 1e-9 * ratio:
             raise ValueError(f"truth_rate_hz {truth_rate_hz:g} must divide the IMU rate {rate:g} Hz")
         errors = stream.imu_errors
-        self._gyro_covariance = _diagonal3(errors.gyro.white_noise_density**2 / self.dt)
-        self._accel_covariance = _diagonal3(errors.accel.white_noise_density**2 / self.dt)
+        self._gyro_covariance = _diagonal(errors.gyro.white_noise_density**2 / self.dt)
+        self._accel_covariance = _diagonal(errors.accel.white_noise_density**2 / self.dt)
         self._orientation_covariance = np.zeros(9) if publish_orientation else np.array([-1.0] + [0.0] * 8)
         self._layouts = message_layouts(self.frames)
         self._quat_bv = quat_from_dcm_array(stream.mat_vb.T)  # q_b^v
@@ -143,9 +142,9 @@ class MessageFactory:
         self._origin = (initial.lat_rad, initial.lon_rad, initial.height_m)
         gnss = stream.gnss_model
         if gnss is not None:
-            self._fix_covariance = _diagonal3(ned_variances_to_enu(gnss.position_std_m**2))
+            self._fix_covariance = _diagonal(ned_variances_to_enu(gnss.position_std_m**2))
             velocity = ned_variances_to_enu(gnss.velocity_std_mps**2).tolist()
-            self._velocity_covariance = _diagonal6([*velocity, *[UNMEASURED_VARIANCE] * 3])
+            self._velocity_covariance = _diagonal([*velocity, *[UNMEASURED_VARIANCE] * 3])
 
     def payloads(self, chunk: SampleChunk) -> ChunkPayloads:
         """The serialized messages (CDR bytes, :mod:`inssim_ros.ros.cdr`) of ``chunk``, by topic and row."""
@@ -185,7 +184,7 @@ class MessageFactory:
         block["linear_acceleration_covariance"] = self._accel_covariance
         block["orientation_covariance"] = self._orientation_covariance
         if self.publish_orientation:
-            block["orientation"] = quat_nb_to_ros(_quat_mul_rows(chunk.truth.nav.quat_nb, self._quat_bv))
+            block["orientation"] = quat_nb_to_ros(quat_mul_rows(chunk.truth.nav.quat_nb, self._quat_bv))
         else:
             block["orientation"] = _NO_ORIENTATION
         return split_rows(block)
@@ -221,8 +220,9 @@ class MessageFactory:
         mat_nv = dcm_from_quat_array(quat)
         velocity_n = nav.velocity_n[rows]
         block["twist"][:, :3] = frd_to_flu(np.einsum("nji,nj->ni", mat_nv, velocity_n))
-        rate_iv = self.stream.truth.angular_rate_b(truth.epoch[rows], _rows(nav, rows), truth.dtheta_b[rows])
-        rate_nv = rate_iv - np.einsum("nji,nj->ni", mat_nv, _w_in_n(lat, height, velocity_n))
+        rate_iv = self.stream.truth.angular_rate_b(truth.epoch[rows], nav.rows(rows), truth.dtheta_b[rows])
+        w_ie, w_en = rotation_rates_n_array(lat, height, velocity_n)
+        rate_nv = rate_iv - np.einsum("nji,nj->ni", mat_nv, w_ie + w_en)
         block["twist"][:, 3:] = frd_to_flu(rate_nv)
         return split_rows(block)
 
@@ -255,31 +255,8 @@ def clock_payload(stamp_ns: int) -> bytes:
     return ENCAPSULATION_LE + seconds.to_bytes(4, "little", signed=True) + nanoseconds.to_bytes(4, "little")
 
 
-def _diagonal3(values) -> np.ndarray:
+def _diagonal(values) -> np.ndarray:
+    """A diagonal covariance, row-major, from its diagonal."""
     return np.diag(np.asarray(values, dtype=np.float64)).ravel()
 
-
-def _diagonal6(values) -> np.ndarray:
-    return np.diag(np.asarray(values, dtype=np.float64)).ravel()
-
-
-def _quat_mul_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise ``a * b`` of ``[w, x, y, z]`` quaternions (``b`` may be one quaternion)."""
-    mat = dcm_from_quat_array(a) @ dcm_from_quat_array(b)
-    return quat_from_dcm_array(mat)
-
-
-def _rows(nav: NavSolution, rows: np.ndarray) -> NavSolution:
-    return NavSolution(lat_rad=nav.lat_rad[rows], lon_rad=nav.lon_rad[rows], height_m=nav.height_m[rows],
-                       velocity_n=nav.velocity_n[rows], quat_nb=nav.quat_nb[rows])
-
-
-def _w_in_n(lat: np.ndarray, height: np.ndarray, velocity_n: np.ndarray) -> np.ndarray:
-    """``w_ie^n + w_en^n`` (SPEC section 2), ``(n, 3)``."""
-    sin_lat, cos_lat = np.sin(lat), np.cos(lat)
-    meridian, prime_vertical = radii_of_curvature(sin_lat)
-    v_n, v_e = velocity_n[:, 0], velocity_n[:, 1]
-    return np.column_stack([EARTH_RATE_RADPS * cos_lat + v_e / (prime_vertical + height),
-                            -v_n / (meridian + height),
-                            -EARTH_RATE_RADPS * sin_lat - v_e * sin_lat / cos_lat / (prime_vertical + height)])
 
