@@ -208,6 +208,7 @@ def test_export_writes_the_sensor_files_of_the_stream(tmp_path):
     (("grade: stim300", "grade: stim300, gyro: {arw_deg_h: 1}"), (),
      "imu.gyro.arw_deg_h: unit 'deg_h' not accepted for arw (accepted: arw_deg_rt_h, arw_rad_rt_s)"),
     (("rate_hz: 5,", "rate_hz: 3,"), (), "gnss.rate_hz: the GNSS rate 3 Hz must divide the IMU rate 200 Hz"),
+    (("rate_hz: 5,", "rate_hz: 5, latency_s: 0.001,"), (), "gnss.latency_s: the latency 0.001 s must be a whole"),
     (("seed: 5", "seed: -5"), (), "seed: expected a whole number >= 0"),
     (("", ""), ("--seed", "x"), "--seed: expected a whole number >= 0"),
 ])

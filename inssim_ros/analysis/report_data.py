@@ -106,7 +106,7 @@ def load_export(folder: Path) -> ReportData:
         gnss = _read_table(folder / "gnss.csv")
         if len(gnss):
             _add_export_gnss(data, gnss, truth, lat[0], lon[0], height[0])
-    data.joins_s = _segment_starts(run)
+    data.joins_s = segment_starts(run)
     return data
 
 
@@ -136,7 +136,7 @@ def _add_export_gnss(data: ReportData, gnss: np.ndarray, truth: np.ndarray, lat0
                                  ) @ C_ENU_NED.T
 
 
-def _segment_starts(run: dict) -> tuple[float, ...]:
+def segment_starts(run: dict) -> tuple[float, ...]:
     """Segment start times of the run's scenario, when it can still be read (else none)."""
     from inssim_ros.core.scenario import ScenarioError, load_scenario
 

@@ -19,6 +19,7 @@ from pathlib import Path
 import yaml
 
 from inssim_ros.cli.common import ExitStatus, report, seed_argument, start_time_argument
+from inssim_ros.core.gnss import GnssTimingError
 from inssim_ros.core.gps_time import DEFAULT_START_TIME, gps_week_and_start_sow, parse_start_time_ns
 from inssim_ros.core.scenario import ScenarioError, load_scenario
 from inssim_ros.core.sensors import SampleStream
@@ -68,10 +69,10 @@ def open_stream(scenario_path: Path, *, imu_rate_hz: float | None = None, seed: 
     scenario = load_scenario(scenario_path)
     try:
         return SampleStream(scenario, seed=seed, imu_rate_hz=imu_rate_hz)
+    except GnssTimingError as exc:
+        raise ScenarioError(str(scenario_path), exc.field, str(exc)) from None
     except ValueError as exc:
         field = "imu.rate_hz" if imu_rate_hz is None else "--imu-rate-hz"
-        if "GNSS" in str(exc):
-            field = "gnss.rate_hz" if "rate" in str(exc) else "gnss.latency_s"
         raise ScenarioError(str(scenario_path), field, str(exc)) from None
 
 

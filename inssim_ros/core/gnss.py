@@ -33,6 +33,14 @@ from inssim_ros.core.imu_errors import GaussMarkov, NoiseSource, noise_generator
 from inssim_ros.core.mechanization import NavSolution
 
 
+class GnssTimingError(ValueError):
+    """A GNSS rate or latency that does not fall on IMU epochs; ``field`` is the scenario key at fault."""
+
+    def __init__(self, field: str, message: str) -> None:
+        super().__init__(message)
+        self.field = field
+
+
 class FixStatus(IntEnum):
     """Fix status per epoch; the values are ``sensor_msgs/NavSatStatus``'s."""
 
@@ -175,13 +183,15 @@ class GnssGenerator:
         ratio = imu_rate_hz / model.rate_hz
         self.epoch_step = round(ratio)
         if abs(ratio - self.epoch_step) > 1e-9 * ratio or self.epoch_step < 1:
-            raise ValueError(f"the GNSS rate {model.rate_hz:g} Hz must divide the IMU rate {imu_rate_hz:g} Hz "
-                             "(GNSS epochs are IMU epochs)")
+            raise GnssTimingError("gnss.rate_hz",
+                                  f"the GNSS rate {model.rate_hz:g} Hz must divide the IMU rate {imu_rate_hz:g} Hz "
+                                  "(GNSS epochs are IMU epochs)")
         delay = model.latency_s * imu_rate_hz
         self.delay_epochs = round(delay)
         if abs(delay - self.delay_epochs) > 1e-9 * max(delay, 1.0):
-            raise ValueError(f"the latency {model.latency_s:g} s must be a whole number of IMU intervals "
-                             f"({1.0 / imu_rate_hz:g} s)")
+            raise GnssTimingError("gnss.latency_s",
+                                  f"the latency {model.latency_s:g} s must be a whole number of IMU intervals "
+                                  f"({1.0 / imu_rate_hz:g} s)")
         self.model = model
         self.imu_rate_hz = imu_rate_hz
         # The truth is of the vehicle frame v; the lever arm is given in b: l^v = C_b^v l^b.

@@ -14,7 +14,7 @@ import yaml
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
-from inssim_ros.analysis.report_data import ReportData, ReportInputError, _segment_starts
+from inssim_ros.analysis.report_data import ReportData, ReportInputError, segment_starts
 from inssim_ros.core.attitude import dcm_from_quat_array, euler_from_dcm_array
 from inssim_ros.core.earth import geodetic_to_enu
 from inssim_ros.ros.bag import ORIGIN_KEY, RUN_KEY
@@ -93,5 +93,5 @@ def load_bag(path: Path) -> ReportData:
         data.antenna_enu = position[rows] + mat_enu_flu[rows] @ lever_flu
         data.antenna_velocity_enu = velocity_enu[rows] + np.einsum("nij,nj->ni", mat_enu_flu[rows],
                                                                    np.cross(body_rate[rows], lever_flu))
-    data.joins_s = _segment_starts(run)
+    data.joins_s = segment_starts(run)
     return data
