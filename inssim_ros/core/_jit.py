@@ -12,22 +12,30 @@ the kernels' caches are stamped with a digest of every core module instead.
 ``error_model='numpy'`` turns division by zero into inf/nan instead of an
 exception check in every division of the hot loops; the kernels never divide
 by a value that can be zero for a valid scenario.
+
+numba itself (a quarter of a second to import) is loaded only when the first
+kernel is called: until then a decorated kernel is a placeholder. The first
+call compiles nothing by itself; it loads numba, makes every placeholder's
+dispatcher, and puts the dispatchers in place of the placeholders in the
+package's modules, so kernels calling kernels see dispatchers (numba resolves
+a kernel's globals when it compiles it). A program that refuses its input
+therefore answers without loading numba.
 """
 
 from __future__ import annotations
 
 import functools
 import hashlib
+import sys
+import threading
 from collections.abc import Callable
 from pathlib import Path
-from typing import ClassVar, TypeVar
-
-import numba
-from numba.core import caching
+from typing import Any, TypeVar
 
 F = TypeVar("F", bound=Callable)
 
 _CORE_DIR = Path(__file__).resolve().parent
+_PACKAGE = __name__.split(".")[0]
 
 
 @functools.cache
@@ -40,41 +48,97 @@ def core_source_digest() -> bytes:
     return digest.digest()
 
 
-class _WholeCoreStamp:
-    """Cache-locator mixin: entries are valid only for the exact core sources they were built from."""
+@functools.cache
+def _function_cache_class() -> type:
+    """numba's on-disk function cache, stamped with :func:`core_source_digest` (numba imported here)."""
+    from numba.core import caching
 
-    def get_source_stamp(self) -> bytes:
-        return core_source_digest()
+    class WholeCoreStamp:
+        """Cache-locator mixin: entries are valid only for the exact core sources they were built from."""
+
+        def get_source_stamp(self) -> bytes:
+            return core_source_digest()
+
+    class UserProvidedLocator(WholeCoreStamp, caching.UserProvidedCacheLocator):
+        pass
+
+    class InTreeLocator(WholeCoreStamp, caching.InTreeCacheLocator):
+        pass
+
+    class UserWideLocator(WholeCoreStamp, caching.UserWideCacheLocator):
+        pass
+
+    class CoreCacheImpl(caching.CompileResultCacheImpl):
+        _locator_classes = (UserProvidedLocator, InTreeLocator, UserWideLocator)
+
+    class CoreFunctionCache(caching.FunctionCache):
+        _impl_class = CoreCacheImpl
+
+    return CoreFunctionCache
 
 
-class _UserProvidedLocator(_WholeCoreStamp, caching.UserProvidedCacheLocator):
-    pass
+def _dispatcher(func: Callable, *, inline: bool) -> Any:
+    import numba
+
+    if inline:
+        return numba.njit(nogil=True, error_model="numpy", inline="always")(func)
+    dispatcher = numba.njit(nogil=True, error_model="numpy")(func)
+    dispatcher._cache = _function_cache_class()(dispatcher.py_func)  # what enable_caching() does, with our stamp
+    return dispatcher
 
 
-class _InTreeLocator(_WholeCoreStamp, caching.InTreeCacheLocator):
-    pass
+class _Kernel:
+    """A kernel before numba is loaded; calling it loads every kernel (:func:`_load_all`)."""
+
+    def __init__(self, func: Callable, *, inline: bool) -> None:
+        functools.update_wrapper(self, func)
+        self.py_func = func
+        self.inline = inline
+        self.dispatcher: Any = None
+
+    def __call__(self, *args: Any) -> Any:
+        if self.dispatcher is None:
+            _load_all()
+        return self.dispatcher(*args)
 
 
-class _UserWideLocator(_WholeCoreStamp, caching.UserWideCacheLocator):
-    pass
+_pending: list[_Kernel] = []
+_loaded = False
+_load_lock = threading.Lock()
 
 
-class _CoreCacheImpl(caching.CompileResultCacheImpl):
-    _locator_classes: ClassVar[list[type]] = [_UserProvidedLocator, _InTreeLocator, _UserWideLocator]
+def _load_all() -> None:
+    """Make every pending kernel's dispatcher and put it in place of its placeholder in the package's modules."""
+    global _loaded
+    with _load_lock:
+        if _loaded:
+            return
+        for kernel in _pending:
+            kernel.dispatcher = _dispatcher(kernel.py_func, inline=kernel.inline)
+        for name, module in list(sys.modules.items()):
+            if name == _PACKAGE or name.startswith(_PACKAGE + "."):
+                for attribute, value in list(vars(module).items()):
+                    if isinstance(value, _Kernel):
+                        setattr(module, attribute, value.dispatcher)
+        _pending.clear()
+        _loaded = True
 
 
-class _CoreFunctionCache(caching.FunctionCache):
-    _impl_class = _CoreCacheImpl
+def _decorate(func: Callable, *, inline: bool) -> Any:
+    with _load_lock:
+        if not _loaded:
+            kernel = _Kernel(func, inline=inline)
+            _pending.append(kernel)
+            return kernel
+    return _dispatcher(func, inline=inline)
 
 
 def jit(func: F) -> F:
     """Compile ``func`` lazily (on first call) with the project's numba options and cache."""
-    dispatcher = numba.njit(nogil=True, error_model="numpy")(func)
-    dispatcher._cache = _CoreFunctionCache(dispatcher.py_func)  # what enable_caching() does, with our stamp
-    return dispatcher
+    return _decorate(func, inline=False)
 
 
 def jit_inline(func: F) -> F:
     """:func:`jit` for small hot helpers: inlined into every caller at numba IR level (LLVM does not always
     inline a call that returns a large tuple, and the call then costs a third of the truth kernel)."""
-    return numba.njit(nogil=True, error_model="numpy", inline="always")(func)
+    return _decorate(func, inline=True)

@@ -1,18 +1,99 @@
-"""Typed access to parsed YAML with errors that name the file and the field.
+"""Reading YAML, and typed access to it, with errors that name the file and the field.
 
 Every key that carries a unit says it in its suffix (:data:`UNIT_SUFFIXES`); values come back in
-SI units. Shared by the scenario, IMU and GNSS configuration parsers.
+SI units. Shared by the scenario, IMU and GNSS configuration parsers, and by the programs that read
+a run description back (:func:`read_yaml_file`: any failure is one :class:`ScenarioError`).
 """
 
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Mapping
+from pathlib import Path
 from typing import Any
 
 import numpy as np
+import yaml
 
+from inssim_ros.core.limits import LIMITS, Bound
 from inssim_ros.core.scenario_error import ScenarioError
+
+
+def os_error_text(exc: BaseException) -> str:
+    """What went wrong reading a file, for a message (an OSError's own words, or a decoding error's)."""
+    if isinstance(exc, UnicodeDecodeError):
+        return f"not UTF-8 text (byte 0x{exc.object[exc.start]:02x} at offset {exc.start})"
+    return getattr(exc, "strerror", None) or str(exc)
+
+
+class _StrictLoader(yaml.SafeLoader):
+    """SafeLoader that refuses duplicate keys instead of keeping the last silently."""
+
+
+def _construct_mapping(loader: _StrictLoader, node: yaml.MappingNode, deep: bool = False) -> dict:
+    seen = set()
+    for key_node, _ in node.value:
+        key = loader.construct_object(key_node, deep=deep)
+        try:
+            duplicate = key in seen
+        except TypeError:  # an unhashable key (a list or mapping used as a key)
+            mark = key_node.start_mark
+            raise yaml.constructor.ConstructorError(
+                None, None, f"a key must be a name, not {type(key).__name__} (line {mark.line + 1})", mark) from None
+        if duplicate:
+            mark = key_node.start_mark
+            raise yaml.constructor.ConstructorError(
+                None, None, f"duplicate key {key!r} (line {mark.line + 1}, column {mark.column + 1})", mark)
+        seen.add(key)
+    return loader.construct_mapping(node, deep=deep)
+
+
+_StrictLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
+# YAML 1.2 reads 1e7 and -2.5e-3 as numbers; PyYAML's YAML 1.1 rules need a dot (1.0e7) and would hand "1e7" over
+# as text. (A quoted '1e7' stays text.)
+_StrictLoader.add_implicit_resolver("tag:yaml.org,2002:float", re.compile(r"^[-+]?[0-9]+(\.[0-9]*)?[eE][-+]?[0-9]+$"),
+                                   list("-+0123456789"))
+
+
+def parse_yaml_text(text: str, *, source: str) -> Any:
+    """YAML text parsed strictly (safe, no duplicate keys); ScenarioError for a syntax error or absurd nesting."""
+    try:
+        return yaml.load(text, Loader=_StrictLoader)  # _StrictLoader is a SafeLoader
+    except yaml.reader.ReaderError as exc:  # a character YAML does not allow (NUL, other control characters)
+        character = repr(chr(exc.character)) if isinstance(exc.character, int) else repr(exc.character)
+        raise ScenarioError(source, "", f"YAML syntax error at character {exc.position}: unacceptable character "
+                            f"{character}: {exc.reason}") from None
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+        problem = " ".join(str(getattr(exc, "problem", None) or exc).split())
+        raise ScenarioError(source, "", f"YAML syntax error{where}: {problem}") from None
+    except RecursionError:
+        raise ScenarioError(source, "", "the YAML is nested too deeply to be a configuration (hundreds of "
+                            "levels)") from None
+
+
+def read_text_file(path: str | Path, *, what: str = "file") -> str:
+    """A small UTF-8 text file (at most the limit of :data:`Bound.SCENARIO_FILE`); ScenarioError naming it for
+    anything that goes wrong (unreadable, not UTF-8, too large)."""
+    source = str(path)
+    limit = LIMITS[Bound.SCENARIO_FILE]
+    try:
+        with Path(path).open("rb") as handle:
+            raw = handle.read(int(limit.high) + 1)
+        text = raw.decode("utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ScenarioError(source, "", f"cannot read the {what}: {os_error_text(exc)}") from None
+    if len(raw) > limit.high:
+        raise ScenarioError(source, "", f"larger than {limit.describe()}: {limit.reason}")
+    return text
+
+
+def read_yaml_file(path: str | Path, *, what: str = "file") -> Any:
+    """A YAML file parsed strictly (:func:`read_text_file`, :func:`parse_yaml_text`)."""
+    return parse_yaml_text(read_text_file(path, what=what), source=str(path))
+
 
 # Unit suffix of a motion key -> factor to SI (the sensor keys have their own tables).
 UNIT_SUFFIXES: dict[str, float] = {

@@ -176,22 +176,48 @@ def antenna_velocity(nav: NavSolution, mat_nb: np.ndarray, rate_ib_b: np.ndarray
             - np.cross(w_ie, lever_n))
 
 
+def epoch_timing(model: GnssModel, imu_rate_hz: float, *, duration_s: float | None = None) -> tuple[int, int]:
+    """IMU epochs per GNSS epoch and the latency in IMU epochs; :class:`GnssTimingError` if either is not a whole
+    number, or (given the run's ``duration_s``) if the latency leaves no fix in the run."""
+    ratio = imu_rate_hz / model.rate_hz
+    epoch_step = round(ratio)
+    if abs(ratio - epoch_step) > 1e-9 * ratio or epoch_step < 1:
+        raise GnssTimingError("gnss.rate_hz", f"the GNSS rate {model.rate_hz:g} Hz must divide the IMU rate "
+                              f"{imu_rate_hz:g} Hz (GNSS epochs are IMU epochs)")
+    delay = model.latency_s * imu_rate_hz
+    delay_epochs = round(delay)
+    if abs(delay - delay_epochs) > 1e-9 * max(delay, 1.0):
+        raise GnssTimingError("gnss.latency_s", f"the latency {model.latency_s:g} s must be a whole number of IMU "
+                              f"intervals ({1.0 / imu_rate_hz:g} s)")
+    if duration_s is not None and model.latency_s >= duration_s:
+        raise GnssTimingError("gnss.latency_s", f"the latency {model.latency_s:g} s is not shorter than the run "
+                              f"({duration_s:g} s): no fix would be output")
+    return epoch_step, delay_epochs
+
+
+def run_notes(model: GnssModel, duration_s: float) -> list[str]:
+    """What of the receiver's configuration this run never reaches (told, not silently dropped)."""
+    notes = []
+    first_fix_s = 1.0 / model.rate_hz + model.latency_s
+    if first_fix_s > duration_s:
+        notes.append(f"gnss: the first fix would be output at {first_fix_s:g} s, after the end of the run "
+                     f"({duration_s:g} s): there are no GNSS epochs")
+    for index, (start, _) in enumerate(model.outages_s):
+        if start >= duration_s:
+            notes.append(f"gnss.outages[{index}] starts at {start:g} s, after the end of the run ({duration_s:g} s): "
+                         "it has no effect")
+    pattern = model.outage_pattern
+    if pattern is not None and pattern.first_start_s >= duration_s:
+        notes.append(f"gnss.outage_pattern.first_start_s is {pattern.first_start_s:g} s, after the end of the run "
+                     f"({duration_s:g} s): it has no effect")
+    return notes
+
+
 class GnssGenerator:
     """Produces the :class:`GnssChunk` of each block of truth epochs (consecutive blocks)."""
 
     def __init__(self, model: GnssModel, *, seed: int, imu_rate_hz: float, mat_vb: np.ndarray | None = None) -> None:
-        ratio = imu_rate_hz / model.rate_hz
-        self.epoch_step = round(ratio)
-        if abs(ratio - self.epoch_step) > 1e-9 * ratio or self.epoch_step < 1:
-            raise GnssTimingError("gnss.rate_hz",
-                                  f"the GNSS rate {model.rate_hz:g} Hz must divide the IMU rate {imu_rate_hz:g} Hz "
-                                  "(GNSS epochs are IMU epochs)")
-        delay = model.latency_s * imu_rate_hz
-        self.delay_epochs = round(delay)
-        if abs(delay - self.delay_epochs) > 1e-9 * max(delay, 1.0):
-            raise GnssTimingError("gnss.latency_s",
-                                  f"the latency {model.latency_s:g} s must be a whole number of IMU intervals "
-                                  f"({1.0 / imu_rate_hz:g} s)")
+        self.epoch_step, self.delay_epochs = epoch_timing(model, imu_rate_hz)
         self.model = model
         self.imu_rate_hz = imu_rate_hz
         # The truth is of the vehicle frame v; the lever arm is given in b: l^v = C_b^v l^b.

@@ -6,9 +6,13 @@ GPS time runs ahead of UTC by the leap seconds inserted since 1980-01-06 (:data:
 
 from __future__ import annotations
 
+import math
 from datetime import UTC, datetime
 
 DEFAULT_START_TIME = "2025-01-01T00:00:00Z"
+# Start times accepted: the GPS era, up to 2100 (GPS week and seconds of week are defined from 1980-01-06; the
+# leap-second table ends in 2017 and is assumed to hold afterwards).
+GPS_ERA_END = "2100-01-01T00:00:00Z"
 GPS_EPOCH_UNIX_S = 315_964_800  # 1980-01-06T00:00:00Z
 SECONDS_PER_WEEK = 604_800
 # (UTC date from which it applies, GPS - UTC in s)
@@ -22,9 +26,13 @@ def parse_start_time_ns(text: str) -> int:
     """Seconds since 1970 (a number) or an ISO 8601 time (UTC unless it says otherwise), as Unix nanoseconds;
     ValueError with the accepted forms otherwise."""
     try:
-        return round(float(text) * 1e9)
+        seconds = float(text)
     except ValueError:
         pass
+    else:
+        if not math.isfinite(seconds):
+            raise ValueError(f"expected a finite number of seconds since 1970, got {text!r}")
+        return round(seconds * 1e9)
     try:
         moment = datetime.fromisoformat(text.replace("Z", "+00:00"))
     except ValueError:
@@ -33,6 +41,17 @@ def parse_start_time_ns(text: str) -> int:
     if moment.tzinfo is None:
         moment = moment.replace(tzinfo=UTC)
     return round(moment.timestamp() * 1e9)
+
+
+def check_gps_era(start_unix_ns: int) -> int:
+    """``start_unix_ns`` if it is in [1980-01-06, 2100-01-01), else ValueError saying so."""
+    end_ns = parse_start_time_ns(GPS_ERA_END)
+    if not GPS_EPOCH_UNIX_S * 1_000_000_000 <= start_unix_ns < end_ns:
+        when = datetime.fromtimestamp(start_unix_ns / 1e9, UTC).isoformat() if abs(start_unix_ns) < 2e20 else (
+            f"{start_unix_ns / 1e9:.6g} s since 1970")
+        raise ValueError(f"{when} is outside the GPS era this simulator covers (1980-01-06 to {GPS_ERA_END[:10]}: "
+                         "GPS week and seconds of week start at 1980-01-06)")
+    return start_unix_ns
 
 
 def gps_minus_utc_s(unix_s: float) -> int:

@@ -33,7 +33,6 @@ from typing import Protocol
 import numpy as np
 
 from inssim_ros.core._jit import jit
-from inssim_ros.core.attitude import euler_rates_to_body_rate
 
 
 class Channel(IntEnum):
@@ -103,6 +102,40 @@ def motion_at(tables, piece, t):
     return accel, speed, roll, pitch, yaw, roll_rate, pitch_rate, yaw_rate
 
 
+class Extreme(IntEnum):
+    """Rows of :meth:`ProfileTable.envelope`: ``(value, time, piece)`` of each extreme of the motion."""
+
+    SPEED = 0  # max |speed| (m/s)
+    ACCELERATION = 1  # max |[a_x, w_z v, -w_y v]| (m/s^2): the path's acceleration in the vehicle frame
+    ANGULAR_RATE = 2  # max |w_nb^b| (rad/s)
+    HEIGHT_MIN = 3  # lowest height change from the start (m), speed * sin(pitch) integrated
+    HEIGHT_MAX = 4  # highest
+
+
+def _piece_values(kind: np.ndarray, base: np.ndarray, coef: np.ndarray,
+                  tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`piece_value` on arrays (one piece per sample): ``(value, integral)``."""
+    c0, c1, c2, amplitude, omega, phase = (coef[:, i] for i in range(COEFFICIENT_COUNT))
+    value = c0 + tau * (c1 + tau * c2)
+    integral = base + tau * (c0 + tau * (0.5 * c1 + tau * c2 / 3.0))
+    waving = amplitude != 0.0
+    safe_omega = np.where(waving, omega, 1.0)
+    value = value + np.where(waving, amplitude * np.sin(omega * tau + phase), 0.0)
+    integral = integral + np.where(waving, amplitude * (np.cos(phase) - np.cos(omega * tau + phase)) / safe_omega, 0.0)
+    ballistic = kind != _POLY_SINE
+    if np.any(ballistic):
+        vx, vz0, gravity = c0, c1, c2
+        vz = vz0 - gravity * tau
+        speed_sq = np.where(ballistic, vx * vx + vz * vz, 1.0)
+        pitch = kind == _BALLISTIC_PITCH
+        value = np.where(pitch, -gravity * vx / speed_sq, np.where(ballistic, -gravity * vz / np.sqrt(speed_sq),
+                                                                    value))
+        integral = np.where(pitch, base + np.arctan2(vz, vx) - np.arctan2(vz0, vx),
+                            np.where(ballistic, base + np.sqrt(speed_sq) - np.hypot(vx, vz0), integral))
+    return value, integral
+
+
+# ----------------------------------------------------------------------------- shapes
 # ----------------------------------------------------------------------------- shapes
 @dataclass(frozen=True)
 class Piece:
@@ -315,6 +348,54 @@ class ProfileTable:
         boundaries[-1] = np.inf
         return (boundaries, self.kind, self.origin_s, self.base, self.coef)
 
+    def motion_rows(self, pieces: np.ndarray, times: np.ndarray) -> tuple[np.ndarray, ...]:
+        """:func:`motion_at` on arrays (numpy, no compiled kernel): ``(accel, speed, roll, pitch, yaw, roll_rate,
+        pitch_rate, yaw_rate)`` at ``times`` in table pieces ``pieces``."""
+        (accel, speed), (roll_rate, roll), (pitch_rate, pitch), (yaw_rate, yaw) = (
+            _piece_values(self.kind[pieces, c], self.base[pieces, c], self.coef[pieces, c],
+                          times - self.origin_s[pieces, c]) for c in Channel)
+        return accel, speed, roll, pitch, yaw, roll_rate, pitch_rate, yaw_rate
+
+    def envelope(self) -> np.ndarray:
+        """The extremes of the motion, ``(len(Extreme), 3)`` rows of ``(value, time, piece)``: every piece sampled at
+        its ends and at least every 0.25 s (or 1/16 of the shortest sinusoid's period, and 8 times a piece; at
+        most :data:`ENVELOPE_MAX_SAMPLES` samples in all), the height change by the trapezoid rule over the same
+        samples. A plausibility check of the motion, not an exact bound."""
+        omega = np.abs(self.coef[..., 4][self.kind == PieceKind.POLY_SINE])
+        shortest_period = 2.0 * math.pi / float(omega.max()) if omega.size and omega.max() > 0.0 else math.inf
+        step = max(min(ENVELOPE_STEP_S, shortest_period / 16.0), self.duration_s / ENVELOPE_MAX_SAMPLES)
+        lengths = np.diff(self.boundaries_s)
+        intervals = np.maximum(8, np.ceil(lengths / step)).astype(np.int64)
+        piece = np.repeat(np.arange(lengths.shape[0]), intervals + 1)
+        first_sample = np.concatenate([[0], np.cumsum(intervals + 1)[:-1]])
+        fraction = (np.arange(piece.shape[0]) - first_sample[piece]) / intervals[piece]
+        out = np.zeros((len(Extreme), 3))
+        height = previous_climb = previous_t = 0.0
+        for chunk in range(0, piece.shape[0], ENVELOPE_CHUNK):
+            p = piece[chunk: chunk + ENVELOPE_CHUNK]
+            t = self.boundaries_s[p] + lengths[p] * fraction[chunk: chunk + ENVELOPE_CHUNK]
+            accel, speed, roll, pitch, _, roll_rate, pitch_rate, yaw_rate = self.motion_rows(p, t)
+            w_x, w_y, w_z = _body_rates(roll, pitch, roll_rate, pitch_rate, yaw_rate)
+            climb = speed * np.sin(pitch)
+            # Trapezoid steps within each piece (the first sample of a piece adds nothing: it repeats the last).
+            steps = np.zeros_like(t)
+            same_piece = p[1:] == p[:-1]
+            steps[1:] = np.where(same_piece, 0.5 * (climb[1:] + climb[:-1]) * np.diff(t), 0.0)
+            heights = height + np.cumsum(steps)
+            if chunk > 0 and p[0] == piece[chunk - 1]:  # the trapezoid across the chunk boundary
+                heights += 0.5 * (climb[0] + previous_climb) * (t[0] - previous_t)
+            height, previous_climb, previous_t = float(heights[-1]), float(climb[-1]), float(t[-1])
+            values = {Extreme.SPEED: np.abs(speed), Extreme.ACCELERATION: np.sqrt(accel**2 + (w_z * speed) ** 2
+                                                                                  + (w_y * speed) ** 2),
+                      Extreme.ANGULAR_RATE: np.sqrt(w_x**2 + w_y**2 + w_z**2), Extreme.HEIGHT_MIN: -heights,
+                      Extreme.HEIGHT_MAX: heights}
+            for extreme, value in values.items():
+                best = int(np.argmax(value))
+                if value[best] > out[extreme, 0]:
+                    out[extreme] = (value[best], t[best], p[best])
+        out[Extreme.HEIGHT_MIN, 0] = -out[Extreme.HEIGHT_MIN, 0]
+        return out
+
 
 @dataclass
 class _ChannelRun:
@@ -381,7 +462,7 @@ def build_profile_table(
             rows.append((row_kind, row_origin, row_base, row_coef))
         for channel, run in zip(Channel, runs, strict=True):
             last = run.pieces[-1]
-            _, integrals[channel] = piece_value(int(last.kind), run.bases[-1], np.array(last.coef),
+            _, integrals[channel] = piece_value.py_func(int(last.kind), run.bases[-1], np.array(last.coef),
                                                 segment.duration_s - last.start_s)
         if abs(integrals[Channel.PITCH_RATE]) > _PITCH_LIMIT_RAD:
             raise ProfileError(segment.label, f"pitch reaches {math.degrees(integrals[Channel.PITCH_RATE]):.6g} deg "
@@ -403,11 +484,15 @@ def _channel_run(pieces: list[Piece], t0: float, integral_at_start: float) -> _C
     """Absolute origins and closed-form bases (integral continuity) of one channel's pieces."""
     bases = [integral_at_start]
     for previous, current in itertools.pairwise(pieces):
-        _, end_value = piece_value(int(previous.kind), bases[-1], np.array(previous.coef),
+        _, end_value = piece_value.py_func(int(previous.kind), bases[-1], np.array(previous.coef),
                                    current.start_s - previous.start_s)
         bases.append(end_value)
     return _ChannelRun(pieces=pieces, origins_s=[t0 + p.start_s for p in pieces], bases=bases)
 
+
+ENVELOPE_STEP_S = 0.25
+ENVELOPE_MAX_SAMPLES = 500_000
+ENVELOPE_CHUNK = 50_000
 
 # A channel value change below these is rounding, not a jump.
 _FORCE_JUMP_THRESHOLD_MPS2 = 1e-9
@@ -416,23 +501,30 @@ _RATE_JUMP_THRESHOLD_RADPS = 1e-12
 
 def _find_jumps(table: ProfileTable, segments: list[Segment]) -> list[JoinReport]:
     """Every interior boundary where specific force or angular rate jumps."""
-    tables = table.kernel_tables()
+    if len(table.boundaries_s) < 3:
+        return []
+    inner = np.arange(1, len(table.boundaries_s) - 1)
+    t = table.boundaries_s[inner]
+    before, after = table.motion_rows(inner - 1, t), table.motion_rows(inner, t)
+    accel_jump = after[0] - before[0]
+    speed, roll, pitch = after[1], after[2], after[3]
+    rate_jump = _body_rates(roll, pitch, after[5] - before[5], after[6] - before[6], after[7] - before[7])
+    # delta f^v = [delta a_x, 0, 0] + delta w_nv^v x [v, 0, 0]
+    force_jump = np.sqrt(accel_jump**2 + (rate_jump[2] * speed) ** 2 + (rate_jump[1] * speed) ** 2)
+    angular_jump = np.sqrt(rate_jump[0] ** 2 + rate_jump[1] ** 2 + rate_jump[2] ** 2)
     reports = []
-    for p in range(1, len(table.boundaries_s) - 1):
-        t = float(table.boundaries_s[p])
-        before = motion_at(tables, p - 1, t)
-        after = motion_at(tables, p, t)
-        accel_jump = after[0] - before[0]
-        speed, roll, pitch = after[1], after[2], after[3]
-        rate_jump = euler_rates_to_body_rate(roll, pitch, after[5] - before[5], after[6] - before[6],
-                                             after[7] - before[7])
-        # delta f^v = [delta a_x, 0, 0] + delta w_nv^v x [v, 0, 0]
-        force_jump = math.sqrt(accel_jump**2 + (rate_jump[2] * speed) ** 2 + (rate_jump[1] * speed) ** 2)
-        angular_jump = math.sqrt(rate_jump[0] ** 2 + rate_jump[1] ** 2 + rate_jump[2] ** 2)
-        if force_jump > _FORCE_JUMP_THRESHOLD_MPS2 or angular_jump > _RATE_JUMP_THRESHOLD_RADPS:
-            index = bisect.bisect_right(table.segment_starts_s, t) - 1
-            offset_s = t - table.segment_starts_s[index]
-            where = f"start of {segments[index].label}" if offset_s == 0.0 else (
-                f"{segments[index].label}, {offset_s:.6g} s in")
-            reports.append(JoinReport(t, where, force_jump, angular_jump))
+    for k in np.flatnonzero((force_jump > _FORCE_JUMP_THRESHOLD_MPS2) | (angular_jump > _RATE_JUMP_THRESHOLD_RADPS)):
+        time_s = float(t[k])
+        index = bisect.bisect_right(table.segment_starts_s, time_s) - 1
+        offset_s = time_s - table.segment_starts_s[index]
+        where = f"start of {segments[index].label}" if offset_s == 0.0 else (
+            f"{segments[index].label}, {offset_s:.6g} s in")
+        reports.append(JoinReport(time_s, where, float(force_jump[k]), float(angular_jump[k])))
     return reports
+
+
+def _body_rates(roll: np.ndarray, pitch: np.ndarray, roll_rate: np.ndarray, pitch_rate: np.ndarray,
+                yaw_rate: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`~inssim_ros.core.attitude.euler_rates_to_body_rate` on arrays: ``w_nb^b`` components."""
+    sr, cr, sp, cp = np.sin(roll), np.cos(roll), np.sin(pitch), np.cos(pitch)
+    return roll_rate - yaw_rate * sp, pitch_rate * cr + yaw_rate * sr * cp, -pitch_rate * sr + yaw_rate * cr * cp

@@ -14,24 +14,26 @@ Any problem raises :class:`ScenarioError`, naming the file and the field.
 
 from __future__ import annotations
 
+import bisect
+import hashlib
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from inssim_ros.core.earth import normal_gravity
-from inssim_ros.core.fields import Fields, describe, number
-from inssim_ros.core.gnss import GnssModel
+from inssim_ros.core.fields import Fields, describe, number, parse_yaml_text, read_text_file
+from inssim_ros.core.gnss import GnssModel, GnssTimingError, epoch_timing
 from inssim_ros.core.imu_errors import ImuErrorModel, Sensor, VibrationMode
+from inssim_ros.core.limits import LIMITS, Bound, violation
 from inssim_ros.core.oscillation import Oscillation
 from inssim_ros.core.profiles import (
     Ballistic,
     ChangeTo,
     Channel,
     Constant,
+    Extreme,
     Linear,
     ProfileError,
     ProfileTable,
@@ -180,48 +182,24 @@ class Scenario:
     seed: int = DEFAULT_SEED
     # Kinematic oscillations (sway, kinematic vibration): rows (target, amplitude, omega_radps, phase_rad).
     oscillations: tuple[tuple[float, float, float, float], ...] = ()
+    content_sha256: str = ""  # of the scenario text (what the outputs record instead of its path)
+
+    @property
+    def duration_s(self) -> float:
+        """How long the motion (or the trajectory file) lasts."""
+        return self.trajectory.duration_s if self.trajectory is not None else self.profile.duration_s
 
 
 # ----------------------------------------------------------------------------- YAML
-class _StrictLoader(yaml.SafeLoader):
-    """SafeLoader that refuses duplicate keys instead of keeping the last silently."""
-
-
-def _construct_mapping(loader: _StrictLoader, node: yaml.MappingNode, deep: bool = False) -> dict:
-    seen = set()
-    for key_node, _ in node.value:
-        key = loader.construct_object(key_node, deep=deep)
-        if key in seen:
-            mark = key_node.start_mark
-            raise yaml.constructor.ConstructorError(
-                None, None, f"duplicate key {key!r} (line {mark.line + 1}, column {mark.column + 1})", mark)
-        seen.add(key)
-    return loader.construct_mapping(node, deep=deep)
-
-
-_StrictLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
-
-
 def load_scenario(path: str | Path) -> Scenario:
     """Read and validate a scenario file."""
-    source = str(path)
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ScenarioError(source, "", f"cannot read the file: {exc.strerror or exc}") from None
-    return parse_scenario_text(text, source=source)
+    return parse_scenario_text(read_text_file(path), source=str(path))
 
 
 def parse_scenario_text(text: str, *, source: str = "<scenario>") -> Scenario:
-    """Validate a scenario given as YAML text."""
-    try:
-        data = yaml.load(text, Loader=_StrictLoader)  # _StrictLoader is a SafeLoader
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
-        problem = getattr(exc, "problem", None) or str(exc)
-        raise ScenarioError(source, "", f"YAML syntax error{where}: {problem}") from None
-    return parse_scenario(data, source=source)
+    """Validate a scenario given as YAML text; its digest is the text's (UTF-8) SHA-256."""
+    scenario = parse_scenario(parse_yaml_text(text, source=source), source=source)
+    return replace(scenario, content_sha256=hashlib.sha256(text.encode("utf-8")).hexdigest())
 
 
 # ----------------------------------------------------------------------------- validation
@@ -255,6 +233,7 @@ def parse_scenario(data: Any, *, source: str = "<scenario>") -> Scenario:
             raise ScenarioError(source, "imu.vibration_mode", "kinematic vibration needs motion segments; a "
                                 "trajectory file already is the motion (use vibration_mode: sensor)")
         trajectory = _parse_trajectory(Fields(source, TRAJECTORY_KEY, data[TRAJECTORY_KEY]))
+        _check_gnss_timing(source, sensors["gnss"], imu_rate_hz, trajectory.duration_s)
         return Scenario(source=source, name=name, imu_rate_hz=imu_rate_hz, trajectory=trajectory, **sensors)
     if SWAY_KEY in data:
         oscillations += _parse_sway(Fields(source, SWAY_KEY, data[SWAY_KEY]))
@@ -268,6 +247,7 @@ def parse_scenario(data: Any, *, source: str = "<scenario>") -> Scenario:
     motion = data["motion"]
     if not isinstance(motion, list) or not motion:
         raise ScenarioError(source, "motion", f"expected a non-empty list of segments, got {describe(motion)}")
+    _check_segment_count(source, "motion", motion)
     segments = _parse_motion(source, "motion", motion, ramp)
     try:
         profile = build_profile_table(
@@ -276,12 +256,102 @@ def parse_scenario(data: Any, *, source: str = "<scenario>") -> Scenario:
             roll_rad=initial.roll_rad,
             pitch_rad=initial.pitch_rad,
             yaw_rad=initial.yaw_rad,
-            gravity_mps2=float(normal_gravity(math.sin(initial.lat_rad), initial.height_m)),
+            gravity_mps2=float(normal_gravity.py_func(math.sin(initial.lat_rad), initial.height_m)),  # no kernel load
         )
     except ProfileError as exc:
         raise ScenarioError(source, exc.label, exc.message) from None
+    _check_envelope(source, initial, segments, profile, oscillations)
+    _check_gnss_timing(source, sensors["gnss"], imu_rate_hz, profile.duration_s)
     return Scenario(source=source, name=name, imu_rate_hz=imu_rate_hz, initial=initial, segments=tuple(segments),
                     profile=profile, oscillations=oscillations, **sensors)
+
+
+def _check_gnss_timing(source: str, gnss: GnssModel | None, imu_rate_hz: float, duration_s: float) -> None:
+    """GNSS epochs on the scenario's IMU epochs, and a latency shorter than the run (checked again by the sample
+    stream, with an overriding IMU rate)."""
+    if gnss is None:
+        return
+    try:
+        epoch_timing(gnss, imu_rate_hz, duration_s=math.floor(duration_s * imu_rate_hz * (1 + 1e-9)) / imu_rate_hz)
+    except GnssTimingError as exc:
+        raise ScenarioError(source, exc.field, str(exc)) from None
+
+
+def _segment_count(source: str, path: str, motion: Any, active: set[int], memo: dict[int, int]) -> int:
+    """How many segments ``motion`` expands to (repeat blocks multiplied out), without expanding it; a repeat
+    whose expansion alone exceeds the limit is named. YAML anchors may share a list (counted once each, by
+    ``memo``) but not contain themselves (``active``)."""
+    if not isinstance(motion, list):
+        return 1
+    if id(motion) in memo:
+        return memo[id(motion)]
+    if id(motion) in active:
+        raise ScenarioError(source, path, "the motion contains itself (a YAML alias of an enclosing list)")
+    active.add(id(motion))
+    limit = LIMITS[Bound.SEGMENTS]
+    total = 0
+    for index, entry in enumerate(motion):
+        entry_path = f"{path}[{index}]"
+        block = entry.get(REPEAT_FORM) if isinstance(entry, Mapping) and len(entry) == 1 else None
+        if not isinstance(block, Mapping):
+            total += 1
+            continue
+        count = block.get("count")
+        inner = _segment_count(source, f"{entry_path}.{REPEAT_FORM}.motion", block.get("motion"), active, memo)
+        if isinstance(count, int) and not isinstance(count, bool) and count * inner > limit.high:
+            raise ScenarioError(source, f"{entry_path}.{REPEAT_FORM}.count", f"{count} repetitions of {inner} "
+                                f"segment(s) make {count * inner:.3g} segments; the motion may have "
+                                f"{limit.describe()} ({limit.reason})")
+        total += count * inner if isinstance(count, int) and count > 0 else inner
+    active.discard(id(motion))
+    memo[id(motion)] = total
+    return total
+
+
+def _check_segment_count(source: str, path: str, motion: list) -> None:
+    """Refuse a motion that expands to more segments than :data:`Bound.SEGMENTS` allows, before expanding it."""
+    total = _segment_count(source, path, motion, set(), {})
+    limit = LIMITS[Bound.SEGMENTS]
+    if total > limit.high:
+        raise ScenarioError(source, path, f"expands to {total:.3g} segments; the motion may have {limit.describe()} "
+                            f"({limit.reason})")
+
+
+def _oscillation_extremes(oscillations: tuple[tuple[float, float, float, float], ...]) -> dict[Extreme, float]:
+    """The most the kinematic oscillations add to each extreme of the motion (all peaks at once: a bound)."""
+    added = dict.fromkeys(Extreme, 0.0)
+    for target, amplitude, omega, _ in oscillations:
+        amplitude = abs(amplitude)
+        if Oscillation(int(target)) is Oscillation.HEAVE:
+            added[Extreme.HEIGHT_MAX] += amplitude
+            added[Extreme.HEIGHT_MIN] -= amplitude
+            added[Extreme.SPEED] += amplitude * omega
+            added[Extreme.ACCELERATION] += amplitude * omega * omega
+        elif Oscillation(int(target)) is Oscillation.SURGE:
+            added[Extreme.SPEED] += amplitude
+            added[Extreme.ACCELERATION] += amplitude * omega
+        else:
+            added[Extreme.ANGULAR_RATE] += amplitude * omega
+    return added
+
+
+def _check_envelope(source: str, initial: InitialConditions, segments: list[Segment], profile: ProfileTable,
+                    oscillations: tuple[tuple[float, float, float, float], ...]) -> None:
+    """Refuse motion no vehicle performs: speed, acceleration, angular rate and height against :data:`LIMITS`
+    (the profile sampled, plus the oscillations' peaks); the message names the segment and the time."""
+    extremes = profile.envelope()
+    added = _oscillation_extremes(oscillations)
+    checks = ((Extreme.SPEED, Bound.SPEED, "the speed", 0.0), (Extreme.ACCELERATION, Bound.ACCELERATION,
+              "the acceleration", 0.0), (Extreme.ANGULAR_RATE, Bound.ANGULAR_RATE, "the angular rate", 0.0),
+              (Extreme.HEIGHT_MIN, Bound.HEIGHT, "the height", initial.height_m),
+              (Extreme.HEIGHT_MAX, Bound.HEIGHT, "the height", initial.height_m))
+    for extreme, bound, what, offset in checks:
+        value, time_s, piece = extremes[extreme]
+        problem = violation(bound, offset + value + added[extreme], where=f" at t = {time_s:.6g} s")
+        if problem is not None:
+            piece_start = profile.boundaries_s[int(piece)]
+            index = bisect.bisect_right(profile.segment_starts_s, piece_start) - 1
+            raise ScenarioError(source, segments[index].label.split(" ")[0], f"{what} reaches {problem}")
 
 
 def _parse_sway(fields: Fields) -> tuple[tuple[float, float, float, float], ...]:
@@ -294,9 +364,25 @@ def _parse_sway(fields: Fields) -> tuple[tuple[float, float, float, float], ...]
         entry = Fields(fields.source, fields.sub(axis), fields.data[axis])
         entry.check_keys((amplitude_key, "period_s"), ("phase_deg",))
         omega = 2.0 * math.pi / entry.number("period_s", positive=True)
+        _check_oscillation_frequency(entry.source, entry.sub("period_s"), omega)
         phase = entry.number("phase_deg") if "phase_deg" in entry.data else 0.0
-        rows.append((float(target), entry.number(amplitude_key), omega, phase))
+        amplitude = entry.number(amplitude_key)
+        if target is Oscillation.HEAVE:
+            problem = violation(Bound.HEAVE, abs(amplitude))
+        elif target is not Oscillation.YAW and abs(amplitude) >= 0.5 * math.pi:
+            problem = "must be below 90 deg (ZYX Euler angles are singular at 90 deg pitch; a 90 deg roll capsizes)"
+        else:
+            problem = None
+        if problem is not None:
+            raise ScenarioError(entry.source, entry.sub(amplitude_key), problem)
+        rows.append((float(target), amplitude, omega, phase))
     return tuple(rows)
+
+
+def _check_oscillation_frequency(source: str, path: str, omega_radps: float) -> None:
+    problem = violation(Bound.OSCILLATION_FREQUENCY, omega_radps / (2.0 * math.pi))
+    if problem is not None:
+        raise ScenarioError(source, path, f"the frequency {problem}")
 
 
 def _kinematic_vibration(source: str, imu_errors: ImuErrorModel) -> tuple[tuple[float, float, float, float], ...]:
@@ -314,6 +400,7 @@ def _kinematic_vibration(source: str, imu_errors: ImuErrorModel) -> tuple[tuple[
                                     "no side-slip, so a lateral (y) acceleration cannot be motion; use "
                                     "vibration_mode: sensor for it")
             omega = 2.0 * math.pi * vibration.frequency_hz
+            _check_oscillation_frequency(source, f"imu.{sensor.value}.vibration[{index}].frequency_hz", omega)
             if target is Oscillation.HEAVE:
                 rows.append((float(target), vibration.amplitude / omega**2, omega, vibration.phase_rad + math.pi))
             else:
@@ -348,6 +435,10 @@ def _parse_initial(fields: Fields) -> InitialConditions:
     if not -180.0 <= fields.data["lon_deg"] <= 180.0:
         raise ScenarioError(fields.source, fields.sub("lon_deg"),
                             f"must be within [-180, 180] deg, got {fields.data['lon_deg']}")
+    for key, bound in (("h_m", Bound.HEIGHT), ("speed_mps", Bound.SPEED)):
+        problem = violation(bound, abs(values[key]) if bound is Bound.SPEED else values[key])
+        if problem is not None:
+            raise ScenarioError(fields.source, fields.sub(key), problem)
     return InitialConditions(values["lat_deg"], values["lon_deg"], values["h_m"], values["speed_mps"],
                              values["roll_deg"], values["pitch_deg"], values["yaw_deg"])
 

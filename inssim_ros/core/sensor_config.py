@@ -36,6 +36,7 @@ from inssim_ros.core.imu_errors import (
     VibrationMode,
     sigma_from_bias_instability,
 )
+from inssim_ros.core.limits import Bound, violation
 from inssim_ros.core.scenario_error import ScenarioError
 
 STANDARD_GRAVITY_MPS2 = 9.80665
@@ -288,6 +289,7 @@ def parse_imu(source: str, data: Any) -> tuple[float, ImuErrorModel]:
     fields = Fields(source, "imu", data)
     fields.check_keys(IMU_KEYS, IMU_OPTIONAL)
     rate_hz = fields.number("rate_hz", positive=True)
+    _refuse_implausible(source, fields.sub("rate_hz"), Bound.IMU_RATE, rate_hz)
     grade = fields.choice("grade", {g.value: g for g in ImuGrade}, ImuGrade.IDEAL.value)
     mode = fields.choice("vibration_mode", {m.value: m for m in VibrationMode}, VibrationMode.SENSOR.value)
     mounting = np.zeros(3)
@@ -356,6 +358,8 @@ def parse_gnss(source: str, data: Any) -> GnssModel:
         changes["rate_hz"] = rate
     if "lever_arm_m" in fields.data:
         changes["lever_arm_b_m"] = vector_of_three(source, fields.sub("lever_arm_m"), fields.data["lever_arm_m"])
+        _refuse_implausible(source, fields.sub("lever_arm_m"), Bound.LEVER_ARM,
+                            float(np.linalg.norm(changes["lever_arm_b_m"])))
     for key, target in (("position_noise_m", "position_sigma_m"), ("velocity_noise_mps", "velocity_sigma_mps")):
         if key in fields.data:
             changes[target] = vector3(source, fields.sub(key), fields.data[key], non_negative=True)
@@ -377,6 +381,7 @@ def parse_gnss(source: str, data: Any) -> GnssModel:
                                              OutageOutput.NO_FIX.value)
     if "latency_s" in fields.data:
         changes["latency_s"] = fields.number("latency_s", non_negative=True)
+        _refuse_implausible(source, fields.sub("latency_s"), Bound.GNSS_LATENCY, changes["latency_s"])
     if "fix_status" in fields.data:
         changes["status"] = fields.choice("fix_status", FIX_STATUS_NAMES, "fix")
     return replace(model, **changes)
@@ -394,6 +399,12 @@ def _parse_outages(source: str, path: str, data: Any) -> tuple[tuple[float, floa
             raise ScenarioError(source, fields.sub("end_s"), f"must be after start_s ({start:g} s), got {end:g}")
         out.append((start, end))
     return tuple(out)
+
+
+def _refuse_implausible(source: str, path: str, bound: Bound, value: float) -> None:
+    problem = violation(bound, value)
+    if problem is not None:
+        raise ScenarioError(source, path, problem)
 
 
 def parse_seed(source: str, value: Any) -> int:

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from inssim_ros.core.attitude import dcm_from_euler_array
-from inssim_ros.core.gnss import GnssChunk, GnssGenerator
+from inssim_ros.core.gnss import GnssChunk, GnssGenerator, epoch_timing, run_notes
 from inssim_ros.core.imu_errors import Sensor, SensorErrorGenerator, SensorOutput
 from inssim_ros.core.prefetch import prefetch
 from inssim_ros.core.scenario import Scenario
@@ -60,8 +60,17 @@ class SampleStream:
         self.imu_errors = scenario.imu_errors
         self.gnss_model = scenario.gnss
         self.mat_vb = dcm_from_euler_array(self.imu_errors.mounting_rad).T  # C_v^b
+        if self.gnss_model is not None:  # GnssTimingError unless the GNSS epochs fall on this IMU's epochs
+            epoch_timing(self.gnss_model, self.truth.imu_rate_hz,
+                         duration_s=self.truth.last_epoch / self.truth.imu_rate_hz)
+
+    def notes(self) -> list[str]:
+        """What the user should know about this run: the truth's notes (joins, unsampled time) and the GNSS's
+        (outages or fixes the run never reaches)."""
+        notes = self.truth.notes()
         if self.gnss_model is not None:
-            GnssGenerator(self.gnss_model, seed=self.seed, imu_rate_hz=self.truth.imu_rate_hz)  # validates rates
+            notes += run_notes(self.gnss_model, self.truth.last_epoch / self.truth.imu_rate_hz)
+        return notes
 
     @property
     def imu_rate_hz(self) -> float:

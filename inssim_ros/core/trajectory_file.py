@@ -14,7 +14,10 @@ own value, and for ``gins`` the GPS week and seconds of week). Every problem rai
 
 from __future__ import annotations
 
+import dataclasses
+import hashlib
 import math
+import warnings
 from dataclasses import dataclass
 from enum import Enum
 from pathlib import Path
@@ -23,6 +26,8 @@ import numpy as np
 
 from inssim_ros.core.attitude import euler_from_quat_array, quat_from_euler_array
 from inssim_ros.core.earth import radii_of_curvature
+from inssim_ros.core.fields import os_error_text
+from inssim_ros.core.limits import LIMITS, Bound, violation
 from inssim_ros.core.scenario_error import ScenarioError
 
 SECONDS_PER_WEEK = 604800.0
@@ -57,6 +62,7 @@ class TrajectoryData:
     velocity_n: np.ndarray  # (N, 3) NED
     quat_nb: np.ndarray  # (N, 4) q_b^n, signs made continuous
     first_time_s: float  # the file's own time of the first row (t_s, or week * 604800 + sow)
+    content_sha256: str = ""  # of the file's bytes
 
     def __len__(self) -> int:
         return self.time_s.shape[0]
@@ -71,10 +77,14 @@ def read_trajectory(path: str | Path, trajectory_format: TrajectoryFormat) -> Tr
     """Read and validate a trajectory file."""
     source = str(path)
     try:
+        size = Path(path).stat().st_size
         with Path(path).open(encoding="utf-8") as handle:
             first_line = handle.readline()
     except (OSError, UnicodeDecodeError) as exc:
-        raise ScenarioError(source, "", f"cannot read the file: {getattr(exc, 'strerror', None) or exc}") from None
+        raise ScenarioError(source, "", f"cannot read the file: {os_error_text(exc)}") from None
+    problem = violation(Bound.TRAJECTORY_FILE, size)
+    if problem is not None:
+        raise ScenarioError(source, "", f"its size, {problem}")
     layout = _LAYOUTS[trajectory_format]
     lines = _DataLines(path, layout)
     names = layout.column_names(source, first_line)
@@ -82,8 +92,20 @@ def read_trajectory(path: str | Path, trajectory_format: TrajectoryFormat) -> Tr
     used = [names.index(name) for name in wanted]
     values = _parse_numbers(source, path, layout, len(names), used, lines)
     columns = {name: values[:, i] for i, name in enumerate(wanted)}
+    if values.shape[0] < MIN_ROWS:
+        raise ScenarioError(source, "", f"too few rows: {values.shape[0]}; a trajectory needs at least {MIN_ROWS}")
     time, first_time_s = layout.time(columns)
-    return _validated(source, time, first_time_s, columns, lines)
+    data = _validated(source, time, first_time_s, columns, lines)
+    return dataclasses.replace(data, content_sha256=file_sha256(path))
+
+
+def file_sha256(path: str | Path) -> str:
+    """SHA-256 of a file's bytes (read in blocks)."""
+    digest = hashlib.sha256()
+    with Path(path).open("rb") as handle:
+        for block in iter(lambda: handle.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
 
 
 @dataclass(frozen=True)
@@ -150,12 +172,14 @@ def _parse_numbers(source: str, path: str | Path, layout: _Layout, width: int, u
     """The ``used`` columns of the data lines, ``(rows, len(used))``: numpy's C reader, and on failure a
     line-by-line scan that names the first bad line."""
     try:
-        values = np.loadtxt(path, delimiter=layout.separator, skiprows=layout.header_rows, comments=layout.comments,
-                            usecols=used, ndmin=2, dtype=np.float64, encoding="utf-8")
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # "input contained no data": said below, in the file's terms
+            values = np.loadtxt(path, delimiter=layout.separator, skiprows=layout.header_rows,
+                                comments=layout.comments, usecols=used, ndmin=2, dtype=np.float64, encoding="utf-8")
         return values.reshape(-1, len(used))
     except UnicodeDecodeError as exc:
         raise ScenarioError(source, "", f"not a text file (UTF-8): {exc.reason} at byte {exc.start}") from None
-    except ValueError:
+    except (ValueError, IndexError):
         pass
     for number, line in lines.numbered():
         fields = line.split(layout.separator)
@@ -199,7 +223,29 @@ def _validated(source: str, time: np.ndarray, first_time_s: float, columns: dict
         first_time_s=first_time_s,
     )
     check_units(data)
+    _check_plausible(data, lines)
     return data
+
+
+def _check_plausible(data: TrajectoryData, lines: _DataLines) -> None:
+    """Speed and height of every row, and the acceleration and angular rate between rows, within :data:`LIMITS`
+    (the first row out of bounds is named)."""
+    dt = np.diff(data.time_s)
+    # The rotation angle between consecutive attitudes: 2 acos |q_a . q_b| (coarse near 0; a plausibility check).
+    attitude_change = 2.0 * np.arccos(np.minimum(np.abs(np.einsum("ij,ij->i", data.quat_nb[:-1], data.quat_nb[1:])),
+                                                 1.0))
+    per_row = ((Bound.SPEED, "speed", np.linalg.norm(data.velocity_n, axis=1), 0),
+               (Bound.HEIGHT, "h_m", data.height_m, 0),
+               (Bound.ACCELERATION, "the acceleration from the previous row",
+                np.linalg.norm(np.diff(data.velocity_n, axis=0), axis=1) / dt, 1),
+               (Bound.ANGULAR_RATE, "the angular rate from the previous row", attitude_change / dt, 1))
+    for bound, what, values, offset in per_row:
+        limit = LIMITS[bound]
+        bad = np.flatnonzero(~((values >= limit.low) & (values <= limit.high)))
+        if bad.size:
+            row = int(bad[0])
+            raise ScenarioError(data.source, f"line {lines.line_of(row + offset)}",
+                                f"{what}: {limit.check(float(values[row]))}")
 
 
 def _check_ranges(source: str, columns: dict[str, np.ndarray], lines: _DataLines) -> None:

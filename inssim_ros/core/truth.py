@@ -45,6 +45,7 @@ from inssim_ros.core.earth import (
     sin_cos_lat_from_quat_ne,
     transport_rate_n,
 )
+from inssim_ros.core.limits import Bound, violation
 from inssim_ros.core.mechanization import (
     Mechanizer,
     NavSolution,
@@ -298,6 +299,11 @@ def _generate_block(tables, state, cursor, first_epoch, rate_hz, lat_lon_h, velo
     cursor[0] = piece
 
 
+def last_epoch_of(duration_s: float, imu_rate_hz: float) -> int:
+    """The last IMU epoch ``k`` with ``k / imu_rate_hz`` at or before ``duration_s`` (to :data:`EPOCH_COUNT_SLACK`)."""
+    return math.floor(duration_s * imu_rate_hz * (1.0 + EPOCH_COUNT_SLACK))
+
+
 class EpochStream(ABC):
     """What every truth stream shares: the IMU epoch grid, the chunk loop, a primed mechanizer.
 
@@ -313,12 +319,15 @@ class EpochStream(ABC):
         rate = float(scenario.imu_rate_hz if imu_rate_hz is None else imu_rate_hz)
         if not (rate > 0.0 and math.isfinite(rate)):
             raise ValueError(f"the IMU rate must be a positive number of Hz, got {imu_rate_hz}")
+        problem = violation(Bound.IMU_RATE, rate)
+        if problem is not None:
+            raise ValueError(f"the IMU rate {problem}")
         self.scenario = scenario
         self.imu_rate_hz = rate
         self.imu_interval_s = 1.0 / rate
         self.duration_s = duration_s
         self._input_name = input_name
-        self.last_epoch = math.floor(duration_s * rate * (1.0 + EPOCH_COUNT_SLACK))
+        self.last_epoch = last_epoch_of(duration_s, rate)
         if self.last_epoch < 1:
             raise ValueError(f"the {input_name} lasts {duration_s} s, shorter than one IMU interval "
                              f"({self.imu_interval_s} s)")
