@@ -26,11 +26,12 @@ setup(
     extras_require={"test": ["pytest"]},
     entry_points={
         "console_scripts": [
-            "inssim_export = inssim_ros.cli.export:main",
-            "inssim_allan = inssim_ros.cli.allan:main",
-            "inssim_node = inssim_ros.ros.node:main",
-            "inssim_bag = inssim_ros.cli.bag:main",
-            "inssim_report = inssim_ros.cli.report:main",
+            # Through inssim_ros.process: signals are handled before the program's heavy imports.
+            "inssim_export = inssim_ros.process:export",
+            "inssim_allan = inssim_ros.process:allan",
+            "inssim_node = inssim_ros.process:node",
+            "inssim_bag = inssim_ros.process:bag",
+            "inssim_report = inssim_ros.process:report",
         ],
     },
 )

@@ -40,3 +40,52 @@ def test_allan_refuses_a_file_that_is_not_an_imu_file(tmp_path):
     result = run_program("inssim_allan", bad)
     assert result.returncode == 2 and "line 1: expected the header t_s,dtheta_x_rad" in result.stderr
     assert "Traceback" not in result.stderr
+
+
+MIXED = """\
+seed: 3
+initial: {lat_deg: 30.5, lon_deg: 114.3, h_m: 20.0, speed_mps: 0.0, roll_deg: 0.0, pitch_deg: 0.0, yaw_deg: 0.0}
+imu: {rate_hz: 100, grade: stim300}
+motion:
+  - [1, 80, 0, 0]
+  - {speed_to: {duration_s: 10, speed_mps: 8}}
+  - {turn: {duration_s: 15, angle_deg: 90}}
+  - {sine_yaw_rate: {duration_s: 20, amplitude_dps: 5, period_s: 10}}
+  - {speed_to: {duration_s: 10, speed_mps: 0}}
+  - [1, 300, 0, 0]
+  - {speed_to: {duration_s: 10, speed_mps: 5}}
+"""
+
+
+def test_allan_finds_the_longest_stretch_at_rest_from_the_truth_beside_it(tmp_path):
+    """Without a window: 80 s at rest, a drive, 300 s at rest, a drive. From truth.csv beside imu.csv the longest
+    stretch at rest is the 300 s one, 135 .. 435 s, widened by the last and first 0.1 s of the stop and the start
+    (speed below 1 mm/s there: the ramps end as t^2), and the program says so."""
+    scenario = tmp_path / "mixed.yaml"
+    scenario.write_text(MIXED)
+    out = tmp_path / "out"
+    assert run_program("inssim_export", scenario, "-o", out).returncode == 0
+    result = run_program("inssim_allan", out / "imu.csv", "-o", tmp_path / "allan.png")
+    assert result.returncode == 0, result.stderr
+    line = next(line for line in result.stdout.splitlines() if line.startswith("analysing"))
+    start, end = (float(v) for v in line.split()[1:4:2])
+    assert line.endswith("s, the longest stretch at rest in truth.csv beside it")
+    assert 134.9 <= start <= 135.0 and 435.0 <= end <= 435.1, line
+
+
+def test_allan_finds_a_steady_stretch_from_the_data_alone(tmp_path):
+    """The same imu.csv alone (no truth.csv): the steady-signal detector (1 s windows, six standard errors of the
+    STIM300 noise) finds the 300 s rest to within two windows at each end."""
+    scenario = tmp_path / "mixed.yaml"
+    scenario.write_text(MIXED)
+    out = tmp_path / "out"
+    assert run_program("inssim_export", scenario, "-o", out).returncode == 0
+    alone = tmp_path / "alone"
+    alone.mkdir()
+    (alone / "imu.csv").write_bytes((out / "imu.csv").read_bytes())
+    result = run_program("inssim_allan", alone / "imu.csv", "-o", tmp_path / "allan.png")
+    assert result.returncode == 0, result.stderr
+    line = next(line for line in result.stdout.splitlines() if line.startswith("analysing"))
+    start, end = (float(v) for v in line.split()[1:4:2])
+    assert "steady in the data (no truth.csv beside it)" in line
+    assert abs(start - 135) <= 2 and abs(end - 435) <= 2, line

@@ -121,14 +121,72 @@ def test_unwritable_output_is_a_runtime_error(minimal, tmp_path):
     assert "Traceback" not in result.stderr
 
 
-def test_no_partial_files_are_left_when_writing_fails(minimal, tmp_path):
-    """Files are written under temporary names and only renamed at the end."""
+def test_a_write_failure_mid_run_leaves_nothing(minimal, tmp_path):
+    """A file-size limit (RLIMIT_FSIZE, SIGXFSZ ignored: writes fail with EFBIG, as on a full disk) stops the
+    export part-way: status 1, one line naming OUT, and neither OUT nor a scratch folder is left."""
+    import resource
+    import signal
+    import subprocess
+
+    from conftest import console_script
+
+    def limit_file_size() -> None:
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (1_000_000, 1_000_000))
+
     out = tmp_path / "out"
-    out.mkdir()
-    (out / "truth.csv").mkdir()  # renaming onto a directory fails after everything was written
-    result = run_program("inssim_export", minimal, "-o", out)
-    assert result.returncode == 1
-    assert sorted(p.name for p in out.iterdir()) == ["truth.csv"]
+    result = subprocess.run([str(console_script("inssim_export")), str(minimal), "-o", str(out)], capture_output=True,
+                            text=True, preexec_fn=limit_file_size, timeout=300)
+    assert result.returncode == 1, result.stderr
+    (line,) = result.stderr.splitlines()
+    assert line.startswith(f"inssim_export: error: cannot write to {out}: File too large")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["minimal.yaml"]
+
+
+def test_an_existing_output_needs_force_and_force_replaces_only_an_export(minimal, tmp_path):
+    """An existing non-empty OUT is refused (exit 2, untouched); --force replaces an earlier export, never a
+    folder without run.yaml; an empty OUT is fine."""
+    out = tmp_path / "out"
+    assert run_program("inssim_export", minimal, "-o", out).returncode == 0
+    first = (out / "truth.csv").read_bytes()
+    again = run_program("inssim_export", minimal, "-o", out, "--seed", "9")
+    assert again.returncode == 2 and "exists and is not empty (use --force to replace it)" in again.stderr
+    assert run_program("inssim_export", minimal, "-o", out, "--seed", "9", "--force").returncode == 0
+    assert (out / "truth.csv").read_bytes() == first and "seed: 9" in (out / "run.yaml").read_text()
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "thesis.tex").write_text("precious")
+    refused = run_program("inssim_export", minimal, "-o", mine, "--force")
+    assert refused.returncode == 2 and "not an inssim_export folder" in refused.stderr
+    assert [p.name for p in mine.iterdir()] == ["thesis.tex"]
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    assert run_program("inssim_export", minimal, "-o", empty).returncode == 0 and (empty / "run.yaml").is_file()
+
+
+def test_the_same_content_and_seed_write_the_same_bytes_wherever_they_come_from(tmp_path):
+    """The same scenario text in two folders, given once by a relative and once by an absolute path, exported
+    to two differently named folders: every file is byte-identical (run.yaml records the content's digest, not
+    a path); a different seed changes the bytes."""
+    for folder in ("a", "b"):
+        (tmp_path / folder).mkdir()
+        (tmp_path / folder / "drive.yaml").write_text(SENSOR_SCENARIO)
+    first = run_program("inssim_export", "a/drive.yaml", "-o", "first", "--format", "csv", "--format", "gins",
+                        cwd=tmp_path)
+    second = run_program("inssim_export", tmp_path / "b" / "drive.yaml", "-o", tmp_path / "elsewhere" / "second",
+                         "--format", "csv", "--format", "gins")
+    assert first.returncode == second.returncode == 0, first.stderr + second.stderr
+    names = sorted(p.name for p in (tmp_path / "first").iterdir())
+    assert names == sorted(p.name for p in (tmp_path / "elsewhere" / "second").iterdir()) and "run.yaml" in names
+    for name in names:
+        assert (tmp_path / "first" / name).read_bytes() == (tmp_path / "elsewhere" / "second" / name).read_bytes()
+    import hashlib
+
+    import yaml
+
+    run = yaml.safe_load((tmp_path / "first" / "run.yaml").read_text())
+    assert run["scenario_sha256"] == hashlib.sha256(SENSOR_SCENARIO.encode()).hexdigest()
+    assert str(tmp_path) not in (tmp_path / "first" / "run.yaml").read_text()
 
 
 def test_a_trajectory_scenario_exports_like_any_other(tmp_path):

@@ -5,7 +5,6 @@ from __future__ import annotations
 import math
 import signal
 import subprocess
-import time
 from pathlib import Path
 
 import numpy as np
@@ -79,7 +78,7 @@ def test_three_readers_find_the_predicted_messages(mcap_bag):
     fixes = rclpy_messages["/gnss/fix"]
     latitude = np.array([f.latitude for f in fixes])
     assert np.allclose(latitude, gnss_csv[:, 1], rtol=1e-15, atol=0, equal_nan=True)
-    with bag.joinpath("run.mcap").open("rb") as handle:
+    with bag.joinpath("inssim_0.mcap").open("rb") as handle:
         mcap_messages = {}
         reader = make_reader(handle, decoder_factories=[DecoderFactory()])
         for _, channel, message, decoded in reader.iter_decoded_messages():
@@ -123,7 +122,7 @@ def test_sqlite3_bag_holds_the_same_payloads(mcap_bag, tmp_path):
     """--storage sqlite3 stores the same payloads at the same times (rosbags and rclpy read it)."""
     bag, _ = mcap_bag
     sqlite = write(tmp_path, "sq", "--storage", "sqlite3")
-    assert (sqlite / "sq.db3").exists()
+    assert (sqlite / "inssim_0.db3").exists()
     assert read_raw(sqlite) == read_raw(bag)
     for _, payload in read_raw(sqlite)["/gnss/vel"]:
         deserialize_message(payload, TOPIC_CLASSES["/gnss/vel"])
@@ -158,18 +157,20 @@ def test_bag_messages_equal_the_live_nodes(mcap_bag, tmp_path):
 
 
 def test_interrupted_bag_is_readable_and_a_prefix(tmp_path):
-    """SIGINT one second into a 20-minute scenario: exit 130, says it is partial; the bag is closed, readable,
-    marked partial, and its messages are the first ones of the complete bag."""
+    """SIGINT once the bag says it is writing a 20-minute scenario: exit 130, says it is partial; the bag is closed,
+    readable, marked partial, and its messages are the first ones of the complete bag."""
     scenario = tmp_path / "long.yaml"
     scenario.write_text(SCENARIO.replace("  - [1, 2, 0, 0]", "  - [1, 1200, 0, 0]"))
     process = subprocess.Popen([str(console_script("inssim_bag")), str(scenario), "-o", str(tmp_path / "cut"),
                                 "--start-time", START], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(3.0)
+    for line in process.stdout:  # the program's own signal that it is writing
+        if line.startswith("inssim_bag: writing"):
+            break
     process.send_signal(signal.SIGINT)
     _, stderr = process.communicate(timeout=60)
     assert process.returncode == 130 and "partial bag" in stderr and "Traceback" not in stderr, stderr
     cut = read_raw(tmp_path / "cut")
-    assert 0 < len(cut["/imu/data_raw"]) < 240_000
+    assert 0 < len(cut["/imu/data_raw"]) < 120_000
     import yaml
 
     metadata = yaml.safe_load((tmp_path / "cut" / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
@@ -181,14 +182,14 @@ def test_interrupted_bag_is_readable_and_a_prefix(tmp_path):
     complete = read_raw(tmp_path / "full")
     for topic, items in cut.items():
         assert items == complete[topic][: len(items)], topic
-    assert not list(tmp_path.glob(".*partial*"))
+    assert not [p for p in tmp_path.iterdir() if ".inssim-" in p.name]
 
 
 def test_existing_output_needs_force_and_bad_input_leaves_nothing(tmp_path):
     """An existing OUT: exit 2 without --force, replaced with it; a bad scenario: exit 2, no OUT, no scratch."""
     bag = write(tmp_path, "run", "--duration-s", "0.5")
     again = run_program("inssim_bag", tmp_path / "scenario.yaml", "-o", bag)
-    assert again.returncode == 2 and "exists (use --force" in again.stderr
+    assert again.returncode == 2 and "exists and is not empty (use --force" in again.stderr
     assert run_program("inssim_bag", tmp_path / "scenario.yaml", "-o", bag, "--force", "--duration-s",
                        "1").returncode == 0
     assert len(read_raw(bag)["/imu/data_raw"]) == 100
@@ -196,4 +197,22 @@ def test_existing_output_needs_force_and_bad_input_leaves_nothing(tmp_path):
     bad.write_text(SCENARIO.replace("grade: stim300", "grade: stim3000"))
     result = run_program("inssim_bag", bad, "-o", tmp_path / "nothing")
     assert result.returncode == 2 and "imu.grade: unknown value 'stim3000'" in result.stderr
-    assert not (tmp_path / "nothing").exists() and not list(tmp_path.glob(".*partial*"))
+    assert not (tmp_path / "nothing").exists() and not [p for p in tmp_path.iterdir() if ".inssim-" in p.name]
+
+
+@pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
+def test_bags_of_the_same_content_and_seed_are_byte_identical_wherever_written(tmp_path, storage):
+    """The same scenario text in two folders (relative and absolute path), bagged into differently named folders:
+    the same files (the storage file is inssim_0.*, whatever the folder) with the same bytes."""
+    for folder in ("a", "b"):
+        (tmp_path / folder).mkdir()
+        (tmp_path / folder / "drive.yaml").write_text(SCENARIO)
+    first = run_program("inssim_bag", "a/drive.yaml", "-o", "one", "--storage", storage, cwd=tmp_path)
+    second = run_program("inssim_bag", tmp_path / "b" / "drive.yaml", "-o", tmp_path / "x" / "another_name",
+                         "--storage", storage)
+    assert first.returncode == second.returncode == 0, first.stderr + second.stderr
+    one, other = tmp_path / "one", tmp_path / "x" / "another_name"
+    names = sorted(p.name for p in one.iterdir())
+    assert names == sorted(p.name for p in other.iterdir()) and len(names) == 2
+    for name in names:
+        assert (one / name).read_bytes() == (other / name).read_bytes(), name

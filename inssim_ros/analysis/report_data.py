@@ -10,16 +10,19 @@ are NED components turned into E, N, U (as the fixes' are).
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import yaml
 
+from inssim_ros.analysis.static import longest, still_stretches_from_truth
 from inssim_ros.core.attitude import dcm_from_euler_array, quat_from_dcm_array
 from inssim_ros.core.earth import geodetic_to_enu
+from inssim_ros.core.fields import os_error_text, read_yaml_file
 from inssim_ros.core.gnss import antenna_position
 from inssim_ros.core.mechanization import NavSolution
+from inssim_ros.core.scenario_error import ScenarioError
 
 C_ENU_NED = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
 
@@ -65,11 +68,36 @@ class ReportData:
         return self.gnss_velocity_enu - self.antenna_velocity_enu
 
 
-def _read_table(path: Path) -> np.ndarray:
+def _read_table(path: Path, columns: int, *, min_rows: int = 1) -> np.ndarray:
+    """A CSV table of ``columns`` numbers per row after its header; ReportInputError naming the file otherwise."""
     try:
-        return np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
-    except (OSError, ValueError) as exc:
-        raise ReportInputError(f"{path}: cannot read it as an inssim_export table ({exc})") from None
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # numpy's "input contained no data": said below
+            table = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2, encoding="utf-8")
+    except (OSError, ValueError, UnicodeDecodeError) as exc:
+        raise ReportInputError(f"{path}: cannot read it as an inssim_export table ({os_error_text(exc)})") from None
+    if table.shape[0] < min_rows or (table.size and table.shape[1] != columns):
+        raise ReportInputError(f"{path}: expected at least {min_rows} row(s) of {columns} numbers, got "
+                               f"{table.shape[0]} row(s) of {table.shape[1] if table.size else 0}")
+    return table
+
+
+def read_run_description(path: Path) -> dict:
+    """A ``run.yaml`` (or a bag's copy of it): a mapping with a positive ``imu_rate_hz``; ReportInputError
+    naming the file otherwise."""
+    try:
+        run = read_yaml_file(path, what="run description")
+    except ScenarioError as exc:
+        raise ReportInputError(str(exc)) from None
+    return checked_run(run, str(path))
+
+
+def checked_run(run: object, source: str) -> dict:
+    """``run`` if it is a run description the report can use."""
+    rate = run.get("imu_rate_hz") if isinstance(run, dict) else None
+    if isinstance(rate, bool) or not isinstance(rate, int | float) or not 0 < rate < math.inf:
+        raise ReportInputError(f"{source}: not an inssim run description (imu_rate_hz is {rate!r})")
+    return run
 
 
 def gnss_error_statistics(data: ReportData) -> dict[str, list[float]]:
@@ -88,13 +116,21 @@ def load_export(folder: Path) -> ReportData:
     for name in ("truth.csv", "imu_true.csv", "imu.csv", "run.yaml"):
         if not (folder / name).is_file():
             raise ReportInputError(f"{folder}: not an inssim_export folder ({name} is missing)")
-    run = yaml.safe_load((folder / "run.yaml").read_text(encoding="utf-8"))
-    truth = _read_table(folder / "truth.csv")
-    imu_true, imu = _read_table(folder / "imu_true.csv"), _read_table(folder / "imu.csv")
+    run = read_run_description(folder / "run.yaml")
+    rate_hz = run["imu_rate_hz"]
+    truth = _read_table(folder / "truth.csv", 10, min_rows=2)
+    imu_true, imu = _read_table(folder / "imu_true.csv", 7, min_rows=1), _read_table(folder / "imu.csv", 7, min_rows=1)
+    for name, table in (("truth.csv", truth), ("imu_true.csv", imu_true), ("imu.csv", imu)):
+        if not np.all(np.isfinite(table)):
+            row = int(np.flatnonzero(~np.all(np.isfinite(table), axis=1))[0])
+            raise ReportInputError(f"{folder / name}: line {row + 2}: not a finite number")
+    if not (len(imu_true) == len(imu) == len(truth) - 1):
+        raise ReportInputError(f"{folder}: the tables do not match: {len(truth)} truth rows, {len(imu_true)} "
+                               f"imu_true rows and {len(imu)} imu rows (expected one IMU row per truth row after "
+                               "the first)")
     lat, lon, height = np.radians(truth[:, 1]), np.radians(truth[:, 2]), truth[:, 3]
     position = geodetic_to_enu(lat, lon, height, origin_lat_rad=lat[0], origin_lon_rad=lon[0],
                                origin_height_m=height[0])
-    rate_hz = float(run["imu_rate_hz"])
     data = ReportData(
         source=str(folder), time_s=truth[:, 0], position_enu=position, velocity_enu=truth[:, 4:7] @ C_ENU_NED.T,
         euler_deg=truth[:, 7:10], imu_time_s=imu_true[:, 0], rate_b=imu_true[:, 1:4] * rate_hz,
@@ -103,8 +139,12 @@ def load_export(folder: Path) -> ReportData:
         gnss_velocity_enu=np.zeros((0, 3)), gnss_std_enu=np.zeros((0, 3)), gnss_velocity_std_enu=np.zeros((0, 3)),
         gnss_status=np.zeros(0), antenna_enu=np.zeros((0, 3)), antenna_velocity_enu=np.zeros((0, 3)), run=run)
     if (folder / "gnss.csv").is_file():
-        gnss = _read_table(folder / "gnss.csv")
+        gnss = _read_table(folder / "gnss.csv", 14, min_rows=0)
         if len(gnss):
+            rows = np.rint(gnss[:, 0] * rate_hz)
+            if not np.all((rows >= 1) & (rows < len(truth))):
+                raise ReportInputError(f"{folder / 'gnss.csv'}: t_s: fixes outside the truth's time (0 .. "
+                                       f"{truth[-1, 0]:g} s)")
             _add_export_gnss(data, gnss, truth, lat[0], lon[0], height[0])
     data.joins_s = segment_starts(run)
     return data
@@ -137,26 +177,13 @@ def _add_export_gnss(data: ReportData, gnss: np.ndarray, truth: np.ndarray, lat0
 
 
 def segment_starts(run: dict) -> tuple[float, ...]:
-    """Segment start times of the run's scenario, when it can still be read (else none)."""
-    from inssim_ros.core.scenario import ScenarioError, load_scenario
-
-    try:
-        scenario = load_scenario(run["scenario"])
-    except (ScenarioError, KeyError, TypeError):
-        return ()
-    return tuple(scenario.profile.segment_starts_s[1:]) if scenario.profile is not None else ()
+    """Segment start times after t = 0, as the run description records them (none for a trajectory file)."""
+    starts = run.get("segment_starts_s") or []
+    return tuple(float(t) for t in starts[1:])
 
 
 def static_stretch(data: ReportData, *, min_duration_s: float = 60.0) -> tuple[float, float] | None:
-    """The longest stretch with the vehicle at rest (speed below 1 mm/s), if at least ``min_duration_s``."""
-    still = np.linalg.norm(data.velocity_enu, axis=1) < 1e-3
-    best, start = None, None
-    for index, flag in enumerate(np.append(still, False)):
-        if flag and start is None:
-            start = index
-        elif not flag and start is not None:
-            span = (data.time_s[start], data.time_s[index - 1])
-            if span[1] - span[0] >= min_duration_s and (best is None or span[1] - span[0] > best[1] - best[0]):
-                best = span
-            start = None
-    return best
+    """The longest stretch with the vehicle at rest (:func:`~inssim_ros.analysis.static.still_stretches_from_truth`),
+    if it lasts at least ``min_duration_s``."""
+    stretches = still_stretches_from_truth(data.time_s, data.velocity_enu, np.radians(data.euler_deg))
+    return longest(stretches, min_duration_s=min_duration_s)

@@ -11,14 +11,13 @@ expected curve is printed and drawn beside the data, with the slopes of the indi
 
 from __future__ import annotations
 
-import argparse
 import math
 import sys
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from inssim_ros.analysis.allan import (
     AllanResult,
@@ -29,11 +28,18 @@ from inssim_ros.analysis.allan import (
     fit_power_law_terms,
     overlapping_allan_variance,
 )
-from inssim_ros.cli.common import ExitStatus, report
-from inssim_ros.outputs.csv_files import IMU_COLUMNS, RUN_YAML
+from inssim_ros.analysis.static import longest, steady_stretches_from_increments, still_stretches_from_truth
+from inssim_ros.cli.common import ArgumentParser, ExitStatus, finite_float, parse_arguments, report
+from inssim_ros.core.fields import os_error_text, read_yaml_file
+from inssim_ros.core.scenario_error import ScenarioError
+from inssim_ros.outputs.csv_files import IMU_COLUMNS, RUN_YAML, TRUTH_COLUMNS, TRUTH_CSV
+from inssim_ros.process import Interrupted, check_signal, signal_name, signal_status, working
+from inssim_ros.scratch import Scratch, sweep_stale
 
 PROGRAM = "inssim_allan"
+NUMERIC_OPTIONS = ("--start-s", "--end-s")
 MIN_INCREMENTS = 100
+MIN_STATIC_S = 60.0
 _DEG = math.pi / 180.0
 
 
@@ -62,34 +68,66 @@ class InputError(Exception):
     """A file that cannot be analysed: the message names the file."""
 
 
-def read_increments(path: Path, start_s: float | None, end_s: float | None) -> tuple[np.ndarray, np.ndarray]:
-    """Times ``(n,)`` and increments ``(n, 6)`` of an IMU CSV file, within [start_s, end_s]."""
+def read_increments(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    """Times ``(n,)`` and increments ``(n, 6)`` of an IMU CSV file (evenly spaced, finite)."""
     try:
         with path.open(encoding="utf-8") as handle:
             header = handle.readline().strip()
             if header != ",".join(IMU_COLUMNS):
-                raise InputError(f"{path}: line 1: expected the header {','.join(IMU_COLUMNS)}, got {header!r}")
-            data = np.loadtxt(handle, delimiter=",", ndmin=2)
-    except OSError as exc:
-        raise InputError(f"{path}: cannot read the file: {exc.strerror or exc}") from None
+                raise InputError(f"{path}: line 1: expected the header {','.join(IMU_COLUMNS)}, got {header[:80]!r}")
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")  # numpy's "input contained no data": said below
+                data = np.loadtxt(handle, delimiter=",", ndmin=2)
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"{path}: cannot read the file: {os_error_text(exc)}") from None
     except ValueError as exc:
         raise InputError(f"{path}: not a table of {len(IMU_COLUMNS)} numbers per row ({exc})") from None
+    if data.size == 0:
+        raise InputError(f"{path}: no rows after the header; at least {MIN_INCREMENTS} increments are needed")
     if data.shape[1] != len(IMU_COLUMNS):
         raise InputError(f"{path}: expected {len(IMU_COLUMNS)} columns, got {data.shape[1]}")
-    keep = np.ones(data.shape[0], dtype=bool)
-    if start_s is not None:
-        keep &= data[:, 0] >= start_s
-    if end_s is not None:
-        keep &= data[:, 0] <= end_s
-    data = data[keep]
+    finite = np.all(np.isfinite(data), axis=1)
+    if not finite.all():
+        raise InputError(f"{path}: line {int(np.flatnonzero(~finite)[0]) + 2}: not a finite number")
     if data.shape[0] < MIN_INCREMENTS:
-        raise InputError(f"{path}: {data.shape[0]} increments in the selected time; at least {MIN_INCREMENTS} "
-                         "are needed")
+        raise InputError(f"{path}: {data.shape[0]} increments; at least {MIN_INCREMENTS} are needed")
     steps = np.diff(data[:, 0])
-    if not np.allclose(steps, steps[0], rtol=1e-6, atol=0.0):
+    if not (steps[0] > 0 and np.allclose(steps, steps[0], rtol=1e-6, atol=0.0)):
         raise InputError(f"{path}: t_s: the samples are not evenly spaced (steps from {steps.min():.9g} to "
                          f"{steps.max():.9g} s)")
     return data[:, 0], data[:, 1:]
+
+
+def truth_beside(path: Path, time_s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """``truth.csv`` next to an IMU file, if it is the same run's (one truth row per IMU epoch from t = 0):
+    times, NED velocities and Euler angles (rad)."""
+    truth_path = path.parent / TRUTH_CSV
+    if not truth_path.is_file():
+        return None
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            truth = np.loadtxt(truth_path, delimiter=",", skiprows=1, ndmin=2, encoding="utf-8")
+    except (OSError, ValueError, UnicodeDecodeError):
+        return None
+    if truth.shape != (time_s.shape[0] + 1, len(TRUTH_COLUMNS)) or not np.allclose(truth[1:, 0], time_s):
+        return None
+    return truth[:, 0], truth[:, 4:7], np.radians(truth[:, 7:10])
+
+
+def find_static_stretch(path: Path, time_s: np.ndarray, increments: np.ndarray) -> tuple[tuple[float, float],
+                                                                                         str] | None:
+    """The longest static stretch of at least :data:`MIN_STATIC_S` and where it was found (the truth beside the
+    file, or the data)."""
+    truth = truth_beside(path, time_s)
+    interval = float(time_s[1] - time_s[0])
+    if truth is not None:
+        stretches, source = still_stretches_from_truth(*truth), f"at rest in {TRUTH_CSV} beside it"
+    else:
+        stretches, source = steady_stretches_from_increments(time_s, increments / interval, interval), \
+            "steady in the data (no truth.csv beside it)"
+    stretch = longest(stretches, min_duration_s=MIN_STATIC_S)
+    return None if stretch is None else (stretch, source)
 
 
 def load_run(path: Path | None) -> dict | None:
@@ -97,9 +135,16 @@ def load_run(path: Path | None) -> dict | None:
     if path is None or not path.is_file():
         return None
     try:
-        return yaml.safe_load(path.read_text(encoding="utf-8"))
-    except (OSError, yaml.YAMLError) as exc:
-        raise InputError(f"{path}: cannot read the run description: {exc}") from None
+        run = read_yaml_file(path, what="run description")
+    except ScenarioError as exc:
+        raise InputError(str(exc)) from None
+    try:
+        terms = [NoiseTerms.from_run(run, triad, axis) for triad, axis in CHANNELS]
+    except (KeyError, TypeError, IndexError, ValueError) as exc:
+        raise InputError(f"{path}: not an inssim run description (its gyro/accel terms: {exc!r})") from None
+    if not all(math.isfinite(t.white_density) and t.white_density >= 0 for t in terms):
+        raise InputError(f"{path}: not an inssim run description (white noise densities must be numbers >= 0)")
+    return run
 
 
 def analyse(result: AllanResult, run: dict | None) -> list[str]:
@@ -191,31 +236,54 @@ def plot(result: AllanResult, run: dict | None, output: Path, title: str) -> Non
         panel.set_title(f"{triad}: {title}")
         panel.grid(True, which="both", alpha=0.3)
         panel.legend(fontsize=7)
-    figure.savefig(output, dpi=110)
+    figure.savefig(output, dpi=110, format="png")
     plt.close(figure)
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser() -> ArgumentParser:
     """The command line."""
-    parser = argparse.ArgumentParser(prog=PROGRAM, description="Overlapping Allan deviation of an IMU CSV file "
+    parser = ArgumentParser(prog=PROGRAM, description="Overlapping Allan deviation of an IMU CSV file "
                                      "(imu.csv layout), with the configured error terms when run.yaml is known.")
     parser.add_argument("file", type=Path, help="imu.csv (or imu_true.csv) from inssim_export")
     parser.add_argument("-o", "--output", type=Path, metavar="PNG", help="plot file (default: FILE with .png)")
     parser.add_argument("--model", type=Path, metavar="RUN_YAML", help=f"the run's {RUN_YAML} (default: next to FILE)")
-    parser.add_argument("--start-s", type=float, metavar="S", help="use samples from this time on (a static stretch)")
-    parser.add_argument("--end-s", type=float, metavar="S", help="use samples up to this time")
+    parser.add_argument("--start-s", type=finite_float, metavar="S", help="use samples after this time (default: "
+                        "the longest static stretch, found from truth.csv beside FILE or from the data)")
+    parser.add_argument("--end-s", type=finite_float, metavar="S", help="use samples up to this time")
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point; returns the exit status."""
-    args = build_parser().parse_args(argv)
+    args = parse_arguments(build_parser(), argv, NUMERIC_OPTIONS)
     if args.model is not None and not args.model.is_file():
         report(PROGRAM, "error", f"{args.model}: no such file")
         return ExitStatus.BAD_INPUT
+    output = args.output or args.file.with_suffix(".png")
     try:
-        time_s, increments = read_increments(args.file, args.start_s, args.end_s)
+        if output.is_dir():
+            raise InputError(f"{output}: is a folder (give the PNG file name)")
+        time_s, increments = read_increments(args.file)
         run = load_run(args.model or args.file.parent / RUN_YAML)
+        if args.start_s is None and args.end_s is None:
+            found = find_static_stretch(args.file, time_s, increments)
+            if found is None:
+                raise InputError(f"{args.file}: no static stretch of at least {MIN_STATIC_S:g} s (looked for the "
+                                 "sensor at rest, from truth.csv beside it or else the data); Allan analysis needs "
+                                 "a sensor at rest: give the window with --start-s/--end-s")
+            (start_s, end_s), source = found
+            print(f"analysing {start_s:g} .. {end_s:g} s, the longest stretch {source}")
+        else:
+            start_s, end_s = args.start_s, args.end_s
+        keep = np.ones(time_s.shape[0], dtype=bool)
+        if start_s is not None:
+            keep &= time_s > start_s
+        if end_s is not None:
+            keep &= time_s <= end_s
+        if keep.sum() < MIN_INCREMENTS:
+            raise InputError(f"{args.file}: {int(keep.sum())} increments in the selected time; at least "
+                             f"{MIN_INCREMENTS} are needed")
+        time_s, increments = time_s[keep], increments[keep]
     except InputError as exc:
         report(PROGRAM, "error", str(exc))
         return ExitStatus.BAD_INPUT
@@ -223,12 +291,21 @@ def main(argv: list[str] | None = None) -> int:
     result = overlapping_allan_variance(increments, interval)
     for line in analyse(result, run):
         print(line)
-    output = args.output or args.file.with_suffix(".png")
-    try:
-        plot(result, run, output, f"{args.file.name}, {time_s.shape[0]} samples at {1.0 / interval:g} Hz")
-    except OSError as exc:
-        report(PROGRAM, "error", f"cannot write {output}: {exc.strerror or exc}")
-        return ExitStatus.RUNTIME_ERROR
+    for note in sweep_stale(output.parent if str(output.parent) else Path(".")):
+        report(PROGRAM, "note", note)
+    with working():
+        try:
+            with Scratch(output, directory=False) as scratch:
+                plot(result, run, scratch.path, f"{args.file.name}, {time_s.shape[0]} samples at "
+                     f"{1.0 / interval:g} Hz")
+                check_signal()
+                scratch.commit()
+        except Interrupted as exc:
+            report(PROGRAM, f"interrupted by {signal_name(exc.signum)}", "nothing was written")
+            return signal_status(exc.signum)
+        except OSError as exc:
+            report(PROGRAM, "error", f"cannot write {output}: {exc.strerror or exc}")
+            return ExitStatus.RUNTIME_ERROR
     print(f"wrote: {output}")
     return ExitStatus.OK
 

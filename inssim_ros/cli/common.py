@@ -1,21 +1,26 @@
-"""What every command-line program shares: error reporting and exit statuses."""
+"""What every command-line program shares: error lines, argument types, the argument parser's quirks."""
 
 from __future__ import annotations
 
 import argparse
+import math
 import sys
-from enum import IntEnum
+from collections.abc import Sequence
+from typing import NoReturn
 
-from inssim_ros.core.gps_time import parse_start_time_ns
+from inssim_ros.core.gps_time import check_gps_era, parse_start_time_ns
+from inssim_ros.process import ExitStatus
+
+__all__ = ["ArgumentParser", "ExitStatus", "finite_float", "parse_arguments", "positive_float", "report",
+           "seed_argument", "start_time_argument"]
 
 
-class ExitStatus(IntEnum):
-    """Process exit statuses of the programs."""
+class ArgumentParser(argparse.ArgumentParser):
+    """argparse's parser, but a bad argument is one line (``prog: error: message``), like every other error."""
 
-    OK = 0
-    RUNTIME_ERROR = 1  # the input was fine, something failed while running (e.g. disk full)
-    BAD_INPUT = 2  # bad arguments or a bad scenario: nothing was done
-    INTERRUPTED = 130
+    def error(self, message: str) -> NoReturn:
+        """One line on stderr, exit status 2."""
+        self.exit(ExitStatus.BAD_INPUT, f"{self.prog}: error: {message} (--help shows the usage)\n")
 
 
 def report(program: str, kind: str, message: str) -> None:
@@ -34,9 +39,56 @@ def seed_argument(text: str) -> int:
     return value
 
 
-def start_time_argument(text: str) -> int:
-    """``--start-time``: seconds since 1970, or an ISO 8601 time (UTC unless it says otherwise); Unix ns."""
+def finite_float(text: str) -> float:
+    """A finite number (``inf`` and ``nan`` refused)."""
     try:
-        return parse_start_time_ns(text)
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return value
+
+
+def positive_float(text: str) -> float:
+    """A finite number > 0."""
+    value = finite_float(text)
+    if not value > 0.0:
+        raise argparse.ArgumentTypeError(f"must be > 0, got {text!r}")
+    return value
+
+
+def start_time_argument(text: str) -> int:
+    """``--start-time``: seconds since 1970, or an ISO 8601 time (UTC unless it says otherwise), within the GPS
+    era (:func:`~inssim_ros.core.gps_time.check_gps_era`); Unix ns."""
+    try:
+        return check_gps_era(parse_start_time_ns(text))
     except ValueError as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _looks_like_a_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def parse_arguments(parser: argparse.ArgumentParser, argv: Sequence[str] | None,
+                    numeric_options: Sequence[str]) -> argparse.Namespace:
+    """``parser.parse_args``, except that the value of one of ``numeric_options`` may be a negative number in
+    any form (``--start-time -1e12``): argparse takes ``-1e12`` for an option and says "expected one argument"."""
+    args = list(sys.argv[1:] if argv is None else argv)
+    joined: list[str] = []
+    index = 0
+    while index < len(args):
+        token = args[index]
+        if (token in numeric_options and index + 1 < len(args) and args[index + 1].startswith("-")
+                and _looks_like_a_number(args[index + 1])):
+            joined.append(f"{token}={args[index + 1]}")
+            index += 2
+            continue
+        joined.append(token)
+        index += 1
+    return parser.parse_args(joined)

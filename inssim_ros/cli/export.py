@@ -1,27 +1,40 @@
 """``inssim_export``: write a scenario's truth and sensor outputs as CSV files.
 
     inssim_export SCENARIO.yaml -o DIR [--seed N] [--imu-rate-hz N] [--format csv|gins ...] [--start-time T]
+        [--force] [--allow-large]
 
 The scenario gives motion segments or a trajectory file; either way the same files come out
 (:mod:`inssim_ros.outputs.csv_files`): ``truth.csv``, ``imu_true.csv``, ``imu.csv``, ``errors.csv``,
 ``gnss.csv`` (when the scenario has a receiver) and ``run.yaml`` (seed, grades, resolved error terms);
 with ``--format gins`` the text layout of :mod:`inssim_ros.outputs.gins_files`.
-Prints a summary. Exit status 2 for bad input, with one line naming the file and the field.
+DIR is written as a scratch folder beside it and renamed into place when complete, so it is either
+absent or complete; an existing non-empty DIR needs ``--force`` (and must be an export: it holds
+``run.yaml``). Prints a summary. Exit status 2 for bad input, with one line naming the file and the field;
+SIGINT/SIGTERM remove the scratch folder (exit 130/143).
 """
 
 from __future__ import annotations
 
-import argparse
 import sys
 from enum import Enum
 from pathlib import Path
 
 import yaml
 
-from inssim_ros.cli.common import ExitStatus, report, seed_argument, start_time_argument
+from inssim_ros.cli.budget import OutputKind, estimate, refusal
+from inssim_ros.cli.common import (
+    ArgumentParser,
+    ExitStatus,
+    finite_float,
+    parse_arguments,
+    report,
+    seed_argument,
+    start_time_argument,
+)
 from inssim_ros.core.gnss import GnssTimingError
 from inssim_ros.core.gps_time import DEFAULT_START_TIME, gps_week_and_start_sow, parse_start_time_ns
-from inssim_ros.core.scenario import ScenarioError, load_scenario
+from inssim_ros.core.limits import Bound, violation
+from inssim_ros.core.scenario import Scenario, ScenarioError, load_scenario
 from inssim_ros.core.sensors import SampleStream
 from inssim_ros.core.summary import TrajectorySummary
 from inssim_ros.outputs.csv_files import (
@@ -35,26 +48,13 @@ from inssim_ros.outputs.csv_files import (
     TruthCsvWriter,
     run_description,
 )
-from inssim_ros.outputs.files import AtomicOutputFiles
+from inssim_ros.outputs.files import OutputFiles
 from inssim_ros.outputs.gins_files import GNSS_TXT, IMU_TXT, TRUTH_NAV, GinsTextWriter
+from inssim_ros.process import Interrupted, check_signal, signal_name, signal_status, working
+from inssim_ros.scratch import OutputExistsError, Scratch, check_target, sweep_stale
 
 PROGRAM = "inssim_export"
-
-
-def build_parser() -> argparse.ArgumentParser:
-    """The command line."""
-    parser = argparse.ArgumentParser(prog=PROGRAM, description="Write the truth and the simulated IMU and GNSS "
-                                     "outputs of a scenario as CSV files.")
-    parser.add_argument("scenario", type=Path, help="scenario YAML file")
-    parser.add_argument("-o", "--output", type=Path, required=True, metavar="DIR", help="output directory")
-    parser.add_argument("--seed", type=seed_argument, metavar="N", help="override the scenario's seed")
-    parser.add_argument("--imu-rate-hz", type=float, metavar="N", help="override the scenario's IMU rate")
-    parser.add_argument("--format", choices=[f.value for f in ExportFormat], action="append",
-                        help="csv (default) and/or gins (imu.txt, gnss.txt, truth.nav); repeat for both")
-    parser.add_argument("--start-time", type=start_time_argument, default=parse_start_time_ns(DEFAULT_START_TIME),
-                        metavar="T", help=f"UTC of t = 0 for the GPS week/seconds of the gins files, seconds since "
-                        f"1970 or ISO 8601 (default {DEFAULT_START_TIME})")
-    return parser
+NUMERIC_OPTIONS = ("--seed", "--imu-rate-hz", "--start-time")
 
 
 class ExportFormat(Enum):
@@ -64,68 +64,129 @@ class ExportFormat(Enum):
     GINS = "gins"
 
 
-def open_stream(scenario_path: Path, *, imu_rate_hz: float | None = None, seed: int | None = None) -> SampleStream:
-    """Load and validate; raises ScenarioError with the file and field named."""
-    scenario = load_scenario(scenario_path)
+OUTPUT_KINDS = {ExportFormat.CSV: OutputKind.CSV, ExportFormat.GINS: OutputKind.GINS}
+
+
+def build_parser() -> ArgumentParser:
+    """The command line."""
+    parser = ArgumentParser(prog=PROGRAM, description="Write the truth and the simulated IMU and GNSS "
+                                     "outputs of a scenario as CSV files.")
+    parser.add_argument("scenario", type=Path, help="scenario YAML file")
+    parser.add_argument("-o", "--output", type=Path, required=True, metavar="DIR", help="output directory")
+    parser.add_argument("--seed", type=seed_argument, metavar="N", help="override the scenario's seed")
+    parser.add_argument("--imu-rate-hz", type=finite_float, metavar="N", help="override the scenario's IMU rate")
+    parser.add_argument("--format", choices=[f.value for f in ExportFormat], action="append",
+                        help="csv (default) and/or gins (imu.txt, gnss.txt, truth.nav); repeat for both")
+    parser.add_argument("--start-time", type=start_time_argument, default=parse_start_time_ns(DEFAULT_START_TIME),
+                        metavar="T", help=f"UTC of t = 0 for the GPS week/seconds of the gins files, seconds since "
+                        f"1970 or ISO 8601 (default {DEFAULT_START_TIME})")
+    parser.add_argument("--force", action="store_true", help="replace DIR if it is an earlier export")
+    parser.add_argument("--allow-large", action="store_true", help="run even if the output is estimated over the "
+                        "budget (4 GB or 15 min)")
+    return parser
+
+
+def open_stream(scenario: Scenario, *, imu_rate_hz: float | None = None, seed: int | None = None) -> SampleStream:
+    """The sample stream of a loaded scenario; raises ScenarioError with the file and field named."""
     try:
         return SampleStream(scenario, seed=seed, imu_rate_hz=imu_rate_hz)
     except GnssTimingError as exc:
-        raise ScenarioError(str(scenario_path), exc.field, str(exc)) from None
+        raise ScenarioError(scenario.source, exc.field, str(exc)) from None
     except ValueError as exc:
         field = "imu.rate_hz" if imu_rate_hz is None else "--imu-rate-hz"
-        raise ScenarioError(str(scenario_path), field, str(exc)) from None
+        raise ScenarioError(scenario.source, field, str(exc)) from None
 
 
-def print_notes(stream: SampleStream) -> None:
+def check_imu_rate(scenario: Scenario, imu_rate_hz: float) -> None:
+    """``--imu-rate-hz``: positive, plausible, and on the GNSS epochs (before the stream is built)."""
+    if not imu_rate_hz > 0.0:
+        raise ScenarioError(scenario.source, "--imu-rate-hz", f"the IMU rate must be a positive number of Hz, got "
+                            f"{imu_rate_hz:g}")
+    problem = violation(Bound.IMU_RATE, imu_rate_hz)
+    if problem is not None:
+        raise ScenarioError(scenario.source, "--imu-rate-hz", f"the IMU rate {problem}")
+
+
+def print_notes(program: str, stream: SampleStream) -> None:
     """Tell the user about anything in the input they may not have intended."""
-    for note in stream.truth.notes():
-        report(PROGRAM, "note", note)
+    for note in stream.notes():
+        report(program, "note", note)
+
+
+def warm_up(stream: SampleStream) -> None:
+    """Load the compiled kernels (one epoch of the stream) before anything is written, so that a signal during
+    the load still means "nothing written" (:mod:`inssim_ros.process`)."""
+    next(stream.chunks(chunk_size=1))
+
+
+def prepare_output(program: str, output: Path) -> None:
+    """Before writing into ``output``'s folder: remove what runs stopped by SIGKILL left there, and say so."""
+    for note in sweep_stale(output.parent if output.parent != Path("") else Path(".")):
+        report(program, "note", note)
+
+
+def write_export(stream: SampleStream, folder: Path, formats: set[ExportFormat], *, start_time_ns: int,
+                 week: int, start_sow: float, summary: TrajectorySummary) -> list[str]:
+    """Every file of the export into ``folder``, chunk by chunk (a received signal stops it between chunks:
+    :class:`~inssim_ros.process.Interrupted`); returns the file names."""
+    with OutputFiles(folder) as files:
+        writers = []
+        if ExportFormat.CSV in formats:
+            truth = TruthCsvWriter(files.open_text(TRUTH_CSV), files.open_text(IMU_TRUE_CSV), stream.truth.initial)
+            sensors = SensorCsvWriter(files.open_text(IMU_CSV), files.open_text(ERRORS_CSV),
+                                      None if stream.gnss_model is None else files.open_text(GNSS_CSV))
+            writers += [lambda chunk: truth.add(chunk.truth, chunk.dtheta_true_b, chunk.dvel_true_b), sensors.add]
+        if ExportFormat.GINS in formats:
+            gins = GinsTextWriter(files.open_text(IMU_TXT),
+                                  None if stream.gnss_model is None else files.open_text(GNSS_TXT),
+                                  files.open_text(TRUTH_NAV), stream.truth.initial, week=week, start_sow=start_sow)
+            writers.append(gins.add)
+        yaml.safe_dump({**run_description(stream), "start_time_unix_ns": start_time_ns, "gps_week": week,
+                        "gps_start_sow": start_sow}, files.open_text(RUN_YAML), sort_keys=False)
+        for chunk in stream.chunks():
+            check_signal()
+            for write in writers:
+                write(chunk)
+            summary.add(chunk.truth)
+        return files.names
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point; returns the exit status."""
-    args = build_parser().parse_args(argv)
+    args = parse_arguments(build_parser(), argv, NUMERIC_OPTIONS)
+    formats = {ExportFormat(f) for f in args.format or [ExportFormat.CSV.value]}
+    week, start_sow = gps_week_and_start_sow(args.start_time)  # in the GPS era: start_time_argument checked it
     try:
-        stream = open_stream(args.scenario, imu_rate_hz=args.imu_rate_hz, seed=args.seed)
-    except ScenarioError as exc:
+        check_target(args.output, force=args.force, kind="inssim_export folder", marker=RUN_YAML)
+        scenario = load_scenario(args.scenario)
+        if args.imu_rate_hz is not None:
+            check_imu_rate(scenario, args.imu_rate_hz)
+        problem = refusal(estimate(scenario, {OUTPUT_KINDS[f] for f in formats}, imu_rate_hz=args.imu_rate_hz),
+                          args.output, allow_large=args.allow_large)
+        if problem is not None:
+            raise ScenarioError(str(args.scenario), "", problem)
+        stream = open_stream(scenario, imu_rate_hz=args.imu_rate_hz, seed=args.seed)
+    except (ScenarioError, OutputExistsError) as exc:
         report(PROGRAM, "error", str(exc))
         return ExitStatus.BAD_INPUT
-    print_notes(stream)
+    print_notes(PROGRAM, stream)
     summary = TrajectorySummary(stream.truth.initial)
-    formats = {ExportFormat(f) for f in args.format or [ExportFormat.CSV.value]}
-    try:
-        week, start_sow = gps_week_and_start_sow(args.start_time)
-    except ValueError as exc:
-        report(PROGRAM, "error", f"--start-time: {exc}")
-        return ExitStatus.BAD_INPUT
-    try:
-        with AtomicOutputFiles(args.output) as files:
-            writers = []
-            if ExportFormat.CSV in formats:
-                truth = TruthCsvWriter(files.open_text(TRUTH_CSV), files.open_text(IMU_TRUE_CSV),
-                                       stream.truth.initial)
-                sensors = SensorCsvWriter(files.open_text(IMU_CSV), files.open_text(ERRORS_CSV),
-                                          None if stream.gnss_model is None else files.open_text(GNSS_CSV))
-                writers += [lambda chunk: truth.add(chunk.truth, chunk.dtheta_true_b, chunk.dvel_true_b),
-                            sensors.add]
-            if ExportFormat.GINS in formats:
-                gins = GinsTextWriter(files.open_text(IMU_TXT),
-                                      None if stream.gnss_model is None else files.open_text(GNSS_TXT),
-                                      files.open_text(TRUTH_NAV), stream.truth.initial, week=week,
-                                      start_sow=start_sow)
-                writers.append(gins.add)
-            yaml.safe_dump({**run_description(stream), "start_time_unix_ns": args.start_time, "gps_week": week,
-                            "gps_start_sow": start_sow}, files.open_text(RUN_YAML), sort_keys=False)
-            for chunk in stream.chunks():
-                for write in writers:
-                    write(chunk)
-                summary.add(chunk.truth)
-    except OSError as exc:
-        report(PROGRAM, "error", f"cannot write to {args.output}: {exc.strerror or exc}")
-        return ExitStatus.RUNTIME_ERROR
-    except KeyboardInterrupt:
-        report(PROGRAM, "error", f"interrupted; nothing was written to {args.output}")
-        return ExitStatus.INTERRUPTED
+    warm_up(stream)
+    prepare_output(PROGRAM, args.output)
+    with working():
+        try:
+            with Scratch(args.output, directory=True) as scratch:
+                print(f"{PROGRAM}: writing {args.output} ({stream.truth.last_epoch} epochs)", flush=True)
+                names = write_export(stream, scratch.path, formats, start_time_ns=args.start_time, week=week,
+                                     start_sow=start_sow, summary=summary)
+                check_signal()
+                scratch.commit()
+        except Interrupted as exc:
+            report(PROGRAM, f"interrupted by {signal_name(exc.signum)}", f"nothing was written to {args.output}")
+            return signal_status(exc.signum)
+        except OSError as exc:
+            report(PROGRAM, "error", f"cannot write to {args.output}: {exc.strerror or exc}")
+            return ExitStatus.RUNTIME_ERROR
     scenario = stream.scenario
     print(f"scenario: {scenario.source} ({scenario.name}), seed {stream.seed}")
     print(f"duration: {summary.duration_s:.3f} s, {stream.truth.epoch_count} epochs at {stream.imu_rate_hz:g} Hz")
@@ -134,8 +195,8 @@ def main(argv: list[str] | None = None) -> int:
     gnss = stream.gnss_model
     receiver = "none" if gnss is None else f"{gnss.grade}, {gnss.rate_hz:g} Hz"
     print(f"imu: {stream.imu_errors.grade}; gnss: {receiver}")
-    print(f"wrote: {args.output} ({', '.join(path.name for path in files.paths)}; {stream.truth.epoch_count} truth "
-          f"rows, {stream.truth.last_epoch} IMU rows)")
+    print(f"wrote: {args.output} ({', '.join(names)}; {stream.truth.epoch_count} truth rows, "
+          f"{stream.truth.last_epoch} IMU rows)")
     return ExitStatus.OK
 
 

@@ -11,8 +11,8 @@ configured terms' curves; and a table of the run (duration, distance, maxima, gr
 
 from __future__ import annotations
 
-import argparse
 import base64
+import contextlib
 import html
 import io
 import math
@@ -29,7 +29,9 @@ from inssim_ros.analysis.report_data import (
     load_export,
     static_stretch,
 )
-from inssim_ros.cli.common import ExitStatus, report
+from inssim_ros.cli.common import ArgumentParser, ExitStatus, report
+from inssim_ros.process import Interrupted, check_signal, signal_name, signal_status, working
+from inssim_ros.scratch import OutputExistsError, Scratch, sweep_stale
 
 PROGRAM = "inssim_report"
 AXES = ("x", "y", "z")
@@ -161,7 +163,8 @@ def summary_rows(data: ReportData) -> list[tuple[str, str]]:
             ("max angular rate", f"{math.degrees(rate.max()):.3f} deg/s ({data.imu_label})"),
             ("IMU grade", f"{run.get('imu_grade')} at {run.get('imu_rate_hz')} Hz"),
             ("GNSS grade", f"{run.get('gnss_grade')} at {run.get('gnss_rate_hz')} Hz"),
-            ("seed", str(run.get("seed"))), ("scenario", str(run.get("scenario")))]
+            ("seed", str(run.get("seed"))),
+            ("scenario", f"{run.get('name')} (sha256 {str(run.get('scenario_sha256'))[:12]})")]
 
 
 def page(data: ReportData, images: dict[str, str]) -> str:
@@ -185,9 +188,9 @@ def page(data: ReportData, images: dict[str, str]) -> str:
             f"{body}</body></html>")
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser() -> ArgumentParser:
     """The command line."""
-    parser = argparse.ArgumentParser(prog=PROGRAM, description="One HTML page of figures for an inssim_export "
+    parser = ArgumentParser(prog=PROGRAM, description="One HTML page of figures for an inssim_export "
                                      "folder or an inssim_bag bag.")
     parser.add_argument("input", type=Path, help="inssim_export folder or inssim_bag directory")
     parser.add_argument("-o", "--output", type=Path, required=True, metavar="HTML", help="the page to write")
@@ -195,24 +198,55 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def check_outputs(output: Path, png_dir: Path | None) -> None:
+    """Refuse outputs that cannot be written before the (slow) figures are drawn: the page must not be a
+    folder, ``--png-dir`` must not be a file."""
+    if output.is_dir():
+        raise OutputExistsError(f"{output}: is a folder (give the file name of the page, e.g. "
+                                f"{output / 'report.html'})")
+    if png_dir is not None and png_dir.exists() and not png_dir.is_dir():
+        raise OutputExistsError(f"--png-dir {png_dir}: exists and is not a folder")
+
+
+def write_outputs(output: Path, png_dir: Path | None, text: str, images: dict[str, str]) -> None:
+    """The page and the PNGs, each written as a scratch file and renamed into place once all are written."""
+    targets = [(output, text.encode("utf-8"))]
+    if png_dir is not None:
+        targets += [(png_dir / f"{name}.png", base64.b64decode(image)) for name, image in images.items()]
+    with contextlib.ExitStack() as stack:
+        scratches = []
+        for target, content in targets:
+            scratch = stack.enter_context(Scratch(target, directory=False))
+            scratch.path.write_bytes(content)
+            scratches.append(scratch)
+        check_signal()
+        for scratch in scratches:
+            scratch.commit()
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point; returns the exit status."""
     args = build_parser().parse_args(argv)
     try:
+        check_outputs(args.output, args.png_dir)
         data = load(args.input)
-    except ReportInputError as exc:
+    except (ReportInputError, OutputExistsError) as exc:
         report(PROGRAM, "error", str(exc))
         return ExitStatus.BAD_INPUT
     images = figures(data)
-    try:
-        args.output.write_text(page(data, images), encoding="utf-8")
-        if args.png_dir is not None:
-            args.png_dir.mkdir(parents=True, exist_ok=True)
-            for name, image in images.items():
-                (args.png_dir / f"{name}.png").write_bytes(base64.b64decode(image))
-    except OSError as exc:
-        report(PROGRAM, "error", f"cannot write {args.output}: {exc.strerror or exc}")
-        return ExitStatus.RUNTIME_ERROR
+    text = page(data, images)
+    for folder in {args.output.parent, *(() if args.png_dir is None else (args.png_dir,))}:
+        for note in sweep_stale(folder if str(folder) else Path(".")):
+            report(PROGRAM, "note", note)
+    with working():
+        try:
+            write_outputs(args.output, args.png_dir, text, images)
+        except Interrupted as exc:
+            report(PROGRAM, f"interrupted by {signal_name(exc.signum)}", "nothing was written")
+            return signal_status(exc.signum)
+        except OSError as exc:
+            report(PROGRAM, "error", f"cannot write {exc.filename or args.output}: {exc.strerror or exc}")
+            return ExitStatus.RUNTIME_ERROR
     print(f"wrote {args.output} ({len(images)} figures: {', '.join(images)})")
     return ExitStatus.OK
 

@@ -116,12 +116,20 @@ def _sensor_summary(model: SensorErrorModel) -> dict:
 
 
 def run_description(stream: SampleStream) -> dict:
-    """What ``run.yaml`` records: the seed, the grades and the resolved error terms (SI) of the run."""
+    """What ``run.yaml`` records: the seed, the grades and the resolved error terms (SI) of the run.
+
+    It depends only on the scenario's content (its SHA-256, and the trajectory file's), the seed and the
+    program's options, never on the paths the files were given by, so equal runs write equal bytes.
+    The segment start times are recorded so that a report never needs the scenario file again.
+    """
     errors = stream.imu_errors
     gnss = stream.gnss_model
+    scenario = stream.scenario
     return {
-        "scenario": stream.scenario.source,
-        "name": stream.scenario.name,
+        "name": scenario.name,
+        "scenario_sha256": scenario.content_sha256,
+        "trajectory_sha256": None if scenario.trajectory is None else scenario.trajectory.content_sha256,
+        "segment_starts_s": [] if scenario.profile is None else [float(t) for t in scenario.profile.segment_starts_s],
         "seed": stream.seed,
         "imu_rate_hz": stream.imu_rate_hz,
         "imu_grade": errors.grade,

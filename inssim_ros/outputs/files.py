@@ -1,50 +1,41 @@
-"""Output files that appear complete or not at all."""
+"""The text files of one output folder, opened and closed together."""
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 from types import TracebackType
 from typing import TextIO
 
 
-class AtomicOutputFiles:
-    """A set of files in ``directory``, written under temporary names and renamed into
-    place when the ``with`` block ends normally; removed if it does not.
+class OutputFiles:
+    """Text files in ``directory`` (UTF-8, ``\\n`` line ends), all closed when the ``with`` block ends.
 
-    A file appears only complete. If a rename itself fails, the files renamed
-    before it stay (each complete) and the remaining temporaries are removed.
+    The folder is a scratch folder (:class:`inssim_ros.scratch.Scratch`): it becomes the output only once
+    complete, so the files carry their final names.
     """
 
     def __init__(self, directory: str | Path) -> None:
         self.directory = Path(directory)
-        self._open: list[tuple[TextIO, Path, Path]] = []
+        self._open: list[TextIO] = []
+        self.names: list[str] = []
 
-    def __enter__(self) -> AtomicOutputFiles:
-        self.directory.mkdir(parents=True, exist_ok=True)
+    def __enter__(self) -> OutputFiles:
         return self
 
     def open_text(self, name: str) -> TextIO:
-        """A text file that becomes ``directory/name`` on success."""
-        final = self.directory / name
-        temporary = self.directory / f".{name}.partial"
-        handle = temporary.open("w", encoding="utf-8", newline="\n")
-        self._open.append((handle, temporary, final))
+        """A new text file ``directory/name``."""
+        handle = (self.directory / name).open("x", encoding="utf-8", newline="\n")
+        self._open.append(handle)
+        self.names.append(name)
         return handle
-
-    @property
-    def paths(self) -> list[Path]:
-        """Final paths of the files, in the order they were opened."""
-        return [final for _, _, final in self._open]
 
     def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
                  traceback: TracebackType | None) -> None:
-        for handle, _, _ in self._open:
-            handle.close()
-        try:
-            if exc_type is None:
-                for _, temporary, final in self._open:
-                    os.replace(temporary, final)
-        finally:
-            for _, temporary, _ in self._open:
-                temporary.unlink(missing_ok=True)
+        failure = None
+        for handle in self._open:
+            try:
+                handle.close()  # flushes: a full disk shows here
+            except OSError as error:
+                failure = failure or error
+        if failure is not None and exc_type is None:
+            raise failure

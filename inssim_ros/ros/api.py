@@ -55,7 +55,7 @@ def _ros_value(value: object) -> str:
 
 def node_command(**parameters: object) -> list[str]:
     """The command line that runs ``inssim_node`` with these parameters (this interpreter, no PATH needed)."""
-    command = [sys.executable, "-m", "inssim_ros.ros.node"]
+    command = [sys.executable, "-m", "inssim_ros.process", NODE_NAME]
     if parameters:
         command.append("--ros-args")
         for name, value in parameters.items():

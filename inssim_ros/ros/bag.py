@@ -1,18 +1,17 @@
 """rosbag2 output: the live node's topics and messages, from the same stream and serialization (SPEC section 7).
 
-The bag (rosbags' writer, metadata version 9, MCAP by default or sqlite3) is written under a temporary
-name beside the target and renamed when closed. Message log time = header stamp. Topics as the node's
-defaults with their offered QoS (reliable, keep last 100, volatile), plus ``/tf_static`` (transient
-local) with ``base_link -> imu_link`` (the mounting rotation) and ``base_link -> gnss_link`` (the lever
-arm). An interrupt (``stop`` set, e.g. by SIGINT) ends the bag after the current epoch: it is closed,
-readable, marked partial in its metadata, and holds a prefix of the full run.
+The bag (rosbags' writer, metadata version 9, MCAP by default or sqlite3) is written into a directory the
+caller names; ``inssim_bag`` names it :data:`BAG_NAME` inside a scratch folder and renames it into place when
+closed. Message log time = header stamp. Topics as the node's defaults with their offered QoS (reliable,
+keep last 100, volatile), plus ``/tf_static`` (transient local) with ``base_link -> imu_link`` (the mounting
+rotation) and ``base_link -> gnss_link`` (the lever arm). An interrupt (``stop()`` true, e.g. after SIGINT)
+ends the bag after the current epoch: it is closed, readable, marked partial in its metadata, and holds a
+prefix of the full run.
 """
 
 from __future__ import annotations
 
 import math
-import shutil
-import threading
 from collections.abc import Callable
 from dataclasses import dataclass
 from enum import Enum
@@ -26,6 +25,7 @@ from rosbags.typesys import Stores, get_typestore
 
 from inssim_ros.core.attitude import quat_from_dcm_array
 from inssim_ros.core.sensors import SampleStream
+from inssim_ros.core.truth import last_epoch_of
 from inssim_ros.outputs.csv_files import run_description
 from inssim_ros.ros.frames import frd_to_flu
 from inssim_ros.ros.messages import FrameIds, MessageFactory, Topic, time_fields
@@ -36,6 +36,10 @@ BAG_TYPES = {Topic.IMU: "sensor_msgs/msg/Imu", Topic.GNSS_FIX: "sensor_msgs/msg/
              Topic.GNSS_VELOCITY: "geometry_msgs/msg/TwistWithCovarianceStamped",
              Topic.TRUTH: "nav_msgs/msg/Odometry"}
 TF_STATIC_TOPIC = "/tf_static"
+# The bag directory's name while it is written: the storage file is named after it (inssim_0.mcap), and the
+# metadata records that name, so a fixed one keeps the bytes independent of where the bag ends up.
+BAG_NAME = "inssim_0"
+BAG_METADATA = "metadata.yaml"
 BAG_QOS_DEPTH = 100
 PARTIAL_KEY = "inssim_ros.partial"
 RUN_KEY = "inssim_ros.run"  # run.yaml's content: seed, grades, resolved error terms, start time
@@ -71,6 +75,11 @@ class BagReport:
     last_time_s: float = 0.0
     partial: bool = False
 
+    @property
+    def imu_count(self) -> int:
+        """IMU messages written (one per epoch)."""
+        return self.counts.get(BAG_TOPICS[Topic.IMU], 0)
+
 
 def tf_static_payload(typestore, stream: SampleStream, frames: FrameIds, stamp_ns: int) -> bytes:
     """``tf2_msgs/TFMessage``: base_link -> imu_link (mounting), base_link -> gnss_link (lever arm), FLU."""
@@ -100,54 +109,37 @@ def tf_static_payload(typestore, stream: SampleStream, frames: FrameIds, stamp_n
     return typestore.serialize_cdr(message, "tf2_msgs/msg/TFMessage")
 
 
-def write_bag(stream: SampleStream, output: Path, *, storage: BagStorage = BagStorage.MCAP, start_ns: int,
-              duration_s: float | None = None, force: bool = False, stop: threading.Event | None = None,
+def write_bag(stream: SampleStream, bag_dir: Path, *, storage: BagStorage = BagStorage.MCAP, start_ns: int,
+              duration_s: float | None = None, stop: Callable[[], bool] | None = None,
               progress: Callable[[float], None] | None = None) -> BagReport:
-    """Write the stream to a rosbag2 directory ``output`` (see the module docstring); returns what was written.
-
-    Raises FileExistsError if ``output`` exists and not ``force``.
-    """
-    output = Path(output)
-    if output.exists() and not force:
-        raise FileExistsError(f"{output} exists (use --force to replace it)")
-    # The bag directory is built inside a hidden scratch directory beside OUT, under OUT's own name (the storage
-    # file inside is named after it), then moved into place.
-    scratch = output.parent / f".{output.name}.partial"
-    shutil.rmtree(scratch, ignore_errors=True)
-    scratch.mkdir(parents=True)
-    temporary = scratch / output.name
+    """Write the stream as the rosbag2 directory ``bag_dir`` (created; it must not exist), see the module
+    docstring; returns what was written. ``stop()`` is asked after every epoch (true: end the bag there)."""
     typestore = get_typestore(Stores.ROS2_JAZZY)
     factory = MessageFactory(stream, start_ns=start_ns)
     last_epoch = stream.truth.last_epoch
     if duration_s is not None:
-        last_epoch = min(last_epoch, int(np.floor(duration_s * stream.imu_rate_hz * (1 + 1e-12))))
-    report = BagReport(path=output, counts={})
-    try:
-        with Writer(temporary, version=9, storage_plugin=STORAGE_PLUGINS[storage]) as writer:
-            connections = {}
-            for topic, name in BAG_TOPICS.items():
-                if topic in (Topic.GNSS_FIX, Topic.GNSS_VELOCITY) and stream.gnss_model is None:
-                    continue
-                connections[topic] = writer.add_connection(name, BAG_TYPES[topic], typestore=typestore,
-                                                           offered_qos_profiles=[offered_qos()])
-                report.counts[name] = 0
-            tf = writer.add_connection(TF_STATIC_TOPIC, "tf2_msgs/msg/TFMessage", typestore=typestore,
-                                       offered_qos_profiles=[offered_qos(transient_local=True, depth=1)])
-            writer.write(tf, start_ns, tf_static_payload(typestore, stream, factory.frames, start_ns))
-            report.counts[TF_STATIC_TOPIC] = 1
-            _write_epochs(stream, factory, writer, connections, report, last_epoch, stop, progress)
-            if report.partial:
-                writer.set_custom_data(PARTIAL_KEY, "true")
-            initial = stream.truth.initial
-            writer.set_custom_data(RUN_KEY, yaml.safe_dump({**run_description(stream), "start_time_unix_ns": start_ns,
-                                                            "scenario_duration_s": stream.truth.duration_s}))
-            origin = (math.degrees(initial.lat_rad), math.degrees(initial.lon_rad), float(initial.height_m))
-            writer.set_custom_data(ORIGIN_KEY, " ".join(map(repr, origin)))
-        if output.exists():
-            shutil.rmtree(output)
-        temporary.rename(output)
-    finally:
-        shutil.rmtree(scratch, ignore_errors=True)
+        last_epoch = min(last_epoch, last_epoch_of(duration_s, stream.imu_rate_hz))
+    report = BagReport(path=bag_dir, counts={})
+    with Writer(bag_dir, version=9, storage_plugin=STORAGE_PLUGINS[storage]) as writer:
+        connections = {}
+        for topic, name in BAG_TOPICS.items():
+            if topic in (Topic.GNSS_FIX, Topic.GNSS_VELOCITY) and stream.gnss_model is None:
+                continue
+            connections[topic] = writer.add_connection(name, BAG_TYPES[topic], typestore=typestore,
+                                                       offered_qos_profiles=[offered_qos()])
+            report.counts[name] = 0
+        tf = writer.add_connection(TF_STATIC_TOPIC, "tf2_msgs/msg/TFMessage", typestore=typestore,
+                                   offered_qos_profiles=[offered_qos(transient_local=True, depth=1)])
+        writer.write(tf, start_ns, tf_static_payload(typestore, stream, factory.frames, start_ns))
+        report.counts[TF_STATIC_TOPIC] = 1
+        _write_epochs(stream, factory, writer, connections, report, last_epoch, stop, progress)
+        if report.partial:
+            writer.set_custom_data(PARTIAL_KEY, "true")
+        initial = stream.truth.initial
+        writer.set_custom_data(RUN_KEY, yaml.safe_dump({**run_description(stream), "start_time_unix_ns": start_ns,
+                                                        "scenario_duration_s": stream.truth.duration_s}))
+        origin = (math.degrees(initial.lat_rad), math.degrees(initial.lon_rad), float(initial.height_m))
+        writer.set_custom_data(ORIGIN_KEY, " ".join(map(repr, origin)))
     return report
 
 
@@ -177,14 +169,14 @@ def _write_epochs(stream, factory, writer, connections, report, last_epoch, stop
                 write(truth, stamp, truths[row])
                 counts[BAG_TOPICS[Topic.TRUTH]] += 1
             written = row + 1
-            if stop is not None and stop.is_set():
+            if stop is not None and stop():
                 break
         counts[BAG_TOPICS[Topic.IMU]] += written
         if written:
             report.last_stamp_ns = block.stamps_ns[written - 1]
             report.last_time_s = block.epochs[written - 1] / stream.imu_rate_hz
-        if written < len(block.epochs) or (stop is not None and stop.is_set()):
-            stopped = stop is not None and stop.is_set()
+        if written < len(block.epochs) or (stop is not None and stop()):
+            stopped = stop is not None and stop()
             report.partial = stopped and (written == 0 or block.epochs[written - 1] < last_epoch)
             return
         if progress is not None and report.last_time_s >= next_progress:

@@ -10,13 +10,14 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-import yaml
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
-from inssim_ros.analysis.report_data import ReportData, ReportInputError, segment_starts
+from inssim_ros.analysis.report_data import ReportData, ReportInputError, checked_run, segment_starts
 from inssim_ros.core.attitude import dcm_from_quat_array, euler_from_dcm_array
 from inssim_ros.core.earth import geodetic_to_enu
+from inssim_ros.core.fields import parse_yaml_text, read_yaml_file
+from inssim_ros.core.scenario_error import ScenarioError
 from inssim_ros.ros.bag import ORIGIN_KEY, RUN_KEY
 from inssim_ros.ros.frames import frd_to_flu, mat_nb_from_ros
 
@@ -27,24 +28,46 @@ def _stamp(message) -> float:
 
 def load_bag(path: Path) -> ReportData:
     """An inssim_bag directory."""
+    metadata_path = path / "metadata.yaml"
     try:
-        metadata = yaml.safe_load((path / "metadata.yaml").read_text(encoding="utf-8"))
+        metadata = read_yaml_file(metadata_path, what="bag metadata")
         custom = metadata["rosbag2_bagfile_information"].get("custom_data") or {}
-    except (OSError, yaml.YAMLError, KeyError, TypeError, AttributeError) as exc:
-        raise ReportInputError(f"{path}: not a rosbag2 directory ({exc})") from None
-    if RUN_KEY not in custom or ORIGIN_KEY not in custom:
-        raise ReportInputError(f"{path}: not written by inssim_bag (no {RUN_KEY} in its metadata)")
-    run = yaml.safe_load(custom[RUN_KEY])
-    lat0, lon0, h0 = (float(v) for v in custom[ORIGIN_KEY].split())
+    except ScenarioError as exc:
+        raise ReportInputError(str(exc)) from None
+    except (KeyError, TypeError, AttributeError) as exc:
+        raise ReportInputError(f"{metadata_path}: not rosbag2 metadata (no {exc})") from None
+    if not isinstance(custom, dict) or RUN_KEY not in custom or ORIGIN_KEY not in custom:
+        raise ReportInputError(f"{metadata_path}: not written by inssim_bag (no {RUN_KEY} in its custom_data)")
+    try:
+        run = checked_run(parse_yaml_text(custom[RUN_KEY], source=str(metadata_path)), str(metadata_path))
+        lat0, lon0, h0 = (float(v) for v in custom[ORIGIN_KEY].split())
+    except (ScenarioError, ValueError, AttributeError) as exc:
+        raise ReportInputError(f"{metadata_path}: custom_data: {exc}") from None
     by_topic: dict[str, list] = {}
-    with AnyReader([path], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
-        for connection, _, raw in reader.messages():
-            by_topic.setdefault(connection.topic, []).append(reader.deserialize(raw, connection.msgtype))
-    start_s = run["start_time_unix_ns"] * 1e-9
+    try:
+        with AnyReader([path], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+            for connection, _, raw in reader.messages():
+                by_topic.setdefault(connection.topic, []).append(reader.deserialize(raw, connection.msgtype))
+    except Exception as exc:  # whatever the storage reader makes of a damaged file: one line naming the bag
+        raise ReportInputError(f"{path}: cannot read the bag ({type(exc).__name__}: {exc})") from None
+    start_ns = run.get("start_time_unix_ns")
+    if isinstance(start_ns, bool) or not isinstance(start_ns, int):
+        raise ReportInputError(f"{metadata_path}: custom_data: {RUN_KEY} has no start_time_unix_ns")
     odometry = by_topic.get("/ground_truth/odom", [])
     imu = by_topic.get("/imu/data_raw", [])
     if not odometry or not imu:
         raise ReportInputError(f"{path}: the bag has no /ground_truth/odom or /imu/data_raw messages")
+    try:
+        return _report_data(path, run, start_ns * 1e-9, (lat0, lon0, h0), by_topic)
+    except (ValueError, IndexError) as exc:  # a bag whose topics do not fit together
+        raise ReportInputError(f"{path}: its topics do not fit together ({exc})") from None
+
+
+def _report_data(path: Path, run: dict, start_s: float, origin: tuple[float, float, float],
+                 by_topic: dict[str, list]) -> ReportData:
+    lat0, lon0, h0 = origin
+    odometry = by_topic["/ground_truth/odom"]
+    imu = by_topic["/imu/data_raw"]
     time_s = np.array([_stamp(m) for m in odometry]) - start_s
     position = np.array([[m.pose.pose.position.x, m.pose.pose.position.y, m.pose.pose.position.z] for m in odometry])
     quat_ros = np.array([[m.pose.pose.orientation.x, m.pose.pose.orientation.y, m.pose.pose.orientation.z,

@@ -102,6 +102,16 @@ class ChunkPayloads:
     truth: dict[int, bytes]
 
 
+def truth_step(imu_rate_hz: float, truth_rate_hz: float) -> int:
+    """IMU epochs per truth message (``truth_rate_hz`` 0: every epoch); ValueError if the rate does not divide."""
+    truth_rate = imu_rate_hz if truth_rate_hz == 0.0 else truth_rate_hz
+    ratio = imu_rate_hz / truth_rate
+    step = round(ratio)
+    if step < 1 or abs(ratio - step) > 1e-9 * ratio:
+        raise ValueError(f"truth_rate_hz {truth_rate_hz:g} must divide the IMU rate {imu_rate_hz:g} Hz")
+    return step
+
+
 class MessageFactory:
     """Messages for a :class:`SampleStream`'s chunks.
 
@@ -127,11 +137,7 @@ class MessageFactory:
         rate = stream.imu_rate_hz
         self.dt = 1.0 / rate
         self.grid = StampGrid(start_ns, rate)
-        truth_rate = rate if truth_rate_hz == 0.0 else truth_rate_hz
-        ratio = rate / truth_rate
-        self.truth_step = round(ratio)
-        if self.truth_step < 1 or abs(ratio - self.truth_step) > 1e-9 * ratio:
-            raise ValueError(f"truth_rate_hz {truth_rate_hz:g} must divide the IMU rate {rate:g} Hz")
+        self.truth_step = truth_step(rate, truth_rate_hz)
         errors = stream.imu_errors
         self._gyro_covariance = _diagonal(errors.gyro.white_noise_density**2 / self.dt)
         self._accel_covariance = _diagonal(errors.accel.white_noise_density**2 / self.dt)

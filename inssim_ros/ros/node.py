@@ -25,19 +25,35 @@ import rclpy
 import rclpy.utilities
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.duration import Duration
-from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+from rclpy.exceptions import (
+    InvalidParameterTypeException,
+    InvalidParameterValueException,
+    NameValidationException,
+)
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation
 from rclpy.node import Node
 from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
 from rclpy.qos_overriding_options import QoSOverridingOptions
+from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 
-from inssim_ros.cli.common import ExitStatus
+from inssim_ros.core.fields import read_yaml_file
+from inssim_ros.core.gnss import GnssTimingError
 from inssim_ros.core.prefetch import prefetch
 from inssim_ros.core.scenario import ScenarioError, load_scenario
 from inssim_ros.core.sensors import SampleStream
 from inssim_ros.paths import default_scenario
-from inssim_ros.ros.messages import MESSAGE_TYPES, EpochMessages, FrameIds, MessageFactory, Topic, clock_payload
+from inssim_ros.process import ExitStatus, received_signal, signal_name, signal_status, working
+from inssim_ros.ros.messages import (
+    MESSAGE_TYPES,
+    EpochMessages,
+    FrameIds,
+    MessageFactory,
+    Topic,
+    clock_payload,
+    truth_step,
+)
 
 NODE_NAME = "inssim_node"
 LIVE_CHUNK_SIZE = 256  # epochs per computed chunk: small, so the first sample goes out quickly
@@ -48,7 +64,9 @@ LAG_REPORT_PERIOD_S = 1.0  # ... at most once a second
 SUBSCRIBER_SETTLE_S = 0.5  # after the IMU topic has its subscribers, let the other topics' match too
 SUBSCRIBER_SETTLE_MAX_S = 3.0
 GIL_SWITCH_INTERVAL_S = 0.0005  # so the publishing thread gets the interpreter within 0.5 ms of waking
-READY_LINE = "publishing"  # the first stdout line starts with "inssim_node: publishing" (the Python API waits for it)
+# The first stdout line starts with "inssim_node: publishing", once the kernels are loaded (the Python API and the
+# tests wait for it); before it a signal ends the process at once, after it the node stops cleanly.
+READY_LINE = "publishing"
 
 DEFAULT_TOPICS = {Topic.GNSS_FIX: "gnss/fix", Topic.GNSS_VELOCITY: "gnss/vel", Topic.TRUTH: "ground_truth/odom"}
 IMU_TOPIC_RAW, IMU_TOPIC_ORIENTED = "imu/data_raw", "imu/data"
@@ -57,7 +75,12 @@ TOPIC_PARAMETERS = {Topic.IMU: "imu_topic", Topic.GNSS_FIX: "gnss_fix_topic",
 
 
 class ConfigurationError(Exception):
-    """A parameter or scenario the node cannot run with; the message says which and why."""
+    """A parameter or scenario the node cannot run with; the message says which and why (``parameter``: the
+    parameter at fault, when one is)."""
+
+    def __init__(self, message: str, *, parameter: str | None = None) -> None:
+        super().__init__(message)
+        self.parameter = parameter
 
 
 @dataclass(frozen=True)
@@ -95,6 +118,8 @@ PARAMETERS: dict[str, ParameterSpec] = {
 _TYPE_NAMES = {bool: "true or false", int: "an integer", float: "a double (with a decimal point)", str: "a string"}
 BUILT_IN_PARAMETERS = ("use_sim_time", "start_type_description_service")
 QOS_OVERRIDE_PREFIX = "qos_overrides."
+FRAME_PARAMETERS = ("imu_frame", "gnss_frame", "map_frame", "base_frame")
+PARAMETERS_KEY = "ros__parameters"
 
 
 def _data_qos(depth: int) -> QoSProfile:
@@ -165,32 +190,49 @@ class SimulatorNode(Node):
         self.wait_for_subscribers = int(values["wait_for_subscribers"])
         self.start_time_s = float(values["start_time"])
         scenario_path = Path(values["scenario"]) if values["scenario"] else default_scenario()
+        for name in FRAME_PARAMETERS:
+            _check_frame_id(name, values[name])
         try:
             scenario = load_scenario(scenario_path)
-            self.stream = SampleStream(scenario, seed=None if values["seed"] < 0 else int(values["seed"]))
-            self._factory_args = {"truth_rate_hz": float(values["truth_rate_hz"]),
-                                  "publish_orientation": bool(values["publish_orientation"]),
-                                  "frames": FrameIds(imu=values["imu_frame"], gnss=values["gnss_frame"],
-                                                     map=values["map_frame"], base=values["base_frame"])}
-            MessageFactory(self.stream, start_ns=0, **self._factory_args)  # validates the truth rate
         except ScenarioError as exc:
-            raise ConfigurationError(str(exc)) from None
+            raise ConfigurationError(str(exc), parameter="scenario") from None
+        try:
+            truth_step(scenario.imu_rate_hz, float(values["truth_rate_hz"]))
         except ValueError as exc:
-            raise ConfigurationError(f"{scenario_path}: {exc}") from None
+            raise ConfigurationError(f"parameter truth_rate_hz: {exc} ({scenario_path})",
+                                     parameter="truth_rate_hz") from None
         self.scenario_path = scenario_path
         imu_topic = values["imu_topic"] or (IMU_TOPIC_ORIENTED if values["publish_orientation"] else IMU_TOPIC_RAW)
         self.topic_names = {Topic.IMU: imu_topic, **{t: values[TOPIC_PARAMETERS[t]] for t in DEFAULT_TOPICS}}
-        if self.stream.gnss_model is None:
+        if scenario.gnss is None:
             del self.topic_names[Topic.GNSS_FIX], self.topic_names[Topic.GNSS_VELOCITY]
         depth = int(values["qos_depth"])
         overriding = QoSOverridingOptions.with_default_policies()
         # A profile per publisher: rclpy applies qos_overrides.* to the profile object it is given, in place.
-        self.publishers_by_topic = {
-            topic: self.create_publisher(MESSAGE_TYPES[topic], name, _data_qos(depth),
-                                         qos_overriding_options=overriding)
-            for topic, name in self.topic_names.items()}
+        self.publishers_by_topic = {}
+        for topic, name in self.topic_names.items():
+            try:
+                self.publishers_by_topic[topic] = self.create_publisher(
+                    MESSAGE_TYPES[topic], name, _data_qos(depth), qos_overriding_options=overriding)
+            except NameValidationException as exc:
+                parameter = "imu_topic" if topic is Topic.IMU else TOPIC_PARAMETERS[topic]
+                raise ConfigurationError(f"parameter {parameter}: {name!r} is not a valid ROS topic name "
+                                         f"({str(exc).splitlines()[0].split(': ', 1)[-1]})",
+                                         parameter=parameter) from None
+        # Everything checked: now the stream (the first use of the compiled kernels).
+        try:
+            self.stream = SampleStream(scenario, seed=None if values["seed"] < 0 else int(values["seed"]))
+        except GnssTimingError as exc:
+            raise ConfigurationError(f"{scenario_path}: {exc.field}: {exc}", parameter="scenario") from None
+        except ValueError as exc:
+            raise ConfigurationError(f"{scenario_path}: {exc}", parameter="scenario") from None
+        self._factory_args = {"truth_rate_hz": float(values["truth_rate_hz"]),
+                              "publish_orientation": bool(values["publish_orientation"]),
+                              "frames": FrameIds(imu=values["imu_frame"], gnss=values["gnss_frame"],
+                                                 map=values["map_frame"], base=values["base_frame"])}
         self.clock_publisher = self.create_publisher(Clock, "/clock", 10) if self.publish_clock else None
         self.finished = threading.Event()
+        self.ready = threading.Event()  # the kernels are loaded: from here a stop is clean at any moment
         self._stop = threading.Event()
         self.stats = PublishStats(counts={topic: 0 for topic in self.topic_names}, lateness=LatenessHistogram())
         self.error: BaseException | None = None
@@ -204,11 +246,12 @@ class SimulatorNode(Node):
                 values[name] = self.declare_parameter(name, spec.default, _descriptor(name, spec)).value
             except InvalidParameterTypeException:
                 expected = _TYPE_NAMES[type(spec.default)]
-                raise ConfigurationError(f"parameter {name}: expected {expected} ({spec.description})") from None
+                raise ConfigurationError(f"parameter {name}: expected {expected} ({spec.description})",
+                                         parameter=name) from None
             except InvalidParameterValueException:
                 low, high = spec.range
                 raise ConfigurationError(f"parameter {name}: must be within [{low:g}, {high:g}] "
-                                         f"({spec.description})") from None
+                                         f"({spec.description})", parameter=name) from None
         return values
 
     def _check_unknown_overrides(self) -> None:
@@ -218,7 +261,8 @@ class SimulatorNode(Node):
         unknown = sorted(name for name in overrides if name not in PARAMETERS and name not in BUILT_IN_PARAMETERS
                          and not name.startswith(QOS_OVERRIDE_PREFIX))
         if unknown:
-            raise ConfigurationError(f"unknown parameter {', '.join(unknown)} (accepted: {', '.join(PARAMETERS)})")
+            raise ConfigurationError(f"unknown parameter {', '.join(unknown)} (accepted: {', '.join(PARAMETERS)})",
+                                     parameter=unknown[0])
 
     # ------------------------------------------------------------------ publishing
     def start(self) -> None:
@@ -284,6 +328,7 @@ class SimulatorNode(Node):
     def _run(self) -> None:
         try:
             self._warm_up()
+            self.ready.set()
             self._wait_for_subscribers()
             if self._stop.is_set():
                 return
@@ -297,6 +342,7 @@ class SimulatorNode(Node):
         except BaseException as exc:  # reported by main(); the node must not hang
             self.error = exc
         finally:
+            self.ready.set()
             self.finished.set()
 
     def _publish_all(self, start_monotonic: float) -> None:
@@ -343,10 +389,77 @@ class SimulatorNode(Node):
         return f"{NODE_NAME}: done: published {counts} messages in {stats.passes} pass(es){lag}{cpu}"
 
 
+def _check_frame_id(parameter: str, frame_id: str) -> None:
+    """A tf2 frame id: not empty, no whitespace, no leading slash (tf2 refuses or strips those)."""
+    if not frame_id or frame_id.startswith("/") or any(c.isspace() for c in frame_id):
+        raise ConfigurationError(f"parameter {parameter}: {frame_id!r} is not a frame id (tf2 needs a non-empty "
+                                 "name without spaces or a leading '/')", parameter=parameter)
+
+
+def _parameter_files(argv: list[str]) -> list[tuple[str, dict]]:
+    """Every ``--params-file FILE`` after ``--ros-args``, read and checked to be shaped like a ROS 2 parameter file
+    (``NODE: {ros__parameters: {...}}``) before rcl parses it (its errors do not name the file plainly)."""
+    files = []
+    in_ros_args = False
+    for index, token in enumerate(argv):
+        if token == "--ros-args":
+            in_ros_args = True
+        elif token == "--" and in_ros_args:
+            in_ros_args = False
+        elif in_ros_args and token == "--params-file":
+            if index + 1 >= len(argv):
+                raise ConfigurationError("--params-file: expected a file after it")
+            path = argv[index + 1]
+            try:
+                data = read_yaml_file(path, what="parameter file")
+            except ScenarioError as exc:
+                raise ConfigurationError(str(exc)) from None
+            sections = data.items() if isinstance(data, dict) else ()
+            if not sections or not all(isinstance(body, dict) and isinstance(body.get(PARAMETERS_KEY), dict)
+                                       for _, body in sections):
+                raise ConfigurationError(f"{path}: not a ROS 2 parameter file (expected {NODE_NAME}: "
+                                         f"{{{PARAMETERS_KEY}: {{name: value, ...}}}}, or /**: for every node)")
+            files.append((path, data))
+    return files
+
+
+def _set_in(files: list[tuple[str, dict]], parameter: str | None) -> str:
+    """`` (set in FILE)`` for the last parameter file that sets ``parameter`` for this node, else nothing."""
+    found = ""
+    for path, data in files:
+        for section, body in data.items():
+            if str(section).lstrip("/") in (NODE_NAME, "**") and parameter in body[PARAMETERS_KEY]:
+                found = f" (set in {path})"
+    return found
+
+
+def _ros_arguments_error(exc: Exception) -> str:
+    """rcl's complaint about the command line, in one line."""
+    text = " ".join(str(exc).split())
+    if isinstance(exc, rclpy_implementation.UnknownROSArgsError):
+        return f"--ros-args: unknown ROS arguments {text}"
+    text = text.split(", at ")[0].removeprefix("Failed to parse ROS arguments: ")
+    return f"--ros-args: {text}"
+
+
 def main(args: list[str] | None = None) -> int:
-    """Entry point (``inssim_node``, ``ros2 run inssim_ros inssim_node``); returns the exit status."""
+    """Entry point (``inssim_node``, ``ros2 run inssim_ros inssim_node``); returns the exit status.
+
+    Signals: :mod:`inssim_ros.process` installed the handlers before rclpy was imported; rclpy installs none
+    (``SignalHandlerOptions.NO``). Until the kernels are loaded a signal ends the process at once (nothing
+    published); afterwards the node finishes the current epoch, prints its summary and exits 130/143.
+    """
     argv = sys.argv if args is None else args
-    if any(arg in ("-h", "--help") for arg in rclpy.utilities.remove_ros_args(argv)[1:]):
+    try:
+        parameter_files = _parameter_files(argv)
+        user_args = rclpy.utilities.remove_ros_args(argv)[1:]
+    except ConfigurationError as exc:
+        print(f"{NODE_NAME}: error: {exc}", file=sys.stderr)
+        return ExitStatus.BAD_INPUT
+    except (rclpy_implementation.RCLInvalidROSArgsError, rclpy_implementation.UnknownROSArgsError) as exc:
+        print(f"{NODE_NAME}: error: {_ros_arguments_error(exc)}", file=sys.stderr)
+        return ExitStatus.BAD_INPUT
+    if any(arg in ("-h", "--help") for arg in user_args):
         print(f"usage: {NODE_NAME} [--ros-args -p name:=value ... --params-file FILE]\n")
         print(__doc__.strip())
         print("\nparameters:")
@@ -354,29 +467,37 @@ def main(args: list[str] | None = None) -> int:
             print(f"  {name} (default {spec.default!r}): {spec.description}")
         return ExitStatus.OK
     sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
-    rclpy.init(args=argv)
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     status = ExitStatus.OK
     try:
         node = SimulatorNode()
+        for note in node.stream.notes():
+            print(f"{NODE_NAME}: note: {note}", file=sys.stderr)
         executor = SingleThreadedExecutor()
         executor.add_node(node)
-        print(node.describe(), flush=True)
         node.start()
-        while rclpy.ok() and not node.finished.is_set():
+        while not node.ready.is_set():  # loading the kernels: a signal still ends the process at once
             executor.spin_once(timeout_sec=0.05)
-        if node.error is not None:
-            raise node.error
-        if node.finished.is_set():
-            print(node.summary(), flush=True)
+        with working():
+            print(node.describe(), flush=True)  # READY_LINE: from here on a signal stops the node cleanly
+            while rclpy.ok() and not node.finished.is_set() and received_signal() is None:
+                executor.spin_once(timeout_sec=0.05)
+            signum = received_signal()
+            if signum is not None:
+                node.stop()
+                print(f"{NODE_NAME}: interrupted by {signal_name(signum)}; "
+                      f"{node.summary().split(': done: ')[1]}", flush=True)
+                status = signal_status(signum)
+            elif node.error is not None:
+                raise node.error
+            elif node.finished.is_set():
+                print(node.summary(), flush=True)
     except ConfigurationError as exc:
-        print(f"{NODE_NAME}: error: {exc}", file=sys.stderr)
+        print(f"{NODE_NAME}: error: {exc}{_set_in(parameter_files, exc.parameter)}", file=sys.stderr)
         status = ExitStatus.BAD_INPUT
-    except (KeyboardInterrupt, ExternalShutdownException):
+    except ExternalShutdownException:
         status = ExitStatus.INTERRUPTED
-        if node is not None:
-            node.stop()
-            print(f"{NODE_NAME}: interrupted; {node.summary().split(': done: ')[1]}", flush=True)
     except Exception as exc:  # a failure while publishing: one line, not a traceback
         print(f"{NODE_NAME}: error: {type(exc).__name__}: {exc}", file=sys.stderr)
         status = ExitStatus.RUNTIME_ERROR
