@@ -1,0 +1,3 @@
+inssim_node:
+  ros__parameters:
+    gnss_fix_topic: '9fix'

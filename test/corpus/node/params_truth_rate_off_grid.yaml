@@ -1,0 +1,3 @@
+inssim_node:
+  ros__parameters:
+    truth_rate_hz: 7.0

@@ -1,0 +1,2 @@
+base: bag
+write: {file: metadata.yaml, hex: fffe0041}

@@ -1,0 +1,2 @@
+base: bag
+delete: inssim_0.mcap

@@ -1,0 +1,2 @@
+base: bag
+metadata_custom: {inssim_ros.map_origin: 'north of here'}

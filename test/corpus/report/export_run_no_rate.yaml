@@ -1,0 +1,2 @@
+base: export
+write: {file: run.yaml, text: 'seed: 1'}

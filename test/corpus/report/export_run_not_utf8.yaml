@@ -1,0 +1,2 @@
+base: export
+write: {file: run.yaml, hex: ff00ff00}

@@ -1,0 +1,2 @@
+base: export
+write: {file: truth.csv, text: "t_s\nzero\n"}

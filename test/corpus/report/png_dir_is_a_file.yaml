@@ -1,0 +1,2 @@
+base: export
+png_dir: file
