@@ -7,12 +7,17 @@
   <maintainer email="inssim-ros@example.com">inssim_ros developers</maintainer>
   <license>Apache-2.0</license>
 
+  <!-- rosdep keys of ROS 2 Jazzy on Ubuntu noble (test/test_package.py checks each against the list it
+       justifies). Test tools that only pip has (pymap3d, allantools, mcap) are in requirements/dev.txt. -->
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>tf2_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-numba</exec_depend>
@@ -21,8 +26,6 @@
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-scipy</test_depend>
-  <test_depend>pymap3d-pip</test_depend>
-  <test_depend>python3-allantools-pip</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

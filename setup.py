@@ -17,7 +17,8 @@ setup(
         ("share/" + package_name + "/config/scenarios", glob("config/scenarios/*.yaml")),
         ("share/" + package_name + "/config/trajectories", glob("config/trajectories/*")),
     ],
-    install_requires=["setuptools", "numpy", "numba", "pyyaml"],
+    # What pip installs for a pip user; the ROS packages (rclpy, the message packages) come from ROS itself.
+    install_requires=["setuptools", "numpy", "numba", "pyyaml", "rosbags>=0.10.9", "matplotlib"],
     zip_safe=True,
     maintainer="inssim_ros developers",
     maintainer_email="inssim-ros@example.com",

@@ -10,8 +10,10 @@ from ``setup.cfg``).
 from __future__ import annotations
 
 import os
+import shutil
 import subprocess
 import sys
+import tempfile
 import venv
 from pathlib import Path
 
@@ -20,8 +22,11 @@ VENV = ROOT / ".venv"
 PYTHON = VENV / "bin" / "python"
 EXECUTABLES = VENV / "lib" / "inssim_ros"
 REQUIREMENTS = ROOT / "requirements" / "dev.txt"
+INTERFACE_BUILD_REQUIREMENTS = ROOT / "requirements" / "tf2-msgs-build.txt"
+TF2_MSGS_SOURCE = ROOT / "interfaces" / "tf2_msgs"
 STAMP = VENV / ".setup-complete"
-SETUP_INPUTS = (REQUIREMENTS, ROOT / "setup.py", ROOT / "setup.cfg", ROOT / "package.xml")
+SETUP_INPUTS = (REQUIREMENTS, INTERFACE_BUILD_REQUIREMENTS, ROOT / "setup.py", ROOT / "setup.cfg", ROOT / "package.xml",
+                *sorted(TF2_MSGS_SOURCE.rglob("*.*")))
 DEFAULT_SCENARIO = ROOT / "config" / "scenarios" / "vehicle.yaml"
 
 
@@ -45,7 +50,52 @@ def setup() -> None:
     _call(PYTHON, "-m", "pip", "install", "--quiet", "--disable-pip-version-check", "-r", REQUIREMENTS)
     _call(PYTHON, "-m", "pip", "install", "--quiet", "--disable-pip-version-check", "--no-deps",
           "--no-build-isolation", "-e", ".")
+    build_tf2_msgs()
     STAMP.touch()
+
+
+def build_tf2_msgs() -> None:
+    """``tf2_msgs`` (TFMessage) into .venv, from its definition with the rosidl wheels, when it is not importable.
+
+    There is no tf2_msgs wheel; an apt-installed Jazzy has it. About 10 s on 2 cores (cmake, a C compiler).
+    """
+    if subprocess.run([str(PYTHON), "-c", "import tf2_msgs.msg"], capture_output=True).returncode == 0:
+        return
+    print("building tf2_msgs (TFMessage) into .venv from its definition ...", flush=True)
+    installed = subprocess.run([str(PYTHON), "-m", "pip", "list", "--format=freeze", "--disable-pip-version-check"],
+                               capture_output=True, text=True, check=True).stdout
+    with tempfile.TemporaryDirectory(prefix="inssim-tf2-msgs-") as scratch:
+        # Keep the installed Jazzy wheels as they are (but those the build file pins itself).
+        pinned = {line.split("==")[0].lower() for line in INTERFACE_BUILD_REQUIREMENTS.read_text().splitlines()
+                  if "==" in line and not line.startswith("#")}
+        constraints = Path(scratch) / "constraints.txt"
+        constraints.write_text("".join(f"{line}\n" for line in installed.splitlines()
+                                       if line.startswith("ros-") and line.split("==")[0].lower() not in pinned))
+        # cmake and a build tool from PyPI when the machine has none (a C compiler it must have: no wheel has one).
+        has_make = shutil.which("make") is not None
+        build_tools = ([] if shutil.which("cmake") else ["cmake>=3.22,<4"]) + ([] if has_make else ["ninja"])
+        generator = [] if has_make else ["-G", "Ninja"]
+        if not (shutil.which("cc") or shutil.which("gcc") or os.environ.get("CC")):
+            sys.exit("building tf2_msgs needs a C compiler (cc, gcc or $CC) and none was found; install one "
+                     "(Debian/Ubuntu: apt install gcc) or use a ROS 2 Jazzy install, which has tf2_msgs")
+        _call(PYTHON, "-m", "pip", "install", "--quiet", "--disable-pip-version-check", "-c", constraints,
+              "-r", INTERFACE_BUILD_REQUIREMENTS, *build_tools)
+        includes = subprocess.run([str(PYTHON), "-c", "import sysconfig, numpy; print(sysconfig.get_paths()"
+                                   "['include'] + ';' + numpy.get_include())"],
+                                  capture_output=True, text=True, check=True).stdout.strip()
+        env = {**os.environ, "AMENT_PREFIX_PATH": str(VENV), "CMAKE_PREFIX_PATH": str(VENV),
+               "PATH": f"{VENV / 'bin'}{os.pathsep}{os.environ.get('PATH', '')}"}
+        build = Path(scratch) / "build"
+        log = Path(scratch) / "build.log"
+        cmake = shutil.which("cmake", path=env["PATH"]) or "cmake"
+        steps = ([cmake, *generator, "-S", str(TF2_MSGS_SOURCE), "-B", str(build), f"-DCMAKE_INSTALL_PREFIX={VENV}",
+                  f"-DPython3_EXECUTABLE={PYTHON}", f"-DINSSIM_PYTHON_INCLUDE_DIRS={includes}", "-DBUILD_TESTING=OFF"],
+                 [cmake, "--build", str(build), "-j", str(os.cpu_count() or 2)],
+                 [cmake, "--install", str(build)])
+        with log.open("w") as output:
+            for step in steps:
+                if subprocess.run(step, env=env, stdout=output, stderr=subprocess.STDOUT).returncode != 0:
+                    sys.exit(f"building tf2_msgs failed at: {' '.join(step)}\n{log.read_text()[-4000:]}")
 
 
 def run() -> None:

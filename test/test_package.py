@@ -57,16 +57,55 @@ def test_importing_the_core_loads_no_ros_module():
     assert result.stdout.strip() == "[]"
 
 
-def test_package_xml_is_format_3_with_the_real_dependency_keys():
-    """package.xml (format 3, ament_python) names rclpy, the message packages, numpy, yaml, numba, rosbags."""
+# The rosdep keys this package may name, each a key of ROS 2 Jazzy that resolves on Ubuntu 24.04 (noble):
+# - ROS packages released into Jazzy (ros2/rosdistro jazzy/distribution.yaml): rclpy (repository rclpy),
+#   rcl_interfaces and rosgraph_msgs (rcl_interfaces), builtin_interfaces, std_msgs, sensor_msgs, nav_msgs,
+#   geometry_msgs, diagnostic_msgs (common_interfaces), tf2_msgs (geometry2);
+# - system keys of rosdep/python.yaml with an Ubuntu rule for every release: python3-numpy, python3-yaml,
+#   python3-matplotlib, python3-scipy, python3-pytest, python3-numba (ros/rosdistro#32274, its Ubuntu rule made
+#   release-independent by #36477) and the pip key python3-rosbags-pip (ros/rosdistro#37795).
+# Keys without a noble rule (pymap3d-pip, python3-allantools-pip) are not named: those test tools come from pip
+# (requirements/dev.txt).
+JAZZY_ROSDEP_KEYS = frozenset({
+    "rclpy", "rcl_interfaces", "rosgraph_msgs", "builtin_interfaces", "std_msgs", "sensor_msgs", "nav_msgs",
+    "geometry_msgs", "diagnostic_msgs", "tf2_msgs", "python3-numpy", "python3-yaml", "python3-matplotlib",
+    "python3-scipy", "python3-pytest", "python3-numba", "python3-rosbags-pip",
+})
+# What each imported top-level module is, as a rosdep key (ROS packages are their own key) and as a pip name.
+MODULE_KEYS = {"numpy": ("python3-numpy", "numpy"), "yaml": ("python3-yaml", "pyyaml"),
+               "numba": ("python3-numba", "numba"), "rosbags": ("python3-rosbags-pip", "rosbags"),
+               "matplotlib": ("python3-matplotlib", "matplotlib")}
+ROS_PACKAGES = frozenset({"rclpy", "rcl_interfaces", "rosgraph_msgs", "builtin_interfaces", "std_msgs",
+                          "sensor_msgs", "nav_msgs", "geometry_msgs", "diagnostic_msgs", "tf2_msgs"})
+
+
+def package_imports() -> set[str]:
+    """Top-level modules the package imports, beyond the standard library and itself."""
+    modules = {name.split(".")[0] for path in (REPO / "inssim_ros").rglob("*.py") for name in imported_modules(path)}
+    return {m for m in modules if m not in sys.stdlib_module_names and m != "inssim_ros"}
+
+
+def test_package_xml_names_only_jazzy_keys_and_every_import():
+    """package.xml (format 3, ament_python): every dependency is a rosdep key of Jazzy on noble (the justified
+    list above), and every module the package imports is declared as an exec_depend."""
     root = ET.parse(REPO / "package.xml").getroot()
-    assert root.get("format") == "3"
-    assert root.findtext("name") == "inssim_ros"
+    assert root.get("format") == "3" and root.findtext("name") == "inssim_ros"
     assert root.find("export/build_type").text == "ament_python"
+    keys = {e.text for tag in ("depend", "exec_depend", "build_depend", "test_depend") for e in root.findall(tag)}
+    assert keys <= JAZZY_ROSDEP_KEYS, keys - JAZZY_ROSDEP_KEYS
     exec_depends = {e.text for e in root.findall("exec_depend")}
-    assert {"rclpy", "sensor_msgs", "nav_msgs", "geometry_msgs", "std_msgs", "python3-numpy", "python3-yaml",
-            "python3-numba", "python3-rosbags-pip", "python3-matplotlib"} <= exec_depends
-    assert {"python3-pytest", "python3-scipy", "pymap3d-pip"} <= {e.text for e in root.findall("test_depend")}
+    for module in package_imports():
+        assert module in ROS_PACKAGES or module in MODULE_KEYS, f"{module}: no rosdep key known for it"
+        assert (module if module in ROS_PACKAGES else MODULE_KEYS[module][0]) in exec_depends, module
+
+
+def test_setup_py_requires_every_python_dependency():
+    """install_requires names every non-ROS module the package imports (what a pip install needs)."""
+    tree = ast.parse((REPO / "setup.py").read_text())
+    call = next(n for n in ast.walk(tree) if isinstance(n, ast.Call) and getattr(n.func, "id", "") == "setup")
+    requires = next(k.value for k in call.keywords if k.arg == "install_requires")
+    names = {ast.literal_eval(e).split(">")[0].split("=")[0] for e in requires.elts}
+    assert {MODULE_KEYS[m][1] for m in package_imports() if m not in ROS_PACKAGES} <= names
 
 
 def test_console_scripts_install_where_ros2_run_looks():
