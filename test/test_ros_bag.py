@@ -58,12 +58,12 @@ def mcap_bag(tmp_path_factory):
 def test_three_readers_find_the_predicted_messages(mcap_bag):
     """rosbags AnyReader (deserializing with the Jazzy type store), the mcap + mcap-ros2-support reader and
     rclpy's deserialize_message of every payload agree; counts, log times (= header stamps) and values are
-    inssim_export's: IMU = FLU of imu.csv / dt, fixes = gnss.csv (NaN in the outage), to 1e-12."""
+    inssim_export's: IMU = FLU of imu.csv / dt, fixes = gnss.csv (NaN in the outage, and no velocity), to 1e-12."""
     bag, export = mcap_bag
     raw = read_raw(bag)
     imu_csv, gnss_csv = read_csv(export / "imu.csv"), read_csv(export / "gnss.csv")
     assert {topic: len(items) for topic, items in raw.items()} == {
-        "/tf_static": 1, "/imu/data_raw": 400, "/gnss/fix": 20, "/gnss/vel": 20, "/ground_truth/odom": 400}
+        "/tf_static": 1, "/imu/data_raw": 400, "/gnss/fix": 20, "/gnss/vel": 17, "/ground_truth/odom": 400}
     rclpy_messages = {topic: [deserialize_message(payload, TOPIC_CLASSES[topic]) for _, payload in items]
                       for topic, items in raw.items() if topic in TOPIC_CLASSES}
     for topic, items in raw.items():
@@ -216,3 +216,26 @@ def test_bags_of_the_same_content_and_seed_are_byte_identical_wherever_written(t
     assert names == sorted(p.name for p in other.iterdir()) and len(names) == 2
     for name in names:
         assert (one / name).read_bytes() == (other / name).read_bytes(), name
+
+
+def test_the_bag_records_what_rosbag2_jazzy_records(mcap_bag, tmp_path):
+    """metadata.yaml says ros_distro: jazzy; every MCAP channel's metadata holds offered_qos_profiles and
+    topic_type_hash (the RIHS01 hash metadata.yaml gives the topic, read by mcap's own reader), and the sqlite3
+    storage records jazzy in its schema table."""
+    import sqlite3
+
+    import yaml
+
+    bag, _ = mcap_bag
+    metadata = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert metadata["ros_distro"] == "jazzy"
+    hashes = {t["topic_metadata"]["name"]: t["topic_metadata"]["type_description_hash"]
+              for t in metadata["topics_with_message_count"]}
+    with bag.joinpath("inssim_0.mcap").open("rb") as handle:
+        channels = make_reader(handle).get_summary().channels.values()
+    assert {c.topic: c.metadata["topic_type_hash"] for c in channels} == hashes
+    assert all(h.startswith("RIHS01_") for h in hashes.values())
+    assert all("reliability: reliable" in c.metadata["offered_qos_profiles"] for c in channels)
+    sqlite = write(tmp_path, "sq", "--storage", "sqlite3", "--duration-s", "0.5")
+    with sqlite3.connect(sqlite / "inssim_0.db3") as connection:
+        assert connection.execute("SELECT ros_distro FROM schema").fetchall() == [("jazzy",)]

@@ -135,7 +135,9 @@ class GnssModel:
 
 @dataclass(frozen=True)
 class GnssChunk:
-    """GNSS epochs ``(m,)``: output time, antenna position (rad, m), NED velocity, 1-sigma, status."""
+    """GNSS epochs ``(m,)``: output time, antenna position (rad, m), NED velocity, 1-sigma, status; and the same
+    velocity and its covariance in the vehicle frame at the measured epoch (``velocity_v``, ``(m, 3)``,
+    ``velocity_covariance_v``, ``(m, 3, 3)``: ``C_n^v v^n`` and ``C_n^v diag(sigma^2) C_v^n``)."""
 
     epoch: np.ndarray
     time_s: np.ndarray
@@ -146,6 +148,8 @@ class GnssChunk:
     position_std_m: np.ndarray
     velocity_std_mps: np.ndarray
     status: np.ndarray
+    velocity_v: np.ndarray
+    velocity_covariance_v: np.ndarray
 
     def __len__(self) -> int:
         return self.epoch.shape[0]
@@ -259,20 +263,25 @@ class GnssGenerator:
         velocity = velocity + velocity_error
         time_s = output / self.imu_rate_hz
         status = np.full(m, int(self.model.status), dtype=np.int8)
+        # The vehicle-frame velocity and covariance at the measured epoch (the attitude of the source epoch).
+        velocity_v = np.einsum("nji,nj->ni", mat_nb, velocity)
+        covariance_v = np.einsum("nji,j,njk->nik", mat_nb, self.model.velocity_std_mps**2, mat_nb)
         outage = self.model.in_outage(time_s)
         if self.model.outage_output is OutageOutput.SILENT:
             keep = ~outage
-            output, time_s, lat, lon, height, velocity, status = (
-                a[keep] for a in (output, time_s, lat, lon, height, velocity, status))
+            output, time_s, lat, lon, height, velocity, status, velocity_v, covariance_v = (
+                a[keep] for a in (output, time_s, lat, lon, height, velocity, status, velocity_v, covariance_v))
         else:
             status[outage] = FixStatus.NO_FIX
             for values in (lat, lon, height):
                 values[outage] = math.nan
             velocity[outage] = math.nan
+            velocity_v[outage] = math.nan
         count = output.shape[0]
         return GnssChunk(epoch=output, time_s=time_s, lat_rad=lat, lon_rad=lon, height_m=height,
                          velocity_n=velocity, position_std_m=np.tile(self.model.position_std_m, (count, 1)),
-                         velocity_std_mps=np.tile(self.model.velocity_std_mps, (count, 1)), status=status)
+                         velocity_std_mps=np.tile(self.model.velocity_std_mps, (count, 1)), status=status,
+                         velocity_v=velocity_v, velocity_covariance_v=covariance_v)
 
     def _advance_gm(self, which: int, count: int) -> np.ndarray:
         """``count`` steps of one Gauss-Markov error (position or velocity), ``(count, 3)``."""

@@ -15,27 +15,29 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from enum import Enum
+from io import BytesIO
 from pathlib import Path
+from typing import ClassVar
 
-import numpy as np
 import yaml
-from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
+from rosbags.interfaces import Connection, Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.rosbag2.enums import CompressionMode
+from rosbags.rosbag2.storage_mcap import Channel, McapWriter, write_channel, write_string
+from rosbags.rosbag2.storage_sqlite3 import Sqlite3Writer
 from rosbags.typesys import Stores, get_typestore
 
-from inssim_ros.core.attitude import quat_from_dcm_array
 from inssim_ros.core.sensors import SampleStream
 from inssim_ros.core.truth import last_epoch_of
 from inssim_ros.outputs.csv_files import run_description
-from inssim_ros.ros.frames import frd_to_flu
-from inssim_ros.ros.messages import FrameIds, MessageFactory, Topic, time_fields
+from inssim_ros.ros.messages import MessageFactory, Topic
+from inssim_ros.ros.transforms import TF_MESSAGE_TYPE, TF_STATIC_TOPIC, static_transforms, tf_message_payload
 
 BAG_TOPICS = {Topic.IMU: "/imu/data_raw", Topic.GNSS_FIX: "/gnss/fix", Topic.GNSS_VELOCITY: "/gnss/vel",
               Topic.TRUTH: "/ground_truth/odom"}
 BAG_TYPES = {Topic.IMU: "sensor_msgs/msg/Imu", Topic.GNSS_FIX: "sensor_msgs/msg/NavSatFix",
              Topic.GNSS_VELOCITY: "geometry_msgs/msg/TwistWithCovarianceStamped",
              Topic.TRUTH: "nav_msgs/msg/Odometry"}
-TF_STATIC_TOPIC = "/tf_static"
 # The bag directory's name while it is written: the storage file is named after it (inssim_0.mcap), and the
 # metadata records that name, so a fixed one keeps the bytes independent of where the bag ends up.
 BAG_NAME = "inssim_0"
@@ -45,6 +47,59 @@ PARTIAL_KEY = "inssim_ros.partial"
 RUN_KEY = "inssim_ros.run"  # run.yaml's content: seed, grades, resolved error terms, start time
 ORIGIN_KEY = "inssim_ros.map_origin"  # lat_deg lon_deg h_m of the map frame's origin
 _NO_TIME = QosTime(sec=0, nsec=0)
+
+
+ROS_DISTRO = "jazzy"
+_ROSBAGS_DISTRO = "ros_distro: rosbags"
+
+
+def _as_jazzy(metadata: str) -> str:
+    """rosbags records itself as the ROS distribution; rosbag2 records the distribution (here: Jazzy)."""
+    return metadata.replace(_ROSBAGS_DISTRO, f"ros_distro: {ROS_DISTRO}")
+
+
+class _McapWriter(McapWriter):
+    """rosbags' MCAP storage, with the channel metadata rosbag2 (Jazzy) writes: the offered QoS profiles and the
+    type hash (``topic_type_hash``), and the distribution in the embedded metadata."""
+
+    def add_connection(self, connection: Connection, offered_qos_profiles: str) -> None:
+        """A channel whose metadata map holds ``offered_qos_profiles`` and ``topic_type_hash`` (rosbags' own
+        ``add_connection`` with the second entry)."""
+        metadata = BytesIO()
+        for key, value in (("offered_qos_profiles", offered_qos_profiles), ("topic_type_hash", connection.digest)):
+            write_string(metadata, key)
+            write_string(metadata, value)
+        self.channels.append(Channel(connection.id, connection.msgtype, connection.topic,
+                                     connection.ext.serialization_format, metadata.getvalue()))
+        self.channel_stats[connection.id] = 0
+        write_channel(self.chunk.bio, self.channels[-1], self.schemas)
+
+    def close(self, version: int, metadata: str) -> None:
+        """Close, recording the distribution."""
+        super().close(version, _as_jazzy(metadata))
+
+
+class _Sqlite3Writer(Sqlite3Writer):
+    """rosbags' sqlite3 storage, recording the distribution in its schema and metadata tables."""
+
+    def __init__(self, path: Path, compression: CompressionMode) -> None:
+        super().__init__(path, compression)
+        _ = self.cursor.execute("UPDATE schema SET ros_distro = ?", (ROS_DISTRO,))
+
+    def close(self, version: int, metadata: str) -> None:
+        """Close, recording the distribution."""
+        super().close(version, _as_jazzy(metadata))
+
+
+class JazzyWriter(Writer):
+    """rosbags' rosbag2 writer with the storage plugins above and ``ros_distro: jazzy`` in metadata.yaml."""
+
+    STORAGE_PLUGINS: ClassVar = {StoragePlugin.MCAP: _McapWriter, StoragePlugin.SQLITE3: _Sqlite3Writer}
+
+    def close(self) -> None:
+        """Close, then record the distribution in metadata.yaml as well."""
+        super().close()
+        self.metapath.write_text(_as_jazzy(self.metapath.read_text(encoding="utf-8")), encoding="utf-8")
 
 
 class BagStorage(Enum):
@@ -81,34 +136,6 @@ class BagReport:
         return self.counts.get(BAG_TOPICS[Topic.IMU], 0)
 
 
-def tf_static_payload(typestore, stream: SampleStream, frames: FrameIds, stamp_ns: int) -> bytes:
-    """``tf2_msgs/TFMessage``: base_link -> imu_link (mounting), base_link -> gnss_link (lever arm), FLU."""
-    names = typestore.types
-    transform_stamped = names["geometry_msgs/msg/TransformStamped"]
-    header = names["std_msgs/msg/Header"]
-    time = names["builtin_interfaces/msg/Time"]
-    transform = names["geometry_msgs/msg/Transform"]
-    vector = names["geometry_msgs/msg/Vector3"]
-    quaternion = names["geometry_msgs/msg/Quaternion"]
-    sec, nanosec = time_fields(stamp_ns)
-    flip = np.diag([1.0, -1.0, -1.0])  # C_FLU^FRD (its own inverse)
-    mat_vb = stream.mat_vb
-    # imu_link (FLU of b) in base_link (FLU of v): C = flip C_b^v flip
-    w, x, y, z = quat_from_dcm_array(flip @ mat_vb.T @ flip)
-    lever_v = mat_vb.T @ (stream.gnss_model.lever_arm_b_m if stream.gnss_model is not None else np.zeros(3))
-    children = [(frames.imu, np.zeros(3), (x, y, z, w))]
-    if stream.gnss_model is not None:
-        children.append((frames.gnss, frd_to_flu(lever_v), (0.0, 0.0, 0.0, 1.0)))
-    transforms = [transform_stamped(header=header(stamp=time(sec=sec, nanosec=nanosec), frame_id=frames.base),
-                                    child_frame_id=child,
-                                    transform=transform(translation=vector(x=float(t[0]), y=float(t[1]), z=float(t[2])),
-                                                        rotation=quaternion(x=float(q[0]), y=float(q[1]),
-                                                                            z=float(q[2]), w=float(q[3]))))
-                  for child, t, q in children]
-    message = names["tf2_msgs/msg/TFMessage"](transforms=transforms)
-    return typestore.serialize_cdr(message, "tf2_msgs/msg/TFMessage")
-
-
 def write_bag(stream: SampleStream, bag_dir: Path, *, storage: BagStorage = BagStorage.MCAP, start_ns: int,
               duration_s: float | None = None, stop: Callable[[], bool] | None = None,
               progress: Callable[[float], None] | None = None) -> BagReport:
@@ -120,7 +147,7 @@ def write_bag(stream: SampleStream, bag_dir: Path, *, storage: BagStorage = BagS
     if duration_s is not None:
         last_epoch = min(last_epoch, last_epoch_of(duration_s, stream.imu_rate_hz))
     report = BagReport(path=bag_dir, counts={})
-    with Writer(bag_dir, version=9, storage_plugin=STORAGE_PLUGINS[storage]) as writer:
+    with JazzyWriter(bag_dir, version=9, storage_plugin=STORAGE_PLUGINS[storage]) as writer:
         connections = {}
         for topic, name in BAG_TOPICS.items():
             if topic in (Topic.GNSS_FIX, Topic.GNSS_VELOCITY) and stream.gnss_model is None:
@@ -128,9 +155,11 @@ def write_bag(stream: SampleStream, bag_dir: Path, *, storage: BagStorage = BagS
             connections[topic] = writer.add_connection(name, BAG_TYPES[topic], typestore=typestore,
                                                        offered_qos_profiles=[offered_qos()])
             report.counts[name] = 0
-        tf = writer.add_connection(TF_STATIC_TOPIC, "tf2_msgs/msg/TFMessage", typestore=typestore,
+        tf = writer.add_connection(TF_STATIC_TOPIC, TF_MESSAGE_TYPE, typestore=typestore,
                                    offered_qos_profiles=[offered_qos(transient_local=True, depth=1)])
-        writer.write(tf, start_ns, tf_static_payload(typestore, stream, factory.frames, start_ns))
+        frames = factory.frames
+        writer.write(tf, start_ns, tf_message_payload(static_transforms(stream, base=frames.base, imu=frames.imu,
+                                                                        gnss=frames.gnss), start_ns))
         report.counts[TF_STATIC_TOPIC] = 1
         _write_epochs(stream, factory, writer, connections, report, last_epoch, stop, progress)
         if report.partial:
@@ -162,9 +191,10 @@ def _write_epochs(stream, factory, writer, connections, report, last_epoch, stop
             if row in gnss:
                 fix_payload, velocity_payload = gnss[row]
                 write(fix, stamp, fix_payload)
-                write(velocity, stamp, velocity_payload)
                 counts[BAG_TOPICS[Topic.GNSS_FIX]] += 1
-                counts[BAG_TOPICS[Topic.GNSS_VELOCITY]] += 1
+                if velocity_payload is not None:  # none without a fix, as drivers publish it
+                    write(velocity, stamp, velocity_payload)
+                    counts[BAG_TOPICS[Topic.GNSS_VELOCITY]] += 1
             if row in truths:
                 write(truth, stamp, truths[row])
                 counts[BAG_TOPICS[Topic.TRUTH]] += 1

@@ -7,6 +7,7 @@ Converting back from ENU/FLU uses the same frame functions as writing (each is i
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -107,12 +108,19 @@ def _report_data(path: Path, run: dict, start_s: float, origin: tuple[float, flo
                                         np.radians([m.longitude for m in fixes]),
                                         np.array([m.altitude for m in fixes]), origin_lat_rad=np.radians(lat0),
                                         origin_lon_rad=np.radians(lon0), origin_height_m=h0)
+        # A velocity exists only with a fix: matched to its fix by stamp, NaN where there is none.
+        if any(m.header.frame_id != "enu" for m in velocities):
+            raise ValueError("the GNSS velocity is not in the enu frame")
+        by_stamp = {_stamp(m): m for m in velocities}
+        matched = [by_stamp.get(_stamp(m)) for m in fixes]
+        nan6 = [math.nan] * 6
         data.gnss_velocity_enu = np.array([[m.twist.twist.linear.x, m.twist.twist.linear.y, m.twist.twist.linear.z]
-                                           for m in velocities])
+                                           if m is not None else nan6[:3] for m in matched])
         data.gnss_std_enu = np.sqrt(np.array([[m.position_covariance[0], m.position_covariance[4],
                                                m.position_covariance[8]] for m in fixes]))
         data.gnss_velocity_std_enu = np.sqrt(np.array([[m.twist.covariance[0], m.twist.covariance[7],
-                                                        m.twist.covariance[14]] for m in velocities]))
+                                                        m.twist.covariance[14]] if m is not None else nan6[:3]
+                                                       for m in matched]))
         data.antenna_enu = position[rows] + mat_enu_flu[rows] @ lever_flu
         data.antenna_velocity_enu = velocity_enu[rows] + np.einsum("nij,nj->ni", mat_enu_flu[rows],
                                                                    np.cross(body_rate[rows], lever_flu))

@@ -50,9 +50,16 @@ class Layout:
         self.offset += 4 + len(data)
         return self
 
-    def stamp(self) -> Layout:
-        """``builtin_interfaces/Time``: int32 sec, uint32 nanosec."""
-        return self.field("sec", "<i4").field("nanosec", "<u4")
+    def stamp(self, prefix: str = "") -> Layout:
+        """``builtin_interfaces/Time``: int32 sec, uint32 nanosec (fields ``{prefix}sec``, ``{prefix}nanosec``)."""
+        return self.field(f"{prefix}sec", "<i4").field(f"{prefix}nanosec", "<u4")
+
+    def count(self, value: int) -> Layout:
+        """A sequence's element count (uint32), constant."""
+        self._align(4)
+        self.constants.append((_HEADER_SIZE + self.offset, int(value).to_bytes(4, "little")))
+        self.offset += 4
+        return self
 
     def block(self, count: int) -> np.ndarray:
         """``count`` zeroed messages with the encapsulation header and the constant strings in place."""
@@ -74,8 +81,8 @@ def split_rows(block: np.ndarray) -> list[bytes]:
     return [data[start:start + size] for start in range(0, len(data), size)]
 
 
-def set_stamps(block: np.ndarray, stamps_ns: np.ndarray) -> None:
-    """Fill ``sec``/``nanosec`` from integer nanosecond stamps."""
+def set_stamps(block: np.ndarray, stamps_ns: np.ndarray, prefix: str = "") -> None:
+    """Fill ``{prefix}sec``/``{prefix}nanosec`` from integer nanosecond stamps."""
     seconds, nanoseconds = np.divmod(np.asarray(stamps_ns, dtype=np.int64), 1_000_000_000)
-    block["sec"] = seconds
-    block["nanosec"] = nanoseconds
+    block[f"{prefix}sec"] = seconds
+    block[f"{prefix}nanosec"] = nanoseconds

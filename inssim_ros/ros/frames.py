@@ -37,6 +37,16 @@ def ned_variances_to_enu(variances_ned: np.ndarray) -> np.ndarray:
     return np.stack([v[..., 1], v[..., 0], v[..., 2]], axis=-1)
 
 
+def frd_rotation_to_flu(mat_frd: np.ndarray) -> np.ndarray:
+    """A rotation between two FRD frames as the rotation between their FLU frames: ``C_FLU^FRD C C_FRD^FLU``."""
+    return _MAT_FLU_FRD @ np.asarray(mat_frd, dtype=np.float64) @ _MAT_FLU_FRD
+
+
+def frd_covariance_to_flu(covariance_frd: np.ndarray) -> np.ndarray:
+    """Body covariances ``(..., 3, 3)``: ``C_FLU^FRD P C_FRD^FLU`` (the y and z rows and columns change sign)."""
+    return _MAT_FLU_FRD @ np.asarray(covariance_frd, dtype=np.float64) @ _MAT_FLU_FRD
+
+
 def quat_mul_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Hamilton product of ``[w, x, y, z]`` quaternions, row by row (broadcasting)."""
     aw, ax, ay, az = np.moveaxis(np.asarray(a), -1, 0)

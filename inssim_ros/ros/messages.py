@@ -11,8 +11,10 @@ GNSS epochs, then the truth Odometry on truth epochs), each with its topic key a
   (``orientation_covariance[0] = -1``) unless published, then the true attitude of the IMU frame.
 - ``NavSatFix`` (frame ``gnss_link``): degrees, ellipsoidal height, ENU diagonal covariance
   ``COVARIANCE_TYPE_DIAGONAL_KNOWN``; during an outage status ``NO_FIX``, NaN values, covariance unknown.
-- GNSS velocity, ``TwistWithCovarianceStamped`` (frame ``gnss_link``, ENU components); angular part not
-  measured (variance 1e6 on its diagonal).
+- GNSS velocity, ``TwistWithCovarianceStamped``, only with a fix (drivers publish none in an outage), by
+  :class:`VelocityFrame`: ``enu``, the antenna velocity's ENU components in a world-fixed frame (``enu``) so that a
+  filter such as robot_localization does not rotate it, or ``body``, the same velocity in ``base_link`` (FLU) with
+  its covariance rotated there; angular part not measured (variance 1e6 on its diagonal).
 - ``Odometry``: pose of the IMU point in ``map`` (ENU tangent plane at the initial position, exact through
   ECEF) with the vehicle attitude, twist in ``base_link`` (FLU), covariance zero (truth).
 """
@@ -34,7 +36,15 @@ from inssim_ros.core.earth import geodetic_to_enu, rotation_rates_n_array
 from inssim_ros.core.gnss import FixStatus
 from inssim_ros.core.sensors import SampleChunk, SampleStream
 from inssim_ros.ros.cdr import ENCAPSULATION_LE, Layout, set_stamps, split_rows
-from inssim_ros.ros.frames import frd_to_flu, ned_to_enu, ned_variances_to_enu, quat_mul_rows, quat_nb_to_ros
+from inssim_ros.ros.frames import (
+    frd_covariance_to_flu,
+    frd_to_flu,
+    ned_to_enu,
+    ned_variances_to_enu,
+    quat_mul_rows,
+    quat_nb_to_ros,
+)
+from inssim_ros.ros.transforms import pose_tf_payloads
 
 NANOSECONDS = 1_000_000_000
 _NO_ORIENTATION = [0.0, 0.0, 0.0, 1.0]
@@ -48,10 +58,18 @@ class Topic(Enum):
     GNSS_FIX = "gnss_fix"
     GNSS_VELOCITY = "gnss_velocity"
     TRUTH = "truth"
+    TF = "tf"  # the truth's map -> base_link on /tf (tf2_msgs/TFMessage), when asked for
 
 
 MESSAGE_TYPES = {Topic.IMU: Imu, Topic.GNSS_FIX: NavSatFix, Topic.GNSS_VELOCITY: TwistWithCovarianceStamped,
                  Topic.TRUTH: Odometry}
+
+
+class VelocityFrame(Enum):
+    """The frame the GNSS velocity is given in."""
+
+    ENU = "enu"  # world-fixed ENU axes at the antenna (frame id FrameIds.enu)
+    BODY = "body"  # the vehicle's axes, FLU (frame id FrameIds.base)
 
 
 @dataclass(frozen=True)
@@ -62,6 +80,11 @@ class FrameIds:
     gnss: str = "gnss_link"
     map: str = "map"
     base: str = "base_link"
+    enu: str = "enu"
+
+    def velocity(self, convention: VelocityFrame) -> str:
+        """The frame id of the GNSS velocity in ``convention``."""
+        return {VelocityFrame.ENU: self.enu, VelocityFrame.BODY: self.base}[convention]
 
 
 class StampGrid:
@@ -98,8 +121,9 @@ class ChunkPayloads:
     epochs: list[int]
     stamps_ns: list[int]
     imu: list[bytes]
-    gnss: dict[int, tuple[bytes, bytes]]
+    gnss: dict[int, tuple[bytes, bytes | None]]  # (fix, velocity; None without a fix)
     truth: dict[int, bytes]
+    tf: dict[int, bytes]
 
 
 def truth_step(imu_rate_hz: float, truth_rate_hz: float) -> int:
@@ -127,22 +151,30 @@ class MessageFactory:
         Fill the Imu orientation with the true attitude.
     frames : FrameIds
         Frame ids.
+    velocity_frame : VelocityFrame
+        The GNSS velocity's frame convention.
+    tf_rate_hz : float, optional
+        Rate of the truth's ``map -> base_link`` transform (:data:`Topic.TF`); must divide the IMU rate (0: the
+        IMU rate); None: no transform.
     """
 
     def __init__(self, stream: SampleStream, *, start_ns: int, truth_rate_hz: float = 0.0,
-                 publish_orientation: bool = False, frames: FrameIds | None = None) -> None:
+                 publish_orientation: bool = False, frames: FrameIds | None = None,
+                 velocity_frame: VelocityFrame = VelocityFrame.ENU, tf_rate_hz: float | None = None) -> None:
         self.stream = stream
         self.frames = frames or FrameIds()
         self.publish_orientation = publish_orientation
+        self.velocity_frame = velocity_frame
         rate = stream.imu_rate_hz
         self.dt = 1.0 / rate
         self.grid = StampGrid(start_ns, rate)
         self.truth_step = truth_step(rate, truth_rate_hz)
+        self.tf_step = None if tf_rate_hz is None else truth_step(rate, tf_rate_hz)
         errors = stream.imu_errors
         self._gyro_covariance = _diagonal(errors.gyro.white_noise_density**2 / self.dt)
         self._accel_covariance = _diagonal(errors.accel.white_noise_density**2 / self.dt)
         self._orientation_covariance = np.zeros(9) if publish_orientation else np.array([-1.0] + [0.0] * 8)
-        self._layouts = message_layouts(self.frames)
+        self._layouts = message_layouts(self.frames, velocity_frame)
         self._quat_bv = quat_from_dcm_array(stream.mat_vb.T)  # q_b^v
         initial = stream.truth.initial
         self._origin = (initial.lat_rad, initial.lon_rad, initial.height_m)
@@ -157,7 +189,7 @@ class MessageFactory:
         epochs = chunk.truth.epoch
         stamps = self.grid.stamps(epochs)
         first = int(epochs[0])
-        gnss: dict[int, tuple[bytes, bytes]] = {}
+        gnss: dict[int, tuple[bytes, bytes | None]] = {}
         if chunk.gnss is not None and len(chunk.gnss):
             rows = chunk.gnss.epoch - first
             fixes, velocities = self._gnss_payloads(chunk, stamps[rows])
@@ -165,8 +197,14 @@ class MessageFactory:
         truth_rows = np.flatnonzero(epochs % self.truth_step == 0)
         truth = dict(zip(truth_rows.tolist(), self._odometry_payloads(chunk, truth_rows, stamps[truth_rows]),
                          strict=True))
+        tf: dict[int, bytes] = {}
+        if self.tf_step is not None:
+            tf_rows = np.flatnonzero(epochs % self.tf_step == 0)
+            position, orientation = self._truth_pose(chunk, tf_rows)
+            tf = dict(zip(tf_rows.tolist(), pose_tf_payloads(self.frames.map, self.frames.base, stamps[tf_rows],
+                                                             position, orientation), strict=True))
         return ChunkPayloads(epochs=epochs.tolist(), stamps_ns=stamps.tolist(), imu=self._imu_payloads(chunk, stamps),
-                             gnss=gnss, truth=truth)
+                             gnss=gnss, truth=truth, tf=tf)
 
     def epochs(self, chunk: SampleChunk) -> Iterator[EpochMessages]:
         """The serialized messages of every epoch of ``chunk``, in publishing order."""
@@ -175,9 +213,13 @@ class MessageFactory:
             messages = [(Topic.IMU, block.imu[row])]
             if row in block.gnss:
                 fix, velocity = block.gnss[row]
-                messages.extend(((Topic.GNSS_FIX, fix), (Topic.GNSS_VELOCITY, velocity)))
+                messages.append((Topic.GNSS_FIX, fix))
+                if velocity is not None:
+                    messages.append((Topic.GNSS_VELOCITY, velocity))
             if row in block.truth:
                 messages.append((Topic.TRUTH, block.truth[row]))
+            if row in block.tf:
+                messages.append((Topic.TF, block.tf[row]))
             yield EpochMessages(epoch, stamp_ns, tuple(messages))
 
     def _imu_payloads(self, chunk: SampleChunk, stamps: np.ndarray) -> list[bytes]:
@@ -209,20 +251,33 @@ class MessageFactory:
                                                    NavSatFix.COVARIANCE_TYPE_UNKNOWN)
         velocity = self._layouts[Topic.GNSS_VELOCITY].block(count)
         set_stamps(velocity, stamps)
-        velocity["twist"][:, :3] = ned_to_enu(gnss.velocity_n)
-        velocity["covariance"] = self._velocity_covariance
-        return split_rows(fix), split_rows(velocity)
+        if self.velocity_frame is VelocityFrame.ENU:
+            velocity["twist"][:, :3] = ned_to_enu(gnss.velocity_n)
+            velocity["covariance"] = self._velocity_covariance
+        else:
+            velocity["twist"][:, :3] = frd_to_flu(gnss.velocity_v)
+            covariance = np.tile(self._velocity_covariance.reshape(6, 6), (count, 1, 1))
+            covariance[:, :3, :3] = frd_covariance_to_flu(gnss.velocity_covariance_v)
+            velocity["covariance"] = covariance.reshape(count, 36)
+        velocities = [payload if ok else None for payload, ok in zip(split_rows(velocity), known, strict=True)]
+        return split_rows(fix), velocities
+
+    def _truth_pose(self, chunk: SampleChunk, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The truth's position in map (ENU at the start, exact through ECEF) and orientation (ROS order)."""
+        nav = chunk.truth.nav
+        position = geodetic_to_enu(nav.lat_rad[rows], nav.lon_rad[rows], nav.height_m[rows],
+                                   origin_lat_rad=self._origin[0], origin_lon_rad=self._origin[1],
+                                   origin_height_m=self._origin[2])
+        return position, quat_nb_to_ros(nav.quat_nb[rows])
 
     def _odometry_payloads(self, chunk: SampleChunk, rows: np.ndarray, stamps: np.ndarray) -> list[bytes]:
         truth = chunk.truth
         nav = truth.nav
-        lat, lon, height = nav.lat_rad[rows], nav.lon_rad[rows], nav.height_m[rows]
+        lat, height = nav.lat_rad[rows], nav.height_m[rows]
         block = self._layouts[Topic.TRUTH].block(rows.shape[0])
         set_stamps(block, stamps)
-        block["pose"][:, :3] = geodetic_to_enu(lat, lon, height, origin_lat_rad=self._origin[0],
-                                               origin_lon_rad=self._origin[1], origin_height_m=self._origin[2])
+        block["pose"][:, :3], block["pose"][:, 3:] = self._truth_pose(chunk, rows)
         quat = nav.quat_nb[rows]
-        block["pose"][:, 3:] = quat_nb_to_ros(quat)
         mat_nv = dcm_from_quat_array(quat)
         velocity_n = nav.velocity_n[rows]
         block["twist"][:, :3] = frd_to_flu(np.einsum("nji,nj->ni", mat_nv, velocity_n))
@@ -233,7 +288,7 @@ class MessageFactory:
         return split_rows(block)
 
 
-def message_layouts(frames: FrameIds) -> dict[Topic, Layout]:
+def message_layouts(frames: FrameIds, velocity_frame: VelocityFrame = VelocityFrame.ENU) -> dict[Topic, Layout]:
     """The CDR layout of each data message with these frame ids (field order of the .msg definitions)."""
     def header(frame_id: str) -> Layout:
         return Layout().stamp().string(frame_id)
@@ -244,7 +299,8 @@ def message_layouts(frames: FrameIds) -> dict[Topic, Layout]:
         .field("linear_acceleration", "<f8", 3).field("linear_acceleration_covariance", "<f8", 9),
         Topic.GNSS_FIX: header(frames.gnss).field("status", "<i1").field("service", "<u2")
         .field("position", "<f8", 3).field("position_covariance", "<f8", 9).field("position_covariance_type", "<u1"),
-        Topic.GNSS_VELOCITY: header(frames.gnss).field("twist", "<f8", 6).field("covariance", "<f8", 36),
+        Topic.GNSS_VELOCITY: header(frames.velocity(velocity_frame)).field("twist", "<f8", 6)
+        .field("covariance", "<f8", 36),
         Topic.TRUTH: header(frames.map).string(frames.base).field("pose", "<f8", 7).field("pose_covariance", "<f8", 36)
         .field("twist", "<f8", 6).field("twist_covariance", "<f8", 36),
     }

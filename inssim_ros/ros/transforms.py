@@ -1,0 +1,74 @@
+"""The transforms the node and the bag give tf2 (REP-105 frames, FLU), serialized as ``tf2_msgs/TFMessage``.
+
+- static (``/tf_static``, transient local): ``base_link -> imu_link``, the IMU mounting (``C_b^v`` turned into
+  FLU), and ``base_link -> gnss_link``, the lever arm ``C_b^v l^b`` in FLU;
+- dynamic (``/tf``, with ``publish_tf``): ``map -> base_link``, the truth's pose (the odometry's pose).
+
+TFMessage is a sequence of ``geometry_msgs/TransformStamped``; the payloads are laid out with
+:class:`~inssim_ros.ros.cdr.Layout` like every other message (the tests compare them with rclpy's and rosbags'
+serializations).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from inssim_ros.core.attitude import quat_from_dcm_array
+from inssim_ros.core.sensors import SampleStream
+from inssim_ros.ros.cdr import Layout, set_stamps, split_rows
+from inssim_ros.ros.frames import frd_rotation_to_flu, frd_to_flu
+
+TF_TOPIC = "/tf"
+TF_STATIC_TOPIC = "/tf_static"
+TF_MESSAGE_TYPE = "tf2_msgs/msg/TFMessage"
+
+
+@dataclass(frozen=True)
+class Transform:
+    """``child`` in ``parent``: translation (m) and rotation ``[x, y, z, w]`` (ROS order)."""
+
+    parent: str
+    child: str
+    translation: tuple[float, float, float]
+    rotation_xyzw: tuple[float, float, float, float]
+
+
+def static_transforms(stream: SampleStream, *, base: str, imu: str, gnss: str) -> list[Transform]:
+    """``base -> imu`` (the mounting) and, with a receiver, ``base -> gnss`` (the lever arm)."""
+    mat_vb = stream.mat_vb  # C_v^b
+    w, x, y, z = (float(v) for v in quat_from_dcm_array(frd_rotation_to_flu(mat_vb.T)))  # imu_link in base_link
+    out = [Transform(base, imu, (0.0, 0.0, 0.0), (x, y, z, w))]
+    if stream.gnss_model is not None:
+        lever_flu = frd_to_flu(mat_vb.T @ stream.gnss_model.lever_arm_b_m)  # l^v = C_b^v l^b
+        out.append(Transform(base, gnss, tuple(float(v) for v in lever_flu), (0.0, 0.0, 0.0, 1.0)))
+    return out
+
+
+def _layout(pairs: list[tuple[str, str]]) -> Layout:
+    layout = Layout().count(len(pairs))
+    for index, (parent, child) in enumerate(pairs):
+        layout.stamp(f"t{index}_").string(parent).string(child)
+        layout.field(f"t{index}_translation", "<f8", 3).field(f"t{index}_rotation", "<f8", 4)
+    return layout
+
+
+def tf_message_payload(transforms: list[Transform], stamp_ns: int) -> bytes:
+    """One TFMessage holding ``transforms``, all stamped ``stamp_ns``."""
+    block = _layout([(t.parent, t.child) for t in transforms]).block(1)
+    for index, transform in enumerate(transforms):
+        set_stamps(block, np.array([stamp_ns]), prefix=f"t{index}_")
+        block[f"t{index}_translation"] = transform.translation
+        block[f"t{index}_rotation"] = transform.rotation_xyzw
+    return split_rows(block)[0]
+
+
+def pose_tf_payloads(parent: str, child: str, stamps_ns: np.ndarray, position: np.ndarray,
+                     quat_xyzw: np.ndarray) -> list[bytes]:
+    """TFMessages of one transform each, ``child`` in ``parent`` at each stamp (``(n, 3)``, ``(n, 4)`` ROS order)."""
+    block = _layout([(parent, child)]).block(len(stamps_ns))
+    set_stamps(block, stamps_ns, prefix="t0_")
+    block["t0_translation"] = position
+    block["t0_rotation"] = quat_xyzw
+    return split_rows(block)
