@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+import gc
 import itertools
 import os
 import time
@@ -11,14 +13,29 @@ from geometry_msgs.msg import TwistWithCovarianceStamped
 from nav_msgs.msg import Odometry
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, NavSatFix
+from std_msgs.msg import Header
 
 _DOMAINS = itertools.count((os.getpid() * 7) % 60)
 TOPICS = {"imu": ("/imu/data_raw", Imu), "fix": ("/gnss/fix", NavSatFix),
           "vel": ("/gnss/vel", TwistWithCovarianceStamped), "truth": ("/ground_truth/odom", Odometry)}
+
+
+@contextlib.contextmanager
+def _collector_paused():
+    """The cyclic garbage collector off (and what exists frozen) for the duration."""
+    was_enabled = gc.isenabled()
+    gc.freeze()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was_enabled:
+            gc.enable()
 
 
 def ros_environment() -> dict[str, str]:
@@ -34,21 +51,31 @@ def stamp_ns(msg) -> int:
 
 
 class Collector:
-    """A node in its own context on the given domain, subscribed (reliable, deep) to the simulator's topics;
-    ``received[name]`` lists ``(receive_time_ns, message)`` (``raw``: the serialized bytes, not deserialized)."""
+    """A node in its own context on the given domain, subscribed (reliable) to the simulator's topics;
+    ``received[name]`` lists ``(receive_time_ns, message)`` (``raw``: the serialized bytes, not deserialized).
+
+    ``depth``: the subscriptions' queue depth (deep by default: nothing can be overwritten). ``events``: rclpy's
+    EventsExecutor (a C++ event loop, several times faster than the SingleThreadedExecutor). ``progress_topic``:
+    after every ``progress_every``-th IMU message taken, publish its header there (what a filter does to let the
+    simulator follow it: ``pace_topic``)."""
 
     def __init__(self, env: dict[str, str], *, topics: dict | None = None, clock: bool = False,
-                 use_sim_time: bool = False, raw: bool = False) -> None:
+                 use_sim_time: bool = False, raw: bool = False, depth: int = 100_000, events: bool = False,
+                 progress_topic: str | None = None, progress_every: int = 5) -> None:
         os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = env["ROS_AUTOMATIC_DISCOVERY_RANGE"]
         self.context = Context()
         rclpy.init(context=self.context, domain_id=int(env["ROS_DOMAIN_ID"]))
         self.node = Node("collector", context=self.context,
                          parameter_overrides=[rclpy.parameter.Parameter("use_sim_time", value=use_sim_time)])
-        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor = (EventsExecutor(context=self.context) if events
+                         else SingleThreadedExecutor(context=self.context))
         self.executor.add_node(self.node)
-        qos = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=100_000, reliability=QoSReliabilityPolicy.RELIABLE)
+        qos = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=depth, reliability=QoSReliabilityPolicy.RELIABLE)
         self.received: dict[str, list] = {}
         self.sim_times: list[int] = []
+        self.raw = raw
+        self.progress = None if progress_topic is None else self.node.create_publisher(Header, progress_topic, qos)
+        self.progress_every = progress_every
         for name, (topic, kind) in (topics or TOPICS).items():
             self.received[name] = []
             self.node.create_subscription(kind, topic, self._keeper(name), qos, raw=raw)
@@ -61,23 +88,32 @@ class Collector:
             self.received[name].append((time.time_ns(), msg))
             if name == "imu":
                 self.sim_times.append(self.node.get_clock().now().nanoseconds)
+                if self.progress is not None and len(self.received["imu"]) % self.progress_every == 0:
+                    stamp = stamp_ns(msg)
+                    header = Header()
+                    header.stamp.sec, header.stamp.nanosec = divmod(stamp, 1_000_000_000)
+                    self.progress.publish(header)
         return keep
 
     def spin_until(self, done, timeout_s: float) -> None:
-        """Spin until ``done()`` or the timeout."""
+        """Spin until ``done()`` or the timeout (without the cyclic garbage collector: a full collection over the
+        messages kept pauses a keep-last subscriber long enough to overrun its queue, which is the subscriber's
+        failing, not the publisher's)."""
         deadline = time.monotonic() + timeout_s
-        while not done() and time.monotonic() < deadline:
-            self.executor.spin_once(timeout_sec=0.02)
+        with _collector_paused():
+            while not done() and time.monotonic() < deadline:
+                self.executor.spin_once(timeout_sec=0.02)
 
     def drain(self, quiet_s: float = 0.5) -> None:
         """Spin until nothing has arrived for ``quiet_s``."""
         last = sum(map(len, self.received.values()))
         quiet_since = time.monotonic()
-        while time.monotonic() - quiet_since < quiet_s:
-            self.executor.spin_once(timeout_sec=0.02)
-            count = sum(map(len, self.received.values()))
-            if count != last:
-                last, quiet_since = count, time.monotonic()
+        with _collector_paused():
+            while time.monotonic() - quiet_since < quiet_s:
+                self.executor.spin_once(timeout_sec=0.02)
+                count = sum(map(len, self.received.values()))
+                if count != last:
+                    last, quiet_since = count, time.monotonic()
 
     def close(self) -> None:
         """Destroy the node and shut the context down."""

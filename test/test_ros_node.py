@@ -96,21 +96,25 @@ def test_every_imu_sample_arrives_once_in_order_on_the_exact_grid(fast_run):
 
 def test_gnss_messages_equal_gnss_csv_in_enu(fast_run):
     """20 fixes at 5 Hz (3 in the outage [1.0, 1.5) s: NO_FIX, NaN, covariance unknown); latitude, longitude,
-    height and the ENU velocity equal gnss.csv to 1e-12; covariance diagonal known, ENU order, from the grade."""
+    height and the ENU velocity equal gnss.csv to 1e-12; covariance diagonal known, ENU order, from the grade.
+    A velocity only with a fix (17 of them, as drivers publish it), never NaN, in the world-fixed frame "enu"."""
     collector, export = fast_run
     fixes = [msg for _, msg in collector.received["fix"]]
-    velocities = [msg for _, msg in collector.received["vel"]]
+    velocities = {stamp_ns(msg): msg for _, msg in collector.received["vel"]}
     expected = read_csv(export / "gnss.csv")
-    assert len(fixes) == len(velocities) == len(expected) == 20
+    assert len(fixes) == len(expected) == 20 and len(velocities) == len(collector.received["vel"]) == 17
     assert [stamp_ns(m) for m in fixes] == [START_NS + round(t * 1e9) for t in expected[:, 0]]
-    for fix, velocity, row in zip(fixes, velocities, expected, strict=True):
+    for fix, row in zip(fixes, expected, strict=True):
         if row[13] == -1:
             assert fix.status.status == -1 and math.isnan(fix.latitude)
             assert fix.position_covariance_type == fix.COVARIANCE_TYPE_UNKNOWN
+            assert stamp_ns(fix) not in velocities
             continue
         assert fix.status.status == 1 and fix.position_covariance_type == fix.COVARIANCE_TYPE_DIAGONAL_KNOWN
         assert (fix.latitude, fix.longitude, fix.altitude) == pytest.approx(tuple(row[1:4]), rel=1e-12)
+        velocity = velocities[stamp_ns(fix)]
         v = velocity.twist.twist.linear
+        assert velocity.header.frame_id == "enu" and not np.any(np.isnan(velocity.twist.covariance))
         assert (v.x, v.y, v.z) == pytest.approx((row[5], row[4], -row[6]), rel=1e-12, abs=1e-12)
         assert list(fix.position_covariance[::4]) == pytest.approx([row[8] ** 2, row[7] ** 2, row[9] ** 2])
     assert sum(row[13] == -1 for row in expected) == 3  # 1.0, 1.2, 1.4 s

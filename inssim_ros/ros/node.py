@@ -12,19 +12,20 @@ executor thread serves the node's parameters and services. At the end: a summary
 
 from __future__ import annotations
 
-import math
+import gc
+import importlib
 import sys
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import rclpy
 import rclpy.utilities
+from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
-from rclpy.duration import Duration
 from rclpy.exceptions import (
     InvalidParameterTypeException,
     InvalidParameterValueException,
@@ -39,31 +40,41 @@ from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 
 from inssim_ros.core.fields import read_yaml_file
-from inssim_ros.core.gnss import GnssTimingError
+from inssim_ros.core.gnss import GnssTimingError, epoch_timing
 from inssim_ros.core.prefetch import prefetch
 from inssim_ros.core.scenario import ScenarioError, load_scenario
 from inssim_ros.core.sensors import SampleStream
 from inssim_ros.paths import default_scenario
 from inssim_ros.process import ExitStatus, received_signal, signal_name, signal_status, working
+from inssim_ros.ros.diagnostics import DIAGNOSTICS_TOPIC, Health, diagnostic_array
 from inssim_ros.ros.messages import (
     MESSAGE_TYPES,
     EpochMessages,
     FrameIds,
     MessageFactory,
     Topic,
+    VelocityFrame,
     clock_payload,
     truth_step,
 )
+from inssim_ros.ros.pacing import (
+    AcknowledgedPacer,
+    PaceMode,
+    ProgressPacer,
+    RealTimePacer,
+    WindowPlan,
+    header_stamp_ns,
+    pace_mode,
+    plan_windows,
+)
+from inssim_ros.ros.transforms import TF_STATIC_TOPIC, TF_TOPIC, static_transforms, tf_message_payload
 
 NODE_NAME = "inssim_node"
 LIVE_CHUNK_SIZE = 256  # epochs per computed chunk: small, so the first sample goes out quickly
-ACK_EVERY_EPOCHS = 50  # realtime_factor 0: wait for the subscribers' acknowledgements this often
-ACK_TIMEOUT_S = 10.0
-LAG_REPORT_S = 0.05  # say so when a publish is this late ...
-LAG_REPORT_PERIOD_S = 1.0  # ... at most once a second
 SUBSCRIBER_SETTLE_S = 0.5  # after the IMU topic has its subscribers, let the other topics' match too
 SUBSCRIBER_SETTLE_MAX_S = 3.0
-GIL_SWITCH_INTERVAL_S = 0.0005  # so the publishing thread gets the interpreter within 0.5 ms of waking
+DIAGNOSTICS_PERIOD_S = 1.0
+GIL_SWITCH_INTERVAL_S = 0.0001  # so the publishing thread gets the interpreter within 0.1 ms of waking
 # The first stdout line starts with "inssim_node: publishing", once the kernels are loaded (the Python API and the
 # tests wait for it); before it a signal ends the process at once, after it the node stops cleanly.
 READY_LINE = "publishing"
@@ -105,26 +116,41 @@ PARAMETERS: dict[str, ParameterSpec] = {
     "publish_orientation": ParameterSpec(False, "fill the Imu orientation with the true attitude (topic imu/data)"),
     "wait_for_subscribers": ParameterSpec(0, "start once this many subscriptions exist on the IMU topic", (0, 1000)),
     "loop": ParameterSpec(False, "start the scenario again at its end (stamps keep increasing)"),
-    "qos_depth": ParameterSpec(100, "publisher history depth (reliable, keep last)", (1, 100000)),
+    "qos_depth": ParameterSpec(100, "publisher history depth (reliable, keep last; realtime_factor 0 sets its own)",
+                               (1, 100000)),
+    "ack_window": ParameterSpec(5, "realtime_factor 0: epochs published between waits for the subscribers' "
+                                "acknowledgements (or ahead of pace_topic); at most half the subscribers' queue depth "
+                                "(ROS's default: 10)", (1, 10000)),
+    "pace_topic": ParameterSpec("", "realtime_factor 0: follow the consumer's progress, the header stamps it "
+                                "publishes on this topic (any stamped message), instead of acknowledgements"),
     "imu_topic": ParameterSpec("", "IMU topic (empty: imu/data_raw, or imu/data with orientation)"),
     "gnss_fix_topic": ParameterSpec(DEFAULT_TOPICS[Topic.GNSS_FIX], "NavSatFix topic"),
-    "gnss_velocity_topic": ParameterSpec(DEFAULT_TOPICS[Topic.GNSS_VELOCITY], "GNSS velocity topic (ENU twist)"),
+    "gnss_velocity_topic": ParameterSpec(DEFAULT_TOPICS[Topic.GNSS_VELOCITY], "GNSS velocity topic (only with a fix)"),
+    "gnss_velocity_frame": ParameterSpec(VelocityFrame.ENU.value, "GNSS velocity frame: enu (ENU components, frame "
+                                         "id enu_frame) or body (the antenna velocity in base_frame, FLU)"),
     "truth_topic": ParameterSpec(DEFAULT_TOPICS[Topic.TRUTH], "ground-truth Odometry topic"),
+    "publish_tf": ParameterSpec(False, "publish the truth's map -> base_link on /tf (base_link -> imu_link, gnss_link "
+                                "are always on /tf_static)"),
+    "tf_rate_hz": ParameterSpec(0.0, "rate of /tf, dividing the IMU rate (0: the truth rate)", (0.0, 10000.0)),
     "imu_frame": ParameterSpec("imu_link", "frame id of the Imu messages"),
     "gnss_frame": ParameterSpec("gnss_link", "frame id of the GNSS messages"),
     "map_frame": ParameterSpec("map", "frame id of the truth pose"),
     "base_frame": ParameterSpec("base_link", "child frame id of the truth (the vehicle)"),
+    "enu_frame": ParameterSpec("enu", "frame id of the ENU GNSS velocity (world-fixed axes, not rotated by filters)"),
 }
 _TYPE_NAMES = {bool: "true or false", int: "an integer", float: "a double (with a decimal point)", str: "a string"}
 BUILT_IN_PARAMETERS = ("use_sim_time", "start_type_description_service")
 QOS_OVERRIDE_PREFIX = "qos_overrides."
-FRAME_PARAMETERS = ("imu_frame", "gnss_frame", "map_frame", "base_frame")
+FRAME_PARAMETERS = ("imu_frame", "gnss_frame", "map_frame", "base_frame", "enu_frame")
+# Progress messages that are themselves a stamp (serialized, they begin with a builtin_interfaces/Time).
+STAMP_TYPES = ("std_msgs/msg/Header", "builtin_interfaces/msg/Time", "rosgraph_msgs/msg/Clock")
 PARAMETERS_KEY = "ros__parameters"
 
 
-def _data_qos(depth: int) -> QoSProfile:
-    """Reliable, keep last ``depth``, volatile: the data topics' offered QoS (overridable per topic)."""
-    return QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=depth, reliability=QoSReliabilityPolicy.RELIABLE,
+def _data_qos(depth: int, *, keep_all: bool = False) -> QoSProfile:
+    """Reliable, keep last ``depth`` (or keep all), volatile: the data topics' offered QoS (overridable per topic)."""
+    history = QoSHistoryPolicy.KEEP_ALL if keep_all else QoSHistoryPolicy.KEEP_LAST
+    return QoSProfile(history=history, depth=depth, reliability=QoSReliabilityPolicy.RELIABLE,
                       durability=QoSDurabilityPolicy.VOLATILE)
 
 
@@ -180,10 +206,11 @@ class SimulatorNode(Node):
     :class:`ConfigurationError`. Call :meth:`start` to begin publishing; :attr:`finished` is set at the end.
     """
 
-    def __init__(self, *, node_name: str = NODE_NAME, parameter_overrides: list | None = None, **kwargs) -> None:
+    def __init__(self, *, node_name: str = NODE_NAME, parameter_overrides: list | None = None,
+                 shared_parameters: Mapping[str, str] | None = None, **kwargs) -> None:
         super().__init__(node_name, parameter_overrides=parameter_overrides, **kwargs)
         values = self._declare_all()
-        self._check_unknown_overrides()
+        self._check_unknown_overrides(shared_parameters or {})
         self.realtime_factor = float(values["realtime_factor"])
         self.publish_clock = bool(values["publish_clock"])
         self.loop = bool(values["loop"])
@@ -192,6 +219,11 @@ class SimulatorNode(Node):
         scenario_path = Path(values["scenario"]) if values["scenario"] else default_scenario()
         for name in FRAME_PARAMETERS:
             _check_frame_id(name, values[name])
+        conventions = {f.value: f for f in VelocityFrame}
+        if values["gnss_velocity_frame"] not in conventions:
+            raise ConfigurationError(f"parameter gnss_velocity_frame: {values['gnss_velocity_frame']!r} is not one of "
+                                     f"{', '.join(conventions)}", parameter="gnss_velocity_frame")
+        self.velocity_frame = conventions[values["gnss_velocity_frame"]]
         try:
             scenario = load_scenario(scenario_path)
         except ScenarioError as exc:
@@ -206,14 +238,28 @@ class SimulatorNode(Node):
         self.topic_names = {Topic.IMU: imu_topic, **{t: values[TOPIC_PARAMETERS[t]] for t in DEFAULT_TOPICS}}
         if scenario.gnss is None:
             del self.topic_names[Topic.GNSS_FIX], self.topic_names[Topic.GNSS_VELOCITY]
-        depth = int(values["qos_depth"])
+        self.pace_topic = str(values["pace_topic"])
+        truth_rate = float(values["truth_rate_hz"])
+        self.tf_rate_hz = (float(values["tf_rate_hz"]) or truth_rate) if values["publish_tf"] else None
+        if self.tf_rate_hz is not None:
+            try:
+                truth_step(scenario.imu_rate_hz, self.tf_rate_hz)
+            except ValueError as exc:
+                raise ConfigurationError(f"parameter tf_rate_hz: {exc} ({scenario_path})", parameter="tf_rate_hz") \
+                    from None
+            self.topic_names[Topic.TF] = TF_TOPIC
+        self.window_plan = _window_plan(scenario, int(values["ack_window"]), truth_rate, self.tf_rate_hz)
+        mode = pace_mode(self.realtime_factor, self.pace_topic)
+        acknowledged, progress = mode is PaceMode.ACKNOWLEDGED, mode is PaceMode.CONSUMER_PROGRESS
         overriding = QoSOverridingOptions.with_default_policies()
         # A profile per publisher: rclpy applies qos_overrides.* to the profile object it is given, in place.
         self.publishers_by_topic = {}
+        message_types = {**MESSAGE_TYPES, Topic.TF: _tf_message_type()}
         for topic, name in self.topic_names.items():
+            depth = self.window_plan.depths[topic] if acknowledged else int(values["qos_depth"])
             try:
                 self.publishers_by_topic[topic] = self.create_publisher(
-                    MESSAGE_TYPES[topic], name, _data_qos(depth), qos_overriding_options=overriding)
+                    message_types[topic], name, _data_qos(depth, keep_all=progress), qos_overriding_options=overriding)
             except NameValidationException as exc:
                 parameter = "imu_topic" if topic is Topic.IMU else TOPIC_PARAMETERS[topic]
                 raise ConfigurationError(f"parameter {parameter}: {name!r} is not a valid ROS topic name "
@@ -226,15 +272,30 @@ class SimulatorNode(Node):
             raise ConfigurationError(f"{scenario_path}: {exc.field}: {exc}", parameter="scenario") from None
         except ValueError as exc:
             raise ConfigurationError(f"{scenario_path}: {exc}", parameter="scenario") from None
-        self._factory_args = {"truth_rate_hz": float(values["truth_rate_hz"]),
+        self._factory_args = {"truth_rate_hz": float(values["truth_rate_hz"]), "tf_rate_hz": self.tf_rate_hz,
                               "publish_orientation": bool(values["publish_orientation"]),
                               "frames": FrameIds(imu=values["imu_frame"], gnss=values["gnss_frame"],
-                                                 map=values["map_frame"], base=values["base_frame"])}
+                                                 map=values["map_frame"], base=values["base_frame"],
+                                                 enu=values["enu_frame"]),
+                              "velocity_frame": self.velocity_frame}
         self.clock_publisher = self.create_publisher(Clock, "/clock", 10) if self.publish_clock else None
+        # tf2's static broadcaster QoS: reliable, transient local, keep last 1 (late listeners get it).
+        self.tf_static_publisher = self.create_publisher(
+            message_types[Topic.TF], TF_STATIC_TOPIC,
+            QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=1, reliability=QoSReliabilityPolicy.RELIABLE,
+                       durability=QoSDurabilityPolicy.TRANSIENT_LOCAL))
+        self._progress_pacer = ProgressPacer(lead_ns=round(self.window_plan.window * 1e9 / scenario.imu_rate_hz),
+                                             publishers=self.publishers_by_topic, warn=self.get_logger().warning)
+        self._progress_subscription = None
         self.finished = threading.Event()
         self.ready = threading.Event()  # the kernels are loaded: from here a stop is clean at any moment
         self._stop = threading.Event()
         self.stats = PublishStats(counts={topic: 0 for topic in self.topic_names}, lateness=LatenessHistogram())
+        self.health = Health(pacing=self._pacing_description().strip(" ()") or "real time",
+                             gnss="none" if scenario.gnss is None else "fix")
+        self._active_pacer: RealTimePacer | AcknowledgedPacer | ProgressPacer | None = None
+        self.diagnostics_publisher = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
+        self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics)
         self.error: BaseException | None = None
         self._thread = threading.Thread(target=self._run, name="inssim-publisher", daemon=True)
 
@@ -254,15 +315,23 @@ class SimulatorNode(Node):
                                          f"({spec.description})", parameter=name) from None
         return values
 
-    def _check_unknown_overrides(self) -> None:
-        """Overrides from --ros-args / --params-file that name no parameter of this node."""
+    def _check_unknown_overrides(self, shared_parameters: Mapping[str, str]) -> None:
+        """Overrides from --ros-args / --params-file that name no parameter of this node: an error, unless they come
+        only from a section for every node (``/**``) of a shared parameter file (``shared_parameters``: name ->
+        file), which other nodes' keys share by convention; those are ignored with one info line."""
         # rclpy keeps the command-line and params-file overrides here; it has no public accessor.
         overrides = getattr(self, "_parameter_overrides", {})
         unknown = sorted(name for name in overrides if name not in PARAMETERS and name not in BUILT_IN_PARAMETERS
                          and not name.startswith(QOS_OVERRIDE_PREFIX))
+        foreign = [name for name in unknown if name in shared_parameters]
+        unknown = [name for name in unknown if name not in shared_parameters]
         if unknown:
             raise ConfigurationError(f"unknown parameter {', '.join(unknown)} (accepted: {', '.join(PARAMETERS)})",
                                      parameter=unknown[0])
+        if foreign:
+            files = ", ".join(sorted({shared_parameters[name] for name in foreign}))
+            self.get_logger().info(f"ignoring {', '.join(foreign)} from the /** section of {files}: not parameters "
+                                   f"of {NODE_NAME}")
 
     # ------------------------------------------------------------------ publishing
     def start(self) -> None:
@@ -281,12 +350,29 @@ class SimulatorNode(Node):
                            self.topic_names.items())
         clock = "; /clock" if self.publish_clock else ""
         return (f"{NODE_NAME}: {READY_LINE} {self.stream.scenario.name} ({self.scenario_path}), seed "
-                f"{self.stream.seed}, IMU {self.stream.imu_rate_hz:g} Hz x realtime {self.realtime_factor:g}: "
-                f"{topics}{clock}")
+                f"{self.stream.seed}, IMU {self.stream.imu_rate_hz:g} Hz x realtime {self.realtime_factor:g}"
+                f"{self._pacing_description()}: {topics}{clock}")
+
+    def _pacing_description(self) -> str:
+        mode = pace_mode(self.realtime_factor, self.pace_topic)
+        return {PaceMode.REAL_TIME: "",
+                PaceMode.ACKNOWLEDGED: f" (acknowledged windows of {self.window_plan.window} epochs)",
+                PaceMode.CONSUMER_PROGRESS: f" ({self.window_plan.window} epochs ahead of {self.pace_topic})"}[mode]
+
+    def _publish_diagnostics(self) -> None:
+        """The timer's callback (executor thread): /diagnostics from what the publishing thread reports."""
+        health = self.health
+        health.counts = {topic.value: count for topic, count in self.stats.counts.items()}
+        if isinstance(self._active_pacer, AcknowledgedPacer):
+            health.ack_waits, health.ack_timeouts = self._active_pacer.waits, self._active_pacer.timeouts
+        self.diagnostics_publisher.publish(diagnostic_array(
+            health, hardware_id=self.stream.scenario.name, stamp=self.get_clock().now().to_msg(),
+            real_time=pace_mode(self.realtime_factor, self.pace_topic) is PaceMode.REAL_TIME))
 
     def _wait_for_subscribers(self) -> None:
         if self.wait_for_subscribers == 0:
             return
+        self.health.state = "waiting for subscribers"
         imu = self.publishers_by_topic[Topic.IMU]
         while not self._stop.is_set() and imu.get_subscription_count() < self.wait_for_subscribers:
             time.sleep(0.01)
@@ -299,6 +385,47 @@ class SimulatorNode(Node):
                 counts, stable_since = now_counts, time.monotonic()
             elif time.monotonic() - stable_since >= SUBSCRIBER_SETTLE_S:
                 return
+            time.sleep(0.01)
+
+    def _check_subscriber_depths(self) -> None:
+        """Warn about a keep-last subscriber whose queue holds less than two windows of this node's samples (the
+        margin that lets it take a window while the next is acknowledged)."""
+        if pace_mode(self.realtime_factor, self.pace_topic) is PaceMode.REAL_TIME:
+            return
+        for topic, name in self.topic_names.items():
+            window_samples = self.window_plan.depths[topic]
+            for info in self.get_subscriptions_info_by_topic(self.resolve_topic_name(name)):
+                qos = info.qos_profile
+                if qos.history == QoSHistoryPolicy.KEEP_LAST and qos.depth < 2 * window_samples:
+                    self.get_logger().warning(
+                        f"{info.node_name} keeps only {qos.depth} samples of {name}, less than two windows of "
+                        f"{window_samples}: if it falls behind it loses samples (set ack_window to at most half "
+                        "its depth)")
+
+    def _follow_progress(self) -> None:
+        """Subscribe to the consumer's progress topic once it has a publisher (its type read from the graph)."""
+        topic = self.resolve_topic_name(self.pace_topic)
+        while not self._stop.is_set():
+            types = dict(self.get_topic_names_and_types()).get(topic)
+            if types and self.count_publishers(topic) > 0:
+                break
+            time.sleep(0.05)
+        else:
+            return
+        package, _, name = types[0].partition("/msg/")
+        message_type = getattr(importlib.import_module(f"{package}.msg"), name)
+        first_field = next(iter(message_type.get_fields_and_field_types().items()), (None, None))
+        if types[0] not in STAMP_TYPES and first_field != ("header", "std_msgs/Header"):
+            raise ConfigurationError(f"parameter pace_topic: {topic} carries {types[0]}, which does not begin with "
+                                     "a stamp (a std_msgs/Header first, or a Header, Time or Clock)",
+                                     parameter="pace_topic")
+        qos = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=10, reliability=QoSReliabilityPolicy.RELIABLE)
+        self._progress_subscription = self.create_subscription(
+            message_type, topic, lambda payload: self._progress_pacer.progress(header_stamp_ns(payload)), qos,
+            raw=True)
+        # Matched before the first epoch goes out: the consumer reports progress only on data, so a report it sends
+        # before the match would be lost and both sides would wait for each other.
+        while not self._stop.is_set() and self._progress_subscription.get_publisher_count() < 1:
             time.sleep(0.01)
 
     def _chunks_of_messages(self) -> Iterator[list[EpochMessages]]:
@@ -328,53 +455,71 @@ class SimulatorNode(Node):
     def _run(self) -> None:
         try:
             self._warm_up()
+            # Everything allocated so far (numba, rclpy, numpy: hundreds of thousands of objects) leaves the
+            # cyclic collector's view, so its full collections no longer pause the publishing for milliseconds.
+            gc.freeze()
             self.ready.set()
             self._wait_for_subscribers()
+            if pace_mode(self.realtime_factor, self.pace_topic) is PaceMode.CONSUMER_PROGRESS:
+                self._follow_progress()
             if self._stop.is_set():
                 return
+            self._check_subscriber_depths()
             wall_ns = time.time_ns()
             self._start_ns = wall_ns if self.start_time_s < 0 else round(self.start_time_s * 1e9)
+            frames = self._factory_args["frames"]
+            self.tf_static_publisher.publish(tf_message_payload(
+                static_transforms(self.stream, base=frames.base, imu=frames.imu, gnss=frames.gnss), self._start_ns))
             wall, cpu = time.monotonic(), time.process_time()
             try:
-                self._publish_all(wall)
+                self._publish_all()
             finally:
                 self.stats.wall_s, self.stats.cpu_s = time.monotonic() - wall, time.process_time() - cpu
         except BaseException as exc:  # reported by main(); the node must not hang
             self.error = exc
+            self.health.state = "failed"
         finally:
             self.ready.set()
             self.finished.set()
 
-    def _publish_all(self, start_monotonic: float) -> None:
-        rtf = self.realtime_factor
-        last_report = -math.inf
-        stats = self.stats
+    def _record_lateness(self, lateness_s: float) -> None:
+        self.stats.lateness.add(lateness_s)
+        self.health.recent_lateness_s.append(lateness_s)
+        self.health.lag_s = max(lateness_s, 0.0)
+
+    def _pacer(self) -> RealTimePacer | AcknowledgedPacer | ProgressPacer:
+        mode = pace_mode(self.realtime_factor, self.pace_topic)
+        if mode is PaceMode.REAL_TIME:
+            return RealTimePacer(realtime_factor=self.realtime_factor, start_stamp_ns=self._start_ns,
+                                 record=self._record_lateness, warn=self.get_logger().warning)
+        if mode is PaceMode.ACKNOWLEDGED:
+            return AcknowledgedPacer(publishers=self.publishers_by_topic, window=self.window_plan.window)
+        return self._progress_pacer
+
+    def _publish_all(self) -> None:
+        stats, health = self.stats, self.health
         publishers = self.publishers_by_topic
-        for index, epoch_messages in enumerate(self._passes()):
-            if self._stop.is_set():
+        pacer = self._active_pacer = self._pacer()
+        stop = self._stop
+        gnss, rate = self.stream.gnss_model, self.stream.imu_rate_hz
+        health.state = "publishing"
+        for epoch_messages in self._passes():
+            if stop.is_set():
+                health.state = "stopped"
                 return
-            if rtf > 0.0:
-                due = start_monotonic + (epoch_messages.stamp_ns - self._start_ns) * 1e-9 / rtf
-                delay = due - time.monotonic()
-                if delay > 0.0:
-                    time.sleep(delay)
-                lateness = time.monotonic() - due
-                stats.lateness.add(lateness)
-                if lateness > LAG_REPORT_S and time.monotonic() - last_report > LAG_REPORT_PERIOD_S:
-                    last_report = time.monotonic()
-                    self.get_logger().warning(f"{lateness * 1e3:.1f} ms behind the schedule; publishing the "
-                                              "backlog without pause")
-            elif index % ACK_EVERY_EPOCHS == 0:
-                for publisher in publishers.values():
-                    publisher.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
+            pacer.before(epoch_messages, stop)
             if self.clock_publisher is not None:
                 self.clock_publisher.publish(clock_payload(epoch_messages.stamp_ns))
+            scenario_time_s = epoch_messages.epoch / rate  # within the pass (loop: the scenario starts again)
             for topic, message in epoch_messages.messages:
                 publishers[topic].publish(message)
                 stats.counts[topic] += 1
-        if rtf == 0.0:
-            for publisher in publishers.values():
-                publisher.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
+                if topic is Topic.GNSS_FIX:
+                    health.gnss = "outage" if gnss.in_outage(np.array([scenario_time_s]))[0] else "fix"
+            pacer.after(epoch_messages, stop)
+            health.scenario_time_s = scenario_time_s
+        pacer.finish(stop)
+        health.state = "finished"
 
     def summary(self) -> str:
         """One line: what was published, and how late it got at worst."""
@@ -387,6 +532,28 @@ class SimulatorNode(Node):
                    f"max {late.max_s * 1e3:.2f} ms")
         cpu = f"; cpu {stats.cpu_s:.2f} s in {stats.wall_s:.2f} s ({100 * stats.cpu_s / max(stats.wall_s, 1e-9):.0f}%)"
         return f"{NODE_NAME}: done: published {counts} messages in {stats.passes} pass(es){lag}{cpu}"
+
+
+def _tf_message_type() -> type:
+    """``tf2_msgs/msg/TFMessage`` (built into .venv by ``make setup``; part of any ROS 2 install)."""
+    try:
+        from tf2_msgs.msg import TFMessage
+    except ImportError:
+        raise ConfigurationError("the tf2_msgs message package is not installed (make setup builds it into .venv; "
+                                 "with an apt-installed Jazzy it is ros-jazzy-tf2-msgs)") from None
+    return TFMessage
+
+
+def _window_plan(scenario, ack_window: int, truth_rate_hz: float, tf_rate_hz: float | None) -> WindowPlan:
+    """The acknowledgement windows of a scenario's topics (:func:`~inssim_ros.ros.pacing.plan_windows`)."""
+    regular = {Topic.IMU: 1, Topic.TRUTH: truth_step(scenario.imu_rate_hz, truth_rate_hz)}
+    if tf_rate_hz is not None:
+        regular[Topic.TF] = truth_step(scenario.imu_rate_hz, tf_rate_hz)
+    irregular = {}
+    if scenario.gnss is not None:
+        gnss_step, _ = epoch_timing(scenario.gnss, scenario.imu_rate_hz)
+        irregular = {Topic.GNSS_FIX: gnss_step, Topic.GNSS_VELOCITY: gnss_step}
+    return plan_windows(ack_window, regular, irregular)
 
 
 def _check_frame_id(parameter: str, frame_id: str) -> None:
@@ -423,12 +590,30 @@ def _parameter_files(argv: list[str]) -> list[tuple[str, dict]]:
     return files
 
 
+def _own_section(section: object) -> bool:
+    """Whether a parameter-file section names this node (``inssim_node``, ``/inssim_node``, ``/**/inssim_node``)."""
+    return str(section).lstrip("/").removeprefix("**/") == NODE_NAME
+
+
+def shared_parameters(files: list[tuple[str, dict]]) -> dict[str, str]:
+    """Keys set only in sections for every node (``/**``), never in a section naming this node: name -> file."""
+    shared, own = {}, set()
+    for path, data in files:
+        for section, body in data.items():
+            for name in body[PARAMETERS_KEY]:
+                if _own_section(section):
+                    own.add(name)
+                elif str(section).strip("/") == "**":
+                    shared.setdefault(name, path)
+    return {name: path for name, path in shared.items() if name not in own}
+
+
 def _set_in(files: list[tuple[str, dict]], parameter: str | None) -> str:
     """`` (set in FILE)`` for the last parameter file that sets ``parameter`` for this node, else nothing."""
     found = ""
     for path, data in files:
         for section, body in data.items():
-            if str(section).lstrip("/") in (NODE_NAME, "**") and parameter in body[PARAMETERS_KEY]:
+            if (_own_section(section) or str(section).strip("/") == "**") and parameter in body[PARAMETERS_KEY]:
                 found = f" (set in {path})"
     return found
 
@@ -471,7 +656,7 @@ def main(args: list[str] | None = None) -> int:
     node = None
     status = ExitStatus.OK
     try:
-        node = SimulatorNode()
+        node = SimulatorNode(shared_parameters=shared_parameters(parameter_files))
         for note in node.stream.notes():
             print(f"{NODE_NAME}: note: {note}", file=sys.stderr)
         executor = SingleThreadedExecutor()
