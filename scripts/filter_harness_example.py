@@ -1,11 +1,13 @@
 #!/usr/bin/env python3
 """A filter test harness in a plain Python script: start the simulator, feed a (toy) filter, stop.
 
-    .venv/bin/python scripts/filter_harness_example.py [--in-process]
+    .venv/bin/python scripts/filter_harness_example.py [--in-process] [--scenario FILE]
 
 The "filter" here just integrates the IMU's z rate into a heading and compares it with the truth at the
-end; put yours in its place. By default the simulator runs in a child process that the ``with`` block
-starts and stops; ``--in-process`` runs it in this process, in the same executor as the filter.
+end; put yours in its place. It reports its progress (the header of every 20th IMU sample it took) on a topic
+the simulator follows (``pace_topic``), so the simulator runs exactly as fast as the filter takes the data.
+By default the simulator runs in a child process that the ``with`` block starts and stops; ``--in-process``
+runs it in this process, in the same executor as the filter.
 """
 
 from __future__ import annotations
@@ -21,10 +23,14 @@ from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, QoSReliabilityPolicy
 from sensor_msgs.msg import Imu
+from std_msgs.msg import Header
 
 from inssim_ros.ros.api import SimulatorProcess, create_simulator_node
 
 SCENARIO = Path(__file__).resolve().parents[1] / "config" / "scenarios" / "l_turn.yaml"
+QUEUE_DEPTH = 10_000
+PROGRESS_TOPIC = "/toy_filter/progress"
+PROGRESS_EVERY = 20  # IMU samples between progress reports
 
 
 class ToyFilter(Node):
@@ -32,9 +38,10 @@ class ToyFilter(Node):
 
     def __init__(self) -> None:
         super().__init__("toy_filter")
-        qos = QoSProfile(depth=10_000, reliability=QoSReliabilityPolicy.RELIABLE)
+        qos = QoSProfile(depth=QUEUE_DEPTH, reliability=QoSReliabilityPolicy.RELIABLE)
         self.create_subscription(Imu, "/imu/data_raw", self.on_imu, qos)
         self.create_subscription(Odometry, "/ground_truth/odom", self.on_truth, qos)
+        self.progress = self.create_publisher(Header, PROGRESS_TOPIC, qos)
         self.yaw_change_rad, self.samples, self.last_stamp, self.first_truth, self.last_truth = 0.0, 0, None, None, None
 
     def on_imu(self, msg: Imu) -> None:
@@ -44,6 +51,8 @@ class ToyFilter(Node):
             self.yaw_change_rad += msg.angular_velocity.z * (stamp - self.last_stamp)
         self.last_stamp = stamp
         self.samples += 1
+        if self.samples % PROGRESS_EVERY == 0:  # "I have taken everything up to this stamp"
+            self.progress.publish(msg.header)
 
     def on_truth(self, msg: Odometry) -> None:
         """Keep the first and last truth orientation."""
@@ -69,8 +78,12 @@ def main() -> None:
     """Run the harness."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--in-process", action="store_true", help="run the simulator in this process")
+    parser.add_argument("--scenario", type=Path, default=SCENARIO, help=f"default: {SCENARIO.name}")
     args = parser.parse_args()
-    parameters = {"scenario": str(SCENARIO), "realtime_factor": 0.0, "wait_for_subscribers": 1}
+    # As fast as the filter takes the data: the simulator stays at most ack_window epochs ahead of the progress
+    # the filter reports (the stamp of the last IMU sample it took), well inside its queue depth.
+    parameters = {"scenario": str(args.scenario), "realtime_factor": 0.0, "wait_for_subscribers": 1,
+                  "pace_topic": PROGRESS_TOPIC, "ack_window": QUEUE_DEPTH // 10}
     rclpy.init()
     filter_node = ToyFilter()
     executor = rclpy.executors.SingleThreadedExecutor()
