@@ -120,6 +120,9 @@ def realtime(env: dict[str, str], duration_s: float) -> None:
     for label, q in (("p50", 50), ("p99", 99)):
         figure(f"subscriber_lateness_{label}", float(np.percentile(lateness, q)), "ms")
     figure("subscriber_lateness_max", float(lateness.max()), "ms")
+    first_imu_ns = collector.received["imu"][0][0]
+    figure("first_imu_after_publishing_line", (first_imu_ns - simulator.ready_time_ns) * 1e-9,
+           "s (with wait_for_subscribers 1: discovery and the 0.5 s settling included)")
     summary = next((line for line in simulator.output if ": done:" in line), "")
     print(f"node summary: {summary}")
     if "cpu" in summary:

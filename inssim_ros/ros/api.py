@@ -68,7 +68,8 @@ class SimulatorProcess:
 
     Entering starts it and waits until it says where it publishes; leaving stops it with SIGINT (then
     SIGKILL if it does not exit within :data:`STOP_TIMEOUT_S`). ``env`` adds environment variables
-    (``ROS_DOMAIN_ID``, ...). ``output`` collects its stdout lines.
+    (``ROS_DOMAIN_ID``, ...). ``output`` collects its stdout lines; ``ready_time_ns`` is the wall time
+    (``time.time_ns()``) at which its "publishing" line was read.
     """
 
     def __init__(self, *, env: dict[str, str] | None = None, cwd: str | Path | None = None,
@@ -80,6 +81,7 @@ class SimulatorProcess:
         self.output: list[str] = []
         self.stderr = ""
         self._ready = threading.Event()
+        self.ready_time_ns: int | None = None
 
     def __enter__(self) -> SimulatorProcess:
         self.process = subprocess.Popen(self.command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
@@ -103,6 +105,7 @@ class SimulatorProcess:
         for line in self.process.stdout:
             self.output.append(line.rstrip("\n"))
             if line.startswith(f"{NODE_NAME}: {READY_LINE}"):
+                self.ready_time_ns = time.time_ns()
                 self._ready.set()
 
     def _read_stderr(self) -> None:
