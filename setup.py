@@ -33,6 +33,7 @@ setup(
             "inssim_node = inssim_ros.process:node",
             "inssim_bag = inssim_ros.process:bag",
             "inssim_report = inssim_ros.process:report",
+            "inssim_evaluate = inssim_ros.process:evaluate",
         ],
     },
 )

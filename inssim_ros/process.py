@@ -49,6 +49,7 @@ PROGRAMS = {
     "inssim_report": "inssim_ros.cli.report:main",
     "inssim_allan": "inssim_ros.cli.allan:main",
     "inssim_node": "inssim_ros.ros.node:main",
+    "inssim_evaluate": "inssim_ros.cli.evaluate:main",
 }
 
 
@@ -176,6 +177,11 @@ def report() -> NoReturn:
 def allan() -> NoReturn:
     """Console script ``inssim_allan``."""
     run("inssim_allan")
+
+
+def evaluate() -> NoReturn:
+    """Console script ``inssim_evaluate``."""
+    run("inssim_evaluate")
 
 
 def node() -> NoReturn:

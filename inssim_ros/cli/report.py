@@ -49,7 +49,8 @@ def load(path: Path) -> ReportData:
     return load_export(path)
 
 
-def _png(figure) -> str:
+def png_base64(figure) -> str:
+    """A matplotlib figure as base64 PNG (the figure is closed)."""
     buffer = io.BytesIO()
     figure.savefig(buffer, format="png", dpi=100)
     import matplotlib.pyplot as plt
@@ -92,7 +93,7 @@ def figures(data: ReportData) -> dict[str, str]:
     altitude.set_ylabel("up (m)")
     altitude.set_title("altitude")
     _joins(altitude, data)
-    out["trajectory"] = _png(fig)
+    out["trajectory"] = png_base64(fig)
 
     fig, axes = plt.subplots(4, 1, figsize=(12, 11), sharex=True, constrained_layout=True)
     axes[0].plot(data.time_s, np.linalg.norm(data.velocity_enu, axis=1), color="k")
@@ -110,7 +111,7 @@ def figures(data: ReportData) -> dict[str, str]:
     for ax in axes[2:]:
         ax.legend(fontsize=8)
     _joins(axes, data)
-    out["motion"] = _png(fig)
+    out["motion"] = png_base64(fig)
 
     if len(data.gnss_time_s):
         fig, axes = plt.subplots(2, 3, figsize=(13, 6), sharex=True, constrained_layout=True)
@@ -124,7 +125,7 @@ def figures(data: ReportData) -> dict[str, str]:
                 ax.set_title(f"{'position' if row == 0 else 'velocity'} {ENU[i]} ({unit})", fontsize=9)
                 ax.legend(fontsize=7)
         axes[1, 1].set_xlabel("time (s)")
-        out["gnss_error"] = _png(fig)
+        out["gnss_error"] = png_base64(fig)
 
     stretch = static_stretch(data)
     if stretch is not None:
@@ -146,7 +147,7 @@ def figures(data: ReportData) -> dict[str, str]:
             panel.set_ylabel(unit)
             panel.grid(True, which="both", alpha=0.3)
             panel.legend(fontsize=8)
-        out["allan"] = _png(fig)
+        out["allan"] = png_base64(fig)
     return out
 
 

@@ -442,3 +442,26 @@ def quat_from_rotvec_array(rotvec_rad: np.ndarray) -> np.ndarray:
 def rotvec_from_quat_array(quat: np.ndarray) -> np.ndarray:
     """Rotation vectors ``(..., 3)`` in rad (angle in [0, pi]) of quaternions ``(..., 4)``."""
     return _apply_rows(_rows_rotvec_from_quat, quat, (4,), (3,))
+
+
+def wrap_angle_rad(angle_rad: np.ndarray) -> np.ndarray:
+    """Angles wrapped into [-pi, pi)."""
+    return np.mod(np.asarray(angle_rad, dtype=np.float64) + math.pi, 2.0 * math.pi) - math.pi
+
+
+def euler_rate_matrix_n(euler_rad: np.ndarray) -> np.ndarray:
+    """``E_n`` ``(..., 3, 3)`` with ``w^n = E_n d[roll, pitch, yaw]``: the n-frame rotation of small ZYX Euler
+    changes (columns ``Rz Ry e_x``, ``Rz e_y``, ``e_z``)."""
+    euler = np.asarray(euler_rad, dtype=np.float64)
+    pitch, yaw = euler[..., 1], euler[..., 2]
+    sp, cp, sy, cy = np.sin(pitch), np.cos(pitch), np.sin(yaw), np.cos(yaw)
+    zero, one = np.zeros_like(pitch), np.ones_like(pitch)
+    return np.stack([np.stack([cy * cp, -sy, zero], -1), np.stack([sy * cp, cy, zero], -1),
+                     np.stack([-sp, zero, one], -1)], -2)
+
+
+def euler_covariance_from_rotation_n(euler_rad: np.ndarray, covariance_n: np.ndarray) -> np.ndarray:
+    """Covariance ``(..., 3, 3)`` of ZYX Euler angles from that of a small attitude error rotation about the
+    n axes (``E_n^-1 P E_n^-T``, first order; undefined at pitch +-90 deg)."""
+    inverse = np.linalg.inv(euler_rate_matrix_n(euler_rad))
+    return inverse @ np.asarray(covariance_n, dtype=np.float64) @ np.swapaxes(inverse, -1, -2)

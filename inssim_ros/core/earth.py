@@ -154,3 +154,25 @@ def geodetic_to_enu(lat_rad, lon_rad, height_m, *, origin_lat_rad: float, origin
         origin_lat_rad, origin_lon_rad, origin_height_m
     )
     return offset_e @ mat_enu_from_ecef(origin_lat_rad, origin_lon_rad).T
+
+
+def enu_to_geodetic(position_enu, *, origin_lat_rad: float, origin_lon_rad: float,
+                    origin_height_m: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The inverse of :func:`geodetic_to_enu`: geodetic ``(lat_rad, lon_rad, height_m)`` of ENU coordinates
+    ``(..., 3)`` in m about a geodetic origin, exact through ECEF."""
+    offset_e = np.asarray(position_enu, dtype=np.float64) @ mat_enu_from_ecef(origin_lat_rad, origin_lon_rad)
+    return ecef_to_geodetic(offset_e + geodetic_to_ecef(origin_lat_rad, origin_lon_rad, origin_height_m))
+
+
+def ned_offset(lat_rad, lon_rad, height_m, *, reference_lat_rad, reference_lon_rad, reference_height_m) -> np.ndarray:
+    """NED components ``(n, 3)`` in m of each position minus its reference position, row by row, in the NED axes
+    at the reference (``C_e^n(ref) (r^e - r^e_ref)``, exact through ECEF)."""
+    offset_e = (geodetic_to_ecef(lat_rad, lon_rad, height_m)
+                - geodetic_to_ecef(reference_lat_rad, reference_lon_rad, reference_height_m))
+    sin_lat, cos_lat = np.sin(reference_lat_rad), np.cos(reference_lat_rad)
+    sin_lon, cos_lon = np.sin(reference_lon_rad), np.cos(reference_lon_rad)
+    x, y, z = offset_e[..., 0], offset_e[..., 1], offset_e[..., 2]
+    north = -sin_lat * cos_lon * x - sin_lat * sin_lon * y + cos_lat * z
+    east = -sin_lon * x + cos_lon * y
+    down = -cos_lat * cos_lon * x - cos_lat * sin_lon * y - sin_lat * z
+    return np.stack([north, east, down], axis=-1)

@@ -80,3 +80,10 @@ def ros_yaw_from_ned_yaw(yaw_ned_rad: np.ndarray) -> np.ndarray:
     """Heading (from north, clockwise) to ROS yaw (from east, counter-clockwise): ``pi/2 - yaw``, in (-pi, pi]."""
     yaw = 0.5 * math.pi - np.asarray(yaw_ned_rad, dtype=np.float64)
     return np.pi - np.mod(np.pi - yaw, 2.0 * np.pi)
+
+
+def enu_covariance_to_ned(covariance_enu: np.ndarray) -> np.ndarray:
+    """World covariances ``(..., 3, 3)`` (of a position or of a small rotation about the world axes):
+    ``C_ENU^NED P C_NED^ENU`` (the flip is its own inverse)."""
+    return _MAT_ENU_NED @ np.asarray(covariance_enu, dtype=np.float64) @ _MAT_ENU_NED
+

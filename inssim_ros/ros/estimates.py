@@ -1,0 +1,228 @@
+"""A filter's estimate from ROS messages, and the simulator's truth from an inssim_bag bag, for the evaluation.
+
+The messages may be rosbags' (read from a bag) or rclpy's (received live): only their fields are used.
+Estimate types (:data:`ESTIMATE_TYPES`): nav_msgs/Odometry (pose in the ENU ``map`` frame, twist in the
+child frame, FLU), geometry_msgs/PoseWithCovarianceStamped and PoseStamped (pose only), sensor_msgs/NavSatFix
+(position only; epochs without a fix are left out and counted). Everything is flipped back to NED/FRD with
+the named functions of :mod:`inssim_ros.ros.frames`. A covariance of all zeros means "not given"
+(REP-103/105 have no other marker for Odometry and poses); a NavSatFix with ``COVARIANCE_TYPE_UNKNOWN``
+likewise. Orientation covariances are about the parent frame's fixed axes (REP-103) and become ZYX Euler
+1-sigma through :func:`~inssim_ros.core.attitude.euler_covariance_from_rotation_n`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from inssim_ros.analysis.evaluation import Track, Truth
+from inssim_ros.analysis.evaluation_files import lever_arm_v
+from inssim_ros.analysis.report_data import ReportInputError, checked_run
+from inssim_ros.core.attitude import euler_covariance_from_rotation_n, euler_from_dcm_array, quat_from_dcm_array
+from inssim_ros.core.earth import enu_to_geodetic
+from inssim_ros.core.fields import parse_yaml_text, read_yaml_file
+from inssim_ros.core.gps_time import gps_week_and_start_sow
+from inssim_ros.core.mechanization import NavSolution
+from inssim_ros.core.scenario_error import ScenarioError
+from inssim_ros.ros.bag import BAG_METADATA, BAG_TOPICS, ORIGIN_KEY, RUN_KEY
+from inssim_ros.ros.frames import enu_covariance_to_ned, frd_covariance_to_flu, frd_to_flu, mat_nb_from_ros
+from inssim_ros.ros.messages import Topic
+
+NAV_SAT_STATUS_NO_FIX = -1
+COVARIANCE_TYPE_UNKNOWN = 0
+
+
+def stamp_ns(message) -> int:
+    """The header stamp in ns."""
+    return int(message.header.stamp.sec) * 1_000_000_000 + int(message.header.stamp.nanosec)
+
+
+@dataclass(frozen=True)
+class EstimateMessages:
+    """Messages of one estimate topic, converted: the track and what was left out."""
+
+    track: Track
+    skipped_no_fix: int = 0
+
+
+def _sigma(variances: np.ndarray) -> np.ndarray:
+    """Square roots of variances, NaN for the epochs whose covariance is not given (all zero)."""
+    return np.sqrt(np.where(variances >= 0.0, variances, np.nan))
+
+
+def _covariances(messages: Sequence, get: Callable) -> tuple[np.ndarray, np.ndarray]:
+    """``(n, 6, 6)`` covariances and whether each is given (not all zero)."""
+    cov = np.array([np.asarray(get(m), dtype=np.float64).reshape(6, 6) for m in messages])
+    return cov, np.any(cov != 0.0, axis=(1, 2))
+
+
+def _pose_track(messages: Sequence, start_ns: int, origin: tuple[float, float, float], *,
+                pose: Callable, covariance: Callable | None, twist: Callable | None = None,
+                twist_covariance: Callable | None = None) -> Track:
+    time_s = np.array([(stamp_ns(m) - start_ns) * 1e-9 for m in messages])
+    position_enu = np.array([[pose(m).position.x, pose(m).position.y, pose(m).position.z] for m in messages])
+    quat_ros = np.array([[pose(m).orientation.x, pose(m).orientation.y, pose(m).orientation.z, pose(m).orientation.w]
+                         for m in messages])
+    quat_ros /= np.linalg.norm(quat_ros, axis=1, keepdims=True)
+    mat_nb = mat_nb_from_ros(quat_ros)
+    euler = euler_from_dcm_array(mat_nb)
+    lat, lon, height = enu_to_geodetic(position_enu, origin_lat_rad=origin[0], origin_lon_rad=origin[1],
+                                       origin_height_m=origin[2])
+    position_std = euler_std = velocity = velocity_std = None
+    if covariance is not None:
+        cov, given = _covariances(messages, covariance)
+        cov[~given] = np.nan
+        position_cov_n = enu_covariance_to_ned(cov[:, :3, :3])
+        position_std = _sigma(np.diagonal(position_cov_n, axis1=1, axis2=2))
+        euler_cov = euler_covariance_from_rotation_n(euler, enu_covariance_to_ned(cov[:, 3:, 3:]))
+        euler_std = _sigma(np.diagonal(euler_cov, axis1=1, axis2=2))
+    if twist is not None:
+        velocity_flu = np.array([[twist(m).linear.x, twist(m).linear.y, twist(m).linear.z] for m in messages])
+        velocity = np.einsum("nij,nj->ni", mat_nb, frd_to_flu(velocity_flu))  # the flip is its own inverse
+        if twist_covariance is not None:
+            cov, given = _covariances(messages, twist_covariance)
+            cov[~given] = np.nan
+            velocity_cov_n = mat_nb @ frd_covariance_to_flu(cov[:, :3, :3]) @ np.swapaxes(mat_nb, 1, 2)
+            velocity_std = _sigma(np.diagonal(velocity_cov_n, axis1=1, axis2=2))
+    return Track.of(time_s, lat, lon, height, velocity_n=velocity, euler_rad=euler, position_std_n_m=position_std,
+                    velocity_std_n_mps=velocity_std, euler_std_rad=euler_std)
+
+
+def _odometry(messages, start_ns, origin) -> EstimateMessages:
+    return EstimateMessages(_pose_track(messages, start_ns, origin, pose=lambda m: m.pose.pose,
+                                        covariance=lambda m: m.pose.covariance, twist=lambda m: m.twist.twist,
+                                        twist_covariance=lambda m: m.twist.covariance))
+
+
+def _pose_with_covariance(messages, start_ns, origin) -> EstimateMessages:
+    return EstimateMessages(_pose_track(messages, start_ns, origin, pose=lambda m: m.pose.pose,
+                                        covariance=lambda m: m.pose.covariance))
+
+
+def _pose(messages, start_ns, origin) -> EstimateMessages:
+    return EstimateMessages(_pose_track(messages, start_ns, origin, pose=lambda m: m.pose, covariance=None))
+
+
+def _nav_sat_fix(messages, start_ns, origin) -> EstimateMessages:
+    fixed = [m for m in messages if int(m.status.status) != NAV_SAT_STATUS_NO_FIX]
+    time_s = np.array([(stamp_ns(m) - start_ns) * 1e-9 for m in fixed])
+    cov = np.array([np.asarray(m.position_covariance, dtype=np.float64).reshape(3, 3) for m in fixed]).reshape(-1, 3, 3)
+    unknown = np.array([int(m.position_covariance_type) == COVARIANCE_TYPE_UNKNOWN for m in fixed], dtype=bool)
+    cov[unknown] = np.nan
+    std = _sigma(np.diagonal(enu_covariance_to_ned(cov), axis1=1, axis2=2)) if len(fixed) else None
+    track = Track.of(time_s, np.radians([m.latitude for m in fixed]), np.radians([m.longitude for m in fixed]),
+                     np.array([m.altitude for m in fixed], dtype=np.float64), position_std_n_m=std)
+    return EstimateMessages(track, skipped_no_fix=len(messages) - len(fixed))
+
+
+# Message type -> converter(messages, start_ns, map_origin).
+ESTIMATE_TYPES: dict[str, Callable[[Sequence, int, tuple[float, float, float]], EstimateMessages]] = {
+    "nav_msgs/msg/Odometry": _odometry,
+    "geometry_msgs/msg/PoseWithCovarianceStamped": _pose_with_covariance,
+    "geometry_msgs/msg/PoseStamped": _pose,
+    "sensor_msgs/msg/NavSatFix": _nav_sat_fix,
+}
+
+
+def estimate_from_messages(message_type: str, messages: Sequence, truth: Truth) -> EstimateMessages:
+    """Convert messages of one of :data:`ESTIMATE_TYPES` (``pkg/msg/Name``), stamps relative to the truth's t = 0."""
+    return ESTIMATE_TYPES[message_type](messages, truth.start_time_unix_ns, truth.map_origin)
+
+
+def _reader(path: Path):
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    return AnyReader([path], default_typestore=get_typestore(Stores.ROS2_JAZZY))
+
+
+def _read_topics(path: Path, topics: set[str]) -> dict[str, tuple[str, list]]:
+    """Messages of ``topics`` (topic -> (type, messages)); ReportInputError naming the bag on a damaged file."""
+    out: dict[str, tuple[str, list]] = {}
+    try:
+        with _reader(path) as reader:
+            connections = [c for c in reader.connections if c.topic in topics]
+            for connection, _, raw in reader.messages(connections=connections):
+                out.setdefault(connection.topic, (connection.msgtype, []))[1].append(
+                    reader.deserialize(raw, connection.msgtype))
+    except Exception as exc:  # whatever the storage reader makes of a damaged file: one line naming the bag
+        raise ReportInputError(f"{path}: cannot read the bag ({type(exc).__name__}: {exc})") from None
+    return out
+
+
+def bag_estimate_topics(path: Path) -> dict[str, str]:
+    """The bag's topics of an estimate type (topic -> type)."""
+    try:
+        with _reader(path) as reader:
+            return {c.topic: c.msgtype for c in reader.connections if c.msgtype in ESTIMATE_TYPES}
+    except Exception as exc:
+        raise ReportInputError(f"{path}: cannot read the bag ({type(exc).__name__}: {exc})") from None
+
+
+def read_estimate_bag(path: Path, truth: Truth, *, topic: str | None) -> EstimateMessages:
+    """The estimate on ``topic`` of a rosbag2 directory (the only estimate-type topic when ``topic`` is None)."""
+    candidates = bag_estimate_topics(path)
+    if topic is None:
+        foreign = {t: m for t, m in candidates.items() if t != BAG_TOPICS[Topic.TRUTH]}
+        if len(foreign) != 1:
+            listed = ", ".join(f"{t} ({m})" for t, m in sorted(candidates.items())) or "none"
+            raise ReportInputError(f"{path}: --topic: say which topic holds the estimate (topics of a type it can "
+                                   f"evaluate: {listed})")
+        topic = next(iter(foreign))
+    if topic not in candidates:
+        listed = ", ".join(f"{t} ({m})" for t, m in sorted(candidates.items())) or "none"
+        raise ReportInputError(f"{path}: --topic {topic}: no such topic of a type it can evaluate (it has: {listed}; "
+                               f"types: {', '.join(ESTIMATE_TYPES)})")
+    message_type, messages = _read_topics(path, {topic}).get(topic, (candidates[topic], []))
+    if not messages:
+        raise ReportInputError(f"{path}: --topic {topic}: the topic has no messages")
+    try:
+        return estimate_from_messages(message_type, messages, truth)
+    except (ValueError, np.linalg.LinAlgError) as exc:
+        raise ReportInputError(f"{path}: --topic {topic}: cannot convert the messages ({exc})") from None
+
+
+def load_truth_bag(path: Path) -> Truth:
+    """The truth of an inssim_bag directory: ``/ground_truth/odom``, the fixes, and the run in its metadata."""
+    metadata_path = path / BAG_METADATA
+    try:
+        metadata = read_yaml_file(metadata_path, what="bag metadata")
+        custom = metadata["rosbag2_bagfile_information"].get("custom_data") or {}
+    except ScenarioError as exc:
+        raise ReportInputError(str(exc)) from None
+    except (KeyError, TypeError, AttributeError) as exc:
+        raise ReportInputError(f"{metadata_path}: not rosbag2 metadata (no {exc})") from None
+    if not isinstance(custom, dict) or RUN_KEY not in custom or ORIGIN_KEY not in custom:
+        raise ReportInputError(f"{metadata_path}: not written by inssim_bag (no {RUN_KEY} in its custom_data)")
+    try:
+        run = checked_run(parse_yaml_text(custom[RUN_KEY], source=str(metadata_path)), str(metadata_path))
+        lat0, lon0, h0 = (float(v) for v in custom[ORIGIN_KEY].split())
+    except (ScenarioError, ValueError, AttributeError) as exc:
+        raise ReportInputError(f"{metadata_path}: custom_data: {exc}") from None
+    start_ns = run.get("start_time_unix_ns")
+    if isinstance(start_ns, bool) or not isinstance(start_ns, int):
+        raise ReportInputError(f"{metadata_path}: custom_data: {RUN_KEY} has no start_time_unix_ns")
+    truth_topic, fix_topic = BAG_TOPICS[Topic.TRUTH], BAG_TOPICS[Topic.GNSS_FIX]
+    topics = _read_topics(path, {truth_topic, fix_topic})
+    odometry = topics.get(truth_topic, ("", []))[1]
+    if len(odometry) < 4:
+        raise ReportInputError(f"{path}: {truth_topic}: expected at least 4 ground-truth messages, got {len(odometry)}")
+    origin = (float(np.radians(lat0)), float(np.radians(lon0)), h0)
+    track = _odometry(odometry, start_ns, origin).track
+    if np.any(np.diff(track.time_s) <= 0.0):
+        raise ReportInputError(f"{path}: {truth_topic}: the stamps do not increase")
+    mat_nb = mat_nb_from_ros(np.array([[m.pose.pose.orientation.x, m.pose.pose.orientation.y,
+                                        m.pose.pose.orientation.z, m.pose.pose.orientation.w] for m in odometry]))
+    nav = NavSolution(lat_rad=track.lat_rad, lon_rad=track.lon_rad, height_m=track.height_m,
+                      velocity_n=track.velocity_n, quat_nb=quat_from_dcm_array(mat_nb))
+    fixes = topics.get(fix_topic, ("", []))[1]
+    fix_time = np.array([(stamp_ns(m) - start_ns) * 1e-9 for m in fixes if int(m.status.status) != -1])
+    week, sow = gps_week_and_start_sow(start_ns)
+    rate = run.get("gnss_rate_hz")
+    return Truth(source=str(path), time_s=track.time_s, nav=nav, lever_arm_v_m=lever_arm_v(run), fix_time_s=fix_time,
+                 gnss_rate_hz=None if rate is None else float(rate), map_origin=origin, start_time_unix_ns=start_ns,
+                 gps_week=week, gps_start_sow=sow, run=run)
+

@@ -1,0 +1,207 @@
+"""inssim_evaluate and inssim_ros.analysis.evaluation: errors against an independent computation, the truth at
+off-grid stamps, the antenna point, outages, estimate layouts and bag messages, and bad input."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pymap3d
+import pytest
+from conftest import SPEC_A, SPEC_F, run_program
+
+from inssim_ros.analysis.evaluation import evaluate
+from inssim_ros.analysis.evaluation_files import load_truth_export, read_estimate_text
+
+ELLIPSOID = pymap3d.Ellipsoid(semimajor_axis=SPEC_A, semiminor_axis=SPEC_A * (1 - SPEC_F))
+SCENARIO = """\
+seed: 3
+initial: {{lat_deg: 30.5, lon_deg: 114.3, h_m: 20.0, speed_mps: 0.0, roll_deg: 0.0, pitch_deg: 0.0, yaw_deg: 0.0}}
+imu: {{rate_hz: {rate}, grade: stim300}}
+gnss: {{grade: mid, rate_hz: 1, lever_arm_m: [0.8, 0.2, -1.2], outages: [{{start_s: 40, end_s: 60}}]{gnss_extra}}}
+motion:
+  - [1, 10, 0, 0]
+  - [3, 10, 10, 0]      # 1 m/s^2 for 10 s
+  - [1, 20, 0, 0]
+  - [7, 20, 0, -90]     # 10 m/s, 4.5 deg/s: 0.79 m/s^2 centripetal
+  - [1, 30, 0, 0]
+"""
+LARGEST_ACCELERATION_STEP_MPS2 = 1.0  # of the motion above, at a segment join
+TRUTH_CSV_COLUMNS = "t_s,lat_deg,lon_deg,h_m,vn_mps,ve_mps,vd_mps,roll_deg,pitch_deg,yaw_deg"
+
+
+def _export(folder, name: str, *, rate: int = 100, gnss_extra: str = ""):
+    scenario = folder / f"{name}.yaml"
+    scenario.write_text(SCENARIO.format(rate=rate, gnss_extra=gnss_extra))
+    out = folder / name
+    result = run_program("inssim_export", scenario, "-o", out, "--format", "csv", "--format", "gins")
+    assert result.returncode == 0, result.stderr
+    return out
+
+
+@pytest.fixture(scope="module")
+def export(tmp_path_factory):
+    """A 90 s drive at 100 Hz with STIM300 errors, 1 Hz GNSS with a lever arm and a 20 s outage."""
+    return _export(tmp_path_factory.mktemp("evaluate"), "drive")
+
+
+def _truth_table(export_folder) -> np.ndarray:
+    return np.loadtxt(export_folder / "truth.csv", delimiter=",", skiprows=1)
+
+
+def _evaluate(truth, estimate, out, *extra):
+    result = run_program("inssim_evaluate", truth, estimate, "-o", out, *extra)
+    assert result.returncode == 0, result.stderr
+    metrics = json.loads((out / "metrics.json").read_text())
+    errors = np.loadtxt(out / "errors.csv", delimiter=",", skiprows=1)
+    return result, metrics, errors
+
+
+def test_the_truth_against_itself_has_no_error_in_either_text_layout(export, tmp_path):
+    """truth.csv and truth.nav as estimates: every error is zero; the outage epochs are the gap in the fixes."""
+    for name in ("truth.csv", "truth.nav"):
+        _, metrics, errors = _evaluate(export, export / name, tmp_path / name)
+        assert np.all(errors[:, 1:10] == 0.0), name
+        assert metrics["all"]["horizontal_rms_m"] == 0.0 and metrics["all"]["yaw_rms_deg"] == 0.0
+        # No fix from 40 s to 59 s at 1 Hz: the gap runs from the last fix (39 s) to the next (60 s).
+        assert [(o["start_s"], o["end_s"]) for o in metrics["outages"]] == [(39.0, 60.0)]
+        assert metrics["in_outages"]["epochs"] == 2099  # 39 s < t < 60 s at 100 Hz
+        assert metrics["epochs"] == 9001 and metrics["epochs_outside_truth"] == 0
+
+
+def test_errors_and_statistics_equal_an_independent_computation(export, tmp_path):
+    """A perturbed estimate with sigmas: errors.csv equals pymap3d's geodetic2ned to ECEF rounding, and every RMS and
+    normalized-error figure equals one computed here from the files to 1e-9."""
+    truth = _truth_table(export)
+    rng = np.random.default_rng(7)
+    n = len(truth)
+    estimate = truth.copy()
+    estimate[:, 1] += rng.normal(0.0, 2e-5, n)  # ~2 m
+    estimate[:, 2] += rng.normal(0.0, 2e-5, n)
+    estimate[:, 3] += rng.normal(0.0, 1.0, n)
+    estimate[:, 4:7] += rng.normal(0.0, 0.1, (n, 3))
+    estimate[:, 7:10] += rng.normal(0.0, 0.05, (n, 3))
+    estimate[:100, 9] = truth[:100, 9] + 359.99  # a whole turn away, less 0.01 deg: the error is -0.01 deg
+    sigma = np.column_stack([np.full((n, 3), [2.2, 2.0, 1.1]), np.full((n, 3), 0.1), np.full((n, 3), 0.05)])
+    path = tmp_path / "estimate.csv"
+    header = TRUTH_CSV_COLUMNS + ",std_n_m,std_e_m,std_d_m,std_vn_mps,std_ve_mps,std_vd_mps,std_roll_deg," \
+        "std_pitch_deg,std_yaw_deg"
+    np.savetxt(path, np.column_stack([estimate, sigma]), delimiter=",", header=header, comments="", fmt="%.17g")
+    _, metrics, errors = _evaluate(export, path, tmp_path / "out")
+
+    north, east, down = pymap3d.geodetic2ned(estimate[:, 1], estimate[:, 2], estimate[:, 3], truth[:, 1],
+                                             truth[:, 2], truth[:, 3], ell=ELLIPSOID)
+    expected_position = np.column_stack([north, east, down])
+    expected_euler = (estimate[:, 7:10] - truth[:, 7:10] + 180.0) % 360.0 - 180.0
+    # Both sides difference two ECEF positions of ~6.4e6 m, each good to a few ulp (9.3e-10 m).
+    np.testing.assert_allclose(errors[:, 1:4], expected_position, rtol=0, atol=1e-8)
+    np.testing.assert_allclose(errors[:, 4:7], estimate[:, 4:7] - truth[:, 4:7], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(errors[:, 7:10], expected_euler, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(errors[:100, 9], -0.01, rtol=0, atol=1e-9)
+
+    outage = (truth[:, 0] > 39.0) & (truth[:, 0] < 60.0)
+    for key, mask in (("all", np.ones(n, bool)), ("with_gnss", ~outage), ("in_outages", outage)):
+        group = metrics[key]
+        assert group["epochs"] == np.count_nonzero(mask)
+        horizontal = np.hypot(expected_position[mask, 0], expected_position[mask, 1])
+        assert group["horizontal_rms_m"] == pytest.approx(np.sqrt(np.mean(horizontal**2)), rel=1e-9)
+        assert group["vertical_rms_m"] == pytest.approx(np.sqrt(np.mean(expected_position[mask, 2] ** 2)), rel=1e-9)
+        for i, axis in enumerate(("roll", "pitch", "yaw")):
+            assert group[f"{axis}_rms_deg"] == pytest.approx(np.sqrt(np.mean(expected_euler[mask, i] ** 2)), rel=1e-9)
+    expected_errors = np.column_stack([expected_position, estimate[:, 4:7] - truth[:, 4:7], expected_euler])
+    normalized = np.sqrt(np.mean((expected_errors / sigma) ** 2, axis=0))
+    names = [f"position_{a}" for a in "ned"] + [f"velocity_{a}" for a in "ned"] + ["roll", "pitch", "yaw"]
+    for name, value in zip(names, normalized, strict=True):
+        assert metrics["normalized_error_rms"][name] == pytest.approx(value, rel=1e-9), name
+    horizontal = np.hypot(expected_position[:, 0], expected_position[:, 1])
+    assert metrics["horizontal_percentiles_m"]["p95"] == pytest.approx(np.percentile(horizontal, 95), rel=1e-9)
+    (drift,) = metrics["outages"]
+    inside = horizontal[outage]
+    assert drift["horizontal_max_m"] == pytest.approx(inside.max(), abs=1e-8)
+    assert drift["horizontal_end_m"] == pytest.approx(inside[-1], abs=1e-8)
+    page = (tmp_path / "out" / "report.html").read_text()
+    for figure in ("position_error", "velocity_error", "attitude_error", "horizontal_cdf"):
+        assert f"<img id='{figure}'" in page
+
+
+def test_off_grid_stamps_get_the_truth_interpolated_within_the_spline_bound(export, tmp_path):
+    """A 200 Hz truth evaluated against the 100 Hz one: at the off-grid epochs the error equals the mean of its
+    on-grid neighbours' (the two truths' own difference) to the cubic spline's bound for a step of acceleration,
+    ``h^2 da / 8`` (h = 10 ms)."""
+    fine = _export(tmp_path, "fine", rate=200)
+    _, _, errors = _evaluate(export, fine / "truth.csv", tmp_path / "out")
+    on, off = errors[0:-1:2], errors[1::2]
+    neighbours = 0.5 * (on[:, 1:10] + errors[2::2, 1:10])
+    bound_m = 0.01**2 * LARGEST_ACCELERATION_STEP_MPS2 / 8.0
+    assert np.abs(off[:, 1:4] - neighbours[:, 0:3]).max() < bound_m
+    assert np.abs(off[:, 4:7] - neighbours[:, 3:6]).max() < 0.01 * LARGEST_ACCELERATION_STEP_MPS2 / 2.0
+    assert np.abs(off[:, 7:10] - neighbours[:, 6:9]).max() < 1e-6  # deg: the turn rate is smooth at 4.5 deg/s
+
+
+def test_the_antenna_point_is_where_a_noise_free_receiver_puts_it(tmp_path):
+    """Noise-free fixes (gnss.csv) against the truth of the antenna: position within 1e-6 m, velocity within
+    the left-out transport-rate term and the knot rates' O(h^2) error (1e-4 m/s); the IMU point is the lever
+    arm away."""
+    folder = _export(tmp_path, "ideal", gnss_extra=", position_noise_m: 0, velocity_noise_mps: 0")
+    result, metrics, errors = _evaluate(folder, folder / "gnss.csv", tmp_path / "antenna", "--point", "antenna")
+    assert "20 row(s) without a position (NaN) left out" in result.stderr
+    assert "columns not evaluated: status" in result.stderr
+    assert np.abs(errors[:, 1:4]).max() < 1e-6
+    assert np.abs(errors[:, 4:7]).max() < 1e-4
+    assert metrics["epochs"] == 70
+    assert metrics["normalized_error_rms"]["position_n"] is None  # a sigma of 0 normalizes nothing
+    _, metrics, _ = _evaluate(folder, folder / "gnss.csv", tmp_path / "imu", "--point", "imu")
+    assert metrics["all"]["horizontal_rms_m"] == pytest.approx(math.hypot(0.8, 0.2), abs=1e-3)
+    assert metrics["all"]["vertical_rms_m"] == pytest.approx(1.2, abs=1e-3)
+    _, explicit, _ = _evaluate(folder, folder / "gnss.csv", tmp_path / "explicit", "--point", "0.8,0.2,-1.2")
+    assert explicit["all"]["horizontal_rms_m"] == pytest.approx(0.0, abs=1e-6)
+
+
+def test_estimates_outside_the_truth_are_counted_not_extrapolated(export, tmp_path):
+    """Rows past the truth's end are left out and said; the rest is evaluated."""
+    truth = load_truth_export(export)
+    rows = _truth_table(export)
+    later = rows[-5:].copy()
+    later[:, 0] += 10.0
+    path = tmp_path / "late.csv"
+    np.savetxt(path, np.vstack([rows, later]), delimiter=",", header=TRUTH_CSV_COLUMNS, comments="", fmt="%.17g")
+    track, _ = read_estimate_text(path, truth)
+    evaluation = evaluate(truth, track)
+    assert evaluation.outside_span == 5 and len(evaluation.estimate) == len(rows)
+    result, metrics, _ = _evaluate(export, path, tmp_path / "out")
+    assert "5 estimate epoch(s) outside the truth's time" in result.stderr
+    assert metrics["epochs_outside_truth"] == 5
+
+
+@pytest.mark.parametrize(("content", "expected"), [
+    ("t_s,lat_deg,lon_deg\n0,30,114\n", "the columns h_m are missing"),
+    ("t_s,lat_deg,lon_deg,h_m,vn_mps\n0,30,114,20,1\n", "vn_mps without ve_mps, vd_mps"),
+    ("t_s,lat_deg,lon_deg,h_m\n1,30,114,20\n0,30,114,20\n", "t_s: the times do not increase"),
+    ("t_s,lat_deg,lon_deg,h_m\n0,30,114,inf\n", "line 2: not a finite number"),
+    ("t_s,lat_deg,lon_deg,h_m\n0,30,114\n", "expected at least one row of 4 numbers"),
+    ("1 2 3\n", "expected a CSV header starting with t_s"),
+    ("t_s,lat_deg,lon_deg,h_m\n1000,30.5,114.3,20\n", "no estimate epoch lies inside the truth's time"),
+])
+def test_a_bad_estimate_file_is_one_line_naming_it(export, tmp_path, content, expected):
+    """Exit 2, one stderr line naming the file and what was expected, nothing written."""
+    path = tmp_path / "bad.csv"
+    path.write_text(content)
+    result = run_program("inssim_evaluate", export, path, "-o", tmp_path / "out")
+    assert result.returncode == 2
+    assert result.stderr.count("\n") == 1 and str(path) in result.stderr and expected in result.stderr
+    assert not (tmp_path / "out").exists()
+
+
+def test_bad_arguments_and_an_existing_output_are_refused(export, tmp_path):
+    """--topic with a text file, a bad --point, --point antenna without a receiver's lever arm given, and an
+    existing OUT without --force: exit 2, one line."""
+    out = tmp_path / "out"
+    cases = [(["--topic", "/odom"], "--topic is for a bag"), (["--point", "1,2"], "expected imu, antenna or three")]
+    for extra, expected in cases:
+        result = run_program("inssim_evaluate", export, export / "truth.csv", "-o", out, *extra)
+        assert result.returncode == 2 and expected in result.stderr and result.stderr.count("\n") == 1
+    _evaluate(export, export / "truth.csv", out)
+    result = run_program("inssim_evaluate", export, export / "truth.csv", "-o", out)
+    assert result.returncode == 2 and "use --force" in result.stderr
+    assert run_program("inssim_evaluate", export, export / "truth.csv", "-o", out, "--force").returncode == 0
