@@ -166,12 +166,11 @@ def read_estimate_bag(path: Path, truth: Truth, *, topic: str | None) -> Estimat
     """The estimate on ``topic`` of a rosbag2 directory (the only estimate-type topic when ``topic`` is None)."""
     candidates = bag_estimate_topics(path)
     if topic is None:
-        foreign = {t: m for t, m in candidates.items() if t != BAG_TOPICS[Topic.TRUTH]}
-        if len(foreign) != 1:
+        if len(candidates) != 1:
             listed = ", ".join(f"{t} ({m})" for t, m in sorted(candidates.items())) or "none"
             raise ReportInputError(f"{path}: --topic: say which topic holds the estimate (topics of a type it can "
                                    f"evaluate: {listed})")
-        topic = next(iter(foreign))
+        topic = next(iter(candidates))
     if topic not in candidates:
         listed = ", ".join(f"{t} ({m})" for t, m in sorted(candidates.items())) or "none"
         raise ReportInputError(f"{path}: --topic {topic}: no such topic of a type it can evaluate (it has: {listed}; "
