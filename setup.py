@@ -34,6 +34,7 @@ setup(
             "inssim_bag = inssim_ros.process:bag",
             "inssim_report = inssim_ros.process:report",
             "inssim_evaluate = inssim_ros.process:evaluate",
+            "inssim_filter = inssim_ros.process:filter_",
         ],
     },
 )

@@ -50,6 +50,7 @@ PROGRAMS = {
     "inssim_allan": "inssim_ros.cli.allan:main",
     "inssim_node": "inssim_ros.ros.node:main",
     "inssim_evaluate": "inssim_ros.cli.evaluate:main",
+    "inssim_filter": "inssim_ros.cli.filter:main",
 }
 
 
@@ -182,6 +183,11 @@ def allan() -> NoReturn:
 def evaluate() -> NoReturn:
     """Console script ``inssim_evaluate``."""
     run("inssim_evaluate")
+
+
+def filter_() -> NoReturn:
+    """Console script ``inssim_filter``."""
+    run("inssim_filter")
 
 
 def node() -> NoReturn:

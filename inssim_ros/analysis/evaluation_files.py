@@ -31,7 +31,8 @@ VELOCITY_COLUMNS = TRUTH_COLUMNS[4:7]
 EULER_COLUMNS = TRUTH_COLUMNS[7:10]
 STD_COLUMNS = ("std_n_m", "std_e_m", "std_d_m", "std_vn_mps", "std_ve_mps", "std_vd_mps", "std_roll_deg",
                "std_pitch_deg", "std_yaw_deg")
-FILTER_STATE_PREFIXES = ("gyro_bias_", "accel_bias_", "gyro_scale_factor_", "accel_scale_factor_")
+FILTER_STATE_PREFIXES = ("gyro_bias_", "accel_bias_", "gyro_scale_factor_", "accel_scale_factor_", "std_gyro_",
+                         "std_accel_")
 NAV_COLUMNS = 11
 
 
