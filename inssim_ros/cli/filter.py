@@ -21,15 +21,10 @@ import numpy as np
 import yaml
 
 from inssim_ros.analysis.evaluation_files import STD_COLUMNS
+from inssim_ros.analysis.filter_run import initial_imu_state, initial_output, settings_for, vehicle_euler
 from inssim_ros.analysis.report_data import ReportInputError, read_run_description
 from inssim_ros.cli.common import ArgumentParser, ExitStatus, report
-from inssim_ros.core.attitude import (
-    dcm_from_euler_array,
-    dcm_from_quat_array,
-    euler_covariance_from_rotation_n,
-    euler_from_dcm_array,
-    quat_from_dcm_array,
-)
+from inssim_ros.core.attitude import quat_from_euler_array
 from inssim_ros.core.earth import geodetic_to_ecef
 from inssim_ros.core.fields import os_error_text
 from inssim_ros.core.gnss import FixStatus
@@ -41,7 +36,6 @@ from inssim_ros.core.reference_filter import (
     GnssFixes,
     ReferenceFilter,
     SensorNoise,
-    sensor_noise,
 )
 from inssim_ros.core.scenario_error import ScenarioError
 from inssim_ros.outputs.csv_files import (
@@ -104,13 +98,6 @@ def imu_model_from_run(run: dict, source: str) -> ImuErrorModel:
                    mounting_rad=np.array(run.get("imu_mounting_rad") or [0.0, 0.0, 0.0], dtype=np.float64))
 
 
-def settings_for(model: ImuErrorModel, run: dict, *, use_velocity: bool) -> FilterSettings:
-    """The filter's settings for a run with IMU error ``model``."""
-    return FilterSettings(gyro=sensor_noise(model.gyro), accel=sensor_noise(model.accel),
-                          lever_arm_b_m=np.array(run.get("gnss_lever_arm_b_m") or [0.0, 0.0, 0.0], dtype=np.float64),
-                          use_velocity=use_velocity)
-
-
 def describe_settings(settings: FilterSettings, mounting_rad: np.ndarray) -> dict:
     """``filter.yaml``: the settings, SI."""
     def triad(noise: SensorNoise) -> dict:
@@ -158,29 +145,27 @@ class ExportRun:
         self.folder = folder
 
     def initial_state(self) -> NavState:
-        """The truth at t = 0, with the attitude of the IMU frame (``C_b^n = C_v^n C_b^v``)."""
+        """The truth at t = 0, with the attitude of the IMU frame."""
         row = self.initial_row
-        mat_nb = dcm_from_euler_array(np.radians(row[7:10])) @ dcm_from_euler_array(self.model.mounting_rad)
-        return NavState(lat_rad=math.radians(row[1]), lon_rad=math.radians(row[2]), height_m=float(row[3]),
-                        velocity_n=row[4:7].copy(), quat_nb=quat_from_dcm_array(mat_nb))
+        vehicle = NavState(lat_rad=math.radians(row[1]), lon_rad=math.radians(row[2]), height_m=float(row[3]),
+                           velocity_n=row[4:7].copy(),
+                           quat_nb=quat_from_euler_array(np.radians(row[7:10])))
+        return initial_imu_state(vehicle, self.model.mounting_rad)
 
-    def fixes(self) -> tuple[np.ndarray, GnssFixes]:
-        """The fixes with a position: their IMU epochs and the filter's view of them."""
+    def fixes(self) -> GnssFixes:
+        """The fixes with a position, as the filter takes them (after the IMU row of their epoch)."""
         fixed = self.gnss[self.gnss[:, 13] != FixStatus.NO_FIX]
         epochs = np.rint(fixed[:, 0] * self.rate_hz).astype(np.int64)
         if np.any(np.abs(fixed[:, 0] * self.rate_hz - epochs) > 1e-6) or np.any(epochs < 1):
             raise ReportInputError(f"{self.folder / GNSS_CSV}: t_s: fixes must fall on IMU epochs")
         position_e = geodetic_to_ecef(np.radians(fixed[:, 1]), np.radians(fixed[:, 2]), fixed[:, 3])
-        return epochs, GnssFixes(rows=epochs - 1, position_e=position_e, position_std_m=fixed[:, 7:10],
+        return GnssFixes(rows=epochs - 1, position_e=position_e, position_std_m=fixed[:, 7:10],
                                  velocity_n=fixed[:, 4:7], velocity_std_mps=fixed[:, 10:13])
 
 
-def estimate_rows(time_s: np.ndarray, output: FilterOutput, mat_vb: np.ndarray) -> np.ndarray:
-    """Rows in :data:`ESTIMATE_COLUMNS` order; the attitude is the vehicle's, ``C_v^n = C_b^n C_v^b``."""
-    mat_nv = dcm_from_quat_array(output.nav.quat_nb) @ mat_vb.T
-    euler = euler_from_dcm_array(mat_nv)
-    euler_std = np.sqrt(np.diagonal(euler_covariance_from_rotation_n(euler, output.attitude_covariance_n), axis1=1,
-                                    axis2=2))
+def estimate_rows(time_s: np.ndarray, output: FilterOutput, mounting_rad: np.ndarray) -> np.ndarray:
+    """Rows in :data:`ESTIMATE_COLUMNS` order; the attitude is the vehicle's."""
+    euler, euler_std = vehicle_euler(output, mounting_rad)
     return np.column_stack([time_s, np.degrees(output.nav.lat_rad), np.degrees(output.nav.lon_rad),
                             output.nav.height_m, output.nav.velocity_n, np.degrees(euler), output.std[:, 0:6],
                             np.degrees(euler_std), output.sensor_errors, output.std[:, 9:21]])
@@ -188,16 +173,11 @@ def estimate_rows(time_s: np.ndarray, output: FilterOutput, mat_vb: np.ndarray) 
 
 def run_filter(run: ExportRun, settings: FilterSettings, write) -> int:
     """Filter the whole run, handing each block of rows to ``write``; returns the number of fixes used."""
-    mat_vb = dcm_from_euler_array(run.model.mounting_rad)
+    mounting = run.model.mounting_rad
     initial = run.initial_state()
     engine = ReferenceFilter(initial, settings, imu_interval_s=1.0 / run.rate_hz)
-    p0 = engine.covariance
-    initial_std = np.sqrt(np.diag(p0))
-    att_cov = np.diag(p0)[6:9] * np.eye(3)
-    write(estimate_rows(np.zeros(1), FilterOutput(
-        nav=_as_solution(initial), std=initial_std[None, :], attitude_covariance_n=att_cov[None, :, :],
-        sensor_errors=np.zeros((1, 12))), mat_vb))
-    epochs, fixes = run.fixes()
+    write(estimate_rows(np.zeros(1), initial_output(engine, initial), mounting))
+    fixes = run.fixes()
     for start in range(0, len(run.imu), CHUNK_ROWS):
         check_signal()
         block = run.imu[start:start + CHUNK_ROWS]
@@ -205,17 +185,8 @@ def run_filter(run: ExportRun, settings: FilterSettings, write) -> int:
         chunk_fixes = GnssFixes(rows=fixes.rows[inside] - start, position_e=fixes.position_e[inside],
                                 position_std_m=fixes.position_std_m[inside], velocity_n=fixes.velocity_n[inside],
                                 velocity_std_mps=fixes.velocity_std_mps[inside])
-        output = engine.run(block[:, 1:4], block[:, 4:7], chunk_fixes)
-        write(estimate_rows(block[:, 0], output, mat_vb))
-    return int(np.count_nonzero(fixes.rows < len(run.imu))) if len(epochs) else 0
-
-
-def _as_solution(state: NavState):
-    from inssim_ros.core.mechanization import NavSolution
-
-    return NavSolution(lat_rad=np.array([state.lat_rad]), lon_rad=np.array([state.lon_rad]),
-                       height_m=np.array([state.height_m]), velocity_n=state.velocity_n[None, :],
-                       quat_nb=state.quat_nb[None, :])
+        write(estimate_rows(block[:, 0], engine.run(block[:, 1:4], block[:, 4:7], chunk_fixes), mounting))
+    return int(np.count_nonzero(fixes.rows < len(run.imu)))
 
 
 def build_parser() -> ArgumentParser:
@@ -242,7 +213,7 @@ def main(argv: list[str] | None = None) -> int:
     except (ReportInputError, OutputExistsError) as exc:
         report(PROGRAM, "error", str(exc))
         return ExitStatus.BAD_INPUT
-    settings = settings_for(run.model, run.run, use_velocity=not args.no_velocity)
+    settings = settings_for(run.model, run.run.get("gnss_lever_arm_b_m"), use_velocity=not args.no_velocity)
     print(f"{PROGRAM}: initial state: the truth at t = 0 s (no initial error drawn); initial 1-sigma: position "
           f"{settings.initial_position_std_m[0]:g} m, velocity {settings.initial_velocity_std_mps[0]:g} m/s, attitude "
           f"{math.degrees(settings.initial_attitude_std_rad[0]):g} deg; IMU model: {run.model.grade}", flush=True)

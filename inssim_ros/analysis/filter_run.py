@@ -1,0 +1,149 @@
+"""The reference filter around the project's data: its settings from a run's error model, its estimate as an
+evaluation :class:`~inssim_ros.analysis.evaluation.Track`, and the closed loop scenario -> sample stream ->
+filter -> evaluation in memory (no files), as ``inssim_validate`` and the tests run it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from inssim_ros.analysis.evaluation import Evaluation, Track, Truth, evaluate
+from inssim_ros.core.attitude import (
+    dcm_from_euler_array,
+    dcm_from_quat_array,
+    euler_covariance_from_rotation_n,
+    euler_from_dcm_array,
+    quat_from_dcm_array,
+)
+from inssim_ros.core.earth import geodetic_to_ecef
+from inssim_ros.core.gnss import FixStatus
+from inssim_ros.core.imu_errors import ImuErrorModel
+from inssim_ros.core.mechanization import NavSolution, NavState
+from inssim_ros.core.reference_filter import FilterOutput, FilterSettings, GnssFixes, ReferenceFilter, sensor_noise
+from inssim_ros.core.sensors import SampleStream
+
+
+def settings_for(model: ImuErrorModel, lever_arm_b_m: np.ndarray | None, *, use_velocity: bool) -> FilterSettings:
+    """The filter's settings for a run with IMU error ``model`` and antenna lever arm ``lever_arm_b_m``."""
+    lever = np.zeros(3) if lever_arm_b_m is None else np.asarray(lever_arm_b_m, dtype=np.float64)
+    return FilterSettings(gyro=sensor_noise(model.gyro), accel=sensor_noise(model.accel), lever_arm_b_m=lever,
+                          use_velocity=use_velocity)
+
+
+def initial_imu_state(vehicle: NavState, mounting_rad: np.ndarray) -> NavState:
+    """A vehicle state with the attitude of the IMU frame instead (``C_b^n = C_v^n C_b^v``)."""
+    mat_nv = dcm_from_quat_array(np.asarray(vehicle.quat_nb, dtype=np.float64))
+    mat_nb = mat_nv @ dcm_from_euler_array(np.asarray(mounting_rad, dtype=np.float64))
+    return NavState(lat_rad=vehicle.lat_rad, lon_rad=vehicle.lon_rad, height_m=vehicle.height_m,
+                    velocity_n=np.asarray(vehicle.velocity_n, dtype=np.float64).copy(),
+                    quat_nb=quat_from_dcm_array(mat_nb))
+
+
+def initial_output(engine: ReferenceFilter, state: NavState) -> FilterOutput:
+    """The filter's state before the first interval as a one-row :class:`FilterOutput`."""
+    p0 = engine.covariance
+    return FilterOutput(nav=NavSolution(lat_rad=np.array([state.lat_rad]), lon_rad=np.array([state.lon_rad]),
+                                        height_m=np.array([state.height_m]), velocity_n=state.velocity_n[None, :],
+                                        quat_nb=state.quat_nb[None, :]),
+                        std=np.sqrt(np.diag(p0))[None, :], attitude_covariance_n=p0[None, 6:9, 6:9].copy(),
+                        sensor_errors=engine.errors[None, :].copy())
+
+
+def vehicle_euler(output: FilterOutput, mounting_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """ZYX Euler angles of the vehicle (``C_v^n = C_b^n C_v^b``) and their 1-sigma, rad ``(n, 3)``."""
+    mat_vb = dcm_from_euler_array(np.asarray(mounting_rad, dtype=np.float64))  # C_b^v
+    euler = euler_from_dcm_array(dcm_from_quat_array(output.nav.quat_nb) @ mat_vb.T)
+    covariance = euler_covariance_from_rotation_n(euler, output.attitude_covariance_n)
+    return euler, np.sqrt(np.diagonal(covariance, axis1=1, axis2=2))
+
+
+def estimate_track(time_s: np.ndarray, output: FilterOutput, mounting_rad: np.ndarray) -> Track:
+    """The estimate of one block as an evaluation track."""
+    euler, euler_std = vehicle_euler(output, mounting_rad)
+    return Track.of(time_s, output.nav.lat_rad, output.nav.lon_rad, output.nav.height_m,
+                    velocity_n=output.nav.velocity_n, euler_rad=euler, position_std_n_m=output.std[:, 0:3],
+                    velocity_std_n_mps=output.std[:, 3:6], euler_std_rad=euler_std)
+
+
+def fixes_in_chunk(epochs: np.ndarray, gnss) -> GnssFixes:
+    """The chunk's fixes (GnssChunk) for the filter: after the IMU row of their epoch."""
+    if gnss is None or not len(gnss):
+        return GnssFixes.none()
+    fixed = gnss.status != FixStatus.NO_FIX
+    return GnssFixes(rows=np.searchsorted(epochs, gnss.epoch[fixed]),
+                     position_e=geodetic_to_ecef(gnss.lat_rad[fixed], gnss.lon_rad[fixed], gnss.height_m[fixed]),
+                     position_std_m=gnss.position_std_m[fixed], velocity_n=gnss.velocity_n[fixed],
+                     velocity_std_mps=gnss.velocity_std_mps[fixed])
+
+
+def _concatenate(tracks: list[Track]) -> Track:
+    return Track(*(np.concatenate([getattr(t, name) for t in tracks]) for name in Track.__dataclass_fields__))
+
+
+@dataclass(frozen=True)
+class ClosedLoop:
+    """One run of the reference filter on a stream: the truth, the estimate, its evaluation, and the sensor
+    errors per epoch ``(n, 12)`` (gyro bias, accel bias, gyro scale, accel scale), true and estimated, with
+    the estimate's 1-sigma."""
+
+    truth: Truth
+    estimate: Track
+    evaluation: Evaluation
+    true_sensor_errors: np.ndarray
+    estimated_sensor_errors: np.ndarray
+    sensor_error_std: np.ndarray
+
+
+def run_closed_loop(stream: SampleStream, *, use_velocity: bool = True,
+                    settings: FilterSettings | None = None,
+                    progress: Callable[[float], None] | None = None) -> ClosedLoop:
+    """scenario -> sample stream -> reference filter -> evaluation, in memory."""
+    model = stream.imu_errors
+    gnss_model = stream.gnss_model
+    lever_b = None if gnss_model is None else gnss_model.lever_arm_b_m
+    settings = settings or settings_for(model, lever_b, use_velocity=use_velocity)
+    start = stream.truth.initial
+    state = initial_imu_state(start, model.mounting_rad)
+    engine = ReferenceFilter(state, settings, imu_interval_s=1.0 / stream.imu_rate_hz)
+    first = initial_output(engine, state)
+    tracks = [estimate_track(np.zeros(1), first, model.mounting_rad)]
+    navs = [first.nav]
+    times = [np.zeros(1)]
+    true_errors, estimated, sigma, fix_times = [], [], [], []
+    total = stream.truth.last_epoch
+    for chunk in stream.chunks():
+        epochs = chunk.truth.epoch
+        output = engine.run(chunk.gyro.measured, chunk.accel.measured, fixes_in_chunk(epochs, chunk.gnss))
+        time_s = chunk.truth.time_s
+        tracks.append(estimate_track(time_s, output, model.mounting_rad))
+        vehicle = chunk.truth.nav
+        navs.append(vehicle)
+        times.append(time_s)
+        true_errors.append(np.column_stack([chunk.gyro.bias, chunk.accel.bias, chunk.gyro.scale_factor,
+                                            chunk.accel.scale_factor]))
+        estimated.append(output.sensor_errors)
+        sigma.append(output.std[:, 9:21])
+        if chunk.gnss is not None and len(chunk.gnss):
+            fix_times.append(chunk.gnss.time_s[chunk.gnss.status != FixStatus.NO_FIX])
+        if progress is not None:
+            progress(float(epochs[-1]) / total)
+    initial_vehicle = NavSolution(lat_rad=np.array([start.lat_rad]), lon_rad=np.array([start.lon_rad]),
+                                  height_m=np.array([start.height_m]), velocity_n=start.velocity_n[None, :],
+                                  quat_nb=start.quat_nb[None, :])
+    nav = initial_vehicle
+    for block in navs[1:]:
+        nav = nav.then(block)
+    lever_v = np.zeros(3) if lever_b is None else dcm_from_euler_array(model.mounting_rad) @ lever_b
+    truth = Truth(source="in memory", time_s=np.concatenate(times), nav=nav, lever_arm_v_m=lever_v,
+                  fix_time_s=np.concatenate(fix_times) if fix_times else np.zeros(0),
+                  gnss_rate_hz=None if gnss_model is None else float(gnss_model.rate_hz),
+                  map_origin=(start.lat_rad, start.lon_rad, start.height_m), start_time_unix_ns=0, gps_week=0,
+                  gps_start_sow=0.0)
+    estimate = _concatenate(tracks)
+    return ClosedLoop(truth=truth, estimate=estimate, evaluation=evaluate(truth, estimate),
+                      true_sensor_errors=np.concatenate(true_errors), estimated_sensor_errors=np.concatenate(estimated),
+                      sensor_error_std=np.concatenate(sigma))
+

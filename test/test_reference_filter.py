@@ -1,0 +1,146 @@
+"""The reference filter: it reproduces the truth on ideal data, is statistically consistent on graded data,
+estimates the sensor errors it can observe, and gives the same estimate from files as in memory."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from conftest import run_program
+
+from inssim_ros.analysis.evaluation import metrics, normalized_error_rms
+from inssim_ros.analysis.filter_run import run_closed_loop
+from inssim_ros.core.scenario import parse_scenario
+from inssim_ros.core.sensor_config import parse_gnss, parse_imu
+from inssim_ros.core.sensors import SampleStream
+
+DRIVE = """\
+name: filter-drive
+initial: {{lat_deg: 30.5, lon_deg: 114.3, h_m: 20.0, speed_mps: 0.0, roll_deg: 0.0, pitch_deg: 0.0, yaw_deg: 30.0}}
+seed: 1
+imu: {{rate_hz: 100{imu}}}
+gnss: {{grade: {gnss}, rate_hz: 1, lever_arm_m: [0.8, 0.3, -1.2]{gnss_extra}}}
+motion:
+  - {{uniform: {{duration_s: 30}}}}
+  - {{speed_to: {{duration_s: 15, speed_mps: 12}}}}
+  - repeat:
+      count: 4
+      motion:
+        - {{uniform: {{duration_s: 40}}}}
+        - {{speed_to: {{duration_s: 5, speed_mps: 7}}}}
+        - {{turn: {{duration_s: 10, angle_deg: 90}}}}
+        - {{speed_to: {{duration_s: 8, speed_mps: 14}}}}
+        - {{uniform: {{duration_s: 30}}}}
+        - {{sine_yaw_rate: {{duration_s: 6, amplitude_dps: 4, period_s: 6}}}}
+        - {{uniform: {{duration_s: 25}}}}
+        - {{pitch_change: {{duration_s: 5, angle_deg: 3}}}}
+        - {{uniform: {{duration_s: 10}}}}
+        - {{pitch_change: {{duration_s: 5, angle_deg: -3}}}}
+        - {{speed_to: {{duration_s: 6, speed_mps: 7}}}}
+        - {{turn: {{duration_s: 12, angle_deg: -90}}}}
+        - {{speed_to: {{duration_s: 8, speed_mps: 12}}}}
+        - {{uniform: {{duration_s: 40}}}}
+        - {{yaw_rate: {{duration_s: 20, rate_dps: 3}}}}
+        - {{turn: {{duration_s: 25, angle_deg: -150}}}}
+  - {{speed_to: {{duration_s: 10, speed_mps: 0}}}}
+"""  # 22 minutes
+OUTAGES = ", outage_pattern: {period_s: 300, duration_s: 60, first_start_s: 200}"
+NOISE_FREE = ", position_noise_m: 0, velocity_noise_mps: 0"
+CONSISTENCY_SEEDS = (11, 12, 13, 14)
+NORMALIZED_ERROR_BAND = (0.7, 1.4)  # the issue's band for a consistent filter
+
+
+def drive(*, imu: str = "", gnss: str = "high", gnss_extra: str = ""):
+    """The 22-minute drive as a scenario."""
+    import yaml
+
+    return parse_scenario(yaml.safe_load(DRIVE.format(imu=imu, gnss=gnss, gnss_extra=gnss_extra)), source="test")
+
+
+@pytest.mark.parametrize("outages", [False, True], ids=["gnss", "60s-outages"])
+def test_ideal_data_give_back_the_truth(outages):
+    """Ideal IMU, noise-free GNSS with a lever arm, 22 minutes with turns: position within 1 mm RMS, attitude
+    within 1e-5 deg RMS, with and without 60 s outages (the filter's mechanization is the truth's)."""
+    loop = run_closed_loop(SampleStream(drive(gnss_extra=NOISE_FREE + (OUTAGES if outages else ""))))
+    figures = metrics(loop.evaluation)["all"]
+    assert figures["horizontal_rms_m"] <= 1e-3 and figures["vertical_rms_m"] <= 1e-3
+    for axis in ("roll", "pitch", "yaw"):
+        assert figures[f"{axis}_rms_deg"] <= 1e-5, axis
+    if outages:
+        assert metrics(loop.evaluation)["in_outages"]["epochs"] > 0
+
+
+def test_a_mounted_imu_and_its_lever_arm_are_handled():
+    """An IMU mounted yawed 90 deg and rolled 180 deg in the vehicle, ideal data: the vehicle attitude and the
+    IMU point still come back to 1 mm and 1e-5 deg."""
+    scenario = drive(imu=", mounting_deg: [180, 0, 90]", gnss_extra=NOISE_FREE)
+    figures = metrics(run_closed_loop(SampleStream(scenario)).evaluation)["all"]
+    assert figures["horizontal_rms_m"] <= 1e-3 and figures["vertical_rms_m"] <= 1e-3
+    assert max(figures["roll_rms_deg"], figures["pitch_rms_deg"], figures["yaw_rms_deg"]) <= 1e-5
+
+
+@pytest.mark.parametrize("gnss", ["high", "mid"])
+@pytest.mark.parametrize("grade", ["pos830", "stim300", "adis16488"])
+def test_graded_data_give_a_consistent_filter(grade, gnss):
+    """Each IMU preset with RTK- and mid-grade GNSS and 60 s outages: error / sigma RMS within 0.7-1.4 on every
+    axis, pooled over four seeds (the yaw error's correlation time of several hundred seconds leaves one
+    22-minute run too few independent samples: single runs spread 0.4-1.6), and the sensor errors it can
+    observe (final sigma under half the initial) within 3 sigma of the truth at the end of every run."""
+    _, imu = parse_imu("test", {"rate_hz": 100, "grade": grade})
+    base = drive(gnss_extra=OUTAGES)
+    receiver = parse_gnss("test", {"grade": gnss})
+    scenario = replace(base, imu_errors=imu, gnss=replace(base.gnss, grade=receiver.grade,
+                                                          position_sigma_m=receiver.position_sigma_m,
+                                                          velocity_sigma_mps=receiver.velocity_sigma_mps))
+    squares: dict[str, list[float]] = {}
+    for seed in CONSISTENCY_SEEDS:
+        loop = run_closed_loop(SampleStream(scenario, seed=seed))
+        for axis, value in normalized_error_rms(loop.evaluation).items():
+            squares.setdefault(axis, []).append(value**2)
+        initial, final = loop.sensor_error_std[0], loop.sensor_error_std[-1]
+        observable = final < 0.5 * initial
+        z = (loop.estimated_sensor_errors[-1] - loop.true_sensor_errors[-1]) / final
+        assert np.all(np.abs(z[observable]) < 3.0), (seed, z, observable)
+        assert np.all(observable[3:6])  # the accelerometer biases at least
+    for axis, values in squares.items():
+        pooled = float(np.sqrt(np.mean(values)))
+        assert NORMALIZED_ERROR_BAND[0] <= pooled <= NORMALIZED_ERROR_BAND[1], (axis, pooled)
+
+
+def test_the_program_on_files_equals_the_closed_loop_in_memory(tmp_path):
+    """inssim_filter on an export and inssim_evaluate on its estimate.csv give the in-memory loop's estimate
+    and figures, to the rounding of the fixes' positions through gnss.csv's degrees (1e-13 deg, 1e-8 m)."""
+    scenario = tmp_path / "drive.yaml"
+    scenario.write_text(DRIVE.format(imu=", grade: stim300", gnss="mid", gnss_extra=OUTAGES))
+    export, filtered, evaluated = tmp_path / "export", tmp_path / "filter", tmp_path / "evaluate"
+    assert run_program("inssim_export", scenario, "-o", export).returncode == 0
+    result = run_program("inssim_filter", export, "-o", filtered)
+    assert result.returncode == 0, result.stderr
+    assert "initial state: the truth at t = 0 s (no initial error drawn)" in result.stdout
+    assert run_program("inssim_evaluate", export, filtered / "estimate.csv", "-o", evaluated).returncode == 0
+    loop = run_closed_loop(SampleStream(drive(imu=", grade: stim300", gnss="mid", gnss_extra=OUTAGES)))
+    estimate = np.loadtxt(filtered / "estimate.csv", delimiter=",", skiprows=1)
+    np.testing.assert_allclose(estimate[:, 1:3], np.degrees(np.column_stack([loop.estimate.lat_rad,
+                                                                             loop.estimate.lon_rad])), atol=1e-11)
+    np.testing.assert_allclose(estimate[:, 3], loop.estimate.height_m, atol=1e-6)
+    np.testing.assert_allclose(estimate[:, 4:7], loop.estimate.velocity_n, atol=1e-8)
+    np.testing.assert_allclose(estimate[:, 10:13], loop.estimate.position_std_n_m, rtol=1e-9)
+    np.testing.assert_allclose(estimate[1:, 19:31], loop.estimated_sensor_errors, rtol=1e-6, atol=1e-12)
+    figures = json.loads((evaluated / "metrics.json").read_text())
+    expected = metrics(loop.evaluation)
+    for key in ("horizontal_rms_m", "vertical_rms_m", "yaw_rms_deg"):
+        assert figures["in_outages"][key] == pytest.approx(expected["in_outages"][key], rel=1e-6)
+
+
+def test_bad_input_is_one_line(tmp_path):
+    """A missing folder, a folder that is not an export, and an existing OUT: exit 2, one line."""
+    (tmp_path / "empty").mkdir()
+    (tmp_path / "taken").mkdir()
+    (tmp_path / "taken" / "x").write_text("")
+    for arguments, expected in (((tmp_path / "nope", "-o", tmp_path / "o1"), "no such directory"),
+                                ((tmp_path / "empty", "-o", tmp_path / "o2"), "imu.csv is missing"),
+                                ((tmp_path / "empty", "-o", tmp_path / "taken"), "use --force")):
+        result = run_program("inssim_filter", *arguments)
+        assert result.returncode == 2 and expected in result.stderr and result.stderr.count("\n") == 1
