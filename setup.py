@@ -35,6 +35,7 @@ setup(
             "inssim_report = inssim_ros.process:report",
             "inssim_evaluate = inssim_ros.process:evaluate",
             "inssim_filter = inssim_ros.process:filter_",
+            "inssim_validate = inssim_ros.process:validate",
         ],
     },
 )

@@ -51,6 +51,7 @@ PROGRAMS = {
     "inssim_node": "inssim_ros.ros.node:main",
     "inssim_evaluate": "inssim_ros.cli.evaluate:main",
     "inssim_filter": "inssim_ros.cli.filter:main",
+    "inssim_validate": "inssim_ros.cli.validate:main",
 }
 
 
@@ -188,6 +189,11 @@ def evaluate() -> NoReturn:
 def filter_() -> NoReturn:
     """Console script ``inssim_filter``."""
     run("inssim_filter")
+
+
+def validate() -> NoReturn:
+    """Console script ``inssim_validate``."""
+    run("inssim_validate")
 
 
 def node() -> NoReturn:

@@ -144,3 +144,23 @@ def test_bad_input_is_one_line(tmp_path):
                                 ((tmp_path / "empty", "-o", tmp_path / "taken"), "use --force")):
         result = run_program("inssim_filter", *arguments)
         assert result.returncode == 2 and expected in result.stderr and result.stderr.count("\n") == 1
+
+
+def test_validate_writes_the_thesis_table_for_every_preset(tmp_path):
+    """inssim_validate on a short drive with an outage: one table per preset in the thesis' form, our figures
+    equal to validation.json's, the thesis' ERR_1 and ERR_REAL rows beside them."""
+    scenario = tmp_path / "short.yaml"
+    scenario.write_text(DRIVE.format(imu="", gnss="high", gnss_extra=", outages: [{start_s: 200, end_s: 260}]")
+                        .replace("count: 4", "count: 1"))
+    out = tmp_path / "validation"
+    result = run_program("inssim_validate", "-o", out, "--scenario", scenario)
+    assert result.returncode == 0, result.stderr
+    results = json.loads((out / "validation.json").read_text())
+    page = (out / "validation.html").read_text()
+    for grade, table in (("pos830", "4-11"), ("stim300", "4-12"), ("adis16488", "4-13")):
+        outage = results[grade]["in_outages"]
+        assert outage["epochs"] > 0 and outage["horizontal_rms_m"] > 0.0
+        section = page.split(f"<table id='{grade}'>")[1].split("</table>")[0]
+        assert f"{outage['horizontal_rms_m']:.4g}" in section and f"thesis table {table}" in page
+        assert "thesis ERR_1" in section and "thesis ERR_REAL" in section
+    assert results["pos830"]["in_outages"]["horizontal_rms_m"] < results["adis16488"]["in_outages"]["horizontal_rms_m"]

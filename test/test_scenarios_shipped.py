@@ -14,11 +14,13 @@ from inssim_ros.core.summary import TrajectorySummary
 from inssim_ros.core.truth import TruthStream
 from inssim_ros.paths import default_scenario
 
-EXPECTED = {"static", "circle", "s_curve", "l_turn", "cross", "figure8", "vehicle", "ship", "aircraft", "projectile"}
+EXPECTED = {"static", "circle", "s_curve", "l_turn", "cross", "figure8", "vehicle", "ship", "aircraft", "projectile",
+            "validation"}
 
 
 def test_the_issue_list_of_scenarios_ships():
-    """static, circle, S, L, cross, figure-8, vehicle, ship, aircraft and projectile are all there."""
+    """static, circle, S, L, cross, figure-8, vehicle, ship, aircraft, projectile and the validation drive are
+    all there."""
     assert {p.stem for p in SCENARIOS.glob("*.yaml")} == EXPECTED
     assert default_scenario() == SCENARIOS / "vehicle.yaml"
 
