@@ -36,6 +36,7 @@ setup(
             "inssim_evaluate = inssim_ros.process:evaluate",
             "inssim_filter = inssim_ros.process:filter_",
             "inssim_validate = inssim_ros.process:validate",
+            "inssim_filter_node = inssim_ros.process:filter_node",
         ],
     },
 )

@@ -52,6 +52,7 @@ PROGRAMS = {
     "inssim_evaluate": "inssim_ros.cli.evaluate:main",
     "inssim_filter": "inssim_ros.cli.filter:main",
     "inssim_validate": "inssim_ros.cli.validate:main",
+    "inssim_filter_node": "inssim_ros.ros.filter_node:main",
 }
 
 
@@ -194,6 +195,11 @@ def filter_() -> NoReturn:
 def validate() -> NoReturn:
     """Console script ``inssim_validate``."""
     run("inssim_validate")
+
+
+def filter_node() -> NoReturn:
+    """Console script ``inssim_filter_node`` (also ``ros2 run inssim_ros inssim_filter_node``)."""
+    run("inssim_filter_node")
 
 
 def node() -> NoReturn:

@@ -206,22 +206,32 @@ def load_truth_bag(path: Path) -> Truth:
         raise ReportInputError(f"{metadata_path}: custom_data: {RUN_KEY} has no start_time_unix_ns")
     truth_topic, fix_topic = BAG_TOPICS[Topic.TRUTH], BAG_TOPICS[Topic.GNSS_FIX]
     topics = _read_topics(path, {truth_topic, fix_topic})
-    odometry = topics.get(truth_topic, ("", []))[1]
+    try:
+        return truth_from_messages(topics.get(truth_topic, ("", []))[1], topics.get(fix_topic, ("", []))[1],
+                                   source=str(path), run=run, start_ns=start_ns,
+                                   map_origin=(float(np.radians(lat0)), float(np.radians(lon0)), h0))
+    except ValueError as exc:
+        raise ReportInputError(f"{path}: {truth_topic}: {exc}") from None
+
+
+def truth_from_messages(odometry: Sequence, fixes: Sequence, *, source: str, run: dict, start_ns: int,
+                        map_origin: tuple[float, float, float]) -> Truth:
+    """The truth from the simulator's ground-truth Odometry messages (ENU ``map`` frame about ``map_origin``) and
+    its fixes, t = 0 at ``start_ns``; ``run`` (a run description) gives the lever arm and the GNSS rate.
+    ValueError if there are too few messages or their stamps do not increase."""
     if len(odometry) < 4:
-        raise ReportInputError(f"{path}: {truth_topic}: expected at least 4 ground-truth messages, got {len(odometry)}")
-    origin = (float(np.radians(lat0)), float(np.radians(lon0)), h0)
-    track = _odometry(odometry, start_ns, origin).track
+        raise ValueError(f"expected at least 4 ground-truth messages, got {len(odometry)}")
+    track = _odometry(odometry, start_ns, map_origin).track
     if np.any(np.diff(track.time_s) <= 0.0):
-        raise ReportInputError(f"{path}: {truth_topic}: the stamps do not increase")
+        raise ValueError("the stamps do not increase")
     mat_nb = mat_nb_from_ros(np.array([[m.pose.pose.orientation.x, m.pose.pose.orientation.y,
                                         m.pose.pose.orientation.z, m.pose.pose.orientation.w] for m in odometry]))
     nav = NavSolution(lat_rad=track.lat_rad, lon_rad=track.lon_rad, height_m=track.height_m,
                       velocity_n=track.velocity_n, quat_nb=quat_from_dcm_array(mat_nb))
-    fixes = topics.get(fix_topic, ("", []))[1]
-    fix_time = np.array([(stamp_ns(m) - start_ns) * 1e-9 for m in fixes if int(m.status.status) != -1])
+    fix_time = np.array([(stamp_ns(m) - start_ns) * 1e-9 for m in fixes
+                         if int(m.status.status) != NAV_SAT_STATUS_NO_FIX])
     week, sow = gps_week_and_start_sow(start_ns)
     rate = run.get("gnss_rate_hz")
-    return Truth(source=str(path), time_s=track.time_s, nav=nav, lever_arm_v_m=lever_arm_v(run), fix_time_s=fix_time,
-                 gnss_rate_hz=None if rate is None else float(rate), map_origin=origin, start_time_unix_ns=start_ns,
+    return Truth(source=source, time_s=track.time_s, nav=nav, lever_arm_v_m=lever_arm_v(run), fix_time_s=fix_time,
+                 gnss_rate_hz=None if rate is None else float(rate), map_origin=map_origin, start_time_unix_ns=start_ns,
                  gps_week=week, gps_start_sow=sow, run=run)
-

@@ -1,0 +1,317 @@
+"""``inssim_filter_node``: the reference filter live, as a user's filter under test would run.
+
+    inssim_filter_node [--ros-args -p scenario:=FILE ...]
+
+Subscribes ``imu/data_raw`` (sensor_msgs/Imu), ``gnss/fix`` (NavSatFix) and ``gnss/vel``
+(TwistWithCovarianceStamped, ENU components, or the antenna velocity in ``base_frame``) and publishes
+``filter/odom`` (nav_msgs/Odometry: the pose of the IMU point in the ENU ``map`` frame with its covariance,
+the velocity and rate in ``base_frame``, FLU) for every IMU epoch.
+
+Like ``inssim_filter`` it starts from the truth at t = 0: the scenario's initial state (the same file the
+simulator runs), the first IMU message being the interval that ends at the first epoch (start the simulator
+with ``wait_for_subscribers``). Its noise settings are the scenario's IMU model, its lever arm the scenario's.
+
+Messages of one epoch on different topics may arrive in any order. An IMU epoch that is not a GNSS epoch (of
+the scenario's receiver) is filtered at once; a GNSS epoch waits for its fix (and velocity), or for a later
+fix, or for IMU messages :data:`FALLBACK_LAG_S` newer (a silent outage); a fix later than that is counted and
+not used. At shutdown every buffered epoch is filtered and published. With ``progress_topic`` it publishes
+the stamp of the last epoch it filtered (a std_msgs/Header), for the simulator's ``pace_topic``: the
+simulator then runs exactly as fast as the filter. Both modes give the same estimates for the same data.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections import deque
+from pathlib import Path
+
+import numpy as np
+import rclpy
+from geometry_msgs.msg import TwistWithCovarianceStamped
+from nav_msgs.msg import Odometry
+from rclpy.duration import Duration
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+from sensor_msgs.msg import Imu, NavSatFix
+from std_msgs.msg import Header
+
+from inssim_ros.analysis.filter_run import initial_imu_state, settings_for, vehicle_euler
+from inssim_ros.core.attitude import (
+    dcm_from_euler_array,
+    dcm_from_quat_array,
+    euler_from_quat_array,
+    quat_from_euler_array,
+)
+from inssim_ros.core.earth import geodetic_to_ecef, geodetic_to_enu
+from inssim_ros.core.gnss import epoch_timing
+from inssim_ros.core.reference_filter import GnssFixes, ReferenceFilter
+from inssim_ros.core.scenario import ScenarioError, load_scenario
+from inssim_ros.core.truth import TruthStream
+from inssim_ros.paths import default_scenario
+from inssim_ros.process import ExitStatus, received_signal, signal_name, signal_status, working
+from inssim_ros.ros.estimates import stamp_ns
+from inssim_ros.ros.frames import enu_covariance_to_ned, frd_covariance_to_flu, frd_to_flu, ned_to_enu, quat_nb_to_ros
+
+NODE_NAME = "inssim_filter_node"
+READY_LINE = "filtering"
+FALLBACK_LAG_S = 1.0
+ACK_TIMEOUT_S = 5.0
+NAV_SAT_STATUS_NO_FIX = -1
+PARAMETERS = {
+    "scenario": ("", "scenario YAML file the simulator runs (empty: the packaged default scenario)"),
+    "imu_topic": ("imu/data_raw", "IMU topic"),
+    "gnss_fix_topic": ("gnss/fix", "NavSatFix topic"),
+    "gnss_velocity_topic": ("gnss/vel", "GNSS velocity topic"),
+    "output_topic": ("filter/odom", "Odometry topic of the estimate"),
+    "use_gnss_velocity": (True, "update with the GNSS velocity too"),
+    "map_frame": ("map", "frame id of the estimated pose (ENU at the scenario's initial position)"),
+    "base_frame": ("base_link", "child frame id of the estimate (the vehicle)"),
+    "qos_depth": (1000, "subscription queue depth (reliable)"),
+    "progress_topic": ("", "publish the stamp of the last filtered epoch here (std_msgs/Header; empty: off)"),
+}
+
+
+def _ros_vector(message_vector) -> np.ndarray:
+    return np.array([message_vector.x, message_vector.y, message_vector.z])
+
+
+class FilterNode(Node):
+    """The reference filter on the simulator's topics (module docstring)."""
+
+    def __init__(self, *, parameter_overrides: list | None = None, **kwargs) -> None:
+        super().__init__(NODE_NAME, parameter_overrides=parameter_overrides, **kwargs)
+        values = {name: self.declare_parameter(name, default).value for name, (default, _) in PARAMETERS.items()}
+        path = Path(values["scenario"]) if values["scenario"] else default_scenario()
+        self.scenario = load_scenario(path)  # ScenarioError: said by main()
+        self.scenario_path = path
+        truth = TruthStream(self.scenario)
+        self.rate_hz = truth.imu_rate_hz
+        self.dt = 1.0 / self.rate_hz
+        errors = self.scenario.imu_errors
+        self.mounting = errors.mounting_rad
+        self._mat_vb = dcm_from_euler_array(self.mounting)  # C_b^v
+        self._last_euler = np.array(euler_from_quat_array(truth.initial.quat_nb[None, :])[0])
+        lever = None if self.scenario.gnss is None else self.scenario.gnss.lever_arm_b_m
+        self.settings = settings_for(errors, lever, use_velocity=bool(values["use_gnss_velocity"]))
+        start = truth.initial
+        self.origin = (start.lat_rad, start.lon_rad, start.height_m)
+        self.filter = ReferenceFilter(initial_imu_state(start, self.mounting), self.settings, imu_interval_s=self.dt)
+        self.map_frame, self.base_frame = str(values["map_frame"]), str(values["base_frame"])
+        self.fallback_ns = round(FALLBACK_LAG_S * 1e9)
+        self._imu: deque[tuple[int, np.ndarray, np.ndarray]] = deque()
+        self._fixes: dict[int, NavSatFix] = {}
+        self._no_fix: set[int] = set()
+        self._velocities: dict[int, TwistWithCovarianceStamped] = {}
+        self.processed_ns = -1
+        self._first_imu_ns: int | None = None
+        self._latest_imu_ns = self._fix_watermark_ns = self._velocity_watermark_ns = -1
+        receiver = self.scenario.gnss
+        self.gnss_step, self.gnss_delay = (0, 0) if receiver is None else epoch_timing(receiver, self.rate_hz)
+        self.counts = {"imu": 0, "fixes_used": 0, "late_fixes": 0, "published": 0}
+        qos = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=int(values["qos_depth"]),
+                         reliability=QoSReliabilityPolicy.RELIABLE)
+        self.create_subscription(Imu, values["imu_topic"], self._on_imu, qos)
+        self.create_subscription(NavSatFix, values["gnss_fix_topic"], self._on_fix, qos)
+        self.create_subscription(TwistWithCovarianceStamped, values["gnss_velocity_topic"], self._on_velocity, qos)
+        self.publisher = self.create_publisher(Odometry, values["output_topic"], qos)
+        self.progress = (self.create_publisher(Header, values["progress_topic"], qos) if values["progress_topic"]
+                         else None)
+        self.output_topic = values["output_topic"]
+        self._angular_variance = self.settings.gyro.white_density**2 * self.rate_hz
+        self.filter.run(np.zeros((0, 3)), np.zeros((0, 3)))  # load the compiled kernels before any message
+
+    def describe(self) -> str:
+        """The ready line."""
+        return (f"{NODE_NAME}: {READY_LINE} {self.scenario.name} ({self.scenario_path}), IMU {self.rate_hz:g} Hz, "
+                f"from the truth at t = 0: {self.resolve_topic_name(self.output_topic)}")
+
+    def _on_imu(self, message: Imu) -> None:
+        stamp = stamp_ns(message)
+        rate_b = frd_to_flu(_ros_vector(message.angular_velocity))  # FLU -> FRD: the flip is its own inverse
+        accel_b = frd_to_flu(_ros_vector(message.linear_acceleration))
+        self._imu.append((stamp, rate_b * self.dt, accel_b * self.dt))
+        if self._first_imu_ns is None:
+            self._first_imu_ns = stamp
+        self._latest_imu_ns = max(self._latest_imu_ns, stamp)
+        self.counts["imu"] += 1
+        self.process()
+
+    def _on_fix(self, message: NavSatFix) -> None:
+        stamp = stamp_ns(message)
+        self._fix_watermark_ns = max(self._fix_watermark_ns, stamp)
+        if stamp <= self.processed_ns:
+            if int(message.status.status) != NAV_SAT_STATUS_NO_FIX:
+                self.counts["late_fixes"] += 1
+        elif int(message.status.status) == NAV_SAT_STATUS_NO_FIX:
+            self._no_fix.add(stamp)
+        else:
+            self._fixes[stamp] = message
+        self.process()
+
+    def _on_velocity(self, message: TwistWithCovarianceStamped) -> None:
+        stamp = stamp_ns(message)
+        self._velocity_watermark_ns = max(self._velocity_watermark_ns, stamp)
+        if stamp > self.processed_ns:
+            self._velocities[stamp] = message
+        self.process()
+
+    def _is_gnss_epoch(self, stamp: int) -> bool:
+        if self.gnss_step == 0 or self._first_imu_ns is None:
+            return False
+        epoch = round((stamp - self._first_imu_ns) * 1e-9 * self.rate_hz) + 1
+        return epoch >= self.gnss_step + self.gnss_delay and (epoch - self.gnss_delay) % self.gnss_step == 0
+
+    def _ready(self, stamp: int) -> bool:
+        """Whether everything of this epoch that will come has come (module docstring)."""
+        if not self._is_gnss_epoch(stamp) or self._latest_imu_ns - stamp >= self.fallback_ns:
+            return True
+        if stamp in self._no_fix:
+            return True
+        if stamp not in self._fixes:
+            return self._fix_watermark_ns > stamp
+        return (not self.settings.use_velocity or stamp in self._velocities
+                or self._velocity_watermark_ns > stamp)
+
+    def _fix_arrays(self, stamps: list[int]) -> GnssFixes:
+        rows, position, std, velocity, velocity_std = [], [], [], [], []
+        for row, stamp in enumerate(stamps):
+            fix = self._fixes.pop(stamp, None)
+            twist = self._velocities.pop(stamp, None)
+            if fix is None:
+                continue
+            rows.append(row)
+            position.append(geodetic_to_ecef(np.radians(fix.latitude), np.radians(fix.longitude), fix.altitude))
+            std.append(np.sqrt(enu_covariance_to_ned(np.asarray(fix.position_covariance).reshape(3, 3)).diagonal()))
+            velocity.append(self._velocity_n(twist))
+            velocity_std.append(np.full(3, np.nan) if twist is None else np.sqrt(
+                enu_covariance_to_ned(np.asarray(twist.twist.covariance).reshape(6, 6)[:3, :3]).diagonal()))
+        self.counts["fixes_used"] += len(rows)
+        if not rows:
+            return GnssFixes.none()
+        return GnssFixes(rows=np.array(rows, dtype=np.int64), position_e=np.array(position),
+                         position_std_m=np.array(std), velocity_n=np.array(velocity),
+                         velocity_std_mps=np.array(velocity_std))
+
+    def _velocity_n(self, twist: TwistWithCovarianceStamped | None) -> np.ndarray:
+        """NED antenna velocity of a GNSS velocity message (ENU components, or FLU in the base frame)."""
+        if twist is None:
+            return np.full(3, np.nan)
+        linear = _ros_vector(twist.twist.twist.linear)
+        if twist.header.frame_id == self.base_frame:  # the antenna velocity in the vehicle frame
+            mat_nv = dcm_from_quat_array(quat_from_euler_array(self._last_euler))
+            return mat_nv @ frd_to_flu(linear)
+        return ned_to_enu(linear)  # ENU -> NED: the flip is its own inverse
+
+    def process(self, *, everything: bool = False) -> None:
+        """Filter the buffered IMU epochs that are ready (all of them with ``everything``) and publish them."""
+        ready = []
+        while self._imu and (everything or self._ready(self._imu[0][0])):
+            ready.append(self._imu.popleft())
+        if not ready:
+            return
+        stamps = [stamp for stamp, _, _ in ready]
+        fixes = self._fix_arrays(stamps)
+        output = self.filter.run(np.array([r[1] for r in ready]), np.array([r[2] for r in ready]), fixes)
+        self.processed_ns = stamps[-1]
+        for stamp in [s for s in self._fixes if s <= self.processed_ns]:
+            del self._fixes[stamp]
+            self.counts["late_fixes"] += 1
+        for stamp in [s for s in self._velocities if s <= self.processed_ns]:
+            del self._velocities[stamp]
+        self._no_fix = {s for s in self._no_fix if s > self.processed_ns}
+        self._publish(stamps, output, np.array([r[1] for r in ready]))
+        if self.progress is not None:
+            header = Header()
+            header.stamp.sec, header.stamp.nanosec = divmod(self.processed_ns, 1_000_000_000)
+            self.progress.publish(header)
+
+    def _publish(self, stamps: list[int], output, dtheta_b: np.ndarray) -> None:
+        euler, _ = vehicle_euler(output, self.mounting)
+        self._last_euler = euler[-1]
+        mat_nv = dcm_from_quat_array(quat_from_euler_array(euler))
+        position = geodetic_to_enu(output.nav.lat_rad, output.nav.lon_rad, output.nav.height_m,
+                                   origin_lat_rad=self.origin[0], origin_lon_rad=self.origin[1],
+                                   origin_height_m=self.origin[2])
+        orientation = quat_nb_to_ros(quat_from_euler_array(euler))
+        velocity_v = np.einsum("nji,nj->ni", mat_nv, output.nav.velocity_n)  # C_n^v v^n
+        velocity_flu = frd_to_flu(velocity_v)
+        gyro_bias, gyro_scale = output.sensor_errors[:, 0:3], output.sensor_errors[:, 6:9]
+        rate_b = (dtheta_b / self.dt - gyro_bias) / (1.0 + gyro_scale)  # compensated, as the filter used it
+        position_variance = output.std[:, 0:3] ** 2
+        velocity_variance = output.std[:, 3:6] ** 2
+        for row, stamp in enumerate(stamps):
+            message = Odometry()
+            message.header.stamp.sec, message.header.stamp.nanosec = divmod(stamp, 1_000_000_000)
+            message.header.frame_id = self.map_frame
+            message.child_frame_id = self.base_frame
+            pose = message.pose.pose
+            pose.position.x, pose.position.y, pose.position.z = (float(v) for v in position[row])
+            pose.orientation.x, pose.orientation.y, pose.orientation.z, pose.orientation.w = (
+                float(v) for v in orientation[row])
+            covariance = np.zeros((6, 6))
+            covariance[:3, :3] = enu_covariance_to_ned(np.diag(position_variance[row]))  # NED -> ENU: self-inverse
+            covariance[3:, 3:] = enu_covariance_to_ned(output.attitude_covariance_n[row])
+            message.pose.covariance = covariance.ravel().tolist()
+            twist = message.twist.twist
+            twist.linear.x, twist.linear.y, twist.linear.z = (float(v) for v in velocity_flu[row])
+            rate = frd_to_flu(self._mat_vb @ rate_b[row])
+            twist.angular.x, twist.angular.y, twist.angular.z = (float(v) for v in rate)
+            twist_covariance = np.zeros((6, 6))
+            velocity_cov_v = mat_nv[row].T @ np.diag(velocity_variance[row]) @ mat_nv[row]
+            twist_covariance[:3, :3] = frd_covariance_to_flu(velocity_cov_v)
+            twist_covariance[3:, 3:] = np.diag(self._angular_variance)
+            message.twist.covariance = twist_covariance.ravel().tolist()
+            self.publisher.publish(message)
+        self.counts["published"] += len(stamps)
+
+    def flush(self) -> None:
+        """Filter and publish every buffered epoch, and wait until the subscribers have them (at shutdown)."""
+        self.process(everything=True)
+        self.publisher.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
+
+    def summary(self) -> str:
+        """The last line."""
+        c = self.counts
+        return (f"{NODE_NAME}: done: {c['imu']} IMU messages, {c['published']} estimates published, "
+                f"{c['fixes_used']} fixes used, {c['late_fixes']} late fixes not used")
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point (``inssim_filter_node``); returns the exit status."""
+    argv = sys.argv if args is None else args
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    node = None
+    status = ExitStatus.OK
+    try:
+        try:
+            node = FilterNode()
+        except ScenarioError as exc:
+            print(f"{NODE_NAME}: error: parameter scenario: {exc}", file=sys.stderr)
+            return ExitStatus.BAD_INPUT
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        with working():
+            print(node.describe(), flush=True)
+            while rclpy.ok() and received_signal() is None:
+                executor.spin_once(timeout_sec=0.05)
+            node.flush()
+            signum = received_signal()
+            if signum is not None:
+                status = signal_status(signum)
+                print(f"{NODE_NAME}: interrupted by {signal_name(signum)}; {node.summary().split(': done: ')[1]}",
+                      flush=True)
+            else:
+                print(node.summary(), flush=True)
+    except ExternalShutdownException:
+        status = ExitStatus.INTERRUPTED
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return status
+
+
+if __name__ == "__main__":
+    sys.exit(main())

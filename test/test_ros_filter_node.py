@@ -1,0 +1,77 @@
+"""inssim_filter_node across processes: fed by the simulator over DDS, paced by its progress, it publishes an
+estimate for every IMU epoch, equal to the offline filter's; the recording API evaluates it against the truth."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from nav_msgs.msg import Odometry
+from ros_support import ros_environment
+
+from inssim_ros.analysis.evaluation import metrics
+from inssim_ros.analysis.filter_run import run_closed_loop
+from inssim_ros.core.scenario import load_scenario
+from inssim_ros.core.sensors import SampleStream
+from inssim_ros.ros.api import ReferenceFilterProcess, SimulatorProcess
+
+SCENARIO = """\
+name: live-filter
+seed: 9
+initial: {lat_deg: 30.5, lon_deg: 114.3, h_m: 20.0, speed_mps: 0.0, roll_deg: 0.0, pitch_deg: 0.0, yaw_deg: 45.0}
+imu: {rate_hz: 100, grade: stim300}
+gnss: {grade: mid, rate_hz: 2, lever_arm_m: [0.8, 0.2, -1.2], outages: [{start_s: 30, end_s: 40}]}
+motion:
+  - [1, 10, 0, 0]
+  - [3, 10, 10, 0]
+  - [7, 20, 0, -90]
+  - [1, 20, 0, 0]
+"""
+EPOCHS = 6000  # 60 s at 100 Hz
+
+
+@pytest.fixture(scope="module")
+def live_run(tmp_path_factory):
+    """The simulator as fast as the filter node takes the data, the filter node, and a recording of its output."""
+    folder = tmp_path_factory.mktemp("filter_node")
+    scenario = folder / "scenario.yaml"
+    scenario.write_text(SCENARIO)
+    env = ros_environment()
+    with SimulatorProcess(env=env, scenario=str(scenario), realtime_factor=0.0, wait_for_subscribers=1,
+                          ack_window=200, pace_topic="filter/progress", record={"filter/odom": Odometry}) as simulator:
+        with ReferenceFilterProcess(env=env, scenario=str(scenario), progress_topic="filter/progress") as node:
+            assert simulator.wait(timeout_s=300) == 0, simulator.stderr
+        assert node.process.returncode in (0, 130), node.stderr
+    offline = run_closed_loop(SampleStream(load_scenario(scenario)))
+    return simulator, node, offline
+
+
+def test_every_epoch_is_estimated_and_every_fix_used(live_run):
+    """6000 estimates for 6000 IMU messages; every fix outside the outage used, none late."""
+    simulator, node, offline = live_run
+    assert len(simulator._recording.recorder.messages["filter/odom"]) == EPOCHS
+    summary = node.output[-1]
+    fixes = len(offline.truth.fix_time_s)
+    assert f"{EPOCHS} IMU messages, {EPOCHS} estimates published, {fixes} fixes used, 0 late fixes" in summary
+
+
+def test_the_live_estimate_equals_the_offline_filters(live_run):
+    """The same data give the same estimate: positions within 1e-6 m (the fixes' degrees and the ENU messages
+    round), velocity within 1e-8 m/s, attitude within 1e-8 deg, sigmas to 1e-9 relative."""
+    simulator, _, offline = live_run
+    live = simulator.evaluation("filter/odom")
+    reference = offline.evaluation
+    expected_rows = slice(1, None)  # the offline loop starts with t = 0; the node's first estimate is epoch 1
+    np.testing.assert_allclose(live.time_s, reference.time_s[expected_rows], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(live.position_error_n_m, reference.position_error_n_m[expected_rows], rtol=0,
+                               atol=1e-6)
+    np.testing.assert_allclose(live.velocity_error_n_mps, reference.velocity_error_n_mps[expected_rows], rtol=0,
+                               atol=1e-8)
+    np.testing.assert_allclose(np.degrees(live.euler_error_rad), np.degrees(reference.euler_error_rad[expected_rows]),
+                               rtol=0, atol=1e-8)
+    np.testing.assert_allclose(live.estimate.position_std_n_m, reference.estimate.position_std_n_m[expected_rows],
+                               rtol=1e-9)
+    np.testing.assert_allclose(live.estimate.euler_std_rad, reference.estimate.euler_std_rad[expected_rows],
+                               rtol=1e-6)
+    figures = metrics(live)
+    assert figures["in_outages"]["epochs"] > 0
+    assert 0.3 < figures["normalized_error_rms"]["position_n"] < 3.0
