@@ -1,13 +1,17 @@
 #!/usr/bin/env python3
 """A filter test harness in a plain Python script: start the simulator, feed a (toy) filter, stop.
 
-    .venv/bin/python scripts/filter_harness_example.py [--in-process] [--scenario FILE]
+    .venv/bin/python scripts/filter_harness_example.py [--in-process | --reference-filter] [--scenario FILE]
 
 The "filter" here just integrates the IMU's z rate into a heading and compares it with the truth at the
 end; put yours in its place. It reports its progress (the header of every 20th IMU sample it took) on a topic
 the simulator follows (``pace_topic``), so the simulator runs exactly as fast as the filter takes the data.
 By default the simulator runs in a child process that the ``with`` block starts and stops; ``--in-process``
 runs it in this process, in the same executor as the filter.
+
+``--reference-filter`` puts a real filter under test instead: ``inssim_filter_node`` (the project's reference
+GNSS/INS filter) in its own process, fed over DDS; the simulator records its ``filter/odom`` beside the truth
+and the script prints the evaluation (the thesis-form RMS table and the normalized errors).
 """
 
 from __future__ import annotations
@@ -28,6 +32,7 @@ from std_msgs.msg import Header
 from inssim_ros.ros.api import SimulatorProcess, create_simulator_node
 
 SCENARIO = Path(__file__).resolve().parents[1] / "config" / "scenarios" / "l_turn.yaml"
+VEHICLE_SCENARIO = SCENARIO.with_name("vehicle.yaml")
 QUEUE_DEPTH = 10_000
 PROGRESS_TOPIC = "/toy_filter/progress"
 PROGRESS_EVERY = 20  # IMU samples between progress reports
@@ -74,12 +79,39 @@ def report(filter_node: ToyFilter) -> None:
           f"deg, truth {truth:.3f} deg")
 
 
+def reference_filter(scenario: Path) -> None:
+    """The reference filter node as the filter under test, evaluated against the truth at the end."""
+    from inssim_ros.analysis.evaluation import metrics
+    from inssim_ros.ros.api import ReferenceFilterProcess
+
+    env = {"ROS_DOMAIN_ID": os.environ.get("ROS_DOMAIN_ID", "0")}
+    with SimulatorProcess(env=env, scenario=str(scenario), realtime_factor=0.0, wait_for_subscribers=1,
+                          pace_topic="filter/progress", ack_window=200, record={"filter/odom": Odometry}) as sim:
+        with ReferenceFilterProcess(env=env, scenario=str(scenario), progress_topic="filter/progress") as node:
+            sim.wait(timeout_s=600)
+        print(node.output[-1])
+    figures = metrics(sim.evaluation("filter/odom"))
+    for group in ("all", "with_gnss", "in_outages"):
+        g = figures[group]
+        if g["epochs"]:
+            print(f"{group}: {g['epochs']} epochs, horizontal {g['horizontal_rms_m']:.3g} m, vertical "
+                  f"{g['vertical_rms_m']:.3g} m, roll {g['roll_rms_deg']:.3g}, pitch {g['pitch_rms_deg']:.3g}, "
+                  f"yaw {g['yaw_rms_deg']:.3g} deg RMS")
+    normalized = ", ".join(f"{k} {v:.2f}" for k, v in figures["normalized_error_rms"].items() if v is not None)
+    print(f"error / sigma RMS: {normalized}")
+
+
 def main() -> None:
     """Run the harness."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--in-process", action="store_true", help="run the simulator in this process")
+    parser.add_argument("--reference-filter", action="store_true",
+                        help="the reference filter node as the filter under test, evaluated at the end")
     parser.add_argument("--scenario", type=Path, default=SCENARIO, help=f"default: {SCENARIO.name}")
     args = parser.parse_args()
+    if args.reference_filter:  # a drive with IMU errors and GNSS, unless another is given
+        reference_filter(args.scenario if args.scenario != SCENARIO else VEHICLE_SCENARIO)
+        return
     # As fast as the filter takes the data: the simulator stays at most ack_window epochs ahead of the progress
     # the filter reports (the stamp of the last IMU sample it took), well inside its queue depth.
     parameters = {"scenario": str(args.scenario), "realtime_factor": 0.0, "wait_for_subscribers": 1,

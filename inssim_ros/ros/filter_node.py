@@ -239,30 +239,31 @@ class FilterNode(Node):
         velocity_flu = frd_to_flu(velocity_v)
         gyro_bias, gyro_scale = output.sensor_errors[:, 0:3], output.sensor_errors[:, 6:9]
         rate_b = (dtheta_b / self.dt - gyro_bias) / (1.0 + gyro_scale)  # compensated, as the filter used it
-        position_variance = output.std[:, 0:3] ** 2
-        velocity_variance = output.std[:, 3:6] ** 2
-        for row, stamp in enumerate(stamps):
+        rate_flu = frd_to_flu(rate_b @ self._mat_vb.T)  # w^v = C_b^v w^b
+        n = len(stamps)
+        pose_covariance = np.zeros((n, 6, 6))
+        pose_covariance[:, :3, :3] = enu_covariance_to_ned(
+            output.std[:, 0:3, None] ** 2 * np.eye(3))  # NED -> ENU: the flip is its own inverse
+        pose_covariance[:, 3:, 3:] = enu_covariance_to_ned(output.attitude_covariance_n)
+        twist_covariance = np.zeros((n, 6, 6))
+        velocity_cov_n = output.std[:, 3:6, None] ** 2 * np.eye(3)
+        twist_covariance[:, :3, :3] = frd_covariance_to_flu(np.swapaxes(mat_nv, 1, 2) @ velocity_cov_n @ mat_nv)
+        twist_covariance[:, 3:, 3:] = np.diag(self._angular_variance)
+        rows = zip(stamps, position.tolist(), orientation.tolist(), velocity_flu.tolist(), rate_flu.tolist(),
+                   pose_covariance.reshape(n, 36).tolist(), twist_covariance.reshape(n, 36).tolist(), strict=True)
+        for stamp, xyz, quat, linear, angular, pose_cov, twist_cov in rows:
             message = Odometry()
             message.header.stamp.sec, message.header.stamp.nanosec = divmod(stamp, 1_000_000_000)
             message.header.frame_id = self.map_frame
             message.child_frame_id = self.base_frame
             pose = message.pose.pose
-            pose.position.x, pose.position.y, pose.position.z = (float(v) for v in position[row])
-            pose.orientation.x, pose.orientation.y, pose.orientation.z, pose.orientation.w = (
-                float(v) for v in orientation[row])
-            covariance = np.zeros((6, 6))
-            covariance[:3, :3] = enu_covariance_to_ned(np.diag(position_variance[row]))  # NED -> ENU: self-inverse
-            covariance[3:, 3:] = enu_covariance_to_ned(output.attitude_covariance_n[row])
-            message.pose.covariance = covariance.ravel().tolist()
+            pose.position.x, pose.position.y, pose.position.z = xyz
+            pose.orientation.x, pose.orientation.y, pose.orientation.z, pose.orientation.w = quat
+            message.pose.covariance = pose_cov
             twist = message.twist.twist
-            twist.linear.x, twist.linear.y, twist.linear.z = (float(v) for v in velocity_flu[row])
-            rate = frd_to_flu(self._mat_vb @ rate_b[row])
-            twist.angular.x, twist.angular.y, twist.angular.z = (float(v) for v in rate)
-            twist_covariance = np.zeros((6, 6))
-            velocity_cov_v = mat_nv[row].T @ np.diag(velocity_variance[row]) @ mat_nv[row]
-            twist_covariance[:3, :3] = frd_covariance_to_flu(velocity_cov_v)
-            twist_covariance[3:, 3:] = np.diag(self._angular_variance)
-            message.twist.covariance = twist_covariance.ravel().tolist()
+            twist.linear.x, twist.linear.y, twist.linear.z = linear
+            twist.angular.x, twist.angular.y, twist.angular.z = angular
+            message.twist.covariance = twist_cov
             self.publisher.publish(message)
         self.counts["published"] += len(stamps)
 
