@@ -4,10 +4,10 @@
     .venv/bin/python scripts/benchmark_filter.py [--only filter,evaluate,cli,live] [--live-duration-s 30]
 
 Figures
-- reference_filter_*: the reference filter alone (21 states, GNSS position and velocity updates) over 1 h of
-  the vehicle drive at 200 Hz with STIM300 errors and 10 Hz GNSS, the sample stream computed beforehand;
-  after warm-up, best of 3.
-- evaluate_*: ``evaluate`` + ``metrics`` of that hour's estimate against its truth (720,001 epochs, in memory).
+- reference_filter_*: the reference filter alone (21 states, GNSS position and velocity updates) over the
+  vehicle drive repeated to just over an hour (4040 s) at 200 Hz with STIM300 errors and 10 Hz GNSS, the
+  sample stream computed beforehand; after warm-up, best of 3; also scaled to one hour.
+- evaluate_*: ``evaluate`` + ``metrics`` of that run's estimate against its truth (in memory), per hour.
 - cli_*: the programs end to end on a 10-minute export (files written and read): inssim_filter and
   inssim_evaluate, wall time of each.
 - live_filter_node_*: inssim_filter_node's CPU share while the simulator publishes the vehicle drive in real
@@ -83,15 +83,17 @@ def bench_filter_and_evaluate(only: set[str]) -> None:
             for chunk, chunk_fixes in zip(chunks, fixes, strict=True):
                 engine.run(chunk.gyro.measured, chunk.accel.measured, chunk_fixes)
             best = min(best, time.perf_counter() - started)
-        figure("reference_filter_samples", samples, "IMU samples (1 h at 200 Hz, 36,000 fixes)")
-        figure("reference_filter_time_1h_200hz", best, "s")
+        figure("reference_filter_samples", samples, f"IMU samples ({samples / 200:g} s at 200 Hz, 10 Hz GNSS)")
+        figure("reference_filter_time_per_hour_200hz", best * 720_000 / samples, "s")
         figure("reference_filter_throughput", samples / best, "IMU samples/s")
     if "evaluate" in only:
         loop = run_closed_loop(stream)
         started = time.perf_counter()
         evaluation = evaluate(loop.truth, loop.estimate)
         metrics(evaluation)
-        figure("evaluate_time_1h_200hz", time.perf_counter() - started, f"s ({len(loop.estimate)} epochs, in memory)")
+        seconds = time.perf_counter() - started
+        figure("evaluate_time_per_hour_200hz", seconds * 720_001 / len(loop.estimate),
+               f"s (in memory; {len(loop.estimate)} epochs took {seconds:.3g} s)")
 
 
 def run(command: list[str]) -> float:

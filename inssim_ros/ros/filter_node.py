@@ -30,7 +30,8 @@ import rclpy
 from geometry_msgs.msg import TwistWithCovarianceStamped
 from nav_msgs.msg import Odometry
 from rclpy.duration import Duration
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
@@ -291,7 +292,7 @@ def main(args: list[str] | None = None) -> int:
         except ScenarioError as exc:
             print(f"{NODE_NAME}: error: parameter scenario: {exc}", file=sys.stderr)
             return ExitStatus.BAD_INPUT
-        executor = SingleThreadedExecutor()
+        executor = EventsExecutor()  # a C++ event loop: a fraction of the SingleThreadedExecutor's cost per message
         executor.add_node(node)
         with working():
             print(node.describe(), flush=True)
