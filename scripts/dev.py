@@ -109,10 +109,17 @@ def run() -> None:
     _exec(EXECUTABLES / "inssim_node", "--ros-args", "-p", f"scenario:={DEFAULT_SCENARIO}")
 
 
+# Two test workers (pytest-xdist), a test file's tests on one worker (their module fixtures run once): most tests
+# wait on child processes and DDS, so two workers halve the wall time on 2 cores. ``-n 0`` runs in one process.
+PARALLEL_ARGS = ("-n", "2", "--dist", "loadfile")
+
+
 def test(pytest_args: list[str]) -> None:
     """The whole test suite."""
     setup()
-    _exec(PYTHON, "-m", "pytest", *pytest_args)
+    parallel = () if any(arg == "-n" or arg.startswith(("-n", "--numprocesses")) for arg in pytest_args) \
+        else PARALLEL_ARGS
+    _exec(PYTHON, "-m", "pytest", *parallel, *pytest_args)
 
 
 def bench() -> None:

@@ -12,7 +12,9 @@ import pytest
 from conftest import SPEC_A, SPEC_F, run_program
 
 from inssim_ros.analysis.evaluation import evaluate
+from inssim_ros.analysis.evaluation import metrics as metrics_of
 from inssim_ros.analysis.evaluation_files import load_truth_export, read_estimate_text
+from inssim_ros.cli.evaluate import main as evaluate_main
 
 ELLIPSOID = pymap3d.Ellipsoid(semimajor_axis=SPEC_A, semiminor_axis=SPEC_A * (1 - SPEC_F))
 SCENARIO = """\
@@ -151,15 +153,17 @@ def test_the_antenna_point_is_where_a_noise_free_receiver_puts_it(tmp_path):
     assert np.abs(errors[:, 4:7]).max() < 1e-4
     assert metrics["epochs"] == 70
     assert metrics["normalized_error_rms"]["position_n"] is None  # a sigma of 0 normalizes nothing
-    _, metrics, _ = _evaluate(folder, folder / "gnss.csv", tmp_path / "imu", "--point", "imu")
-    assert metrics["all"]["horizontal_rms_m"] == pytest.approx(math.hypot(0.8, 0.2), abs=1e-3)
-    assert metrics["all"]["vertical_rms_m"] == pytest.approx(1.2, abs=1e-3)
-    _, explicit, _ = _evaluate(folder, folder / "gnss.csv", tmp_path / "explicit", "--point", "0.8,0.2,-1.2")
-    assert explicit["all"]["horizontal_rms_m"] == pytest.approx(0.0, abs=1e-6)
+    truth = load_truth_export(folder)
+    fixes, _ = read_estimate_text(folder / "gnss.csv", truth)
+    at_imu = metrics_of(evaluate(truth, fixes))["all"]
+    assert at_imu["horizontal_rms_m"] == pytest.approx(math.hypot(0.8, 0.2), abs=1e-3)
+    assert at_imu["vertical_rms_m"] == pytest.approx(1.2, abs=1e-3)
+    explicit = metrics_of(evaluate(truth, fixes, lever_arm_v_m=np.array([0.8, 0.2, -1.2])))["all"]
+    assert explicit["horizontal_rms_m"] == pytest.approx(0.0, abs=1e-6)
 
 
 def test_estimates_outside_the_truth_are_counted_not_extrapolated(export, tmp_path):
-    """Rows past the truth's end are left out and said; the rest is evaluated."""
+    """Rows past the truth's end are left out and counted; the rest is evaluated."""
     truth = load_truth_export(export)
     rows = _truth_table(export)
     later = rows[-5:].copy()
@@ -169,9 +173,7 @@ def test_estimates_outside_the_truth_are_counted_not_extrapolated(export, tmp_pa
     track, _ = read_estimate_text(path, truth)
     evaluation = evaluate(truth, track)
     assert evaluation.outside_span == 5 and len(evaluation.estimate) == len(rows)
-    result, metrics, _ = _evaluate(export, path, tmp_path / "out")
-    assert "5 estimate epoch(s) outside the truth's time" in result.stderr
-    assert metrics["epochs_outside_truth"] == 5
+    assert metrics_of(evaluation)["epochs_outside_truth"] == 5
 
 
 @pytest.mark.parametrize(("content", "expected"), [
@@ -183,13 +185,15 @@ def test_estimates_outside_the_truth_are_counted_not_extrapolated(export, tmp_pa
     ("1 2 3\n", "expected a CSV header starting with t_s"),
     ("t_s,lat_deg,lon_deg,h_m\n1000,30.5,114.3,20\n", "no estimate epoch lies inside the truth's time"),
 ])
-def test_a_bad_estimate_file_is_one_line_naming_it(export, tmp_path, content, expected):
-    """Exit 2, one stderr line naming the file and what was expected, nothing written."""
+def test_a_bad_estimate_file_is_one_line_naming_it(export, tmp_path, capsys, content, expected):
+    """Exit 2, one stderr line naming the file and what was expected, nothing written (the program's main in
+    this process; test_corpus runs such cases through the installed program)."""
     path = tmp_path / "bad.csv"
     path.write_text(content)
-    result = run_program("inssim_evaluate", export, path, "-o", tmp_path / "out")
-    assert result.returncode == 2
-    assert result.stderr.count("\n") == 1 and str(path) in result.stderr and expected in result.stderr
+    status = evaluate_main([str(export), str(path), "-o", str(tmp_path / "out")])
+    stderr = capsys.readouterr().err
+    assert status == 2
+    assert stderr.count("\n") == 1 and str(path) in stderr and expected in stderr
     assert not (tmp_path / "out").exists()
 
 

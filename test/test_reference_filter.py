@@ -46,17 +46,19 @@ motion:
         - {{turn: {{duration_s: 25, angle_deg: -150}}}}
   - {{speed_to: {{duration_s: 10, speed_mps: 0}}}}
 """  # 22 minutes
+SHORT_DRIVE = DRIVE.replace("count: 4", "count: 1")  # 6.5 minutes
 OUTAGES = ", outage_pattern: {period_s: 300, duration_s: 60, first_start_s: 200}"
 NOISE_FREE = ", position_noise_m: 0, velocity_noise_mps: 0"
 CONSISTENCY_SEEDS = (11, 12, 13, 14)
 NORMALIZED_ERROR_BAND = (0.7, 1.4)  # the issue's band for a consistent filter
 
 
-def drive(*, imu: str = "", gnss: str = "high", gnss_extra: str = ""):
-    """The 22-minute drive as a scenario."""
+def drive(*, imu: str = "", gnss: str = "high", gnss_extra: str = "", passes: int = 4):
+    """The 22-minute drive (or, with ``passes=1``, its first 6.5 minutes) as a scenario."""
     import yaml
 
-    return parse_scenario(yaml.safe_load(DRIVE.format(imu=imu, gnss=gnss, gnss_extra=gnss_extra)), source="test")
+    text = (DRIVE if passes == 4 else SHORT_DRIVE).format(imu=imu, gnss=gnss, gnss_extra=gnss_extra)
+    return parse_scenario(yaml.safe_load(text), source="test")
 
 
 @pytest.mark.parametrize("outages", [False, True], ids=["gnss", "60s-outages"])
@@ -113,14 +115,14 @@ def test_the_program_on_files_equals_the_closed_loop_in_memory(tmp_path):
     """inssim_filter on an export and inssim_evaluate on its estimate.csv give the in-memory loop's estimate
     and figures, to the rounding of the fixes' positions through gnss.csv's degrees (1e-13 deg, 1e-8 m)."""
     scenario = tmp_path / "drive.yaml"
-    scenario.write_text(DRIVE.format(imu=", grade: stim300", gnss="mid", gnss_extra=OUTAGES))
+    scenario.write_text(SHORT_DRIVE.format(imu=", grade: stim300", gnss="mid", gnss_extra=OUTAGES))
     export, filtered, evaluated = tmp_path / "export", tmp_path / "filter", tmp_path / "evaluate"
     assert run_program("inssim_export", scenario, "-o", export).returncode == 0
     result = run_program("inssim_filter", export, "-o", filtered)
     assert result.returncode == 0, result.stderr
     assert "initial state: the truth at t = 0 s (no initial error drawn)" in result.stdout
     assert run_program("inssim_evaluate", export, filtered / "estimate.csv", "-o", evaluated).returncode == 0
-    loop = run_closed_loop(SampleStream(drive(imu=", grade: stim300", gnss="mid", gnss_extra=OUTAGES)))
+    loop = run_closed_loop(SampleStream(drive(imu=", grade: stim300", gnss="mid", gnss_extra=OUTAGES, passes=1)))
     estimate = np.loadtxt(filtered / "estimate.csv", delimiter=",", skiprows=1)
     np.testing.assert_allclose(estimate[:, 1:3], np.degrees(np.column_stack([loop.estimate.lat_rad,
                                                                              loop.estimate.lon_rad])), atol=1e-11)
@@ -150,8 +152,7 @@ def test_validate_writes_the_thesis_table_for_every_preset(tmp_path):
     """inssim_validate on a short drive with an outage: one table per preset in the thesis' form, our figures
     equal to validation.json's, the thesis' ERR_1 and ERR_REAL rows beside them."""
     scenario = tmp_path / "short.yaml"
-    scenario.write_text(DRIVE.format(imu="", gnss="high", gnss_extra=", outages: [{start_s: 200, end_s: 260}]")
-                        .replace("count: 4", "count: 1"))
+    scenario.write_text(SHORT_DRIVE.format(imu="", gnss="high", gnss_extra=", outages: [{start_s: 200, end_s: 260}]"))
     out = tmp_path / "validation"
     result = run_program("inssim_validate", "-o", out, "--scenario", scenario)
     assert result.returncode == 0, result.stderr

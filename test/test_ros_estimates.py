@@ -15,6 +15,7 @@ from rosbags.rosbag2 import Writer
 from rosbags.typesys import Stores, get_typestore
 
 from inssim_ros.analysis.evaluation_files import load_truth_export
+from inssim_ros.cli.evaluate import main as evaluate_main
 from inssim_ros.ros.estimates import load_truth_bag
 
 ELLIPSOID = pymap3d.Ellipsoid(semimajor_axis=SPEC_A, semiminor_axis=SPEC_A * (1 - SPEC_F))
@@ -159,7 +160,7 @@ def test_the_bags_own_fixes_evaluate_against_the_antenna(runs, tmp_path):
     np.testing.assert_allclose(a[:, 10:13], 0.3, rtol=1e-12)
 
 
-def test_bag_topics_are_chosen_or_refused_with_the_list(runs, tmp_path):
+def test_bag_topics_are_chosen_or_refused_with_the_list(runs, tmp_path, capsys):
     """A bag with several estimate topics needs --topic (the error lists them); an unknown topic, a folder that
     is not a bag and a damaged bag are one line each, exit 2."""
     export, bag = runs
@@ -171,6 +172,7 @@ def test_bag_topics_are_chosen_or_refused_with_the_list(runs, tmp_path):
         storage.write_bytes(storage.read_bytes()[:200])
     cases.append(((damaged, "--topic", "/ground_truth/odom"), "cannot read the bag"))
     for index, (arguments, expected) in enumerate(cases):
-        result = run_program("inssim_evaluate", export, *arguments, "-o", tmp_path / f"out{index}")
-        assert result.returncode == 2, result.stderr
-        assert expected in result.stderr and result.stderr.count("\n") == 1, result.stderr
+        status = evaluate_main([str(export), *map(str, arguments), "-o", str(tmp_path / f"out{index}")])
+        stderr = capsys.readouterr().err
+        assert status == 2, stderr
+        assert expected in stderr and stderr.count("\n") == 1, stderr

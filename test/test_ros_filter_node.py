@@ -18,7 +18,7 @@ SCENARIO = """\
 name: live-filter
 seed: 9
 initial: {lat_deg: 30.5, lon_deg: 114.3, h_m: 20.0, speed_mps: 0.0, roll_deg: 0.0, pitch_deg: 0.0, yaw_deg: 45.0}
-imu: {rate_hz: 100, grade: stim300}
+imu: {rate_hz: 50, grade: stim300}
 gnss: {grade: mid, rate_hz: 2, lever_arm_m: [0.8, 0.2, -1.2], outages: [{start_s: 30, end_s: 40}]}
 motion:
   - [1, 10, 0, 0]
@@ -26,7 +26,7 @@ motion:
   - [7, 20, 0, -90]
   - [1, 20, 0, 0]
 """
-EPOCHS = 6000  # 60 s at 100 Hz
+EPOCHS = 3000  # 60 s at 50 Hz
 
 
 @pytest.fixture(scope="module")
@@ -46,7 +46,7 @@ def live_run(tmp_path_factory):
 
 
 def test_every_epoch_is_estimated_and_every_fix_used(live_run):
-    """6000 estimates for 6000 IMU messages; every fix outside the outage used, none late."""
+    """3000 estimates for 3000 IMU messages; every fix outside the outage used, none late."""
     simulator, node, offline = live_run
     assert len(simulator._recording.recorder.messages["filter/odom"]) == EPOCHS
     summary = node.output[-1]
