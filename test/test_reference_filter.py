@@ -141,7 +141,7 @@ def test_bad_input_is_one_line(tmp_path):
     (tmp_path / "empty").mkdir()
     (tmp_path / "taken").mkdir()
     (tmp_path / "taken" / "x").write_text("")
-    for arguments, expected in (((tmp_path / "nope", "-o", tmp_path / "o1"), "no such directory"),
+    for arguments, expected in (((tmp_path / "nope", "-o", tmp_path / "o1"), "no such file or directory"),
                                 ((tmp_path / "empty", "-o", tmp_path / "o2"), "imu.csv is missing"),
                                 ((tmp_path / "empty", "-o", tmp_path / "taken"), "use --force")):
         result = run_program("inssim_filter", *arguments)
@@ -165,3 +165,65 @@ def test_validate_writes_the_thesis_table_for_every_preset(tmp_path):
         assert f"{outage['horizontal_rms_m']:.4g}" in section and f"thesis table {table}" in page
         assert "thesis ERR_1" in section and "thesis ERR_REAL" in section
     assert results["pos830"]["in_outages"]["horizontal_rms_m"] < results["adis16488"]["in_outages"]["horizontal_rms_m"]
+
+
+def test_every_input_layout_gives_the_same_estimate(tmp_path):
+    """The csv export, its gins text files (positions only) and the bag of the same run: inssim_filter gives the
+    same estimate from the csv and gins files (to the text's rounding), and from the bag, which starts at the
+    first IMU epoch, an estimate within two of the filter's sigmas of the export's."""
+    scenario = tmp_path / "drive.yaml"
+    scenario.write_text(SHORT_DRIVE.format(imu=", grade: stim300", gnss="mid", gnss_extra=OUTAGES))
+    export, bag = tmp_path / "export", tmp_path / "bag"
+    assert run_program("inssim_export", scenario, "-o", export, "--format", "csv", "--format", "gins").returncode == 0
+    assert run_program("inssim_bag", scenario, "-o", bag).returncode == 0
+    gins = tmp_path / "gins_files"
+    gins.mkdir()
+    for name in ("imu.txt", "gnss.txt", "truth.nav", "run.yaml"):
+        (gins / name).write_bytes((export / name).read_bytes())
+    estimates = {}
+    for name, source, extra in (("csv", export, ()), ("csv-positions", export, ("--no-velocity",)),
+                                ("gins", gins, ()), ("bag", bag, ())):
+        result = run_program("inssim_filter", source, "-o", tmp_path / f"filtered_{name}", *extra)
+        assert result.returncode == 0, result.stderr
+        estimates[name] = np.loadtxt(tmp_path / f"filtered_{name}" / "estimate.csv", delimiter=",", skiprows=1)
+    assert "GNSS position updates only" in run_program("inssim_filter", gins, "-o", tmp_path / "again").stderr
+    np.testing.assert_allclose(estimates["gins"][:, 1:3], estimates["csv-positions"][:, 1:3], rtol=0, atol=1e-10)
+    np.testing.assert_allclose(estimates["gins"][:, 3:10], estimates["csv-positions"][:, 3:10], rtol=0, atol=1e-5)
+    # The bag has no t = 0: its run starts at the truth of the first epoch, without that interval's sensor error,
+    # so it is another run of the same filter on the same data: the two differ by that first error (about the
+    # initial sigma), within two of the filter's sigmas everywhere.
+    import pymap3d
+
+    csv, from_bag = estimates["csv"][1:], estimates["bag"]
+    np.testing.assert_allclose(from_bag[:, 0], csv[:, 0], rtol=0, atol=1e-9)
+    offset = np.column_stack(pymap3d.geodetic2ned(*from_bag[:, 1:4].T, *csv[:, 1:4].T))
+    assert np.all(np.abs(offset) < 2.0 * csv[:, 10:13])
+    assert np.all(np.abs(from_bag[:, 4:7] - csv[:, 4:7]) < 2.0 * csv[:, 13:16])
+
+
+def test_an_initial_error_is_drawn_only_when_asked_and_said(tmp_path):
+    """--initial-error-seed: the first estimate is the truth plus an error within 5 sigma of --initial-std,
+    the program and filter.yaml say so; without it the first estimate is the truth."""
+    scenario = tmp_path / "drive.yaml"
+    scenario.write_text(SHORT_DRIVE.format(imu=", grade: stim300", gnss="mid", gnss_extra=""))
+    export = tmp_path / "export"
+    assert run_program("inssim_export", scenario, "-o", export).returncode == 0
+    truth = np.loadtxt(export / "truth.csv", delimiter=",", skiprows=1, max_rows=1)
+    result = run_program("inssim_filter", export, "-o", tmp_path / "drawn", "--initial-std", "2,0.1,0.5",
+                         "--initial-error-seed", "4")
+    assert result.returncode == 0, result.stderr
+    assert "plus an initial error drawn with those sigmas, seed 4" in result.stdout
+    assert "seed 4" in (tmp_path / "drawn" / "filter.yaml").read_text()
+    first = np.loadtxt(tmp_path / "drawn" / "estimate.csv", delimiter=",", skiprows=1, max_rows=1)
+    import pymap3d
+
+    offset = np.array(pymap3d.geodetic2ned(*first[1:4], *truth[1:4]))
+    velocity, attitude = first[4:7] - truth[4:7], first[7:10] - truth[7:10]
+    assert np.all(offset != 0.0) and np.all(np.abs(offset) < 5 * 2.0)
+    assert np.all(velocity != 0.0) and np.all(np.abs(velocity) < 5 * 0.1)
+    assert np.all(np.abs(attitude) < 5 * 0.5 * 1.5)  # Euler angles of a rotation about n: within 1.5x at level
+    np.testing.assert_allclose(first[10:13], 2.0)
+    result = run_program("inssim_filter", export, "-o", tmp_path / "plain")
+    assert "(no initial error drawn)" in result.stdout
+    plain = np.loadtxt(tmp_path / "plain" / "estimate.csv", delimiter=",", skiprows=1, max_rows=1)
+    np.testing.assert_allclose(plain[1:10], truth[1:10], rtol=0, atol=1e-12)  # Euler -> quaternion -> Euler

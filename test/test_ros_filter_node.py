@@ -75,3 +75,47 @@ def test_the_live_estimate_equals_the_offline_filters(live_run):
     figures = metrics(live)
     assert figures["in_outages"]["epochs"] > 0
     assert 0.3 < figures["normalized_error_rms"]["position_n"] < 3.0
+
+
+def test_in_process_the_simulator_node_records_and_evaluates(tmp_path):
+    """create_simulator_node(record=...) beside the filter node in one executor: after the run its recorder
+    evaluates filter/odom against the truth, every epoch, the same as the offline filter."""
+    import time
+
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+
+    from inssim_ros.ros.api import create_simulator_node
+    from inssim_ros.ros.filter_node import FilterNode
+
+    scenario = tmp_path / "scenario.yaml"
+    scenario.write_text(SCENARIO.replace("[1, 20, 0, 0]", "[1, 1, 0, 0]").replace("[7, 20, 0, -90]", "[7, 9, 0, -90]"))
+    env = ros_environment()
+    context = Context()
+    rclpy.init(context=context, domain_id=int(env["ROS_DOMAIN_ID"]))
+    try:
+        filter_node = FilterNode(context=context, parameter_overrides=[
+            Parameter("scenario", value=str(scenario)), Parameter("progress_topic", value="filter/progress")])
+        simulator = create_simulator_node(context=context, record={"filter/odom": Odometry}, scenario=str(scenario),
+                                          realtime_factor=0.0, wait_for_subscribers=1, pace_topic="filter/progress",
+                                          ack_window=100)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(filter_node)
+        executor.add_node(simulator)
+        simulator.start()
+        deadline = time.monotonic() + 300.0  # a bound against a hang, not a speed requirement
+        while ((not simulator.finished.is_set() or filter_node.counts["imu"] < simulator.stream.truth.last_epoch)
+               and time.monotonic() < deadline):
+            executor.spin_once(timeout_sec=0.05)  # until the filter has taken the last sample
+        filter_node.flush()
+        recorded = simulator.recorder.messages["filter/odom"]
+        while len(recorded) < filter_node.counts["published"] and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        live = simulator.recorder.evaluation("filter/odom")
+    finally:
+        rclpy.try_shutdown(context=context)
+    offline = run_closed_loop(SampleStream(load_scenario(scenario))).evaluation
+    assert len(live.time_s) == len(offline.time_s) - 1 == simulator.stream.truth.last_epoch
+    np.testing.assert_allclose(live.position_error_n_m, offline.position_error_n_m[1:], rtol=0, atol=1e-6)

@@ -42,6 +42,23 @@ def initial_imu_state(vehicle: NavState, mounting_rad: np.ndarray) -> NavState:
                     quat_nb=quat_from_dcm_array(mat_nb))
 
 
+def perturbed_state(state: NavState, settings: FilterSettings, rng: np.random.Generator) -> NavState:
+    """``state`` with an error drawn from the filter's initial sigmas: a NED position offset, a velocity offset and
+    an attitude error ``phi`` (``C_b^n,est = (I - [phi x]) C_b^n``, about n)."""
+    from inssim_ros.core.attitude import quat_from_rotvec, quat_mul
+    from inssim_ros.core.earth import radii_of_curvature
+
+    offset = rng.standard_normal(3) * settings.initial_position_std_m
+    meridian, prime = radii_of_curvature(np.sin(state.lat_rad))
+    lat = state.lat_rad + offset[0] / (meridian + state.height_m)
+    lon = state.lon_rad + offset[1] / ((prime + state.height_m) * np.cos(state.lat_rad))
+    velocity = state.velocity_n + rng.standard_normal(3) * settings.initial_velocity_std_mps
+    phi = rng.standard_normal(3) * settings.initial_attitude_std_rad
+    quat = np.array(quat_mul(quat_from_rotvec(tuple(-phi)), tuple(state.quat_nb)))
+    return NavState(lat_rad=float(lat), lon_rad=float(lon), height_m=float(state.height_m - offset[2]),
+                    velocity_n=velocity, quat_nb=quat / np.linalg.norm(quat))
+
+
 def initial_output(engine: ReferenceFilter, state: NavState) -> FilterOutput:
     """The filter's state before the first interval as a one-row :class:`FilterOutput`."""
     p0 = engine.covariance

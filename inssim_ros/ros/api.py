@@ -38,7 +38,7 @@ import subprocess
 import sys
 import threading
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from types import TracebackType
 
@@ -61,11 +61,19 @@ STARTUP_TIMEOUT_S = 60.0
 STOP_TIMEOUT_S = 10.0
 
 
-def create_simulator_node(*, context: Context | None = None, **parameters: object) -> SimulatorNode:
+def create_simulator_node(*, context: Context | None = None, record: Mapping[str, type] | None = None,
+                          **parameters: object) -> SimulatorNode:
     """A :class:`SimulatorNode` with these parameters (``rclpy.init()`` first; ``context`` as for any node);
-    call ``start()`` to publish. Raises :class:`~inssim_ros.ros.node.ConfigurationError` for bad ones."""
-    return SimulatorNode(parameter_overrides=[Parameter(name, value=value) for name, value in parameters.items()],
+    call ``start()`` to publish. Raises :class:`~inssim_ros.ros.node.ConfigurationError` for bad ones.
+
+    ``record`` (topic -> message type): the node also records those topics and its own truth, in the executor
+    it spins in; after the run ``node.recorder.evaluation(topic)`` evaluates one against the truth."""
+    node = SimulatorNode(parameter_overrides=[Parameter(name, value=value) for name, value in parameters.items()],
                          context=context)
+    if record:
+        node.recorder = TopicRecorder(node, record, scenario=parameters.get("scenario") or None,
+                                      start_time_ns=lambda: node.start_stamp_ns)
+    return node
 
 
 def _ros_value(value: object) -> str:
@@ -102,10 +110,12 @@ class TopicRecorder:
 
     ``topics``: topic -> message class (nav_msgs/Odometry, geometry_msgs/PoseWithCovarianceStamped,
     PoseStamped or sensor_msgs/NavSatFix). ``scenario`` is the simulator's scenario file (its initial position
-    is the ``map`` origin; its receiver gives the lever arm); ``start_time_ns`` the stamp of t = 0.
+    is the ``map`` origin; its receiver gives the lever arm); ``start_time_ns`` the stamp of t = 0 (or a
+    function giving it once the simulation has started).
     """
 
-    def __init__(self, node: Node, topics: Mapping[str, type], *, scenario: str | Path | None, start_time_ns: int,
+    def __init__(self, node: Node, topics: Mapping[str, type], *, scenario: str | Path | None,
+                 start_time_ns: int | Callable[[], int],
                  truth_topic: str = DEFAULT_TOPICS[Topic.TRUTH],
                  fix_topic: str = DEFAULT_TOPICS[Topic.GNSS_FIX]) -> None:
         from inssim_ros.ros.estimates import ESTIMATE_TYPES
@@ -133,9 +143,10 @@ class TopicRecorder:
 
         stream = SampleStream(load_scenario(self.scenario or default_scenario()))
         start = stream.truth.initial
+        start_ns = self.start_time_ns() if callable(self.start_time_ns) else self.start_time_ns
         truth = truth_from_messages(self.messages[self.truth_topic], self.messages[self.fix_topic],
                                     source=f"recorded {self.truth_topic}", run=run_description(stream),
-                                    start_ns=self.start_time_ns, map_origin=(start.lat_rad, start.lon_rad,
+                                    start_ns=start_ns, map_origin=(start.lat_rad, start.lon_rad,
                                                                              start.height_m))
         if not self.messages[topic]:
             raise ValueError(f"nothing was recorded on {topic}")

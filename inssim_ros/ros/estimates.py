@@ -139,7 +139,7 @@ def _reader(path: Path):
     return AnyReader([path], default_typestore=get_typestore(Stores.ROS2_JAZZY))
 
 
-def _read_topics(path: Path, topics: set[str]) -> dict[str, tuple[str, list]]:
+def read_topics(path: Path, topics: set[str]) -> dict[str, tuple[str, list]]:
     """Messages of ``topics`` (topic -> (type, messages)); ReportInputError naming the bag on a damaged file."""
     out: dict[str, tuple[str, list]] = {}
     try:
@@ -175,7 +175,7 @@ def read_estimate_bag(path: Path, truth: Truth, *, topic: str | None) -> Estimat
         listed = ", ".join(f"{t} ({m})" for t, m in sorted(candidates.items())) or "none"
         raise ReportInputError(f"{path}: --topic {topic}: no such topic of a type it can evaluate (it has: {listed}; "
                                f"types: {', '.join(ESTIMATE_TYPES)})")
-    message_type, messages = _read_topics(path, {topic}).get(topic, (candidates[topic], []))
+    message_type, messages = read_topics(path, {topic}).get(topic, (candidates[topic], []))
     if not messages:
         raise ReportInputError(f"{path}: --topic {topic}: the topic has no messages")
     try:
@@ -205,7 +205,7 @@ def load_truth_bag(path: Path) -> Truth:
     if isinstance(start_ns, bool) or not isinstance(start_ns, int):
         raise ReportInputError(f"{metadata_path}: custom_data: {RUN_KEY} has no start_time_unix_ns")
     truth_topic, fix_topic = BAG_TOPICS[Topic.TRUTH], BAG_TOPICS[Topic.GNSS_FIX]
-    topics = _read_topics(path, {truth_topic, fix_topic})
+    topics = read_topics(path, {truth_topic, fix_topic})
     try:
         return truth_from_messages(topics.get(truth_topic, ("", []))[1], topics.get(fix_topic, ("", []))[1],
                                    source=str(path), run=run, start_ns=start_ns,

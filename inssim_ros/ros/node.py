@@ -297,6 +297,7 @@ class SimulatorNode(Node):
         self.diagnostics_publisher = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
         self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics)
         self.error: BaseException | None = None
+        self.recorder = None  # a TopicRecorder, from create_simulator_node(record=...)
         self._thread = threading.Thread(target=self._run, name="inssim-publisher", daemon=True)
 
     # ------------------------------------------------------------------ parameters
@@ -343,6 +344,11 @@ class SimulatorNode(Node):
         self._stop.set()
         if self._thread.is_alive():
             self._thread.join(timeout_s)
+
+    @property
+    def start_stamp_ns(self) -> int:
+        """The stamp of t = 0 (known once publishing has begun)."""
+        return self._start_ns
 
     def describe(self) -> str:
         """Where the node publishes (one line)."""

@@ -1,0 +1,80 @@
+"""An inssim_bag bag as the reference filter's input (``inssim_filter BAG``).
+
+The IMU messages become increments again (``dtheta = w dt``, ``dvel = f dt``, FLU -> FRD), the fixes with a
+position and their ENU velocities (``gnss/vel`` in the ``enu`` convention; a body-frame velocity is left out,
+said in a note) become the updates, and the filter starts at the first ground-truth message (a bag holds no
+t = 0 row: the truth there is that of the first IMU epoch, without the previous interval's increments, so
+the first step's two-sample terms start from zero).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from inssim_ros.analysis.filter_inputs import FilterInput, fixes_on_rows, model_for
+from inssim_ros.analysis.report_data import ReportInputError
+from inssim_ros.core.mechanization import NavState
+from inssim_ros.ros.bag import BAG_TOPICS
+from inssim_ros.ros.estimates import load_truth_bag, read_topics, stamp_ns
+from inssim_ros.ros.frames import enu_covariance_to_ned, frd_to_flu, ned_to_enu
+from inssim_ros.ros.messages import Topic
+
+NAV_SAT_STATUS_NO_FIX = -1
+
+
+def _vector(v) -> list[float]:
+    return [v.x, v.y, v.z]
+
+
+def bag_input(path: Path, scenario: Path | None) -> FilterInput:
+    """The filter's input from an inssim_bag directory (module docstring)."""
+    truth = load_truth_bag(path)
+    run = truth.run
+    rate_hz = float(run["imu_rate_hz"])
+    imu_topic, fix_topic, velocity_topic = (BAG_TOPICS[t] for t in (Topic.IMU, Topic.GNSS_FIX, Topic.GNSS_VELOCITY))
+    topics = read_topics(path, {imu_topic, fix_topic, velocity_topic})
+    imu_messages = topics.get(imu_topic, ("", []))[1]
+    start_ns = truth.start_time_unix_ns
+    first_s = float(truth.time_s[0])
+    first_epoch = round(first_s * rate_hz) + 1  # the first interval after the first truth epoch
+    dt = 1.0 / rate_hz
+    rows = []
+    for message in imu_messages:
+        t = (stamp_ns(message) - start_ns) * 1e-9
+        if t > first_s + 0.5 * dt:
+            rows.append([t, *(frd_to_flu(np.array(_vector(message.angular_velocity))) * dt),
+                         *(frd_to_flu(np.array(_vector(message.linear_acceleration))) * dt)])
+    imu = np.array(rows).reshape(-1, 7)
+    if not len(imu):
+        raise ReportInputError(f"{path}: {imu_topic}: no IMU message after the first ground-truth message")
+    epochs = np.rint(imu[:, 0] * rate_hz)
+    if not np.array_equal(epochs, np.arange(first_epoch, first_epoch + len(imu))):
+        raise ReportInputError(f"{path}: {imu_topic}: expected one message per IMU epoch from {first_epoch * dt:g} s")
+    fixes = [m for m in topics.get(fix_topic, ("", []))[1] if int(m.status.status) != NAV_SAT_STATUS_NO_FIX]
+    velocities = {stamp_ns(m): m for m in topics.get(velocity_topic, ("", []))[1]}
+    notes = []
+    frames = {m.header.frame_id for m in velocities.values()}
+    if frames - {"enu"}:
+        notes.append(f"{path}: {velocity_topic} is in {', '.join(sorted(frames))}, not enu: GNSS position updates only")
+        velocities = {}
+    time_s = np.array([(stamp_ns(m) - start_ns) * 1e-9 for m in fixes])
+    keep = time_s > first_s + 0.5 * dt
+    fixes = [m for m, k in zip(fixes, keep, strict=True) if k]
+    matched = [velocities.get(stamp_ns(m)) for m in fixes]
+    nan3 = [np.nan] * 3
+    velocity_n = np.array([ned_to_enu(np.array(_vector(v.twist.twist.linear))) if v is not None else nan3
+                           for v in matched]).reshape(-1, 3)  # ENU -> NED: the flip is its own inverse
+    velocity_std = np.array([np.sqrt(enu_covariance_to_ned(np.asarray(v.twist.covariance).reshape(6, 6)[:3, :3])
+                                     .diagonal()) if v is not None else nan3 for v in matched]).reshape(-1, 3)
+    position_std = np.array([np.sqrt(enu_covariance_to_ned(np.asarray(m.position_covariance).reshape(3, 3))
+                                     .diagonal()) for m in fixes]).reshape(-1, 3)
+    gnss_fixes = fixes_on_rows(path / fix_topic.strip("/"), time_s[keep], np.array([m.latitude for m in fixes]),
+                               np.array([m.longitude for m in fixes]), np.array([m.altitude for m in fixes]),
+                               position_std, velocity_n, velocity_std, rate_hz=rate_hz, first_epoch=first_epoch)
+    nav = truth.nav
+    initial = NavState(lat_rad=float(nav.lat_rad[0]), lon_rad=float(nav.lon_rad[0]), height_m=float(nav.height_m[0]),
+                       velocity_n=nav.velocity_n[0].copy(), quat_nb=nav.quat_nb[0].copy())
+    return FilterInput(source=str(path), rate_hz=rate_hz, model=model_for(run, str(path / "metadata.yaml"), scenario),
+                       run=run, initial_vehicle=initial, start_s=first_s, imu=imu, fixes=gnss_fixes, notes=notes)
