@@ -6,7 +6,8 @@ words the error line must contain (the field and what was expected); optional ``
 ``argument``; ``parameter``; ``trajectory``), ``output`` (``file``/``nonempty``/``folder``: what already
 stands at OUT), and group-specific keys. Groups: ``scenario`` and ``arguments`` (inssim_export/inssim_bag),
 ``trajectory`` (a trajectory file a scenario names), ``node`` (inssim_node parameter files and arguments),
-``report`` (recipes that damage a good export or bag), ``allan`` (IMU files).
+``report`` (recipes that damage a good export or bag), ``allan`` (IMU files), ``evaluate`` (estimate files
+against a good export), ``filter`` (recipes that damage a good export or bag, for inssim_filter).
 
 Each program runs in its own process under limits (address space 2 GiB, 60 s of CPU), several at a time;
 every case must end within 60 s of wall time. "Nothing written": OUT is as it was (absent unless the case
@@ -35,7 +36,8 @@ CPU_LIMIT_S = 60
 WALL_LIMIT_S = 60.0
 PARALLEL_RUNS = 3
 DEFAULT_PROGRAM = {"scenario": "inssim_export", "arguments": "inssim_export", "trajectory": "inssim_export",
-                   "node": "inssim_node", "report": "inssim_report", "allan": "inssim_allan"}
+                   "node": "inssim_node", "report": "inssim_report", "allan": "inssim_allan",
+                   "evaluate": "inssim_evaluate", "filter": "inssim_filter"}
 REPORT_BASE_SCENARIO = """\
 seed: 2
 initial: {lat_deg: 30.5, lon_deg: 114.3, h_m: 20.0, speed_mps: 0.0, roll_deg: 0.0, pitch_deg: 0.0, yaw_deg: 0.0}
@@ -161,6 +163,18 @@ def _command(case: Path, expect: dict, work: Path, bases: dict[str, Path], env: 
             names = [missing] if "{missing}" in " ".join(expect["ros_args"]) else [ros_args[0]]
             names = ["parameter"] if expect.get("names") == "parameter" else names
         return [str(console_script(program)), "--ros-args", *ros_args], names, None
+    if group == "evaluate":
+        _prepare_output(expect.get("output"), out)
+        if "output" in expect:
+            names = [str(out)]
+        return [str(console_script(program)), str(bases["export"]), str(source), "-o", str(out), *args], names, out
+    if group == "filter":
+        recipe = yaml.safe_load(source.read_text())
+        target = work / "input"
+        if recipe["base"] != "none":
+            shutil.copytree(bases[recipe["base"]], target)
+            _apply_recipe(recipe, target)
+        return [str(console_script(program)), str(target), "-o", str(out), *args], [str(target)], out
     if group == "report":
         recipe = yaml.safe_load(source.read_text())
         target = work / "input"

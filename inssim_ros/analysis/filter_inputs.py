@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -26,7 +27,10 @@ from inssim_ros.outputs.gins_files import GNSS_TXT, IMU_TXT, TRUTH_NAV
 def _table(path: Path, columns: int, *, skiprows: int = 1, max_rows: int | None = None,
            delimiter: str | None = ",") -> np.ndarray:
     try:
-        table = np.loadtxt(path, delimiter=delimiter, skiprows=skiprows, ndmin=2, encoding="utf-8", max_rows=max_rows)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # numpy's "input contained no data": said by the callers
+            table = np.loadtxt(path, delimiter=delimiter, skiprows=skiprows, ndmin=2, encoding="utf-8",
+                               max_rows=max_rows)
     except (OSError, ValueError, UnicodeDecodeError) as exc:
         raise ReportInputError(f"{path}: cannot read it as an inssim_export table ({os_error_text(exc)})") from None
     if table.size and table.shape[1] != columns:

@@ -1,0 +1,2 @@
+base: bag
+replace: {file: inssim_0.mcap, bytes: 0}

@@ -1,0 +1,2 @@
+base: export
+delete: imu.csv

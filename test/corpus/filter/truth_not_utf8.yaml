@@ -1,0 +1,2 @@
+base: export
+write: {file: truth.csv, hex: "fffe0000"}
