@@ -18,7 +18,7 @@ states                unit       meaning
 The navigation state is propagated by the project's own mechanization (SPEC section 3,
 :func:`~inssim_ros.core.mechanization.mechanization_step`) with the increments compensated by the estimated
 sensor errors, ``(dtheta - b_g dt) / (1 + s_g)`` (the inverse of the measurement model of SPEC section 6).
-The covariance follows the first-order error model of the NED mechanization (Shin 2005, eq. 2.62-2.66;
+The covariance follows the first-order error model of the NED mechanization (Shin 2005, chapter 2;
 Groves 2013, section 14.2) with ``Phi = I + F dt`` per IMU interval. The sensor errors are first-order
 Gauss-Markov states with correlation time ``T`` (``F = -1/T``; ``T = inf``: random constant plus random walk).
 A GNSS fix updates the antenna position (lever arm ``l^b``); its velocity, if used, the antenna velocity
