@@ -144,10 +144,10 @@ class TopicRecorder:
         stream = SampleStream(load_scenario(self.scenario or default_scenario()))
         start = stream.truth.initial
         start_ns = self.start_time_ns() if callable(self.start_time_ns) else self.start_time_ns
+        origin = (start.lat_rad, start.lon_rad, start.height_m)  # the map frame's origin: the scenario's start
         truth = truth_from_messages(self.messages[self.truth_topic], self.messages[self.fix_topic],
                                     source=f"recorded {self.truth_topic}", run=run_description(stream),
-                                    start_ns=start_ns, map_origin=(start.lat_rad, start.lon_rad,
-                                                                             start.height_m))
+                                    start_ns=start_ns, map_origin=origin)
         if not self.messages[topic]:
             raise ValueError(f"nothing was recorded on {topic}")
         estimate = estimate_from_messages(self.types[topic], self.messages[topic], truth).track

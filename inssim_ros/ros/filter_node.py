@@ -29,7 +29,9 @@ import numpy as np
 import rclpy
 from geometry_msgs.msg import TwistWithCovarianceStamped
 from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.duration import Duration
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
@@ -83,7 +85,9 @@ class FilterNode(Node):
 
     def __init__(self, *, parameter_overrides: list | None = None, **kwargs) -> None:
         super().__init__(NODE_NAME, parameter_overrides=parameter_overrides, **kwargs)
-        values = {name: self.declare_parameter(name, default).value for name, (default, _) in PARAMETERS.items()}
+        values = {name: self.declare_parameter(name, default, ParameterDescriptor(
+            name=name, description=description, read_only=True)).value
+            for name, (default, description) in PARAMETERS.items()}
         path = Path(values["scenario"]) if values["scenario"] else default_scenario()
         self.scenario = load_scenario(path)  # ScenarioError: said by main()
         self.scenario_path = path
@@ -289,8 +293,11 @@ def main(args: list[str] | None = None) -> int:
     try:
         try:
             node = FilterNode()
-        except ScenarioError as exc:
+        except (ScenarioError, ValueError) as exc:  # the scenario, or its GNSS timing
             print(f"{NODE_NAME}: error: parameter scenario: {exc}", file=sys.stderr)
+            return ExitStatus.BAD_INPUT
+        except (InvalidParameterTypeException, InvalidParameterValueException) as exc:
+            print(f"{NODE_NAME}: error: {' '.join(str(exc).split())}", file=sys.stderr)
             return ExitStatus.BAD_INPUT
         executor = EventsExecutor()  # a C++ event loop: a fraction of the SingleThreadedExecutor's cost per message
         executor.add_node(node)
