@@ -1,0 +1,1 @@
+# unused: the case is in its ros_args
