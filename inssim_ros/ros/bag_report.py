@@ -27,8 +27,9 @@ def _stamp(message) -> float:
     return message.header.stamp.sec + message.header.stamp.nanosec * 1e-9
 
 
-def load_bag(path: Path) -> ReportData:
-    """An inssim_bag directory."""
+def read_run_metadata(path: Path) -> tuple[dict, int, tuple[float, float, float]]:
+    """What inssim_bag put in a bag's metadata: the run description, the stamp of t = 0 (ns) and the map
+    origin (lat_deg, lon_deg, h_m); ReportInputError naming the metadata file otherwise."""
     metadata_path = path / "metadata.yaml"
     try:
         metadata = read_yaml_file(metadata_path, what="bag metadata")
@@ -44,6 +45,15 @@ def load_bag(path: Path) -> ReportData:
         lat0, lon0, h0 = (float(v) for v in custom[ORIGIN_KEY].split())
     except (ScenarioError, ValueError, AttributeError) as exc:
         raise ReportInputError(f"{metadata_path}: custom_data: {exc}") from None
+    start_ns = run.get("start_time_unix_ns")
+    if isinstance(start_ns, bool) or not isinstance(start_ns, int):
+        raise ReportInputError(f"{metadata_path}: custom_data: {RUN_KEY} has no start_time_unix_ns")
+    return run, start_ns, (lat0, lon0, h0)
+
+
+def load_bag(path: Path) -> ReportData:
+    """An inssim_bag directory."""
+    run, start_ns, origin = read_run_metadata(path)
     by_topic: dict[str, list] = {}
     try:
         with AnyReader([path], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
@@ -51,15 +61,12 @@ def load_bag(path: Path) -> ReportData:
                 by_topic.setdefault(connection.topic, []).append(reader.deserialize(raw, connection.msgtype))
     except Exception as exc:  # whatever the storage reader makes of a damaged file: one line naming the bag
         raise ReportInputError(f"{path}: cannot read the bag ({type(exc).__name__}: {exc})") from None
-    start_ns = run.get("start_time_unix_ns")
-    if isinstance(start_ns, bool) or not isinstance(start_ns, int):
-        raise ReportInputError(f"{metadata_path}: custom_data: {RUN_KEY} has no start_time_unix_ns")
     odometry = by_topic.get("/ground_truth/odom", [])
     imu = by_topic.get("/imu/data_raw", [])
     if not odometry or not imu:
         raise ReportInputError(f"{path}: the bag has no /ground_truth/odom or /imu/data_raw messages")
     try:
-        return _report_data(path, run, start_ns * 1e-9, (lat0, lon0, h0), by_topic)
+        return _report_data(path, run, start_ns * 1e-9, origin, by_topic)
     except (ValueError, IndexError) as exc:  # a bag whose topics do not fit together
         raise ReportInputError(f"{path}: its topics do not fit together ({exc})") from None
 

@@ -20,14 +20,13 @@ import numpy as np
 
 from inssim_ros.analysis.evaluation import Track, Truth
 from inssim_ros.analysis.evaluation_files import lever_arm_v
-from inssim_ros.analysis.report_data import ReportInputError, checked_run
+from inssim_ros.analysis.report_data import ReportInputError
 from inssim_ros.core.attitude import euler_covariance_from_rotation_n, euler_from_dcm_array, quat_from_dcm_array
 from inssim_ros.core.earth import enu_to_geodetic
-from inssim_ros.core.fields import parse_yaml_text, read_yaml_file
 from inssim_ros.core.gps_time import gps_week_and_start_sow
 from inssim_ros.core.mechanization import NavSolution
-from inssim_ros.core.scenario_error import ScenarioError
-from inssim_ros.ros.bag import BAG_METADATA, BAG_TOPICS, ORIGIN_KEY, RUN_KEY
+from inssim_ros.ros.bag import BAG_TOPICS
+from inssim_ros.ros.bag_report import read_run_metadata
 from inssim_ros.ros.frames import enu_covariance_to_ned, frd_covariance_to_flu, frd_to_flu, mat_nb_from_ros
 from inssim_ros.ros.messages import Topic
 
@@ -186,24 +185,7 @@ def read_estimate_bag(path: Path, truth: Truth, *, topic: str | None) -> Estimat
 
 def load_truth_bag(path: Path) -> Truth:
     """The truth of an inssim_bag directory: ``/ground_truth/odom``, the fixes, and the run in its metadata."""
-    metadata_path = path / BAG_METADATA
-    try:
-        metadata = read_yaml_file(metadata_path, what="bag metadata")
-        custom = metadata["rosbag2_bagfile_information"].get("custom_data") or {}
-    except ScenarioError as exc:
-        raise ReportInputError(str(exc)) from None
-    except (KeyError, TypeError, AttributeError) as exc:
-        raise ReportInputError(f"{metadata_path}: not rosbag2 metadata (no {exc})") from None
-    if not isinstance(custom, dict) or RUN_KEY not in custom or ORIGIN_KEY not in custom:
-        raise ReportInputError(f"{metadata_path}: not written by inssim_bag (no {RUN_KEY} in its custom_data)")
-    try:
-        run = checked_run(parse_yaml_text(custom[RUN_KEY], source=str(metadata_path)), str(metadata_path))
-        lat0, lon0, h0 = (float(v) for v in custom[ORIGIN_KEY].split())
-    except (ScenarioError, ValueError, AttributeError) as exc:
-        raise ReportInputError(f"{metadata_path}: custom_data: {exc}") from None
-    start_ns = run.get("start_time_unix_ns")
-    if isinstance(start_ns, bool) or not isinstance(start_ns, int):
-        raise ReportInputError(f"{metadata_path}: custom_data: {RUN_KEY} has no start_time_unix_ns")
+    run, start_ns, (lat0, lon0, h0) = read_run_metadata(path)
     truth_topic, fix_topic = BAG_TOPICS[Topic.TRUTH], BAG_TOPICS[Topic.GNSS_FIX]
     topics = read_topics(path, {truth_topic, fix_topic})
     try:
