@@ -22,11 +22,12 @@ from inssim_ros.cli.common import (
     ExitStatus,
     parse_arguments,
     positive_float,
+    prepare_output,
     report,
     seed_argument,
     start_time_argument,
 )
-from inssim_ros.cli.export import open_stream, prepare_output, print_notes, warm_up
+from inssim_ros.cli.export import open_stream, print_notes, warm_up
 from inssim_ros.core.gps_time import DEFAULT_START_TIME, parse_start_time_ns
 from inssim_ros.core.scenario import ScenarioError, load_scenario
 from inssim_ros.process import received_signal, signal_name, signal_status, working

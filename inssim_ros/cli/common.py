@@ -5,14 +5,18 @@ from __future__ import annotations
 import argparse
 import math
 import sys
-from collections.abc import Sequence
-from typing import NoReturn
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import NoReturn, TypeVar
 
 from inssim_ros.core.gps_time import check_gps_era, parse_start_time_ns
-from inssim_ros.process import ExitStatus
+from inssim_ros.process import ExitStatus, Interrupted, check_signal, signal_name, signal_status, working
+from inssim_ros.scratch import Scratch, sweep_stale
 
-__all__ = ["ArgumentParser", "ExitStatus", "finite_float", "parse_arguments", "positive_float", "report",
-           "seed_argument", "start_time_argument"]
+T = TypeVar("T")
+
+__all__ = ["ArgumentParser", "ExitStatus", "finite_float", "parse_arguments", "positive_float", "prepare_output",
+           "report", "seed_argument", "start_time_argument", "write_folder"]
 
 
 class ArgumentParser(argparse.ArgumentParser):
@@ -92,3 +96,28 @@ def parse_arguments(parser: argparse.ArgumentParser, argv: Sequence[str] | None,
         joined.append(token)
         index += 1
     return parser.parse_args(joined)
+
+
+def prepare_output(program: str, output: Path) -> None:
+    """Before writing into ``output``'s folder: remove what runs stopped by SIGKILL left there, and say so."""
+    for note in sweep_stale(output.parent if output.parent != Path("") else Path(".")):
+        report(program, "note", note)
+
+
+def write_folder(program: str, output: Path, write: Callable[[Path], T]) -> tuple[int | None, T | None]:
+    """Write the folder ``output`` as a scratch folder (``write(folder)``) renamed into place once complete,
+    with signals recorded meanwhile (:mod:`inssim_ros.process`): ``(None, what write returned)``; or, after one
+    line on stderr, ``(exit status, None)`` when interrupted (nothing written) or when writing failed."""
+    with working():
+        try:
+            with Scratch(output, directory=True) as scratch:
+                result = write(scratch.path)
+                check_signal()
+                scratch.commit()
+        except Interrupted as exc:
+            report(program, f"interrupted by {signal_name(exc.signum)}", f"nothing was written to {output}")
+            return signal_status(exc.signum), None
+        except OSError as exc:
+            report(program, "error", f"cannot write to {output}: {exc.strerror or exc}")
+            return ExitStatus.RUNTIME_ERROR, None
+    return None, result

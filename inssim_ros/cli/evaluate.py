@@ -33,10 +33,9 @@ from inssim_ros.analysis.evaluation import (
 )
 from inssim_ros.analysis.evaluation_files import load_truth_export, read_estimate_text
 from inssim_ros.analysis.report_data import ReportInputError
-from inssim_ros.cli.common import ArgumentParser, ExitStatus, report
+from inssim_ros.cli.common import ArgumentParser, ExitStatus, prepare_output, report, write_folder
 from inssim_ros.outputs.csv_files import write_rows
-from inssim_ros.process import Interrupted, check_signal, signal_name, signal_status, working
-from inssim_ros.scratch import OutputExistsError, Scratch, check_target, sweep_stale
+from inssim_ros.scratch import OutputExistsError, check_target
 
 PROGRAM = "inssim_evaluate"
 ERRORS_CSV = "errors.csv"
@@ -254,20 +253,10 @@ def main(argv: list[str] | None = None) -> int:
                f"time ({truth.span_s[0]:g} .. {truth.span_s[1]:g} s) left out")
     figures_ = metrics(evaluation)
     text = page(truth, str(args.estimate) + (f" {args.topic}" if args.topic else ""), figures_, figures(evaluation))
-    for note in sweep_stale(args.output.parent if str(args.output.parent) else Path(".")):
-        report(PROGRAM, "note", note)
-    with working():
-        try:
-            with Scratch(args.output, directory=True) as scratch:
-                write_outputs(scratch.path, evaluation, figures_, text)
-                check_signal()
-                scratch.commit()
-        except Interrupted as exc:
-            report(PROGRAM, f"interrupted by {signal_name(exc.signum)}", f"nothing was written to {args.output}")
-            return signal_status(exc.signum)
-        except OSError as exc:
-            report(PROGRAM, "error", f"cannot write to {args.output}: {exc.strerror or exc}")
-            return ExitStatus.RUNTIME_ERROR
+    prepare_output(PROGRAM, args.output)
+    status, _ = write_folder(PROGRAM, args.output, lambda folder: write_outputs(folder, evaluation, figures_, text))
+    if status is not None:
+        return status
     for line in summary_lines(figures_):
         print(line)
     print(f"wrote {args.output} ({ERRORS_CSV}, {METRICS_JSON}, {REPORT_HTML}; {figures_['epochs']} epochs)")

@@ -27,9 +27,11 @@ from inssim_ros.cli.common import (
     ExitStatus,
     finite_float,
     parse_arguments,
+    prepare_output,
     report,
     seed_argument,
     start_time_argument,
+    write_folder,
 )
 from inssim_ros.core.gnss import GnssTimingError
 from inssim_ros.core.gps_time import DEFAULT_START_TIME, gps_week_and_start_sow, parse_start_time_ns
@@ -50,8 +52,8 @@ from inssim_ros.outputs.csv_files import (
 )
 from inssim_ros.outputs.files import OutputFiles
 from inssim_ros.outputs.gins_files import GNSS_TXT, IMU_TXT, TRUTH_NAV, GinsTextWriter
-from inssim_ros.process import Interrupted, check_signal, signal_name, signal_status, working
-from inssim_ros.scratch import OutputExistsError, Scratch, check_target, sweep_stale
+from inssim_ros.process import check_signal
+from inssim_ros.scratch import OutputExistsError, check_target
 
 PROGRAM = "inssim_export"
 NUMERIC_OPTIONS = ("--seed", "--imu-rate-hz", "--start-time")
@@ -119,12 +121,6 @@ def warm_up(stream: SampleStream) -> None:
     next(stream.chunks(chunk_size=1))
 
 
-def prepare_output(program: str, output: Path) -> None:
-    """Before writing into ``output``'s folder: remove what runs stopped by SIGKILL left there, and say so."""
-    for note in sweep_stale(output.parent if output.parent != Path("") else Path(".")):
-        report(program, "note", note)
-
-
 def write_export(stream: SampleStream, folder: Path, formats: set[ExportFormat], *, start_time_ns: int,
                  week: int, start_sow: float, summary: TrajectorySummary) -> list[str]:
     """Every file of the export into ``folder``, chunk by chunk (a received signal stops it between chunks:
@@ -173,20 +169,15 @@ def main(argv: list[str] | None = None) -> int:
     summary = TrajectorySummary(stream.truth.initial)
     warm_up(stream)
     prepare_output(PROGRAM, args.output)
-    with working():
-        try:
-            with Scratch(args.output, directory=True) as scratch:
-                print(f"{PROGRAM}: writing {args.output} ({stream.truth.last_epoch} epochs)", flush=True)
-                names = write_export(stream, scratch.path, formats, start_time_ns=args.start_time, week=week,
-                                     start_sow=start_sow, summary=summary)
-                check_signal()
-                scratch.commit()
-        except Interrupted as exc:
-            report(PROGRAM, f"interrupted by {signal_name(exc.signum)}", f"nothing was written to {args.output}")
-            return signal_status(exc.signum)
-        except OSError as exc:
-            report(PROGRAM, "error", f"cannot write to {args.output}: {exc.strerror or exc}")
-            return ExitStatus.RUNTIME_ERROR
+
+    def write(folder: Path) -> list[str]:
+        print(f"{PROGRAM}: writing {args.output} ({stream.truth.last_epoch} epochs)", flush=True)
+        return write_export(stream, folder, formats, start_time_ns=args.start_time, week=week, start_sow=start_sow,
+                            summary=summary)
+
+    status, names = write_folder(PROGRAM, args.output, write)
+    if status is not None:
+        return status
     scenario = stream.scenario
     print(f"scenario: {scenario.source} ({scenario.name}), seed {stream.seed}")
     print(f"duration: {summary.duration_s:.3f} s, {stream.truth.epoch_count} epochs at {stream.imu_rate_hz:g} Hz")

@@ -34,7 +34,7 @@ from inssim_ros.analysis.filter_run import (
     vehicle_euler,
 )
 from inssim_ros.analysis.report_data import ReportInputError
-from inssim_ros.cli.common import ArgumentParser, ExitStatus, report, seed_argument
+from inssim_ros.cli.common import ArgumentParser, ExitStatus, prepare_output, report, seed_argument, write_folder
 from inssim_ros.core.mechanization import NavState
 from inssim_ros.core.reference_filter import (
     FilterOutput,
@@ -50,8 +50,8 @@ from inssim_ros.outputs.csv_files import (
     write_rows,
 )
 from inssim_ros.outputs.gins_files import IMU_TXT
-from inssim_ros.process import Interrupted, check_signal, signal_name, signal_status, working
-from inssim_ros.scratch import OutputExistsError, Scratch, check_target, sweep_stale
+from inssim_ros.process import check_signal
+from inssim_ros.scratch import OutputExistsError, check_target
 
 PROGRAM = "inssim_filter"
 ESTIMATE_CSV = "estimate.csv"
@@ -174,25 +174,20 @@ def main(argv: list[str] | None = None) -> int:
                    f"{settings.initial_position_std_m[0]:g} m, velocity {settings.initial_velocity_std_mps[0]:g} m/s, "
                    f"attitude {math.degrees(settings.initial_attitude_std_rad[0]):g} deg")
     print(f"{PROGRAM}: initial state: {description}; IMU model: {data.model.grade}", flush=True)
-    for note in sweep_stale(args.output.parent if str(args.output.parent) else Path(".")):
-        report(PROGRAM, "note", note)
-    with working():
-        try:
-            with Scratch(args.output, directory=True) as scratch:
-                with (scratch.path / ESTIMATE_CSV).open("w", encoding="utf-8", newline="\n") as handle:
-                    handle.write(",".join(ESTIMATE_COLUMNS) + "\n")
-                    used = run_filter(data, settings, lambda rows: write_rows(handle, rows), initial=initial)
-                (scratch.path / FILTER_YAML).write_text(
-                    yaml.safe_dump(describe_settings(settings, data.model.mounting_rad, description), sort_keys=False),
-                    encoding="utf-8")
-                check_signal()
-                scratch.commit()
-        except Interrupted as exc:
-            report(PROGRAM, f"interrupted by {signal_name(exc.signum)}", f"nothing was written to {args.output}")
-            return signal_status(exc.signum)
-        except OSError as exc:
-            report(PROGRAM, "error", f"cannot write to {args.output}: {exc.strerror or exc}")
-            return ExitStatus.RUNTIME_ERROR
+    prepare_output(PROGRAM, args.output)
+
+    def write(folder: Path) -> int:
+        with (folder / ESTIMATE_CSV).open("w", encoding="utf-8", newline="\n") as handle:
+            handle.write(",".join(ESTIMATE_COLUMNS) + "\n")
+            used = run_filter(data, settings, lambda rows: write_rows(handle, rows), initial=initial)
+        (folder / FILTER_YAML).write_text(
+            yaml.safe_dump(describe_settings(settings, data.model.mounting_rad, description), sort_keys=False),
+            encoding="utf-8")
+        return used
+
+    status, used = write_folder(PROGRAM, args.output, write)
+    if status is not None:
+        return status
     print(f"wrote {args.output} ({ESTIMATE_CSV}, {FILTER_YAML}; {len(data.imu) + 1} epochs, {used} GNSS fixes used)")
     return ExitStatus.OK
 

@@ -19,9 +19,9 @@ from dataclasses import replace
 from pathlib import Path
 
 from inssim_ros.analysis.evaluation import json_safe, metrics
-from inssim_ros.cli.common import ArgumentParser, ExitStatus, report
-from inssim_ros.process import Interrupted, check_signal, signal_name, signal_status, working
-from inssim_ros.scratch import OutputExistsError, Scratch, check_target, sweep_stale
+from inssim_ros.cli.common import ArgumentParser, ExitStatus, prepare_output, report, write_folder
+from inssim_ros.process import check_signal
+from inssim_ros.scratch import OutputExistsError, check_target
 
 PROGRAM = "inssim_validate"
 PRESETS = ("pos830", "stim300", "adis16488")
@@ -129,23 +129,17 @@ def main(argv: list[str] | None = None) -> int:
         report(PROGRAM, "error", str(exc))
         return ExitStatus.BAD_INPUT
     print(f"{PROGRAM}: {scenario}: {', '.join(PRESETS)} through the reference filter", flush=True)
-    with working():
-        try:
-            results = run_presets(scenario, lambda line: print(f"{PROGRAM}: {line}", flush=True))
-            for note in sweep_stale(args.output.parent if str(args.output.parent) else Path(".")):
-                report(PROGRAM, "note", note)
-            with Scratch(args.output, directory=True) as scratch:
-                (scratch.path / "validation.json").write_text(
-                    json.dumps(json_safe(results), indent=1, allow_nan=False) + "\n", encoding="utf-8")
-                (scratch.path / "validation.html").write_text(page(scenario, results), encoding="utf-8")
-                check_signal()
-                scratch.commit()
-        except Interrupted as exc:
-            report(PROGRAM, f"interrupted by {signal_name(exc.signum)}", f"nothing was written to {args.output}")
-            return signal_status(exc.signum)
-        except OSError as exc:
-            report(PROGRAM, "error", f"cannot write to {args.output}: {exc.strerror or exc}")
-            return ExitStatus.RUNTIME_ERROR
+    prepare_output(PROGRAM, args.output)
+
+    def write(folder: Path) -> None:
+        results = run_presets(scenario, lambda line: print(f"{PROGRAM}: {line}", flush=True))
+        (folder / "validation.json").write_text(json.dumps(json_safe(results), indent=1, allow_nan=False) + "\n",
+                                                encoding="utf-8")
+        (folder / "validation.html").write_text(page(scenario, results), encoding="utf-8")
+
+    status, _ = write_folder(PROGRAM, args.output, write)
+    if status is not None:
+        return status
     print(f"wrote {args.output} (validation.html, validation.json)")
     return ExitStatus.OK
 
