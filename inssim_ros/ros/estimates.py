@@ -27,7 +27,13 @@ from inssim_ros.core.gps_time import gps_week_and_start_sow
 from inssim_ros.core.mechanization import NavSolution
 from inssim_ros.ros.bag import BAG_TOPICS
 from inssim_ros.ros.bag_report import read_run_metadata
-from inssim_ros.ros.frames import enu_covariance_to_ned, frd_covariance_to_flu, frd_to_flu, mat_nb_from_ros
+from inssim_ros.ros.frames import (
+    enu_covariance_to_ned,
+    frd_covariance_to_flu,
+    frd_to_flu,
+    mat_nb_from_ros,
+    ned_to_enu,
+)
 from inssim_ros.ros.messages import Topic
 
 NAV_SAT_STATUS_NO_FIX = -1
@@ -37,6 +43,30 @@ COVARIANCE_TYPE_UNKNOWN = 0
 def stamp_ns(message) -> int:
     """The header stamp in ns."""
     return int(message.header.stamp.sec) * 1_000_000_000 + int(message.header.stamp.nanosec)
+
+
+def _vector(v) -> np.ndarray:
+    return np.array([v.x, v.y, v.z], dtype=np.float64)
+
+
+def imu_increments(message, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """An Imu message (FLU rates) back to the increments of its interval in FRD: ``(w dt, f dt)``."""
+    # FLU -> FRD: the flip is its own inverse.
+    return frd_to_flu(_vector(message.angular_velocity)) * dt, frd_to_flu(_vector(message.linear_acceleration)) * dt
+
+
+def fix_position_std_n(message) -> np.ndarray:
+    """A NavSatFix's position 1-sigma per NED axis (m), from its ENU covariance."""
+    return np.sqrt(enu_covariance_to_ned(np.asarray(message.position_covariance).reshape(3, 3)).diagonal())
+
+
+def enu_velocity_n(message) -> tuple[np.ndarray, np.ndarray]:
+    """A TwistWithCovarianceStamped in ENU components as NED velocity and its 1-sigma (m/s); NaN for None."""
+    if message is None:
+        return np.full(3, np.nan), np.full(3, np.nan)
+    covariance = np.asarray(message.twist.covariance).reshape(6, 6)[:3, :3]
+    # ENU -> NED: the flip is its own inverse.
+    return ned_to_enu(_vector(message.twist.twist.linear)), np.sqrt(enu_covariance_to_ned(covariance).diagonal())
 
 
 @dataclass(frozen=True)

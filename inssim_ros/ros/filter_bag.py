@@ -17,15 +17,17 @@ from inssim_ros.analysis.filter_inputs import FilterInput, fixes_on_rows, model_
 from inssim_ros.analysis.report_data import ReportInputError
 from inssim_ros.core.mechanization import NavState
 from inssim_ros.ros.bag import BAG_TOPICS
-from inssim_ros.ros.estimates import load_truth_bag, read_topics, stamp_ns
-from inssim_ros.ros.frames import enu_covariance_to_ned, frd_to_flu, ned_to_enu
+from inssim_ros.ros.estimates import (
+    enu_velocity_n,
+    fix_position_std_n,
+    imu_increments,
+    load_truth_bag,
+    read_topics,
+    stamp_ns,
+)
 from inssim_ros.ros.messages import Topic
 
 NAV_SAT_STATUS_NO_FIX = -1
-
-
-def _vector(v) -> list[float]:
-    return [v.x, v.y, v.z]
 
 
 def bag_input(path: Path, scenario: Path | None) -> FilterInput:
@@ -44,8 +46,8 @@ def bag_input(path: Path, scenario: Path | None) -> FilterInput:
     for message in imu_messages:
         t = (stamp_ns(message) - start_ns) * 1e-9
         if t > first_s + 0.5 * dt:
-            rows.append([t, *(frd_to_flu(np.array(_vector(message.angular_velocity))) * dt),
-                         *(frd_to_flu(np.array(_vector(message.linear_acceleration))) * dt)])
+            dtheta_b, dvel_b = imu_increments(message, dt)
+            rows.append([t, *dtheta_b, *dvel_b])
     imu = np.array(rows).reshape(-1, 7)
     if not len(imu):
         raise ReportInputError(f"{path}: {imu_topic}: no IMU message after the first ground-truth message")
@@ -62,14 +64,10 @@ def bag_input(path: Path, scenario: Path | None) -> FilterInput:
     time_s = np.array([(stamp_ns(m) - start_ns) * 1e-9 for m in fixes])
     keep = time_s > first_s + 0.5 * dt
     fixes = [m for m, k in zip(fixes, keep, strict=True) if k]
-    matched = [velocities.get(stamp_ns(m)) for m in fixes]
-    nan3 = [np.nan] * 3
-    velocity_n = np.array([ned_to_enu(np.array(_vector(v.twist.twist.linear))) if v is not None else nan3
-                           for v in matched]).reshape(-1, 3)  # ENU -> NED: the flip is its own inverse
-    velocity_std = np.array([np.sqrt(enu_covariance_to_ned(np.asarray(v.twist.covariance).reshape(6, 6)[:3, :3])
-                                     .diagonal()) if v is not None else nan3 for v in matched]).reshape(-1, 3)
-    position_std = np.array([np.sqrt(enu_covariance_to_ned(np.asarray(m.position_covariance).reshape(3, 3))
-                                     .diagonal()) for m in fixes]).reshape(-1, 3)
+    matched = [enu_velocity_n(velocities.get(stamp_ns(m))) for m in fixes]
+    velocity_n = np.array([velocity for velocity, _ in matched]).reshape(-1, 3)
+    velocity_std = np.array([std for _, std in matched]).reshape(-1, 3)
+    position_std = np.array([fix_position_std_n(m) for m in fixes]).reshape(-1, 3)
     gnss_fixes = fixes_on_rows(path / fix_topic.strip("/"), time_s[keep], np.array([m.latitude for m in fixes]),
                                np.array([m.longitude for m in fixes]), np.array([m.altitude for m in fixes]),
                                position_std, velocity_n, velocity_std, rate_hz=rate_hz, first_epoch=first_epoch)

@@ -54,8 +54,8 @@ from inssim_ros.core.scenario import ScenarioError, load_scenario
 from inssim_ros.core.truth import TruthStream
 from inssim_ros.paths import default_scenario
 from inssim_ros.process import ExitStatus, received_signal, signal_name, signal_status, working
-from inssim_ros.ros.estimates import stamp_ns
-from inssim_ros.ros.frames import enu_covariance_to_ned, frd_covariance_to_flu, frd_to_flu, ned_to_enu, quat_nb_to_ros
+from inssim_ros.ros.estimates import enu_velocity_n, fix_position_std_n, imu_increments, stamp_ns
+from inssim_ros.ros.frames import enu_covariance_to_ned, frd_covariance_to_flu, frd_to_flu, quat_nb_to_ros
 
 NODE_NAME = "inssim_filter_node"
 READY_LINE = "filtering"
@@ -134,9 +134,7 @@ class FilterNode(Node):
 
     def _on_imu(self, message: Imu) -> None:
         stamp = stamp_ns(message)
-        rate_b = frd_to_flu(_ros_vector(message.angular_velocity))  # FLU -> FRD: the flip is its own inverse
-        accel_b = frd_to_flu(_ros_vector(message.linear_acceleration))
-        self._imu.append((stamp, rate_b * self.dt, accel_b * self.dt))
+        self._imu.append((stamp, *imu_increments(message, self.dt)))
         if self._first_imu_ns is None:
             self._first_imu_ns = stamp
         self._latest_imu_ns = max(self._latest_imu_ns, stamp)
@@ -188,10 +186,10 @@ class FilterNode(Node):
                 continue
             rows.append(row)
             position.append(geodetic_to_ecef(np.radians(fix.latitude), np.radians(fix.longitude), fix.altitude))
-            std.append(np.sqrt(enu_covariance_to_ned(np.asarray(fix.position_covariance).reshape(3, 3)).diagonal()))
-            velocity.append(self._velocity_n(twist))
-            velocity_std.append(np.full(3, np.nan) if twist is None else np.sqrt(
-                enu_covariance_to_ned(np.asarray(twist.twist.covariance).reshape(6, 6)[:3, :3]).diagonal()))
+            std.append(fix_position_std_n(fix))
+            twist_velocity, twist_std = enu_velocity_n(twist)
+            velocity.append(self._body_velocity_n(twist) if self._in_body_frame(twist) else twist_velocity)
+            velocity_std.append(twist_std)
         self.counts["fixes_used"] += len(rows)
         if not rows:
             return GnssFixes.none()
@@ -199,15 +197,14 @@ class FilterNode(Node):
                          position_std_m=np.array(std), velocity_n=np.array(velocity),
                          velocity_std_mps=np.array(velocity_std))
 
-    def _velocity_n(self, twist: TwistWithCovarianceStamped | None) -> np.ndarray:
-        """NED antenna velocity of a GNSS velocity message (ENU components, or FLU in the base frame)."""
-        if twist is None:
-            return np.full(3, np.nan)
-        linear = _ros_vector(twist.twist.twist.linear)
-        if twist.header.frame_id == self.base_frame:  # the antenna velocity in the vehicle frame
-            mat_nv = dcm_from_quat_array(quat_from_euler_array(self._last_euler))
-            return mat_nv @ frd_to_flu(linear)
-        return ned_to_enu(linear)  # ENU -> NED: the flip is its own inverse
+    def _in_body_frame(self, twist: TwistWithCovarianceStamped | None) -> bool:
+        """Whether a GNSS velocity message holds the antenna velocity in the vehicle frame (not ENU components)."""
+        return twist is not None and twist.header.frame_id == self.base_frame
+
+    def _body_velocity_n(self, twist: TwistWithCovarianceStamped) -> np.ndarray:
+        """NED antenna velocity of a vehicle-frame (FLU) GNSS velocity, through the latest attitude estimate."""
+        mat_nv = dcm_from_quat_array(quat_from_euler_array(self._last_euler))
+        return mat_nv @ frd_to_flu(_ros_vector(twist.twist.twist.linear))
 
     def process(self, *, everything: bool = False) -> None:
         """Filter the buffered IMU epochs that are ready (all of them with ``everything``) and publish them."""
