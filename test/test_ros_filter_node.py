@@ -110,9 +110,11 @@ def test_in_process_the_simulator_node_records_and_evaluates(tmp_path):
                and time.monotonic() < deadline):
             executor.spin_once(timeout_sec=0.05)  # until the filter has taken the last sample
         filter_node.flush()
-        recorded = simulator.recorder.messages["filter/odom"]
-        while len(recorded) < filter_node.counts["published"] and time.monotonic() < deadline:
-            executor.spin_once(timeout_sec=0.05)
+        recorded = simulator.recorder.messages
+        while ((len(recorded["filter/odom"]) < filter_node.counts["published"]
+                or len(recorded["ground_truth/odom"]) < simulator.stream.truth.last_epoch)
+               and time.monotonic() < deadline):
+            executor.spin_once(timeout_sec=0.05)  # until the recording holds every estimate and the whole truth
         live = simulator.recorder.evaluation("filter/odom")
     finally:
         rclpy.try_shutdown(context=context)
