@@ -87,7 +87,8 @@ def reference_filter(scenario: Path) -> None:
     env = {"ROS_DOMAIN_ID": os.environ.get("ROS_DOMAIN_ID", "0")}
     with SimulatorProcess(env=env, scenario=str(scenario), realtime_factor=0.0, wait_for_subscribers=1,
                           pace_topic="filter/progress", ack_window=200, record={"filter/odom": Odometry}) as sim:
-        with ReferenceFilterProcess(env=env, scenario=str(scenario), progress_topic="filter/progress") as node:
+        with ReferenceFilterProcess(env=env, scenario=str(scenario), progress_topic="filter/progress",
+                                    wait_for_subscribers=1) as node:  # the recorder has its output first
             sim.wait(timeout_s=600)
         print(node.output[-1])
     figures = metrics(sim.evaluation("filter/odom"))

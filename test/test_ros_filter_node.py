@@ -38,7 +38,8 @@ def live_run(tmp_path_factory):
     env = ros_environment()
     with SimulatorProcess(env=env, scenario=str(scenario), realtime_factor=0.0, wait_for_subscribers=1,
                           ack_window=200, pace_topic="filter/progress", record={"filter/odom": Odometry}) as simulator:
-        with ReferenceFilterProcess(env=env, scenario=str(scenario), progress_topic="filter/progress") as node:
+        with ReferenceFilterProcess(env=env, scenario=str(scenario), progress_topic="filter/progress",
+                                    wait_for_subscribers=1) as node:  # the recorder has its output first
             assert simulator.wait(timeout_s=300) == 0, simulator.stderr
         assert node.process.returncode in (0, 130), node.stderr
     offline = run_closed_loop(SampleStream(load_scenario(scenario)))

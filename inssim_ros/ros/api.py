@@ -56,6 +56,7 @@ from inssim_ros.ros.filter_node import NODE_NAME as FILTER_NODE_NAME
 from inssim_ros.ros.filter_node import READY_LINE as FILTER_READY_LINE
 from inssim_ros.ros.messages import Topic
 from inssim_ros.ros.node import DEFAULT_TOPICS, NODE_NAME, READY_LINE, SimulatorNode
+from inssim_ros.ros.pacing import ACK_TIMEOUT_S
 
 STARTUP_TIMEOUT_S = 60.0
 STOP_TIMEOUT_S = 10.0
@@ -175,15 +176,20 @@ class _RecordingThread:
             self.executor.spin_once(timeout_sec=0.05)
 
     def drain(self, quiet_s: float = 1.0, timeout_s: float = 30.0) -> None:
-        """Wait until nothing has arrived for ``quiet_s`` (what was published is in)."""
+        """Take everything that has arrived: stop the spinning thread, then spin here until a wait of ``quiet_s``
+        brings nothing (a sample already delivered is taken however busy the machine; ``timeout_s`` bounds a
+        publisher that never stops)."""
         if self.closed:
             return
-        last, quiet_since, begun = -1, time.monotonic(), time.monotonic()
-        while time.monotonic() - quiet_since < quiet_s and time.monotonic() - begun < timeout_s:
-            count = sum(map(len, self.recorder.messages.values()))
-            if count != last:
-                last, quiet_since = count, time.monotonic()
-            time.sleep(0.05)
+        self._stop.set()
+        self._thread.join()
+        messages = self.recorder.messages
+        begun = time.monotonic()
+        while time.monotonic() - begun < timeout_s:
+            count = sum(map(len, messages.values()))
+            self.executor.spin_once(timeout_sec=quiet_s)
+            if sum(map(len, messages.values())) == count:
+                return
 
     def close(self) -> None:
         """Stop spinning; destroy the node and the context (the recorded messages stay)."""
@@ -191,7 +197,7 @@ class _RecordingThread:
             return
         self.closed = True
         self._stop.set()
-        self._thread.join(5.0)
+        self._thread.join()
         self.node.destroy_node()
         rclpy.shutdown(context=self.context)
 
@@ -211,6 +217,7 @@ class SimulatorProcess:
 
     PROGRAM = NODE_NAME
     READY = f"{NODE_NAME}: {READY_LINE}"
+    STOP_TIMEOUT_S = STOP_TIMEOUT_S
 
     def __init__(self, *, env: dict[str, str] | None = None, cwd: str | Path | None = None,
                  record: Mapping[str, type] | None = None, **parameters: object) -> None:
@@ -269,7 +276,7 @@ class SimulatorProcess:
         if self.process.poll() is None:
             self.process.send_signal(signal.SIGINT)
             try:
-                self.process.wait(STOP_TIMEOUT_S)
+                self.process.wait(self.STOP_TIMEOUT_S)
             except subprocess.TimeoutExpired:
                 self.process.kill()
                 self.process.wait()
@@ -296,3 +303,6 @@ class ReferenceFilterProcess(SimulatorProcess):
 
     PROGRAM = FILTER_NODE_NAME
     READY = f"{FILTER_NODE_NAME}: {FILTER_READY_LINE}"
+    # Stopping, it filters what it holds and waits (up to the pacing's acknowledgement timeout) for its
+    # subscribers to have every estimate: allow for that before SIGKILL.
+    STOP_TIMEOUT_S = STOP_TIMEOUT_S + ACK_TIMEOUT_S

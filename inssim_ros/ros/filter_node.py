@@ -56,11 +56,11 @@ from inssim_ros.paths import default_scenario
 from inssim_ros.process import ExitStatus, received_signal, signal_name, signal_status, working
 from inssim_ros.ros.estimates import enu_velocity_n, fix_position_std_n, imu_increments, stamp_ns
 from inssim_ros.ros.frames import enu_covariance_to_ned, frd_covariance_to_flu, frd_to_flu, quat_nb_to_ros
+from inssim_ros.ros.pacing import ACK_TIMEOUT_S
 
 NODE_NAME = "inssim_filter_node"
 READY_LINE = "filtering"
 FALLBACK_LAG_S = 1.0
-ACK_TIMEOUT_S = 5.0
 NAV_SAT_STATUS_NO_FIX = -1
 PARAMETERS = {
     "scenario": ("", "scenario YAML file the simulator runs (empty: the packaged default scenario)"),
@@ -73,6 +73,8 @@ PARAMETERS = {
     "base_frame": ("base_link", "child frame id of the estimate (the vehicle)"),
     "qos_depth": (1000, "subscription queue depth (reliable)"),
     "progress_topic": ("", "publish the stamp of the last filtered epoch here (std_msgs/Header; empty: off)"),
+    "wait_for_subscribers": (0, "subscribe to the inputs (so that a simulator waiting for it starts) only once this "
+                             "many subscriptions exist on output_topic, so that none misses the first estimates"),
 }
 
 
@@ -117,15 +119,23 @@ class FilterNode(Node):
         self.counts = {"imu": 0, "fixes_used": 0, "late_fixes": 0, "published": 0}
         qos = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=int(values["qos_depth"]),
                          reliability=QoSReliabilityPolicy.RELIABLE)
-        self.create_subscription(Imu, values["imu_topic"], self._on_imu, qos)
-        self.create_subscription(NavSatFix, values["gnss_fix_topic"], self._on_fix, qos)
-        self.create_subscription(TwistWithCovarianceStamped, values["gnss_velocity_topic"], self._on_velocity, qos)
+        self._inputs = {Imu: (values["imu_topic"], self._on_imu), NavSatFix: (values["gnss_fix_topic"], self._on_fix),
+                        TwistWithCovarianceStamped: (values["gnss_velocity_topic"], self._on_velocity)}
+        self._qos = qos
+        self.wait_for_subscribers = int(values["wait_for_subscribers"])
+        if self.wait_for_subscribers == 0:
+            self.subscribe_inputs()
         self.publisher = self.create_publisher(Odometry, values["output_topic"], qos)
         self.progress = (self.create_publisher(Header, values["progress_topic"], qos) if values["progress_topic"]
                          else None)
         self.output_topic = values["output_topic"]
         self._angular_variance = self.settings.gyro.white_density**2 * self.rate_hz
         self.filter.run(np.zeros((0, 3)), np.zeros((0, 3)))  # load the compiled kernels before any message
+
+    def subscribe_inputs(self) -> None:
+        """Subscribe to the IMU and GNSS topics (at once, or once ``wait_for_subscribers`` are there: :func:`main`)."""
+        for message_type, (topic, callback) in self._inputs.items():
+            self.create_subscription(message_type, topic, callback, self._qos)
 
     def describe(self) -> str:
         """The ready line."""
@@ -270,7 +280,8 @@ class FilterNode(Node):
         self.counts["published"] += len(stamps)
 
     def flush(self) -> None:
-        """Filter and publish every buffered epoch, and wait until the subscribers have them (at shutdown)."""
+        """Filter and publish every buffered epoch, and wait until the subscribers have them (at shutdown; an
+        acknowledgement can wait for the writer's next periodic heartbeat, up to 3 s: :mod:`inssim_ros.ros.pacing`)."""
         self.process(everything=True)
         self.publisher.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
 
@@ -299,6 +310,11 @@ def main(args: list[str] | None = None) -> int:
         executor = EventsExecutor()  # a C++ event loop: a fraction of the SingleThreadedExecutor's cost per message
         executor.add_node(node)
         with working():
+            while (node.publisher.get_subscription_count() < node.wait_for_subscribers and rclpy.ok()
+                   and received_signal() is None):
+                executor.spin_once(timeout_sec=0.05)
+            if node.wait_for_subscribers:
+                node.subscribe_inputs()
             print(node.describe(), flush=True)
             while rclpy.ok() and received_signal() is None:
                 executor.spin_once(timeout_sec=0.05)
