@@ -16,6 +16,7 @@ setup(
         ("share/" + package_name + "/config", glob("config/*.yaml")),
         ("share/" + package_name + "/config/scenarios", glob("config/scenarios/*.yaml")),
         ("share/" + package_name + "/config/trajectories", glob("config/trajectories/*")),
+        ("share/" + package_name + "/config/campaigns", glob("config/campaigns/*.yaml")),
     ],
     # What pip installs for a pip user; the ROS packages (rclpy, the message packages) come from ROS itself.
     install_requires=["setuptools", "numpy", "numba", "pyyaml", "rosbags>=0.10.9", "matplotlib"],
@@ -24,7 +25,8 @@ setup(
     maintainer_email="inssim-ros@example.com",
     description="GNSS/INS simulator with exact strapdown truth, sensor errors, ROS 2 topics and rosbag2 output.",
     license="Apache-2.0",
-    extras_require={"test": ["pytest"]},
+    # inssim_campaign's engine and table format: pip only (no rosdep key of Jazzy on noble; docs/campaigns.md)
+    extras_require={"test": ["pytest"], "campaign": ["dask[distributed]", "pyarrow"]},
     entry_points={
         "console_scripts": [
             # Through inssim_ros.process: signals are handled before the program's heavy imports.
@@ -37,6 +39,7 @@ setup(
             "inssim_filter = inssim_ros.process:filter_",
             "inssim_validate = inssim_ros.process:validate",
             "inssim_filter_node = inssim_ros.process:filter_node",
+            "inssim_campaign = inssim_ros.process:campaign",
         ],
     },
 )

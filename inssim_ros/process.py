@@ -53,6 +53,7 @@ PROGRAMS = {
     "inssim_filter": "inssim_ros.cli.filter:main",
     "inssim_validate": "inssim_ros.cli.validate:main",
     "inssim_filter_node": "inssim_ros.ros.filter_node:main",
+    "inssim_campaign": "inssim_ros.cli.campaign:main",
 }
 
 
@@ -195,6 +196,11 @@ def filter_() -> NoReturn:
 def validate() -> NoReturn:
     """Console script ``inssim_validate``."""
     run("inssim_validate")
+
+
+def campaign() -> NoReturn:
+    """Console script ``inssim_campaign``."""
+    run("inssim_campaign")
 
 
 def filter_node() -> NoReturn:

@@ -17,7 +17,7 @@ CORE = REPO / "inssim_ros" / "core"
 PURE_PACKAGES = (CORE, REPO / "inssim_ros" / "analysis")  # numpy only: no ROS
 ROS_MODULE_PREFIXES = ("rclpy", "rosidl", "rosbag", "sensor_msgs", "nav_msgs", "geometry_msgs", "std_msgs",
                        "builtin_interfaces", "rosgraph_msgs", "inssim_ros.ros")
-CONSOLE_SCRIPTS = ("inssim_export", "inssim_allan", "inssim_node", "inssim_bag", "inssim_report")
+CONSOLE_SCRIPTS = ("inssim_export", "inssim_allan", "inssim_node", "inssim_bag", "inssim_report", "inssim_campaign")
 BUILD_LEFTOVERS = (".venv", ".git", "out", "build", "install", "log", "__pycache__", "*.nbi", "*.nbc",
                    ".pytest_cache", ".ruff_cache")
 
@@ -75,14 +75,38 @@ JAZZY_ROSDEP_KEYS = frozenset({
 MODULE_KEYS = {"numpy": ("python3-numpy", "numpy"), "yaml": ("python3-yaml", "pyyaml"),
                "numba": ("python3-numba", "numba"), "rosbags": ("python3-rosbags-pip", "rosbags"),
                "matplotlib": ("python3-matplotlib", "matplotlib")}
+# Optional extras (setup.py extras_require): imported only by inssim_ros.campaign, so the package works without
+# them. dask/distributed and pyarrow have no rosdep key with a noble rule (none in rosdep/python.yaml), so
+# package.xml cannot name them: an apt Jazzy user pip-installs them for campaigns (docs/campaigns.md).
+OPTIONAL_MODULES = {"distributed": ("campaign", "dask[distributed]"), "pyarrow": ("campaign", "pyarrow")}
 ROS_PACKAGES = frozenset({"rclpy", "rcl_interfaces", "rosgraph_msgs", "builtin_interfaces", "std_msgs",
                           "sensor_msgs", "nav_msgs", "geometry_msgs", "diagnostic_msgs", "tf2_msgs"})
 
 
-def package_imports() -> set[str]:
-    """Top-level modules the package imports, beyond the standard library and itself."""
+def package_imports(*, optional: bool = False) -> set[str]:
+    """Top-level modules the package imports, beyond the standard library and itself (with ``optional``, only
+    the optional extras; without, everything else)."""
     modules = {name.split(".")[0] for path in (REPO / "inssim_ros").rglob("*.py") for name in imported_modules(path)}
-    return {m for m in modules if m not in sys.stdlib_module_names and m != "inssim_ros"}
+    modules = {m for m in modules if m not in sys.stdlib_module_names and m != "inssim_ros"}
+    return {m for m in modules if (m in OPTIONAL_MODULES) == optional}
+
+
+def test_optional_extras_are_imported_by_campaigns_only():
+    """dask distributed and pyarrow are imported only inside inssim_ros.campaign (inside functions: importing the
+    package, or reading a campaign file, works without them), and each is an extra of setup.py."""
+    for path in (REPO / "inssim_ros").rglob("*.py"):
+        tree = ast.parse(path.read_text())
+        top_level = {alias.name.split(".")[0] for node in tree.body if isinstance(node, ast.Import | ast.ImportFrom)
+                     for alias in (node.names if isinstance(node, ast.Import) else [ast.alias(node.module or "")])}
+        assert not top_level & set(OPTIONAL_MODULES), f"{path}: imports an optional extra at module level"
+        if path.parent.name != "campaign":
+            assert not {m.split(".")[0] for m in imported_modules(path)} & set(OPTIONAL_MODULES), path
+    tree = ast.parse((REPO / "setup.py").read_text())
+    call = next(n for n in ast.walk(tree) if isinstance(n, ast.Call) and getattr(n.func, "id", "") == "setup")
+    extras = ast.literal_eval(next(k.value for k in call.keywords if k.arg == "extras_require"))
+    for module in package_imports(optional=True):
+        extra, name = OPTIONAL_MODULES[module]
+        assert name in extras[extra], module
 
 
 def test_package_xml_names_only_jazzy_keys_and_every_import():

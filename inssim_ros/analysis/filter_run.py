@@ -100,6 +100,45 @@ def _concatenate(tracks: list[Track]) -> Track:
     return Track(*(np.concatenate([getattr(t, name) for t in tracks]) for name in Track.__dataclass_fields__))
 
 
+class TruthRecorder:
+    """A stream's truth as its chunks pass (vehicle attitude, IMU point, the fix times), for the evaluation;
+    GPS week and seconds of week of t = 0 as the run's gins files give them."""
+
+    def __init__(self, stream: SampleStream, *, start_time_unix_ns: int = 0, gps_week: int = 0,
+                 gps_start_sow: float = 0.0) -> None:
+        self.stream = stream
+        self.start = (start_time_unix_ns, gps_week, gps_start_sow)
+        start = stream.truth.initial
+        self.navs = [NavSolution(lat_rad=np.array([start.lat_rad]), lon_rad=np.array([start.lon_rad]),
+                                 height_m=np.array([start.height_m]), velocity_n=start.velocity_n[None, :],
+                                 quat_nb=start.quat_nb[None, :])]
+        self.times = [np.zeros(1)]
+        self.fix_times: list[np.ndarray] = []
+
+    def add(self, chunk) -> None:
+        """Record one :class:`~inssim_ros.core.sensors.SampleChunk`."""
+        self.navs.append(chunk.truth.nav)
+        self.times.append(chunk.truth.time_s)
+        if chunk.gnss is not None and len(chunk.gnss):
+            self.fix_times.append(chunk.gnss.time_s[chunk.gnss.status != FixStatus.NO_FIX])
+
+    def truth(self) -> Truth:
+        """The truth of every chunk recorded."""
+        nav = self.navs[0]
+        for block in self.navs[1:]:
+            nav = nav.then(block)
+        model, gnss_model = self.stream.imu_errors, self.stream.gnss_model
+        lever_b = None if gnss_model is None else gnss_model.lever_arm_b_m
+        lever_v = np.zeros(3) if lever_b is None else dcm_from_euler_array(model.mounting_rad) @ lever_b
+        start = self.stream.truth.initial
+        start_ns, week, sow = self.start
+        return Truth(source="in memory", time_s=np.concatenate(self.times), nav=nav, lever_arm_v_m=lever_v,
+                     fix_time_s=np.concatenate(self.fix_times) if self.fix_times else np.zeros(0),
+                     gnss_rate_hz=None if gnss_model is None else float(gnss_model.rate_hz),
+                     map_origin=(start.lat_rad, start.lon_rad, start.height_m), start_time_unix_ns=start_ns,
+                     gps_week=week, gps_start_sow=sow)
+
+
 @dataclass(frozen=True)
 class ClosedLoop:
     """One run of the reference filter on a stream: the truth, the estimate, its evaluation, and the sensor
@@ -127,38 +166,21 @@ def run_closed_loop(stream: SampleStream, *, use_velocity: bool = True,
     engine = ReferenceFilter(state, settings, imu_interval_s=1.0 / stream.imu_rate_hz)
     first = initial_output(engine, state)
     tracks = [estimate_track(np.zeros(1), first, model.mounting_rad)]
-    navs = [first.nav]
-    times = [np.zeros(1)]
-    true_errors, estimated, sigma, fix_times = [], [], [], []
+    recorder = TruthRecorder(stream)
+    true_errors, estimated, sigma = [], [], []
     total = stream.truth.last_epoch
     for chunk in stream.chunks():
         epochs = chunk.truth.epoch
         output = engine.run(chunk.gyro.measured, chunk.accel.measured, fixes_in_chunk(epochs, chunk.gnss))
-        time_s = chunk.truth.time_s
-        tracks.append(estimate_track(time_s, output, model.mounting_rad))
-        vehicle = chunk.truth.nav
-        navs.append(vehicle)
-        times.append(time_s)
+        tracks.append(estimate_track(chunk.truth.time_s, output, model.mounting_rad))
+        recorder.add(chunk)
         true_errors.append(np.column_stack([chunk.gyro.bias, chunk.accel.bias, chunk.gyro.scale_factor,
                                             chunk.accel.scale_factor]))
         estimated.append(output.sensor_errors)
         sigma.append(output.std[:, 9:21])
-        if chunk.gnss is not None and len(chunk.gnss):
-            fix_times.append(chunk.gnss.time_s[chunk.gnss.status != FixStatus.NO_FIX])
         if progress is not None:
             progress(float(epochs[-1]) / total)
-    initial_vehicle = NavSolution(lat_rad=np.array([start.lat_rad]), lon_rad=np.array([start.lon_rad]),
-                                  height_m=np.array([start.height_m]), velocity_n=start.velocity_n[None, :],
-                                  quat_nb=start.quat_nb[None, :])
-    nav = initial_vehicle
-    for block in navs[1:]:
-        nav = nav.then(block)
-    lever_v = np.zeros(3) if lever_b is None else dcm_from_euler_array(model.mounting_rad) @ lever_b
-    truth = Truth(source="in memory", time_s=np.concatenate(times), nav=nav, lever_arm_v_m=lever_v,
-                  fix_time_s=np.concatenate(fix_times) if fix_times else np.zeros(0),
-                  gnss_rate_hz=None if gnss_model is None else float(gnss_model.rate_hz),
-                  map_origin=(start.lat_rad, start.lon_rad, start.height_m), start_time_unix_ns=0, gps_week=0,
-                  gps_start_sow=0.0)
+    truth = recorder.truth()
     estimate = _concatenate(tracks)
     return ClosedLoop(truth=truth, estimate=estimate, evaluation=evaluate(truth, estimate),
                       true_sensor_errors=np.concatenate(true_errors), estimated_sensor_errors=np.concatenate(estimated),

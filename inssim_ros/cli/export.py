@@ -16,6 +16,7 @@ SIGINT/SIGTERM remove the scratch folder (exit 130/143).
 from __future__ import annotations
 
 import sys
+from collections.abc import Callable
 from enum import Enum
 from pathlib import Path
 
@@ -37,7 +38,7 @@ from inssim_ros.core.gnss import GnssTimingError
 from inssim_ros.core.gps_time import DEFAULT_START_TIME, gps_week_and_start_sow, parse_start_time_ns
 from inssim_ros.core.limits import Bound, violation
 from inssim_ros.core.scenario import Scenario, ScenarioError, load_scenario
-from inssim_ros.core.sensors import SampleStream
+from inssim_ros.core.sensors import SampleChunk, SampleStream
 from inssim_ros.core.summary import TrajectorySummary
 from inssim_ros.outputs.csv_files import (
     ERRORS_CSV,
@@ -122,9 +123,10 @@ def warm_up(stream: SampleStream) -> None:
 
 
 def write_export(stream: SampleStream, folder: Path, formats: set[ExportFormat], *, start_time_ns: int,
-                 week: int, start_sow: float, summary: TrajectorySummary) -> list[str]:
+                 week: int, start_sow: float, summary: TrajectorySummary,
+                 observer: Callable[[SampleChunk], None] | None = None) -> list[str]:
     """Every file of the export into ``folder``, chunk by chunk (a received signal stops it between chunks:
-    :class:`~inssim_ros.process.Interrupted`); returns the file names."""
+    :class:`~inssim_ros.process.Interrupted`); returns the file names. ``observer`` sees every chunk too."""
     with OutputFiles(folder) as files:
         writers = []
         if ExportFormat.CSV in formats:
@@ -137,6 +139,8 @@ def write_export(stream: SampleStream, folder: Path, formats: set[ExportFormat],
                                   None if stream.gnss_model is None else files.open_text(GNSS_TXT),
                                   files.open_text(TRUTH_NAV), stream.truth.initial, week=week, start_sow=start_sow)
             writers.append(gins.add)
+        if observer is not None:
+            writers.append(observer)
         yaml.safe_dump({**run_description(stream), "start_time_unix_ns": start_time_ns, "gps_week": week,
                         "gps_start_sow": start_sow}, files.open_text(RUN_YAML), sort_keys=False)
         for chunk in stream.chunks():

@@ -1,0 +1,178 @@
+"""Handing runs to Dask distributed (a local cluster, or a scheduler's address), or running them here.
+
+Every executor calls the same :func:`~inssim_ros.campaign.runner.execute_run` on the same picklable
+:class:`~inssim_ros.campaign.plan.RunSpec`, so a run's row does not depend on where it ran. At most
+:data:`IN_FLIGHT_PER_THREAD` runs per worker thread are submitted at a time (the client's and the scheduler's
+memory stay bounded whatever the number of runs); ``stop()`` is asked between completions, and a stop cancels
+what has not finished. A run whose worker died (``KilledWorker``, after Dask's own retries) is a row with
+that error, like any other failing run.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import importlib.util
+import os
+import signal
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass
+from typing import Any
+
+from inssim_ros.campaign.plan import RunSpec
+from inssim_ros.campaign.runner import execute_run, identity
+
+IN_FLIGHT_PER_THREAD = 4
+POLL_S = 0.5  # how often a waiting client looks at stop()
+# Dask's own log lines (a task cancelled by a stop, a port taken) are not the user's business here.
+QUIET_DASK = {"DASK_LOGGING__DISTRIBUTED": "error"}
+Row = dict[str, Any]
+
+
+class MissingExtrasError(RuntimeError):
+    """Dask distributed or pyarrow is not installed."""
+
+
+EXTRAS_HINT = "pip install 'dask[distributed]' pyarrow  (or: pip install 'inssim_ros[campaign]')"
+
+
+def check_extras() -> None:
+    """Import what a campaign needs beyond the package's own dependencies, or say how to install it."""
+    missing = []
+    for module in ("distributed", "pyarrow"):
+        try:
+            __import__(module)
+        except ImportError:
+            missing.append(module)
+    if missing:
+        raise MissingExtrasError(f"a campaign needs {' and '.join(missing)}, which is not installed: {EXTRAS_HINT}")
+
+
+def local_worker_count() -> int:
+    """One worker per core this process may run on."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:
+        return max(1, os.cpu_count() or 1)
+
+
+def dashboard_note() -> str:
+    """What the dashboard line adds when bokeh, which draws its pages, is not installed here."""
+    if importlib.util.find_spec("bokeh") is None:
+        return " (its pages need bokeh>=3.1 installed with the scheduler)"
+    return ""
+
+
+def run_serially(specs: Iterable[RunSpec], on_row: Callable[[Row], None], stop: Callable[[], bool]) -> None:
+    """Every run in this process, in order."""
+    for spec in specs:
+        if stop():
+            return
+        on_row(execute_run(spec))
+
+
+@dataclass
+class Cluster:
+    """A connected Dask client (and the local cluster it started, if any)."""
+
+    client: Any
+    local: Any = None
+
+    @property
+    def threads(self) -> int:
+        """Worker threads the scheduler knows now."""
+        workers = self.client.scheduler_info(n_workers=-1).get("workers", {})
+        return max(1, sum(int(w.get("nthreads", 1)) for w in workers.values()))
+
+    @property
+    def dashboard(self) -> str | None:
+        """The dashboard's address when the scheduler serves one."""
+        services = self.client.scheduler_info().get("services", {})
+        return self.client.dashboard_link if "dashboard" in services else None
+
+    def close(self) -> None:
+        """Disconnect, and stop the local cluster."""
+        with contextlib.suppress(Exception):
+            self.client.close()
+        if self.local is not None:
+            with contextlib.suppress(Exception):
+                self.local.close()
+
+
+@contextlib.contextmanager
+def _children_ignore_signals() -> Iterator[None]:
+    """Start child processes with SIGINT, SIGTERM and SIGHUP ignored (a disposition they inherit and keep across
+    exec): a Ctrl-C at the terminal reaches the whole process group, but only this process decides what stops,
+    and it closes its workers itself. Meanwhile the signals are blocked here, so one that arrives is kept pending
+    (Linux does not discard a blocked signal, even an ignored one) and reaches this process's handler after."""
+    names = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+    mask = signal.pthread_sigmask(signal.SIG_BLOCK, names)
+    previous = {signum: signal.signal(signum, signal.SIG_IGN) for signum in names}
+    try:
+        yield
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+        signal.pthread_sigmask(signal.SIG_SETMASK, mask)
+
+
+def connect(*, scheduler: str | None, workers: int) -> Cluster:
+    """A client of the scheduler at ``scheduler``, or of a new local cluster of ``workers`` single-threaded worker
+    processes (numba and the filter are single-threaded; one process per core scales)."""
+    for name, value in QUIET_DASK.items():
+        os.environ.setdefault(name, value)
+    from distributed import Client, LocalCluster
+
+    if scheduler is not None:
+        return Cluster(client=Client(scheduler, timeout="30s"))
+    with _children_ignore_signals():
+        local = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True)
+    return Cluster(client=Client(local), local=local)
+
+
+def _failed_row(spec: RunSpec, exc: BaseException) -> Row:
+    name = type(exc).__name__
+    reason = "the worker running it died" if name == "KilledWorker" else f"{name}: {exc}"
+    return {**identity(spec), "error": reason, "wall_time_s": None, "worker": None}
+
+
+def run_on_cluster(cluster: Cluster, specs: list[RunSpec], on_row: Callable[[Row], None],
+                   stop: Callable[[], bool]) -> None:
+    """Every run on the cluster, at most a few per worker thread in flight; rows as they finish."""
+    from distributed import wait
+
+    client = cluster.client
+    pending = iter(specs)
+    in_flight: dict[Any, RunSpec] = {}
+
+    def submit_more() -> None:
+        limit = IN_FLIGHT_PER_THREAD * cluster.threads
+        while len(in_flight) < limit:
+            spec = next(pending, None)
+            if spec is None:
+                return
+            future = client.submit(execute_run, spec, pure=False, key=f"inssim-run-{spec.slug}")
+            in_flight[future] = spec
+
+    submit_more()
+    try:
+        while in_flight:
+            if stop():
+                return
+            try:
+                done, _ = wait(list(in_flight), timeout=POLL_S, return_when="FIRST_COMPLETED")
+            except TimeoutError:  # none finished within POLL_S: look at stop() and wait again
+                continue
+            for future in done:
+                spec = in_flight.pop(future)
+                try:
+                    row = future.result()
+                except Exception as exc:
+                    row = _failed_row(spec, exc)
+                on_row(row)
+                future.release()
+            if not stop():
+                submit_more()
+    finally:
+        if in_flight:
+            with contextlib.suppress(Exception):
+                client.cancel(list(in_flight))

@@ -1,0 +1,282 @@
+"""Campaigns (inssim_ros.campaign, inssim_campaign) on a real distributed.LocalCluster of 2 worker processes."""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("distributed")
+pq = pytest.importorskip("pyarrow.parquet")
+
+from conftest import console_script, run_program  # noqa: E402
+
+from inssim_ros.campaign import cluster as executors  # noqa: E402
+from inssim_ros.campaign.plan import load_campaign  # noqa: E402
+from inssim_ros.campaign.runner import METRIC_NAMES, execute_run  # noqa: E402
+from inssim_ros.core.scenario_error import ScenarioError  # noqa: E402
+
+POSITION_SIGMA_M = 0.3  # the test drive's GNSS white noise per horizontal axis
+DRIVE = f"""\
+name: drive
+initial: {{lat_deg: 30.5, lon_deg: 114.3, h_m: 20.0, speed_mps: 0.0, roll_deg: 0.0, pitch_deg: 0.0, yaw_deg: 45.0}}
+imu: {{rate_hz: 100, grade: stim300}}
+gnss: {{rate_hz: 10, position_noise_m: [{POSITION_SIGMA_M}, {POSITION_SIGMA_M}, 0.5], velocity_noise_mps: 0.05,
+       outages: [{{start_s: 30, end_s: 45}}]}}
+motion:
+  - {{uniform: {{duration_s: 5}}}}
+  - {{speed_to: {{duration_s: 10, speed_mps: 10}}}}
+  - {{turn: {{duration_s: 10, angle_deg: 90}}}}
+  - {{uniform: {{duration_s: 35}}}}
+"""
+# The test's own filter: it reads the gins files (truth.nav's first line for the start time, gnss.txt, run.yaml)
+# and writes the GNSS fixes as its estimate (t_s,lat_deg,lon_deg,h_m); it fails for the scenario named
+# "diverges"; with a gate folder, only the first two runs pass at once, the others wait for the gate file.
+FILTER_PROGRAM = textwrap.dedent("""\
+    import os, sys, time
+    truth, gnss, run_yaml, estimate = sys.argv[1:5]
+    gate = sys.argv[5] if len(sys.argv) > 5 else None
+    if "name: diverges" in open(run_yaml).read().splitlines():
+        sys.exit("diverged: covariance not positive definite")
+    if gate is not None:
+        os.makedirs(os.path.join(gate, "tokens"), exist_ok=True)
+        parent = os.getppid()
+        for token in ("0", "1"):
+            try:
+                os.close(os.open(os.path.join(gate, "tokens", token), os.O_CREAT | os.O_EXCL))
+                break
+            except FileExistsError:
+                pass
+        else:
+            while not os.path.exists(os.path.join(gate, "open")):
+                if os.getppid() != parent:
+                    sys.exit(1)
+                time.sleep(0.05)
+    week, sow0 = open(truth).readline().split()[:2]
+    with open(estimate, "w") as out:
+        out.write("t_s,lat_deg,lon_deg,h_m\\n")
+        for line in open(gnss):
+            sow, lat, lon, h = line.split()[:4]
+            out.write(f"{float(sow) - float(sow0)!r},{lat},{lon},{h}\\n")
+""")
+VARYING = ("wall_time_s", "worker")
+
+
+def write_campaign(folder: Path, body: str) -> Path:
+    """The test drive and a campaign file on it in ``folder``."""
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "drive.yaml").write_text(DRIVE, encoding="utf-8")
+    path = folder / "campaign.yaml"
+    path.write_text(textwrap.dedent(body), encoding="utf-8")
+    return path
+
+
+def command_campaign(folder: Path, matrix: str, seeds: int, *, gate: Path | None = None) -> Path:
+    """A campaign whose filter is :data:`FILTER_PROGRAM`."""
+    program = folder / "gnss_only_filter.py"
+    folder.mkdir(parents=True, exist_ok=True)
+    program.write_text(FILTER_PROGRAM, encoding="utf-8")
+    command = f"{sys.executable} {program} {{truth}} {{gnss}} {{run_yaml}} {{estimate}}"
+    if gate is not None:
+        command += f" {gate}"
+    return write_campaign(folder, f"""\
+        scenario: drive.yaml
+        matrix: {matrix}
+        seeds: {seeds}
+        filter: {{command: "{command}", timeout_s: 120}}
+        """)
+
+
+def comparable(rows: list[dict]) -> list[dict]:
+    """Rows without what depends on the machine (wall time, worker)."""
+    return [{k: v for k, v in row.items() if k not in VARYING} for row in rows]
+
+
+@pytest.fixture(scope="module")
+def local_cluster():
+    """A real LocalCluster of 2 single-threaded worker processes, shared by this module's in-process tests."""
+    cluster = executors.connect(scheduler=None, workers=2)
+    yield cluster
+    cluster.close()
+
+
+def test_run_keys_and_seeds_depend_on_the_key_only(tmp_path):
+    """A run's stream seed is a function of the campaign seed and its key: the same key in another campaign (other
+    seeds listed, in another order) gets the same seed, another key or campaign seed another one."""
+    first = load_campaign(write_campaign(tmp_path / "a", """\
+        scenario: drive.yaml
+        matrix: {imu.grade: [pos830, stim300], gnss.grade: [high]}
+        seeds: [0, 1]
+        """))
+    second = load_campaign(write_campaign(tmp_path / "b", """\
+        scenario: drive.yaml
+        matrix: {imu.grade: [stim300], gnss.grade: [high]}
+        seeds: [7, 1]
+        """))
+    other_seed = load_campaign(write_campaign(tmp_path / "c", """\
+        scenario: drive.yaml
+        matrix: {imu.grade: [stim300], gnss.grade: [high]}
+        seeds: [1]
+        seed: 5
+        """))
+    key = "scenario=drive.yaml,imu.grade=stim300,gnss.grade=high,seed=1"
+    assert [spec.key for spec in first.runs] == [
+        "scenario=drive.yaml,imu.grade=pos830,gnss.grade=high,seed=0",
+        "scenario=drive.yaml,imu.grade=pos830,gnss.grade=high,seed=1",
+        "scenario=drive.yaml,imu.grade=stim300,gnss.grade=high,seed=0", key]
+    assert first.run(key).stream_seed == second.run(key).stream_seed == first.run(key).scenario.seed
+    assert other_seed.run(key).stream_seed != first.run(key).stream_seed
+    assert len({spec.stream_seed for spec in first.runs}) == 4
+    assert first.run(key).scenario.imu_errors.grade == "stim300"
+    assert first.runs[0].scenario.imu_errors.grade == "pos830"
+
+
+@pytest.mark.parametrize(("body", "field"), [
+    ("scenario: drive.yaml\nmatrix: {imu.grade: [pos830, navigation]}\n", "matrix"),
+    ("scenario: drive.yaml\nmatrix: {gnss.rate_hz: [3]}\n", "matrix"),
+    ("scenario: drive.yaml\nmatrix: {motion.9.uniform: [1]}\n", "matrix.motion.9.uniform"),
+    ("scenario: drive.yaml\nmatrix: {seed: [1, 2]}\n", "matrix.seed"),
+    ("scenario: drive.yaml\nseeds: [1, 1]\n", "seeds"),
+    ("scenario: drive.yaml\nmetrics: [horizontal_rms]\n", "metrics"),
+    ("scenario: drive.yaml\nfilter: {command: 'kf-gins {config}'}\n", "filter.command"),
+    ("scenario: drive.yaml\nfilter: {command: 'kf-gins {imu}'}\n", "filter.command"),
+    ("scenario: missing.yaml\n", "scenario"),
+    ("scenarios: []\n", "scenarios"),
+    ("scenario: drive.yaml\nkeep: [video]\n", "keep"),
+])
+def test_bad_campaigns_name_the_file_and_the_field(tmp_path, body, field):
+    """Every bad campaign file is refused before any run, naming the campaign file and the field."""
+    path = write_campaign(tmp_path, body)
+    with pytest.raises(ScenarioError) as raised:
+        load_campaign(path)
+    assert raised.value.source == str(path)
+    assert raised.value.field == field, str(raised.value)
+
+
+def test_metric_names_are_what_a_run_reports(tmp_path):
+    """METRIC_NAMES (the results' metric columns) are exactly the scalars the evaluation's metrics give."""
+    campaign = load_campaign(write_campaign(tmp_path, "scenario: drive.yaml\n"))
+    row = execute_run(campaign.runs[0])
+    assert row["error"] is None
+    assert tuple(name for name in row if name in METRIC_NAMES) == METRIC_NAMES
+    assert row["outages"] == 1 and row["in_outages.epochs"] > 0
+    assert row["max_drift_m"] >= row["in_outages.horizontal_rms_m"] > 0.0
+    assert len(row["drift_time_s"]) == len(row["drift_horizontal_m"]) > 2
+
+
+def test_cluster_rows_equal_serial_rows_bit_for_bit(tmp_path, local_cluster):
+    """A 2 x 3 campaign on the 2-worker LocalCluster gives the rows the same runs give one after another in this
+    process, bit for bit (floats compared exactly), whatever worker ran which."""
+    campaign = load_campaign(write_campaign(tmp_path, """\
+        scenario: drive.yaml
+        matrix: {imu.grade: [pos830, adis16488]}
+        seeds: 3
+        """))
+    on_cluster: list[dict] = []
+    executors.run_on_cluster(local_cluster, list(campaign.runs), on_cluster.append, lambda: False)
+    serial: list[dict] = []
+    executors.run_serially(reversed(campaign.runs), serial.append, lambda: False)
+    by_key = {row["run_key"]: row for row in comparable(on_cluster)}
+    assert len(by_key) == 6 and all(row["error"] is None for row in on_cluster)
+    for row in comparable(serial):
+        assert by_key[row["run_key"]] == row
+    workers = {row["worker"] for row in on_cluster}
+    assert all(worker.split(":")[1] != str(os.getpid()) for worker in workers)
+
+
+def test_smallest_campaign_file_gives_the_results_table(tmp_path):
+    """The issue's smallest campaign file as written: 6 rows with run_key, seed, one column per matrix key named as
+    the key, the metrics; a summary page; and one run alone (--only, serially) has the same figures."""
+    path = write_campaign(tmp_path, """\
+        scenario: drive.yaml            # relative to the campaign file; or scenarios: [a.yaml, b.yaml]
+        matrix: {imu.grade: [pos830, stim300], gnss.grade: [high]}
+        seeds: 3                        # or a list
+        filter: reference
+        """)
+    result = run_program("inssim_campaign", path, "-o", tmp_path / "out", "--workers", "2")
+    assert result.returncode == 0, result.stderr
+    assert "Dask dashboard: http" in result.stdout
+    table = pq.read_table(tmp_path / "out" / "results.parquet")
+    assert table.num_rows == 6
+    names = table.schema.names
+    assert {"run_key", "seed", "imu.grade", "gnss.grade", "wall_time_s", "error", *METRIC_NAMES} <= set(names)
+    rows = table.to_pylist()
+    assert [row["seed"] for row in rows] == [0, 1, 2, 0, 1, 2]
+    assert [row["imu.grade"] for row in rows] == ["pos830"] * 3 + ["stim300"] * 3
+    assert all(row["error"] is None for row in rows)
+    page = (tmp_path / "out" / "summary.html").read_text(encoding="utf-8")
+    assert page.count("data:image/png;base64,") == 2 and "stim300" in page
+    # a better IMU drifts less in the outage, in every seed
+    pos830 = [r["in_outages.horizontal_rms_m"] for r in rows[:3]]
+    stim300 = [r["in_outages.horizontal_rms_m"] for r in rows[3:]]
+    assert np.median(pos830) < np.median(stim300)
+    key = rows[4]["run_key"]
+    alone = run_program("inssim_campaign", path, "-o", tmp_path / "alone", "--serial", "--only", key)
+    assert alone.returncode == 0, alone.stderr
+    (single,) = pq.read_table(tmp_path / "alone" / "results.parquet").to_pylist()
+    assert comparable([single]) == comparable([rows[4]])
+
+
+def test_external_command_and_a_failing_run(tmp_path):
+    """The external-command path: the test's own program reads the gins files and estimates with the GNSS fixes, so
+    its horizontal RMS is the fixes' white noise (2 sigma^2 per fix, within the estimator's own spread); the runs of
+    the scenario it fails on are rows with the command's error, and the others are not stopped (exit 1)."""
+    path = command_campaign(tmp_path, "{name: [drive, diverges]}", 2)
+    result = run_program("inssim_campaign", path, "-o", tmp_path / "out", "--workers", "2")
+    assert result.returncode == 1, result.stderr
+    rows = pq.read_table(tmp_path / "out" / "results.parquet").to_pylist()
+    assert [row["name"] for row in rows] == ["drive", "drive", "diverges", "diverges"]
+    for row in rows[2:]:
+        assert row["error"] == ("the filter command exited with status 1: diverged: covariance not positive "
+                                "definite")
+        assert row["all.horizontal_rms_m"] is None
+    for row in rows[:2]:
+        assert row["error"] is None
+        fixes = row["with_gnss.epochs"]
+        assert fixes == 10 * 45  # 10 Hz for the 60 s but the 15 s outage (its edges are fixes)
+        mean_square = row["with_gnss.horizontal_rms_m"] ** 2
+        expected = 2 * POSITION_SIGMA_M**2
+        assert abs(mean_square - expected) < 5 * expected / math.sqrt(fixes)  # sd of the mean of sigma^2 chi2_2
+    assert "FAILED" in result.stdout and "2 failed" in result.stdout
+
+
+def test_interrupted_campaign_keeps_its_rows_and_resume_runs_only_the_rest(tmp_path):
+    """SIGINT to the whole process group (a Ctrl-C) while two runs are finished and four wait on the test's gate:
+    exit 130, results.parquet holds exactly those two rows; --resume runs the four others only (the two rows are
+    kept as they were, wall times included) and the six equal a serial run's."""
+    gate = tmp_path / "gate"
+    path = command_campaign(tmp_path, "{imu.grade: [pos830, stim300]}", 3, gate=gate)
+    out = tmp_path / "out"
+    process = subprocess.Popen([str(console_script("inssim_campaign")), str(path), "-o", str(out), "--workers", "2"],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    lines = []
+    for line in process.stdout:
+        lines.append(line)
+        if line.startswith("inssim_campaign: run 2/6 done"):
+            break
+    os.killpg(process.pid, signal.SIGINT)
+    rest, stderr = process.communicate(timeout=120)
+    assert process.returncode == 130, "".join(lines) + rest + stderr
+    assert "interrupted by SIGINT: 2 of 6 runs finished" in stderr
+    kept = pq.read_table(out / "results.parquet").to_pylist()
+    assert len(kept) == 2 and all(row["error"] is None for row in kept)
+    (gate / "open").touch()
+    resumed = run_program("inssim_campaign", path, "-o", out, "--resume", "--workers", "2")
+    assert resumed.returncode == 0, resumed.stderr
+    assert "6 runs (6 selected, 2 already in" in resumed.stdout
+    assert resumed.stdout.count("done: scenario=") == 4
+    rows = pq.read_table(out / "results.parquet").to_pylist()
+    assert len(rows) == 6
+    by_key = {row["run_key"]: row for row in rows}
+    for row in kept:
+        assert by_key[row["run_key"]] == row
+    serial = run_program("inssim_campaign", path, "-o", tmp_path / "serial", "--serial")
+    assert serial.returncode == 0, serial.stderr
+    assert comparable(pq.read_table(tmp_path / "serial" / "results.parquet").to_pylist()) == comparable(rows)
