@@ -7,7 +7,8 @@ words the error line must contain (the field and what was expected); optional ``
 stands at OUT), and group-specific keys. Groups: ``scenario`` and ``arguments`` (inssim_export/inssim_bag),
 ``trajectory`` (a trajectory file a scenario names), ``node`` (inssim_node parameter files and arguments),
 ``report`` (recipes that damage a good export or bag), ``allan`` (IMU files), ``evaluate`` (estimate files
-against a good export), ``filter`` (recipes that damage a good export or bag, for inssim_filter).
+against a good export), ``filter`` (recipes that damage a good export or bag, for inssim_filter),
+``campaign`` (campaign files, beside a good scenario ``drive.yaml``, for inssim_campaign).
 
 Each program runs in its own process under limits (address space 2 GiB, 60 s of CPU), several at a time;
 every case must end within 60 s of wall time. "Nothing written": OUT is as it was (absent unless the case
@@ -37,7 +38,7 @@ WALL_LIMIT_S = 60.0
 PARALLEL_RUNS = 3
 DEFAULT_PROGRAM = {"scenario": "inssim_export", "arguments": "inssim_export", "trajectory": "inssim_export",
                    "node": "inssim_node", "report": "inssim_report", "allan": "inssim_allan",
-                   "evaluate": "inssim_evaluate", "filter": "inssim_filter"}
+                   "evaluate": "inssim_evaluate", "filter": "inssim_filter", "campaign": "inssim_campaign"}
 REPORT_BASE_SCENARIO = """\
 seed: 2
 initial: {lat_deg: 30.5, lon_deg: 114.3, h_m: 20.0, speed_mps: 0.0, roll_deg: 0.0, pitch_deg: 0.0, yaw_deg: 0.0}
@@ -168,6 +169,15 @@ def _command(case: Path, expect: dict, work: Path, bases: dict[str, Path], env: 
         if "output" in expect:
             names = [str(out)]
         return [str(console_script(program)), str(bases["export"]), str(source), "-o", str(out), *args], names, out
+    if group == "campaign":
+        campaign = work / "campaign.yaml"
+        shutil.copy(source, campaign)
+        (work / "drive.yaml").write_text(REPORT_BASE_SCENARIO)
+        names = names if expect.get("names") == "argument" else [str(campaign)]
+        _prepare_output(expect.get("output"), out)
+        if "output" in expect:
+            names = [str(out)]
+        return [str(console_script(program)), str(campaign), "-o", str(out), *args], names, out
     if group == "filter":
         recipe = yaml.safe_load(source.read_text())
         target = work / "input"

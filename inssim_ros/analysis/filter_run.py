@@ -124,9 +124,8 @@ class TruthRecorder:
 
     def truth(self) -> Truth:
         """The truth of every chunk recorded."""
-        nav = self.navs[0]
-        for block in self.navs[1:]:
-            nav = nav.then(block)
+        nav = NavSolution(*(np.concatenate([getattr(block, name) for block in self.navs])
+                            for name in NavSolution.__dataclass_fields__))
         model, gnss_model = self.stream.imu_errors, self.stream.gnss_model
         lever_b = None if gnss_model is None else gnss_model.lever_arm_b_m
         lever_v = np.zeros(3) if lever_b is None else dcm_from_euler_array(model.mounting_rad) @ lever_b

@@ -3,9 +3,10 @@
 Every executor calls the same :func:`~inssim_ros.campaign.runner.execute_run` on the same picklable
 :class:`~inssim_ros.campaign.plan.RunSpec`, so a run's row does not depend on where it ran. At most
 :data:`IN_FLIGHT_PER_THREAD` runs per worker thread are submitted at a time (the client's and the scheduler's
-memory stay bounded whatever the number of runs); ``stop()`` is asked between completions, and a stop cancels
-what has not finished. A run whose worker died (``KilledWorker``, after Dask's own retries) is a row with
-that error, like any other failing run.
+memory stay bounded whatever the number of runs), each single-threaded on its worker (its truth is not
+prefetched in a second thread: the other cores run other runs, so a second thread would only contend).
+``stop()`` is asked between completions, and a stop cancels what has not finished. A run whose worker died
+(``KilledWorker``, after Dask's own retries) is a row with that error, like any other failing run.
 """
 
 from __future__ import annotations
@@ -150,7 +151,7 @@ def run_on_cluster(cluster: Cluster, specs: list[RunSpec], on_row: Callable[[Row
             spec = next(pending, None)
             if spec is None:
                 return
-            future = client.submit(execute_run, spec, pure=False, key=f"inssim-run-{spec.slug}")
+            future = client.submit(execute_run, spec, prefetch_truth=False, pure=False, key=f"inssim-run-{spec.slug}")
             in_flight[future] = spec
 
     submit_more()

@@ -196,8 +196,8 @@ def _set_path(data: Any, path: str, value: Any, *, source: str, field: str) -> N
                 return
             node = node[int(part)]
         else:
-            raise ScenarioError(source, field, f"{where}: the scenario has {describe(node)} there, not a mapping "
-                                "or a list")
+            raise ScenarioError(source, field, f"{'.'.join(parts[:depth])}: the scenario has {describe(node)} there, "
+                                "not a mapping or a list")
 
 
 def _parse_seeds(fields: Fields) -> tuple[int, ...]:

@@ -136,10 +136,10 @@ def _keep_files(spec: RunSpec, stream_factory, *, estimate: Track | None, export
         _write_estimate_csv(folder / ESTIMATE_CSV, estimate)
 
 
-def _reference(spec: RunSpec) -> tuple[Evaluation, Track]:
+def _reference(spec: RunSpec, stream: SampleStream) -> tuple[Evaluation, Track]:
     from inssim_ros.analysis.filter_run import run_closed_loop
 
-    loop = run_closed_loop(SampleStream(spec.scenario), use_velocity=spec.filter.use_velocity)
+    loop = run_closed_loop(stream, use_velocity=spec.filter.use_velocity)
     return loop.evaluation, loop.estimate
 
 
@@ -152,7 +152,7 @@ def _last_line(path: Path) -> str:
     return lines[-1][:300] if lines else ""
 
 
-def _command(spec: RunSpec) -> tuple[Evaluation, Track, Path | None]:
+def _command(spec: RunSpec, stream: SampleStream) -> tuple[Evaluation, Track, Path | None]:
     """The external filter on the run's gins files; returns the evaluation, the estimate and the folder the
     files are in when it is to be kept."""
     from inssim_ros.analysis.filter_run import TruthRecorder
@@ -167,7 +167,6 @@ def _command(spec: RunSpec) -> tuple[Evaluation, Track, Path | None]:
     else:
         run_dir = Path(tempfile.mkdtemp(prefix="inssim_campaign_run_"))
     try:
-        stream = SampleStream(spec.scenario)
         week, sow = gps_week_and_start_sow(START_TIME_NS)
         recorder = TruthRecorder(stream, start_time_unix_ns=START_TIME_NS, gps_week=week, gps_start_sow=sow)
         _export(stream, run_dir, gins_only=not keep_export, recorder=recorder)
@@ -213,23 +212,28 @@ def identity(spec: RunSpec) -> dict[str, Any]:
             "stream_seed": spec.stream_seed, **dict(spec.overrides)}
 
 
-def execute_run(spec: RunSpec) -> dict[str, Any]:
-    """The row of one run (see the module docstring); never raises for a failing run."""
+def execute_run(spec: RunSpec, *, prefetch_truth: bool = True) -> dict[str, Any]:
+    """The row of one run (see the module docstring); never raises for a failing run. ``prefetch_truth``: let the
+    stream compute truth in a second thread (no change to any value; off in a worker whose cores are busy)."""
     started = time.perf_counter()
     row = identity(spec)
     row["worker"] = f"{socket.gethostname()}:{os.getpid()}"
+
+    def open_stream() -> SampleStream:
+        return SampleStream(spec.scenario, prefetch_truth=prefetch_truth)
+
     try:
         if spec.filter.kind is FilterKind.REFERENCE:
-            evaluation, estimate = _reference(spec)
+            evaluation, estimate = _reference(spec, open_stream())
             exported = False
         else:
-            evaluation, estimate, kept = _command(spec)
+            evaluation, estimate, kept = _command(spec, open_stream())
             exported = kept is not None
         values = metric_values(metrics(evaluation))
         row.update({name: values[name] for name in spec.metrics})
         row["drift_time_s"], row["drift_horizontal_m"] = drift_curve(evaluation)
         if spec.keep:
-            _keep_files(spec, lambda: SampleStream(spec.scenario), estimate=estimate, exported=exported)
+            _keep_files(spec, open_stream, estimate=estimate, exported=exported)
         row["error"] = None
     except (RunFailedError, ReportInputError, ScenarioError, ValueError, OSError) as exc:
         row["error"] = str(exc) if not isinstance(exc, OSError) else f"{exc.strerror or exc}: {exc.filename or ''}"

@@ -49,10 +49,15 @@ class SampleStream:
         Overrides the scenario's ``seed``.
     imu_rate_hz : float, optional
         Overrides the scenario's IMU rate.
+    prefetch_truth : bool
+        Compute the next chunk's truth in a second thread (:mod:`prefetch`; the values are the same either way).
+        Off where every core already has work, as in a campaign's worker processes.
     """
 
-    def __init__(self, scenario: Scenario, *, seed: int | None = None, imu_rate_hz: float | None = None) -> None:
+    def __init__(self, scenario: Scenario, *, seed: int | None = None, imu_rate_hz: float | None = None,
+                 prefetch_truth: bool = True) -> None:
         self.scenario = scenario
+        self.prefetch_truth = prefetch_truth
         self.truth: EpochStream = open_truth_stream(scenario, imu_rate_hz=imu_rate_hz)
         self.seed = scenario.seed if seed is None else int(seed)
         if self.seed < 0:
@@ -79,7 +84,8 @@ class SampleStream:
 
     def chunks(self, *, chunk_size: int = DEFAULT_CHUNK_SIZE) -> Iterator[SampleChunk]:
         """The whole run from the start (each call starts the random streams afresh); the truth of the next
-        chunk is computed in a worker thread while this one gets its errors (:mod:`prefetch`)."""
+        chunk is computed in a worker thread while this one gets its errors (:mod:`prefetch`), unless
+        ``prefetch_truth`` is off."""
         rate = self.truth.imu_rate_hz
         gyro = SensorErrorGenerator(self.imu_errors.gyro, Sensor.GYRO, seed=self.seed, rate_hz=rate)
         accel = SensorErrorGenerator(self.imu_errors.accel, Sensor.ACCEL, seed=self.seed, rate_hz=rate)
@@ -87,7 +93,8 @@ class SampleStream:
         if self.gnss_model is not None:
             gnss = GnssGenerator(self.gnss_model, seed=self.seed, imu_rate_hz=rate, mat_vb=self.mat_vb)
         rotate = not np.array_equal(self.mat_vb, np.eye(3))
-        for truth in prefetch(self.truth.chunks(chunk_size=chunk_size)):
+        truths = self.truth.chunks(chunk_size=chunk_size)
+        for truth in prefetch(truths) if self.prefetch_truth else truths:
             dtheta_b = truth.dtheta_b @ self.mat_vb.T if rotate else truth.dtheta_b
             dvel_b = truth.dvel_b @ self.mat_vb.T if rotate else truth.dvel_b
             yield SampleChunk(

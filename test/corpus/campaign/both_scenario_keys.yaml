@@ -1,0 +1,2 @@
+scenario: drive.yaml
+scenarios: [drive.yaml]

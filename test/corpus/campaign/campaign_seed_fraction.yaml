@@ -1,0 +1,2 @@
+scenario: drive.yaml
+seed: 0.5

@@ -1,0 +1,2 @@
+scenario: drive.yaml
+keep: [plots]

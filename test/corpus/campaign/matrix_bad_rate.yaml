@@ -1,0 +1,2 @@
+scenario: drive.yaml
+matrix: {gnss.rate_hz: [3]}

@@ -1,0 +1,2 @@
+scenario: drive.yaml
+matrix: {motion.9.uniform: [1]}

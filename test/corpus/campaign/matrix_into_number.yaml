@@ -1,0 +1,2 @@
+scenario: drive.yaml
+matrix: {seed.x: [1]}

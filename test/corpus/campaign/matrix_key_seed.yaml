@@ -1,0 +1,2 @@
+scenario: drive.yaml
+matrix: {seed: [1, 2]}

@@ -1,0 +1,2 @@
+scenario: drive.yaml
+metrics: all.horizontal_rms_m

@@ -1,0 +1,1 @@
+scenarios: [drive.yaml, drive.yaml]
