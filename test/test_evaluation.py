@@ -72,6 +72,19 @@ def test_the_truth_against_itself_has_no_error_in_either_text_layout(export, tmp
         assert metrics["epochs"] == 9001 and metrics["epochs_outside_truth"] == 0
 
 
+def test_a_kf_gins_nav_with_week_zero_is_read_in_the_runs_week(export, tmp_path):
+    """KF-GINS writes 0 in the .nav week column (its seconds are the IMU file's seconds of week): truth.nav with its
+    week zeroed is still the truth, every epoch inside the run, no error."""
+    nav = np.loadtxt(export / "truth.nav")
+    assert np.all(nav[:, 0] > 2000)  # the run's GPS week
+    nav[:, 0] = 0.0
+    path = tmp_path / "KF_GINS_Navresult.nav"
+    np.savetxt(path, nav, fmt="%.17g")
+    _, metrics, errors = _evaluate(export, path, tmp_path / "out")
+    assert metrics["epochs"] == 9001 and metrics["epochs_outside_truth"] == 0
+    assert np.max(np.abs(errors[:, 1:4])) < 1e-6
+
+
 def test_errors_and_statistics_equal_an_independent_computation(export, tmp_path):
     """A perturbed estimate with sigmas: errors.csv equals pymap3d's geodetic2ned to ECEF rounding, and every RMS and
     normalized-error figure equals one computed here from the files to 1e-9."""

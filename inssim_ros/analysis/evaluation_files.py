@@ -9,6 +9,8 @@ Estimate text layouts, told apart by their first line:
   is reported in a note.
 - **KF-GINS ``.nav``** (whitespace separated, no header): ``week sow lat_deg lon_deg h_m vn ve vd roll_deg
   pitch_deg yaw_deg``, GPS time; t = 0 is the run's start (``run.yaml``'s ``gps_week`` and ``gps_start_sow``).
+  A week column of zeros is KF-GINS' own output (``writeNavResult`` in its ``kf_gins.cpp`` writes 0 there and
+  the IMU file's seconds of week after it): the seconds are then taken in the run's week.
 """
 
 from __future__ import annotations
@@ -128,7 +130,11 @@ def _read_nav(path: Path, truth: Truth) -> Track:
         raise ReportInputError(f"{path}: expected rows of {NAV_COLUMNS} numbers (week sow lat lon h vn ve vd roll "
                                f"pitch yaw), got {table.shape[1] if table.size else 0}")
     _finite_rows(path, table, header_lines=0, columns=list(range(NAV_COLUMNS)))
-    time_s = (table[:, 0] - truth.gps_week) * SECONDS_PER_WEEK + (table[:, 1] - truth.gps_start_sow)
+    if np.all(table[:, 0] == 0.0):  # KF-GINS writes week 0 (its time is the IMU file's seconds of week)
+        time_s = table[:, 1] - truth.gps_start_sow
+        time_s = np.where(time_s < -SECONDS_PER_WEEK / 2, time_s + SECONDS_PER_WEEK, time_s)  # past a week's end
+    else:
+        time_s = (table[:, 0] - truth.gps_week) * SECONDS_PER_WEEK + (table[:, 1] - truth.gps_start_sow)
     if np.any(np.diff(time_s) <= 0.0):
         raise ReportInputError(f"{path}: week, sow: the times do not increase")
     return Track.of(time_s, np.radians(table[:, 2]), np.radians(table[:, 3]), table[:, 4], velocity_n=table[:, 5:8],
