@@ -55,6 +55,7 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as scratch:
         campaign = load_campaign(campaign_file(Path(scratch), 2 * args.runs))
     first, second = list(campaign.runs[:args.runs]), list(campaign.runs[args.runs:])
+    executors.tune_allocator()  # as inssim_campaign --serial does
     execute_run(first[0])  # kernels loaded here
     rows: list[dict] = []
     started = time.perf_counter()

@@ -12,6 +12,7 @@ prefetched in a second thread: the other cores run other runs, so a second threa
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import importlib.util
 import os
 import signal
@@ -26,6 +27,16 @@ IN_FLIGHT_PER_THREAD = 4
 POLL_S = 0.5  # how often a waiting client looks at stop()
 # Dask's own log lines (a task cancelled by a stop, a port taken) are not the user's business here.
 QUIET_DASK = {"DASK_LOGGING__DISTRIBUTED": "error"}
+# glibc's malloc serves an allocation above its mmap threshold with fresh pages from the kernel, faulted in one by
+# one and returned on free; a run allocates many arrays of 0.1-15 MB, so its processes serve allocations up to
+# 32 MiB from the heap instead (mallopt M_MMAP_THRESHOLD; the environment variable for worker processes): 47k page
+# faults per run become 1.5k, 8-10 % of a run's time on a worker (measured, scripts/benchmark_campaign.py).
+MMAP_THRESHOLD_BYTES = 32 * 2**20
+M_MMAP_THRESHOLD = -3  # glibc malloc.h
+# Dask's statistical profiler samples every task thread's stack every 10 ms, holding the GIL: 20-30 % of a run's
+# time (measured: 0.89 s per run in a worker thread with it, 0.77 s without, 0.71 s in a plain process).
+LOCAL_WORKER_CONFIG = {"distributed.worker.profile.enabled": False,
+                       "distributed.nanny.pre-spawn-environ": {"MALLOC_MMAP_THRESHOLD_": str(MMAP_THRESHOLD_BYTES)}}
 Row = dict[str, Any]
 
 
@@ -63,8 +74,15 @@ def dashboard_note() -> str:
     return ""
 
 
+def tune_allocator() -> None:
+    """This process's malloc as a worker's (:data:`MMAP_THRESHOLD_BYTES`); nothing where malloc is not glibc's."""
+    with contextlib.suppress(OSError, AttributeError):
+        ctypes.CDLL(None).mallopt(M_MMAP_THRESHOLD, MMAP_THRESHOLD_BYTES)
+
+
 def run_serially(specs: Iterable[RunSpec], on_row: Callable[[Row], None], stop: Callable[[], bool]) -> None:
-    """Every run in this process, in order."""
+    """Every run in this process, in order (with the workers' allocator setting, :func:`tune_allocator`)."""
+    tune_allocator()
     for spec in specs:
         if stop():
             return
@@ -121,11 +139,12 @@ def connect(*, scheduler: str | None, workers: int) -> Cluster:
     processes (numba and the filter are single-threaded; one process per core scales)."""
     for name, value in QUIET_DASK.items():
         os.environ.setdefault(name, value)
+    import dask
     from distributed import Client, LocalCluster
 
     if scheduler is not None:
         return Cluster(client=Client(scheduler, timeout="30s"))
-    with _children_ignore_signals():
+    with _children_ignore_signals(), dask.config.set(LOCAL_WORKER_CONFIG):
         local = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True)
     return Cluster(client=Client(local), local=local)
 

@@ -24,6 +24,7 @@ import copy
 import hashlib
 import itertools
 import json
+import pickle
 import re
 import shlex
 import string
@@ -109,6 +110,7 @@ class RunSpec:
     filter: FilterChoice
     keep: frozenset[Keep]
     metrics: tuple[str, ...]
+    truth_key: str = ""  # the motion's digest: runs with equal keys have the same truth (:func:`motion_key`)
     keep_dir: str | None = None  # OUT/runs/<slug>, set by the program when the campaign keeps files
 
     @property
@@ -162,6 +164,14 @@ def stream_seed(campaign_seed: int, key: str) -> int:
     words = tuple(int.from_bytes(digest[i:i + 4], "little") for i in range(0, 32, 4))
     state = np.random.SeedSequence(campaign_seed, spawn_key=words).generate_state(2, np.uint32)
     return (int(state[0]) | (int(state[1]) << 32)) & ((1 << 63) - 1)
+
+
+def motion_key(scenario: Scenario) -> str:
+    """A digest of what a scenario's truth depends on (IMU rate, initial state, segments and their profile,
+    kinematic oscillations, trajectory data), and of nothing else (not the sensors' errors, the GNSS or the seed)."""
+    motion = (scenario.imu_rate_hz, scenario.initial, scenario.segments, scenario.profile, scenario.oscillations,
+              scenario.trajectory)
+    return hashlib.sha256(pickle.dumps(motion, protocol=5)).hexdigest()
 
 
 def _metric_names() -> tuple[str, ...]:
@@ -388,11 +398,12 @@ def load_campaign(path: str | Path) -> Campaign:
                 raise ScenarioError(source, "filter.command", f"{label}: names {{gnss}}, but the scenario has no "
                                     "GNSS receiver")
             cell = run_key(label, overrides, None)
+            truth_key = motion_key(scenario)
             for seed in seeds:
                 key = run_key(label, overrides, seed)
                 derived = stream_seed(campaign_seed, key)
                 runs.append(RunSpec(key=key, cell=cell, scenario_label=label, overrides=overrides, seed=seed,
                                     stream_seed=derived, scenario=replace(scenario, seed=derived),
-                                    filter=filter_choice, keep=keep, metrics=metrics))
+                                    filter=filter_choice, keep=keep, metrics=metrics, truth_key=truth_key))
     return Campaign(source=source, name=name, seed=campaign_seed, matrix_keys=tuple(k for k, _ in matrix),
                     filter=filter_choice, keep=keep, metrics=metrics, runs=tuple(runs), digest=digest.hexdigest())

@@ -37,6 +37,7 @@ from inssim_ros.campaign.plan import FilterKind, Keep, Placeholder, RunSpec
 from inssim_ros.core.gps_time import DEFAULT_START_TIME, gps_week_and_start_sow, parse_start_time_ns
 from inssim_ros.core.scenario_error import ScenarioError
 from inssim_ros.core.sensors import SampleStream
+from inssim_ros.core.sources import RecordedTruth, open_truth_stream
 from inssim_ros.outputs.csv_files import TRUTH_COLUMNS, write_rows
 
 GROUPS = ("all", "with_gnss", "in_outages")
@@ -51,6 +52,30 @@ DRIFT_POINTS = 61  # samples of the drift curve, from the outage's start to the 
 START_TIME_NS = parse_start_time_ns(DEFAULT_START_TIME)  # t = 0 of the kept files and the gins files
 ESTIMATE_CSV = "estimate.csv"
 COMMAND_LOG = "filter.log"
+
+
+class TruthCache:
+    """This process's recorded truth streams (:class:`~inssim_ros.core.sources.RecordedTruth`) by motion key:
+    the runs of one motion (seeds, sensor grades) compute its truth once. At most :data:`TRUTH_CACHE_BYTES` in
+    all, the least recently used dropped first; a truth larger than that is not kept."""
+
+    def __init__(self, limit_bytes: int) -> None:
+        self.limit_bytes = limit_bytes
+        self._entries: dict[str, RecordedTruth] = {}
+
+    def get(self, spec: RunSpec) -> RecordedTruth:
+        """The recorded truth of the run's motion (a new, empty recording if none is kept)."""
+        truth = self._entries.pop(spec.truth_key, None)
+        if truth is None:
+            truth = RecordedTruth(open_truth_stream(spec.scenario))
+        self._entries[spec.truth_key] = truth  # most recent last
+        while sum(t.nbytes for t in self._entries.values()) > self.limit_bytes and self._entries:
+            self._entries.pop(next(iter(self._entries)))
+        return truth
+
+
+TRUTH_CACHE_BYTES = 512 * 2**20  # 10 min at 200 Hz is 17 MB
+_TRUTHS = TruthCache(TRUTH_CACHE_BYTES)
 
 
 class RunFailedError(Exception):
@@ -219,8 +244,10 @@ def execute_run(spec: RunSpec, *, prefetch_truth: bool = True) -> dict[str, Any]
     row = identity(spec)
     row["worker"] = f"{socket.gethostname()}:{os.getpid()}"
 
+    truth = _TRUTHS.get(spec) if spec.truth_key else None
+
     def open_stream() -> SampleStream:
-        return SampleStream(spec.scenario, prefetch_truth=prefetch_truth)
+        return SampleStream(spec.scenario, prefetch_truth=prefetch_truth, truth=truth)
 
     try:
         if spec.filter.kind is FilterKind.REFERENCE:

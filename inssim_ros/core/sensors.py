@@ -19,7 +19,7 @@ from inssim_ros.core.gnss import GnssChunk, GnssGenerator, epoch_timing, run_not
 from inssim_ros.core.imu_errors import Sensor, SensorErrorGenerator, SensorOutput
 from inssim_ros.core.prefetch import prefetch
 from inssim_ros.core.scenario import Scenario
-from inssim_ros.core.sources import open_truth_stream
+from inssim_ros.core.sources import RecordedTruth, open_truth_stream
 from inssim_ros.core.truth import DEFAULT_CHUNK_SIZE, EpochStream, TruthChunk
 
 
@@ -52,13 +52,16 @@ class SampleStream:
     prefetch_truth : bool
         Compute the next chunk's truth in a second thread (:mod:`prefetch`; the values are the same either way).
         Off where every core already has work, as in a campaign's worker processes.
+    truth : EpochStream or RecordedTruth, optional
+        The scenario's truth stream, if one is at hand already (a recorded one, replayed); ``imu_rate_hz`` is
+        then its rate.
     """
 
     def __init__(self, scenario: Scenario, *, seed: int | None = None, imu_rate_hz: float | None = None,
-                 prefetch_truth: bool = True) -> None:
+                 prefetch_truth: bool = True, truth: EpochStream | RecordedTruth | None = None) -> None:
         self.scenario = scenario
         self.prefetch_truth = prefetch_truth
-        self.truth: EpochStream = open_truth_stream(scenario, imu_rate_hz=imu_rate_hz)
+        self.truth = truth if truth is not None else open_truth_stream(scenario, imu_rate_hz=imu_rate_hz)
         self.seed = scenario.seed if seed is None else int(seed)
         if self.seed < 0:
             raise ValueError(f"the seed must be a whole number >= 0, got {seed}")
