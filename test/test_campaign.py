@@ -20,7 +20,7 @@ from conftest import console_script, run_program  # noqa: E402
 
 from inssim_ros.campaign import cluster as executors  # noqa: E402
 from inssim_ros.campaign.plan import load_campaign  # noqa: E402
-from inssim_ros.campaign.runner import METRIC_NAMES, execute_run  # noqa: E402
+from inssim_ros.campaign.runner import METRIC_NAMES, TruthCache, execute_run  # noqa: E402
 from inssim_ros.core.scenario_error import ScenarioError  # noqa: E402
 
 POSITION_SIGMA_M = 0.3  # the test drive's GNSS white noise per horizontal axis
@@ -169,6 +169,26 @@ def test_metric_names_are_what_a_run_reports(tmp_path):
     assert row["outages"] == 1 and row["in_outages.epochs"] > 0
     assert row["max_drift_m"] >= row["in_outages.horizontal_rms_m"] > 0.0
     assert len(row["drift_time_s"]) == len(row["drift_horizontal_m"]) > 2
+
+
+def test_runs_of_one_motion_share_its_truth_within_a_bounded_cache(tmp_path):
+    """Cells that differ only in sensors have one motion key and share one recorded truth; another motion (a longer
+    drive) has another; the cache keeps at most its byte limit, dropping the least recently used."""
+    campaign = load_campaign(write_campaign(tmp_path, """\
+        scenario: drive.yaml
+        matrix: {imu.grade: [pos830, adis16488], motion.3.uniform.duration_s: [35, 40]}
+        """))
+    keys = [spec.truth_key for spec in campaign.runs]
+    assert keys[0] != keys[1] and keys[0] == keys[2] and keys[1] == keys[3]
+    cache = TruthCache(limit_bytes=7000 * 144)  # one 60 s drive at 100 Hz (6001 epochs, 144 bytes each), not two
+    first = cache.get(campaign.runs[0])
+    list(first.chunks())
+    assert first.nbytes == 6000 * 144
+    assert cache.get(campaign.runs[2]) is first
+    second = cache.get(campaign.runs[1])
+    list(second.chunks())
+    assert cache.get(campaign.runs[1]) is second  # now over the limit: the older one goes
+    assert cache.get(campaign.runs[0]) is not first
 
 
 def test_cluster_rows_equal_serial_rows_bit_for_bit(tmp_path, local_cluster):
