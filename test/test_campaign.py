@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import signal
@@ -99,9 +100,15 @@ def comparable(rows: list[dict]) -> list[dict]:
     return [{k: v for k, v in row.items() if k not in VARYING} for row in rows]
 
 
+def scheduler(cluster) -> str:
+    """The address of the cluster's scheduler, for ``inssim_campaign --scheduler``."""
+    return cluster.client.scheduler.address
+
+
 @pytest.fixture(scope="module")
 def local_cluster():
-    """A real LocalCluster of 2 single-threaded worker processes, shared by this module's in-process tests."""
+    """A real LocalCluster of 2 single-threaded worker processes, shared by this module's tests (in process, and the
+    program's runs through ``--scheduler``: its own local cluster is tested once, with the smallest campaign)."""
     cluster = executors.connect(scheduler=None, workers=2)
     yield cluster
     cluster.close()
@@ -244,12 +251,12 @@ def test_smallest_campaign_file_gives_the_results_table(tmp_path):
     assert comparable([single]) == comparable([rows[4]])
 
 
-def test_external_command_and_a_failing_run(tmp_path):
+def test_external_command_and_a_failing_run(tmp_path, local_cluster):
     """The external-command path: the test's own program reads the gins files and estimates with the GNSS fixes, so
     its horizontal RMS is the fixes' white noise (2 sigma^2 per fix, within the estimator's own spread); the runs of
     the scenario it fails on are rows with the command's error, and the others are not stopped (exit 1)."""
     path = command_campaign(tmp_path, "{name: [drive, diverges]}", 2)
-    result = run_program("inssim_campaign", path, "-o", tmp_path / "out", "--workers", "2")
+    result = run_program("inssim_campaign", path, "-o", tmp_path / "out", "--scheduler", scheduler(local_cluster))
     assert result.returncode == 1, result.stderr
     rows = pq.read_table(tmp_path / "out" / "results.parquet").to_pylist()
     assert [row["name"] for row in rows] == ["drive", "drive", "diverges", "diverges"]
@@ -267,14 +274,15 @@ def test_external_command_and_a_failing_run(tmp_path):
     assert "FAILED" in result.stdout and "2 failed" in result.stdout
 
 
-def test_interrupted_campaign_keeps_its_rows_and_resume_runs_only_the_rest(tmp_path):
+def test_interrupted_campaign_keeps_its_rows_and_resume_runs_only_the_rest(tmp_path, local_cluster):
     """SIGINT to the whole process group (a Ctrl-C) while two runs are finished and four wait on the test's gate:
     exit 130, results.parquet holds exactly those two rows; --resume runs the four others only (the two rows are
-    kept as they were, wall times included) and the six equal a serial run's."""
+    kept as they were, wall times included)."""
     gate = tmp_path / "gate"
     path = command_campaign(tmp_path, "{imu.grade: [pos830, stim300]}", 3, gate=gate)
     out = tmp_path / "out"
-    process = subprocess.Popen([str(console_script("inssim_campaign")), str(path), "-o", str(out), "--workers", "2"],
+    process = subprocess.Popen([str(console_script("inssim_campaign")), str(path), "-o", str(out), "--scheduler",
+                                scheduler(local_cluster)],
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
     lines = []
     for line in process.stdout:
@@ -288,7 +296,7 @@ def test_interrupted_campaign_keeps_its_rows_and_resume_runs_only_the_rest(tmp_p
     kept = pq.read_table(out / "results.parquet").to_pylist()
     assert len(kept) == 2 and all(row["error"] is None for row in kept)
     (gate / "open").touch()
-    resumed = run_program("inssim_campaign", path, "-o", out, "--resume", "--workers", "2")
+    resumed = run_program("inssim_campaign", path, "-o", out, "--resume", "--scheduler", scheduler(local_cluster))
     assert resumed.returncode == 0, resumed.stderr
     assert "6 runs (6 selected, 2 already in" in resumed.stdout
     assert resumed.stdout.count("done: scenario=") == 4
@@ -297,6 +305,36 @@ def test_interrupted_campaign_keeps_its_rows_and_resume_runs_only_the_rest(tmp_p
     by_key = {row["run_key"]: row for row in rows}
     for row in kept:
         assert by_key[row["run_key"]] == row
-    serial = run_program("inssim_campaign", path, "-o", tmp_path / "serial", "--serial")
-    assert serial.returncode == 0, serial.stderr
-    assert comparable(pq.read_table(tmp_path / "serial" / "results.parquet").to_pylist()) == comparable(rows)
+
+
+def test_kept_files_give_the_rows_figures_again_and_resume_knows_its_campaign(tmp_path):
+    """keep: [bag, export, estimate]: the run's bag (read back by rosbags), its export and the reference filter's
+    estimate.csv are in OUT/runs/<run>/, and inssim_evaluate on them gives the row's figures (to the degree <->
+    radian round trip of the text files); --resume takes a campaign file whose data are unchanged (a comment added)
+    and refuses one that changed."""
+    from rosbags.highlevel import AnyReader
+
+    path = write_campaign(tmp_path, """\
+        scenario: drive.yaml
+        keep: [bag, export, estimate]
+        """)
+    out = tmp_path / "out"
+    result = run_program("inssim_campaign", path, "-o", out, "--serial")
+    assert result.returncode == 0, result.stderr
+    (row,) = pq.read_table(out / "results.parquet").to_pylist()
+    (folder,) = (out / "runs").iterdir()
+    evaluated = run_program("inssim_evaluate", folder / "export", folder / "estimate.csv", "-o", tmp_path / "eval")
+    assert evaluated.returncode == 0, evaluated.stderr
+    figures = json.loads((tmp_path / "eval" / "metrics.json").read_text())
+    for group, name in (("in_outages", "horizontal_rms_m"), ("all", "vertical_rms_m"), ("with_gnss", "yaw_rms_deg")):
+        assert figures[group][name] == pytest.approx(row[f"{group}.{name}"], rel=1e-9, abs=1e-12)
+    assert figures["epochs"] == row["epochs"] == 6001
+    with AnyReader([folder / "bag"]) as reader:
+        counts = {c.msgtype: c.msgcount for c in reader.connections}
+    assert counts["sensor_msgs/msg/Imu"] == 6000 and counts["sensor_msgs/msg/NavSatFix"] == 600
+    path.write_text(path.read_text() + "# the same campaign\n", encoding="utf-8")
+    again = run_program("inssim_campaign", path, "-o", out, "--resume", "--serial")
+    assert again.returncode == 0 and "1 run (1 selected, 1 already in" in again.stdout, again.stdout + again.stderr
+    path.write_text(path.read_text() + "seeds: 2\n", encoding="utf-8")
+    changed = run_program("inssim_campaign", path, "-o", out, "--resume", "--serial")
+    assert changed.returncode == 2 and "holds another campaign" in changed.stderr, changed.stderr

@@ -78,7 +78,8 @@ MODULE_KEYS = {"numpy": ("python3-numpy", "numpy"), "yaml": ("python3-yaml", "py
 # Optional extras (setup.py extras_require): imported only by inssim_ros.campaign, so the package works without
 # them. dask/distributed and pyarrow have no rosdep key with a noble rule (none in rosdep/python.yaml), so
 # package.xml cannot name them: an apt Jazzy user pip-installs them for campaigns (docs/campaigns.md).
-OPTIONAL_MODULES = {"distributed": ("campaign", "dask[distributed]"), "pyarrow": ("campaign", "pyarrow")}
+OPTIONAL_MODULES = {"dask": ("campaign", "dask[distributed]"), "distributed": ("campaign", "dask[distributed]"),
+                    "pyarrow": ("campaign", "pyarrow")}
 ROS_PACKAGES = frozenset({"rclpy", "rcl_interfaces", "rosgraph_msgs", "builtin_interfaces", "std_msgs",
                           "sensor_msgs", "nav_msgs", "geometry_msgs", "diagnostic_msgs", "tf2_msgs"})
 

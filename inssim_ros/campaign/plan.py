@@ -132,7 +132,7 @@ class Campaign:
     keep: frozenset[Keep]
     metrics: tuple[str, ...]
     runs: tuple[RunSpec, ...]
-    digest: str  # SHA-256 of what decides the rows: the campaign's content and its scenarios' content
+    digest: str  # SHA-256 of what decides the rows: the campaign's and its scenarios' data (not their comments)
 
     def run(self, key: str) -> RunSpec:
         """The run with this key; KeyError if none."""
@@ -348,8 +348,12 @@ def _cell_scenario(source: str, label: str, path: Path, base: Any, overrides: tu
                             f"{label}{where}: {exc.field}: {exc}") from None
     except ScenarioError as exc:
         raise ScenarioError(source, "matrix" if overrides else "scenario", f"{label}{where}: {exc}") from None
-    text = yaml.safe_dump(data, sort_keys=True, allow_unicode=True)
-    return replace(scenario, content_sha256=hashlib.sha256(text.encode("utf-8")).hexdigest())
+    return replace(scenario, content_sha256=hashlib.sha256(_canonical(data)).hexdigest())
+
+
+def _canonical(data: Any) -> bytes:
+    """YAML data as bytes that do not depend on its layout, comments or key order."""
+    return yaml.safe_dump(data, sort_keys=True, allow_unicode=True).encode("utf-8")
 
 
 def load_campaign(path: str | Path) -> Campaign:
@@ -376,7 +380,7 @@ def load_campaign(path: str | Path) -> Campaign:
     if len(labels) * cells * len(seeds) > MAX_RUNS:
         raise ScenarioError(source, "matrix", f"{len(labels) * cells * len(seeds)} runs; at most {MAX_RUNS}")
     folder = Path(source).parent
-    digest = hashlib.sha256(text.encode("utf-8"))
+    digest = hashlib.sha256(_canonical(data))
     runs = []
     for label in labels:
         scenario_path = folder / label
@@ -384,8 +388,8 @@ def load_campaign(path: str | Path) -> Campaign:
             scenario_text = read_text_file(scenario_path, what="scenario file")
         except ScenarioError as exc:
             raise ScenarioError(source, "scenario", str(exc)) from None
-        digest.update(hashlib.sha256(scenario_text.encode("utf-8")).digest())
         base = parse_yaml_text(scenario_text, source=str(scenario_path))
+        digest.update(hashlib.sha256(_canonical(base)).digest())
         if not isinstance(base, dict):
             raise ScenarioError(str(scenario_path), "", f"expected a mapping, got {describe(base)}")
         keys = tuple(key for key, _ in matrix)

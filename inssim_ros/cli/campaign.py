@@ -183,10 +183,14 @@ def main(argv: list[str] | None = None) -> int:
         runs_dir = (out / results.RUNS_DIR).resolve()
         todo = [replace(spec, keep_dir=str(runs_dir / spec.slug)) for spec in todo]
     skipped = len(selected) - len(todo)
-    print(f"{PROGRAM}: {campaign.source}: {len(campaign.runs)} runs ({len(selected)} selected"
+    print(f"{PROGRAM}: {campaign.source}: {_runs(len(campaign.runs))} ({len(selected)} selected"
           + (f", {skipped} already in {out / results.RESULTS_PARQUET}" if skipped else "")
           + f"), {campaign.filter.describe()}", flush=True)
     return _run(args, campaign, todo, rows, executors, results)
+
+
+def _runs(count: int) -> str:
+    return f"{count} run" + ("" if count == 1 else "s")
 
 
 def _run(args, campaign, todo, rows, executors, results) -> int:
