@@ -307,6 +307,24 @@ def test_interrupted_campaign_keeps_its_rows_and_resume_runs_only_the_rest(tmp_p
         assert by_key[row["run_key"]] == row
 
 
+def test_a_serial_campaign_interrupted_inside_a_run_records_no_failure(tmp_path):
+    """--serial, SIGINT to the process group while the third run's command waits on the gate (the command gets the
+    signal too and dies of it): exit 130, the two finished rows kept, and no row for the interrupted run (it is not
+    the command's failure)."""
+    path = command_campaign(tmp_path, "{imu.grade: [stim300]}", 4, gate=tmp_path / "gate")
+    out = tmp_path / "out"
+    process = subprocess.Popen([str(console_script("inssim_campaign")), str(path), "-o", str(out), "--serial"],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    for line in process.stdout:
+        if line.startswith("inssim_campaign: run 2/4 done"):
+            break
+    os.killpg(process.pid, signal.SIGINT)
+    _, stderr = process.communicate(timeout=120)
+    assert process.returncode == 130, stderr
+    rows = pq.read_table(out / "results.parquet").to_pylist()
+    assert [row["seed"] for row in rows] == [0, 1] and all(row["error"] is None for row in rows)
+
+
 def test_kept_files_give_the_rows_figures_again_and_resume_knows_its_campaign(tmp_path):
     """keep: [bag, export, estimate]: the run's bag (read back by rosbags), its export and the reference filter's
     estimate.csv are in OUT/runs/<run>/, and inssim_evaluate on them gives the row's figures (to the degree <->

@@ -22,6 +22,7 @@ from typing import Any
 
 from inssim_ros.campaign.plan import RunSpec
 from inssim_ros.campaign.runner import execute_run, identity
+from inssim_ros.process import Interrupted
 
 IN_FLIGHT_PER_THREAD = 4
 POLL_S = 0.5  # how often a waiting client looks at stop()
@@ -81,12 +82,17 @@ def tune_allocator() -> None:
 
 
 def run_serially(specs: Iterable[RunSpec], on_row: Callable[[Row], None], stop: Callable[[], bool]) -> None:
-    """Every run in this process, in order (with the workers' allocator setting, :func:`tune_allocator`)."""
+    """Every run in this process, in order (with the workers' allocator setting, :func:`tune_allocator`); a signal
+    received meanwhile stops the run it is in, which has no row then."""
     tune_allocator()
     for spec in specs:
         if stop():
             return
-        on_row(execute_run(spec))
+        try:
+            row = execute_run(spec)
+        except Interrupted:
+            return
+        on_row(row)
 
 
 @dataclass

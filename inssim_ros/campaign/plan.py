@@ -37,11 +37,12 @@ import numpy as np
 import yaml
 
 from inssim_ros.core.fields import Fields, describe, number, parse_yaml_text, read_text_file
-from inssim_ros.core.gnss import GnssTimingError
+from inssim_ros.core.gnss import GnssTimingError, epoch_timing
 from inssim_ros.core.scenario import Scenario, parse_scenario
 from inssim_ros.core.scenario_error import ScenarioError
 from inssim_ros.core.sensor_config import parse_seed
 from inssim_ros.core.sensors import SampleStream
+from inssim_ros.core.truth import last_epoch_of
 
 CAMPAIGN_KEYS = ("name", "scenario", "scenarios", "matrix", "seeds", "seed", "filter", "metrics", "keep")
 RESERVED_COLUMNS = ("run_key", "cell", "scenario", "seed", "stream_seed", "wall_time_s", "worker", "error")
@@ -334,6 +335,19 @@ def _scenario_labels(fields: Fields) -> tuple[str, ...]:
     return tuple(labels)
 
 
+def _check_epochs(scenario: Scenario) -> None:
+    """What a run's stream would refuse: a motion shorter than one IMU interval, GNSS epochs off the IMU's (a
+    trajectory file's stream is opened, as its checks need its data; segments need no kernel for this)."""
+    if scenario.trajectory is not None:
+        SampleStream(scenario)
+        return
+    if last_epoch_of(scenario.duration_s, scenario.imu_rate_hz) < 1:
+        raise ScenarioError(scenario.source, "imu.rate_hz", f"the motion lasts {scenario.duration_s:g} s, shorter "
+                            f"than one IMU interval ({1.0 / scenario.imu_rate_hz:g} s)")
+    if scenario.gnss is not None:
+        epoch_timing(scenario.gnss, scenario.imu_rate_hz, duration_s=scenario.duration_s)
+
+
 def _cell_scenario(source: str, label: str, path: Path, base: Any, overrides: tuple[tuple[str, Any], ...],
                    ) -> Scenario:
     data = copy.deepcopy(base)
@@ -342,7 +356,7 @@ def _cell_scenario(source: str, label: str, path: Path, base: Any, overrides: tu
     where = "" if not overrides else " with " + ", ".join(f"{k}={value_text(v)}" for k, v in overrides)
     try:
         scenario = parse_scenario(data, source=str(path))
-        SampleStream(scenario)  # the GNSS epochs on the IMU's
+        _check_epochs(scenario)
     except GnssTimingError as exc:
         raise ScenarioError(source, "matrix" if overrides else "scenario",
                             f"{label}{where}: {exc.field}: {exc}") from None

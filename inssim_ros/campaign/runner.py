@@ -4,7 +4,9 @@ The row holds the run's identity (key, cell, scenario, matrix values, seeds), th
 metrics (:data:`METRIC_NAMES`, flattened from :func:`~inssim_ros.analysis.evaluation.metrics` with dots),
 the drift curve (horizontal error against time into the GNSS outages: ``drift_time_s``,
 ``drift_horizontal_m``), its wall time, where it ran, and the error message if it failed: a failing run
-is a row, never an exception. Nothing here imports Dask; the reference filter runs in memory and writes
+is a row, never an exception (but a signal this process received stops the run between chunks:
+:class:`~inssim_ros.process.Interrupted`, and the run has no row; in a worker, which ignores signals, it never
+happens). Nothing here imports Dask; the reference filter runs in memory and writes
 nothing unless the campaign keeps files (:class:`~inssim_ros.campaign.plan.Keep`); an external command
 gets the run's gins text files in a scratch folder, removed afterwards unless the export is kept.
 """
@@ -39,6 +41,7 @@ from inssim_ros.core.scenario_error import ScenarioError
 from inssim_ros.core.sensors import SampleStream
 from inssim_ros.core.sources import RecordedTruth, open_truth_stream
 from inssim_ros.outputs.csv_files import TRUTH_COLUMNS, write_rows
+from inssim_ros.process import check_signal
 
 GROUPS = ("all", "with_gnss", "in_outages")
 GROUP_STATISTICS = ("epochs", "horizontal_rms_m", "vertical_rms_m", *(f"{a}_rms_deg" for a in EULER_AXES),
@@ -164,7 +167,7 @@ def _keep_files(spec: RunSpec, stream_factory, *, estimate: Track | None, export
 def _reference(spec: RunSpec, stream: SampleStream) -> tuple[Evaluation, Track]:
     from inssim_ros.analysis.filter_run import run_closed_loop
 
-    loop = run_closed_loop(stream, use_velocity=spec.filter.use_velocity)
+    loop = run_closed_loop(stream, use_velocity=spec.filter.use_velocity, progress=lambda _: check_signal())
     return loop.evaluation, loop.estimate
 
 
@@ -213,6 +216,7 @@ def _command(spec: RunSpec, stream: SampleStream) -> tuple[Evaluation, Track, Pa
             raise RunFailedError(f"the filter command {argv[0]!r} cannot be executed (permission denied)") from None
         except subprocess.TimeoutExpired:
             raise RunFailedError(f"the filter command did not finish within {spec.filter.timeout_s:g} s") from None
+        check_signal()  # a Ctrl-C that reached the command too (serial runs share the terminal): not its failure
         if completed.returncode != 0:
             last = _last_line(log)
             raise RunFailedError(f"the filter command exited with status {completed.returncode}"

@@ -226,9 +226,9 @@ def _run(args, campaign, todo, rows, executors, results) -> int:
                     executors.run_on_cluster(cluster, todo, on_row, stop)
             elif todo:
                 executors.run_serially(todo, on_row, stop)
-        except OSError as exc:  # the scheduler unreachable, and the like
+        except OSError as exc:  # the scheduler unreachable, a full disk, and the like
             progress.close()
-            report(PROGRAM, "error", f"the cluster failed: {exc.strerror or exc}; finished runs are kept in "
+            report(PROGRAM, "error", f"stopped: {exc.strerror or exc}; finished runs are kept in "
                    f"{out / results.RESULTS_PARQUET} (--resume runs the rest)")
             _finish(out, campaign, rows, results)
             return ExitStatus.RUNTIME_ERROR
