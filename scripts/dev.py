@@ -51,6 +51,7 @@ def setup() -> None:
     _call(PYTHON, "-m", "pip", "install", "--quiet", "--disable-pip-version-check", "--no-deps",
           "--no-build-isolation", "-e", ".")
     build_tf2_msgs()
+    _call(PYTHON, ROOT / "scripts" / "warm_kernels.py")  # the numba cache, compiled once, not by every first process
     STAMP.touch()
 
 
