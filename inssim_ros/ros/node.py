@@ -72,7 +72,7 @@ from inssim_ros.ros.transforms import TF_STATIC_TOPIC, TF_TOPIC, static_transfor
 NODE_NAME = "inssim_node"
 LIVE_CHUNK_SIZE = 256  # epochs per computed chunk: small, so the first sample goes out quickly
 SUBSCRIBER_SETTLE_S = 0.5  # after the IMU topic has its subscribers, let the other topics' match too
-SUBSCRIBER_SETTLE_MAX_S = 3.0
+SUBSCRIBER_SETTLE_MAX_S = 10.0
 DIAGNOSTICS_PERIOD_S = 1.0
 GIL_SWITCH_INTERVAL_S = 0.0001  # so the publishing thread gets the interpreter within 0.1 ms of waking
 # The first stdout line starts with "inssim_node: publishing", once the kernels are loaded (the Python API and the
@@ -382,14 +382,17 @@ class SimulatorNode(Node):
         imu = self.publishers_by_topic[Topic.IMU]
         while not self._stop.is_set() and imu.get_subscription_count() < self.wait_for_subscribers:
             time.sleep(0.01)
-        # The other topics' subscriptions are discovered in the same exchange, usually at once; wait until
-        # the counts stop changing.
+        # The other topics' subscriptions are discovered in the same exchange, usually at once: wait until every
+        # subscription the graph knows on our topics is matched by our publisher, and nothing has changed for
+        # SUBSCRIBER_SETTLE_S (a busy machine processes the exchange's endpoints one by one, seconds apart).
         counts, stable_since, begun = None, time.monotonic(), time.monotonic()
         while not self._stop.is_set() and time.monotonic() - begun < SUBSCRIBER_SETTLE_MAX_S:
-            now_counts = [p.get_subscription_count() for p in self.publishers_by_topic.values()]
+            now_counts = [(p.get_subscription_count(), self.count_subscribers(p.topic_name))
+                          for p in self.publishers_by_topic.values()]
             if now_counts != counts:
                 counts, stable_since = now_counts, time.monotonic()
-            elif time.monotonic() - stable_since >= SUBSCRIBER_SETTLE_S:
+            elif (time.monotonic() - stable_since >= SUBSCRIBER_SETTLE_S
+                  and all(matched >= known for matched, known in counts)):
                 return
             time.sleep(0.01)
 
