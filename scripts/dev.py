@@ -50,8 +50,11 @@ def setup() -> None:
     _call(PYTHON, "-m", "pip", "install", "--quiet", "--disable-pip-version-check", "-r", REQUIREMENTS)
     _call(PYTHON, "-m", "pip", "install", "--quiet", "--disable-pip-version-check", "--no-deps",
           "--no-build-isolation", "-e", ".")
+    # The numba cache, compiled once (not by every first process of the tests), beside the tf2_msgs build.
+    warm = subprocess.Popen([str(PYTHON), str(ROOT / "scripts" / "warm_kernels.py")], cwd=ROOT)
     build_tf2_msgs()
-    _call(PYTHON, ROOT / "scripts" / "warm_kernels.py")  # the numba cache, compiled once, not by every first process
+    if warm.wait() != 0:
+        raise subprocess.CalledProcessError(warm.returncode, warm.args)
     STAMP.touch()
 
 

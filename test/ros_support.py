@@ -20,7 +20,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, NavSatFix
 from std_msgs.msg import Header
 
-# Each pytest-xdist worker (gw0, gw1, ...) draws from its own block of domains, so two workers never share one.
+# Each pytest-xdist worker (gw0 .. gw3) draws from its own block of domains, so two workers never share one.
 _WORKER = int(os.environ.get("PYTEST_XDIST_WORKER", "gw0").removeprefix("gw") or 0)
 _WORKER_BLOCK = 50
 _DOMAINS = itertools.count((os.getpid() * 7) % _WORKER_BLOCK)
@@ -43,7 +43,7 @@ def _collector_paused():
 
 def ros_environment() -> dict[str, str]:
     """A domain id no other test uses (1..100: a block of 50 per test worker) and discovery on this machine only."""
-    domain = 1 + (_WORKER % 2) * _WORKER_BLOCK + next(_DOMAINS) % _WORKER_BLOCK
+    domain = 1 + (_WORKER % 4) * _WORKER_BLOCK + next(_DOMAINS) % _WORKER_BLOCK  # domains 1 .. 200
     return {"ROS_DOMAIN_ID": str(domain), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
 
 

@@ -99,12 +99,13 @@ def _free_bytes(target: Path) -> float | None:
 
 
 def refusal(cost: Estimate, target: Path, *, allow_large: bool) -> str | None:
-    """Why the run may not start (over the budget without ``allow_large``, or larger than the free space)."""
+    """Why the run may not start: over the budget without ``allow_large`` (said first, whatever the disk holds, so
+    the same input gets the same answer on every machine), or larger than the free space."""
+    if not allow_large and (cost.bytes > BUDGET_BYTES or cost.seconds > BUDGET_S):
+        return (f"the run would write {cost.describe()}, over the budget of {_size(BUDGET_BYTES)} or "
+                f"{_duration(BUDGET_S)}; pass --allow-large to run it anyway")
     free = _free_bytes(target)
     if free is not None and cost.bytes > free:
         return (f"the run would write {cost.describe()}, more than the {_size(free)} free where {target} goes; "
                 "shorten it (or lower the IMU rate)")
-    if not allow_large and (cost.bytes > BUDGET_BYTES or cost.seconds > BUDGET_S):
-        return (f"the run would write {cost.describe()}, over the budget of {_size(BUDGET_BYTES)} or "
-                f"{_duration(BUDGET_S)}; pass --allow-large to run it anyway")
     return None
