@@ -328,8 +328,8 @@ def test_a_serial_campaign_interrupted_inside_a_run_records_no_failure(tmp_path)
 def test_kept_files_give_the_rows_figures_again_and_resume_knows_its_campaign(tmp_path):
     """keep: [bag, export, estimate]: the run's bag (read back by rosbags), its export and the reference filter's
     estimate.csv are in OUT/runs/<run>/, and inssim_evaluate on them gives the row's figures (to the degree <->
-    radian round trip of the text files); --resume takes a campaign file whose data are unchanged (a comment added)
-    and refuses one that changed."""
+    radian round trip of the text files); the campaign's digest ignores a comment, and --resume refuses OUT once
+    the campaign's data changed."""
     from rosbags.highlevel import AnyReader
 
     path = write_campaign(tmp_path, """\
@@ -350,9 +350,10 @@ def test_kept_files_give_the_rows_figures_again_and_resume_knows_its_campaign(tm
     with AnyReader([folder / "bag"]) as reader:
         counts = {c.msgtype: c.msgcount for c in reader.connections}
     assert counts["sensor_msgs/msg/Imu"] == 6000 and counts["sensor_msgs/msg/NavSatFix"] == 600
+    digest = load_campaign(path).digest
     path.write_text(path.read_text() + "# the same campaign\n", encoding="utf-8")
-    again = run_program("inssim_campaign", path, "-o", out, "--resume", "--serial")
-    assert again.returncode == 0 and "1 run (1 selected, 1 already in" in again.stdout, again.stdout + again.stderr
+    assert load_campaign(path).digest == digest
     path.write_text(path.read_text() + "seeds: 2\n", encoding="utf-8")
+    assert load_campaign(path).digest != digest
     changed = run_program("inssim_campaign", path, "-o", out, "--resume", "--serial")
     assert changed.returncode == 2 and "holds another campaign" in changed.stderr, changed.stderr

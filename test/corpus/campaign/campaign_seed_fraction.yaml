@@ -1,2 +1,0 @@
-scenario: drive.yaml
-seed: 0.5

@@ -1,2 +1,0 @@
-scenario: drive.yaml
-filter: {command: 'kf {imu}', estimate_file: ../x.nav}

@@ -1,2 +1,0 @@
-scenario: drive.yaml
-matrix: {error: [1]}

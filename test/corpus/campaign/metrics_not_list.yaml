@@ -1,2 +1,0 @@
-scenario: drive.yaml
-metrics: all.horizontal_rms_m

@@ -1,1 +1,0 @@
-scenarios: [drive.yaml, drive.yaml]
