@@ -84,3 +84,18 @@ def allan_bounds(model_avar: float, dof: float, *, p_value: float = 1e-4) -> tup
     from scipy.stats import chi2
 
     return (model_avar * chi2.ppf(0.5 * p_value, dof) / dof, model_avar * chi2.ppf(1.0 - 0.5 * p_value, dof) / dof)
+
+
+# The longest test files first (whole seconds measured on 2 workers, slowest first): pytest-xdist's loadfile hands
+# files out in collection order, so a long file collected last would run alone at the end while the other worker
+# idles. Files not listed keep their order, after these.
+LONGEST_FIRST = ("test_corpus.py", "test_cli_export.py", "test_reference_filter.py", "test_ros_live.py",
+                 "test_process.py", "test_campaign.py", "test_ros_bag.py", "test_evaluation.py", "test_inverse.py",
+                 "test_ros_node.py", "test_package.py", "test_cli_allan.py", "test_ros_filter_node.py",
+                 "test_ros_estimates.py", "test_cli_report.py")
+
+
+def pytest_collection_modifyitems(session, config, items) -> None:
+    """Run the longest files first (:data:`LONGEST_FIRST`); within a file, tests keep their order."""
+    rank = {name: index for index, name in enumerate(LONGEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))
