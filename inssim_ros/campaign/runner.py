@@ -235,6 +235,10 @@ def _command(spec: RunSpec, stream: SampleStream) -> tuple[Evaluation, Track, Pa
             shutil.rmtree(run_dir, ignore_errors=True)
 
 
+def _os_error(exc: OSError) -> str:
+    return f"{exc.strerror or exc}" + (f": {exc.filename}" if exc.filename else "")
+
+
 def identity(spec: RunSpec) -> dict[str, Any]:
     """The columns that say which run a row is."""
     return {"run_key": spec.key, "cell": spec.cell, "scenario": spec.scenario_label, "seed": spec.seed,
@@ -248,18 +252,19 @@ def execute_run(spec: RunSpec, *, prefetch_truth: bool = True) -> dict[str, Any]
     row = identity(spec)
     row["worker"] = f"{socket.gethostname()}:{os.getpid()}"
 
-    truth = _TRUTHS.get(spec) if spec.truth_key else None
+    truth = None
 
     def open_stream() -> SampleStream:
         return SampleStream(spec.scenario, prefetch_truth=prefetch_truth, truth=truth)
 
     try:
+        truth = _TRUTHS.get(spec) if spec.truth_key else None
         if spec.filter.kind is FilterKind.REFERENCE:
             evaluation, estimate = _reference(spec, open_stream())
             exported = False
-        else:
-            evaluation, estimate, kept = _command(spec, open_stream())
-            exported = kept is not None
+        else:  # its estimate file is kept as it wrote it
+            evaluation, _, kept = _command(spec, open_stream())
+            estimate, exported = None, kept is not None
         values = metric_values(metrics(evaluation))
         row.update({name: values[name] for name in spec.metrics})
         row["drift_time_s"], row["drift_horizontal_m"] = drift_curve(evaluation)
@@ -267,7 +272,7 @@ def execute_run(spec: RunSpec, *, prefetch_truth: bool = True) -> dict[str, Any]
             _keep_files(spec, open_stream, estimate=estimate, exported=exported)
         row["error"] = None
     except (RunFailedError, ReportInputError, ScenarioError, ValueError, OSError) as exc:
-        row["error"] = str(exc) if not isinstance(exc, OSError) else f"{exc.strerror or exc}: {exc.filename or ''}"
+        row["error"] = str(exc) if not isinstance(exc, OSError) else _os_error(exc)
     except MemoryError:
         row["error"] = "out of memory"
     except Exception as exc:  # a defect, but one run's: recorded, the others go on

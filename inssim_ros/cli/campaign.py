@@ -14,6 +14,7 @@ written), running ones are cancelled; exit 130/143. Exit status 1 if a run faile
 
 from __future__ import annotations
 
+import contextlib
 import shutil
 import sys
 import time
@@ -169,24 +170,25 @@ def main(argv: list[str] | None = None) -> int:
     todo = [spec for spec in selected if spec.key not in finished_keys]
     rows = dict(previous)
     prepare_output(PROGRAM, out)
-    try:
-        if args.force and out.is_dir() and not args.resume:
-            shutil.rmtree(out)
-        out.mkdir(parents=True, exist_ok=True)
-        results.write_campaign_json(out, campaign)
-    except OSError as exc:
-        report(PROGRAM, "error", f"cannot write to {out}: {exc.strerror or exc}")
-        return ExitStatus.RUNTIME_ERROR
-    if campaign.keep:
-        from dataclasses import replace
+    with working():  # from here a signal is a stop (results are written for what finished), not an exit
+        try:
+            if args.force and out.is_dir() and not args.resume:
+                shutil.rmtree(out)
+            out.mkdir(parents=True, exist_ok=True)
+            results.write_campaign_json(out, campaign)
+        except OSError as exc:
+            report(PROGRAM, "error", f"cannot write to {out}: {exc.strerror or exc}")
+            return ExitStatus.RUNTIME_ERROR
+        if campaign.keep:
+            from dataclasses import replace
 
-        runs_dir = (out / results.RUNS_DIR).resolve()
-        todo = [replace(spec, keep_dir=str(runs_dir / spec.slug)) for spec in todo]
-    skipped = len(selected) - len(todo)
-    print(f"{PROGRAM}: {campaign.source}: {_runs(len(campaign.runs))} ({len(selected)} selected"
-          + (f", {skipped} already in {out / results.RESULTS_PARQUET}" if skipped else "")
-          + f"), {campaign.filter.describe()}", flush=True)
-    return _run(args, campaign, todo, rows, executors, results)
+            runs_dir = (out / results.RUNS_DIR).resolve()
+            todo = [replace(spec, keep_dir=str(runs_dir / spec.slug)) for spec in todo]
+        skipped = len(selected) - len(todo)
+        print(f"{PROGRAM}: {campaign.source}: {_runs(len(campaign.runs))} ({len(selected)} selected"
+              + (f", {skipped} already in {out / results.RESULTS_PARQUET}" if skipped else "")
+              + f"), {campaign.filter.describe()}", flush=True)
+        return _run(args, campaign, todo, rows, executors, results)
 
 
 def _runs(count: int) -> str:
@@ -230,7 +232,8 @@ def _run(args, campaign, todo, rows, executors, results) -> int:
             progress.close()
             report(PROGRAM, "error", f"stopped: {exc.strerror or exc}; finished runs are kept in "
                    f"{out / results.RESULTS_PARQUET} (--resume runs the rest)")
-            _finish(out, campaign, rows, results)
+            with contextlib.suppress(OSError):
+                _finish(out, campaign, rows, results)
             return ExitStatus.RUNTIME_ERROR
         finally:
             if cluster is not None:
