@@ -47,20 +47,15 @@ def setup() -> None:
     print("setting up .venv (pinned ROS 2 Jazzy wheels, the project editable, test tools) ...", flush=True)
     if not PYTHON.exists():
         venv.create(VENV, with_pip=True)
-    # pip compiles the bytecode of what it installs one file after another (a quarter of its time here);
-    # compileall does it on every core, beside the next steps. A file that does not compile is left to be
-    # compiled at import, as pip leaves it.
+    # pip would compile the bytecode of every file it installs, one after another (a quarter of its time here);
+    # the modules are compiled instead when first imported, and cached (see main: bytecode is written).
     _call(PYTHON, "-m", "pip", "install", "--quiet", "--disable-pip-version-check", "--no-compile", "-r",
           REQUIREMENTS)
-    site_packages = next((VENV / "lib").glob("python3*/site-packages"))
-    bytecode = subprocess.Popen([str(PYTHON), "-m", "compileall", "-j", "0", "-q", str(site_packages)], cwd=ROOT,
-                                stdout=subprocess.DEVNULL)
     _call(PYTHON, "-m", "pip", "install", "--quiet", "--disable-pip-version-check", "--no-deps",
           "--no-build-isolation", "-e", ".")
     # The numba cache, compiled once (not by every first process of the tests), beside the tf2_msgs build.
     warm = subprocess.Popen([str(PYTHON), str(ROOT / "scripts" / "warm_kernels.py")], cwd=ROOT)
     build_tf2_msgs()
-    bytecode.wait()
     if warm.wait() != 0:
         raise subprocess.CalledProcessError(warm.returncode, warm.args)
     STAMP.touch()
@@ -153,6 +148,10 @@ def main() -> None:
     """Dispatch ``dev.py TASK [pytest args]``."""
     if len(sys.argv) < 2 or sys.argv[1] not in {*TASKS, "test"}:
         sys.exit(f"usage: {sys.argv[0]} {{{','.join([*TASKS, 'test'])}}} [pytest args]")
+    # The programs of .venv and the package write their bytecode caches (__pycache__, git-ignored) even where the
+    # environment says not to: without them every process of the test suite compiles every module it imports
+    # again (0.05-0.1 s each, hundreds of processes), and .venv's packages are compiled only where imported.
+    os.environ.pop("PYTHONDONTWRITEBYTECODE", None)
     if sys.argv[1] == "test":
         test(sys.argv[2:])
     else:
