@@ -130,6 +130,16 @@ def _apply_recipe(recipe: dict, folder: Path) -> None:
         path.write_text(yaml.safe_dump(metadata))
 
 
+def _damaged_input(source: Path, work: Path, bases: dict[str, Path]) -> tuple[dict, Path]:
+    """A recipe case's input: a copy of its base (an export or a bag) damaged as it says (none for base: none)."""
+    recipe = yaml.safe_load(source.read_text())
+    target = work / "input"
+    if recipe["base"] != "none":
+        shutil.copytree(bases[recipe["base"]], target)
+        _apply_recipe(recipe, target)
+    return recipe, target
+
+
 def _command(case: Path, expect: dict, work: Path, bases: dict[str, Path], env: dict) -> tuple[list[str], list[str],
                                                                                                   Path | None]:
     """The command line, what its error must name, and OUT."""
@@ -179,18 +189,10 @@ def _command(case: Path, expect: dict, work: Path, bases: dict[str, Path], env: 
             names = [str(out)]
         return [str(console_script(program)), str(campaign), "-o", str(out), *args], names, out
     if group == "filter":
-        recipe = yaml.safe_load(source.read_text())
-        target = work / "input"
-        if recipe["base"] != "none":
-            shutil.copytree(bases[recipe["base"]], target)
-            _apply_recipe(recipe, target)
+        _, target = _damaged_input(source, work, bases)
         return [str(console_script(program)), str(target), "-o", str(out), *args], [str(target)], out
     if group == "report":
-        recipe = yaml.safe_load(source.read_text())
-        target = work / "input"
-        if recipe["base"] != "none":
-            shutil.copytree(bases[recipe["base"]], target)
-            _apply_recipe(recipe, target)
+        recipe, target = _damaged_input(source, work, bases)
         page = work / "report.html"
         _prepare_output(recipe.get("output"), page)
         extra = []

@@ -96,8 +96,10 @@ def fixes_in_chunk(epochs: np.ndarray, gnss) -> GnssFixes:
                      velocity_std_mps=gnss.velocity_std_mps[fixed])
 
 
-def _concatenate(tracks: list[Track]) -> Track:
-    return Track(*(np.concatenate([getattr(t, name) for t in tracks]) for name in Track.__dataclass_fields__))
+def _concatenate(blocks: list):
+    """Blocks of one dataclass of arrays (Track, NavSolution) as one, field by field."""
+    kind = type(blocks[0])
+    return kind(*(np.concatenate([getattr(b, name) for b in blocks]) for name in kind.__dataclass_fields__))
 
 
 class TruthRecorder:
@@ -124,8 +126,7 @@ class TruthRecorder:
 
     def truth(self) -> Truth:
         """The truth of every chunk recorded."""
-        nav = NavSolution(*(np.concatenate([getattr(block, name) for block in self.navs])
-                            for name in NavSolution.__dataclass_fields__))
+        nav = _concatenate(self.navs)
         model, gnss_model = self.stream.imu_errors, self.stream.gnss_model
         lever_b = None if gnss_model is None else gnss_model.lever_arm_b_m
         lever_v = np.zeros(3) if lever_b is None else dcm_from_euler_array(model.mounting_rad) @ lever_b

@@ -135,6 +135,11 @@ class Campaign:
     runs: tuple[RunSpec, ...]
     digest: str  # SHA-256 of what decides the rows: the campaign's and its scenarios' data (not their comments)
 
+    def matrix_values(self, key: str) -> tuple[Any, ...]:
+        """The values the matrix gives ``key``, once each, in the campaign's order."""
+        values = {value_text(v): v for spec in self.runs for k, v in spec.overrides if k == key}
+        return tuple(values.values())
+
     def run(self, key: str) -> RunSpec:
         """The run with this key; KeyError if none."""
         for spec in self.runs:

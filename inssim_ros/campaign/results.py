@@ -43,12 +43,10 @@ def schema(campaign: Campaign):
     """The results' Arrow schema for this campaign, with the campaign's identity in the metadata."""
     import pyarrow as pa
 
-    values = {key: tuple(v for spec in campaign.runs for k, v in spec.overrides if k == key)
-              for key in campaign.matrix_keys}
     fields = [pa.field("run_key", pa.string(), nullable=False), pa.field("cell", pa.string(), nullable=False),
               pa.field("scenario", pa.string(), nullable=False), pa.field("seed", pa.int64(), nullable=False),
               pa.field("stream_seed", pa.int64(), nullable=False)]
-    fields += [pa.field(key, _matrix_type(values[key])[0]) for key in campaign.matrix_keys]
+    fields += [pa.field(key, _matrix_type(campaign.matrix_values(key))[0]) for key in campaign.matrix_keys]
     fields += [pa.field(name, pa.int64() if name in INTEGER_METRICS else pa.float64()) for name in campaign.metrics]
     fields += [pa.field("drift_time_s", pa.list_(pa.float64())), pa.field("drift_horizontal_m", pa.list_(pa.float64())),
                pa.field("wall_time_s", pa.float64()), pa.field("worker", pa.string()), pa.field("error", pa.string())]
@@ -62,8 +60,7 @@ def table(campaign: Campaign, rows: list[dict[str, Any]]):
     import pyarrow as pa
 
     target = schema(campaign)
-    as_text = {key for key in campaign.matrix_keys
-               if _matrix_type(tuple(v for spec in campaign.runs for k, v in spec.overrides if k == key))[1]}
+    as_text = {key for key in campaign.matrix_keys if _matrix_type(campaign.matrix_values(key))[1]}
     columns = {}
     for field in target:
         column = [row.get(field.name) for row in rows]

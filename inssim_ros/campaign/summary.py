@@ -80,7 +80,7 @@ def _box_plots(campaign: Campaign, rows: list[dict[str, Any]]) -> list[tuple[str
     finished = [r for r in rows if r.get("error") is None and r.get(metric) is not None]
     groups = []
     for key in campaign.matrix_keys:
-        values = list(dict.fromkeys(value_text(v) for spec in campaign.runs for k, v in spec.overrides if k == key))
+        values = [value_text(v) for v in campaign.matrix_values(key)]
         if len(values) > 1:
             groups.append((key, values))
     if not groups:
