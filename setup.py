@@ -19,7 +19,9 @@ setup(
         ("share/" + package_name + "/config/campaigns", glob("config/campaigns/*.yaml")),
     ],
     # What pip installs for a pip user; the ROS packages (rclpy, the message packages) come from ROS itself.
-    install_requires=["setuptools", "numpy", "numba", "pyyaml", "rosbags>=0.10.9", "matplotlib"],
+    # polars (text files at library speed) and pyarrow (Parquet) have no rosdep key: without them the package
+    # still works (Python's formatter, with a note; --format parquet refused), see docs/design.md.
+    install_requires=["setuptools", "numpy", "numba", "pyyaml", "rosbags>=0.10.9", "matplotlib", "polars", "pyarrow"],
     zip_safe=True,
     maintainer="inssim_ros developers",
     maintainer_email="inssim-ros@example.com",

@@ -311,3 +311,59 @@ def test_gins_text_export_uses_gps_week_and_seconds_of_week(tmp_path):
     assert np.all(truth_nav[:, 0] == 2347) and (out / "truth.nav").read_text().startswith("2347 ")
     np.testing.assert_array_equal(truth_nav[:, 1], sow0 + truth[:, 0])
     np.testing.assert_array_equal(truth_nav[:, 2:], truth[:, 1:])
+
+
+def expected_tables(stream) -> dict[str, np.ndarray]:
+    """Every table of the export, computed here from one chunk of the stream (columns as the headers say)."""
+    (chunk,) = stream.chunks(chunk_size=stream.truth.last_epoch)
+    initial, nav, gnss = stream.truth.initial, chunk.truth.nav, chunk.gnss
+    initial_row = np.concatenate([[0.0, np.degrees(initial.lat_rad), np.degrees(initial.lon_rad), initial.height_m],
+                                  initial.velocity_n, np.degrees(euler_from_quat_array(initial.quat_nb[None]))[0]])
+    time_s = chunk.truth.time_s
+    truth = np.column_stack([time_s, np.degrees(nav.lat_rad), np.degrees(nav.lon_rad), nav.height_m, nav.velocity_n,
+                             np.degrees(euler_from_quat_array(nav.quat_nb))])
+    return {
+        "truth": np.vstack([initial_row, truth]),
+        "imu_true": np.column_stack([time_s, chunk.dtheta_true_b, chunk.dvel_true_b]),
+        "imu": np.column_stack([time_s, chunk.gyro.measured, chunk.accel.measured]),
+        "errors": np.column_stack([time_s, chunk.gyro.bias, chunk.accel.bias, chunk.gyro.scale_factor,
+                                   chunk.accel.scale_factor]),
+        "gnss": np.column_stack([gnss.time_s, np.degrees(gnss.lat_rad), np.degrees(gnss.lon_rad), gnss.height_m,
+                                 gnss.velocity_n, gnss.position_std_m, gnss.velocity_std_mps, gnss.status]),
+    }
+
+
+def same_bits(actual: np.ndarray, expected: np.ndarray) -> bool:
+    """Bit-for-bit equal, NaN where NaN."""
+    nan = np.isnan(expected)
+    return actual.shape == expected.shape and np.array_equal(np.isnan(actual), nan) and np.array_equal(
+        actual[~nan].view(np.int64), expected[~nan].view(np.int64))
+
+
+def test_every_value_of_every_csv_and_parquet_table_is_the_streams_double(tmp_path):
+    """--format csv --format parquet: each of the five tables, every column and row, reads back bit for bit to the
+    stream's double (CSV writes a negative zero as 0.0; Parquet keeps it); Parquet has the CSV's columns, status as
+    int64 and run.yaml's text in its metadata."""
+    import pyarrow.parquet as pq
+
+    from inssim_ros.core.sensors import SampleStream
+    from inssim_ros.outputs.csv_files import ERRORS_COLUMNS, GNSS_COLUMNS
+
+    path = tmp_path / "sensors.yaml"
+    path.write_text(SENSOR_SCENARIO)
+    out = tmp_path / "out"
+    result = run_program("inssim_export", path, "-o", out, "--format", "csv", "--format", "parquet")
+    assert result.returncode == 0, result.stderr
+    expected = expected_tables(SampleStream(load_scenario(path)))
+    columns = {"truth": TRUTH_COLUMNS, "imu_true": IMU_COLUMNS, "imu": IMU_COLUMNS, "errors": ERRORS_COLUMNS,
+               "gnss": GNSS_COLUMNS}
+    run_yaml = (out / "run.yaml").read_bytes()
+    for name, values in expected.items():
+        header, text = read_csv(out / f"{name}.csv")
+        assert tuple(header) == columns[name]
+        assert same_bits(text, values + 0.0), name
+        table = pq.read_table(out / f"{name}.parquet")
+        assert tuple(table.schema.names) == columns[name] and table.schema.metadata[b"inssim_ros.run"] == run_yaml
+        parquet = np.column_stack([table[c].to_numpy().astype(np.float64) for c in columns[name]])
+        assert same_bits(parquet, values), name
+    assert str(pq.read_table(out / "gnss.parquet").schema.field("status").type) == "int64"

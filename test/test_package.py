@@ -72,14 +72,19 @@ JAZZY_ROSDEP_KEYS = frozenset({
     "python3-scipy", "python3-pytest", "python3-numba", "python3-rosbags-pip",
 })
 # What each imported top-level module is, as a rosdep key (ROS packages are their own key) and as a pip name.
+# lz4 and the zstd module (backports.zstd before Python 3.14, the standard library's compression.zstd after) are
+# rosbags' own dependencies (its install_requires), so its key and pip name cover them (MCAP chunk compression).
 MODULE_KEYS = {"numpy": ("python3-numpy", "numpy"), "yaml": ("python3-yaml", "pyyaml"),
                "numba": ("python3-numba", "numba"), "rosbags": ("python3-rosbags-pip", "rosbags"),
-               "matplotlib": ("python3-matplotlib", "matplotlib")}
-# Optional extras (setup.py extras_require): imported only by inssim_ros.campaign, so the package works without
-# them. dask/distributed and pyarrow have no rosdep key with a noble rule (none in rosdep/python.yaml), so
-# package.xml cannot name them: an apt Jazzy user pip-installs them for campaigns (docs/campaigns.md).
-OPTIONAL_MODULES = {"dask": ("campaign", "dask[distributed]"), "distributed": ("campaign", "dask[distributed]"),
-                    "pyarrow": ("campaign", "pyarrow")}
+               "matplotlib": ("python3-matplotlib", "matplotlib"), "lz4": ("python3-rosbags-pip", "rosbags"),
+               "backports": ("python3-rosbags-pip", "rosbags"), "compression": ("python3-rosbags-pip", "rosbags")}
+# Optional modules: imported only inside functions of the named subpackages, so the package imports and works
+# without them. None has a rosdep key with a noble rule (none in rosdep/python.yaml), so package.xml cannot name
+# them; setup.py does (install_requires or the named extra). dask/distributed: inssim_campaign's engine (extra
+# "campaign", docs/campaigns.md); polars: text files at library speed (without it, the same text from Python's
+# formatter, with a note); pyarrow: Parquet exports and campaign results (without it, --format parquet is refused).
+OPTIONAL_MODULES = {"dask": (("campaign",), "dask[distributed]"), "distributed": (("campaign",), "dask[distributed]"),
+                    "pyarrow": (("campaign", "outputs"), "pyarrow"), "polars": (("outputs",), "polars")}
 ROS_PACKAGES = frozenset({"rclpy", "rcl_interfaces", "rosgraph_msgs", "builtin_interfaces", "std_msgs",
                           "sensor_msgs", "nav_msgs", "geometry_msgs", "diagnostic_msgs", "tf2_msgs"})
 
@@ -92,22 +97,23 @@ def package_imports(*, optional: bool = False) -> set[str]:
     return {m for m in modules if (m in OPTIONAL_MODULES) == optional}
 
 
-def test_optional_extras_are_imported_by_campaigns_only():
-    """dask distributed and pyarrow are imported only inside inssim_ros.campaign (inside functions: importing the
-    package, or reading a campaign file, works without them), and each is an extra of setup.py."""
+def test_optional_modules_are_imported_inside_functions_of_their_subpackages_only():
+    """dask, distributed, pyarrow and polars are imported only inside functions (importing the package, or reading
+    a campaign file, works without them), only by the subpackages named above, and setup.py names each."""
     for path in (REPO / "inssim_ros").rglob("*.py"):
         tree = ast.parse(path.read_text())
         top_level = {alias.name.split(".")[0] for node in tree.body if isinstance(node, ast.Import | ast.ImportFrom)
                      for alias in (node.names if isinstance(node, ast.Import) else [ast.alias(node.module or "")])}
-        assert not top_level & set(OPTIONAL_MODULES), f"{path}: imports an optional extra at module level"
-        if path.parent.name != "campaign":
-            assert not {m.split(".")[0] for m in imported_modules(path)} & set(OPTIONAL_MODULES), path
+        assert not top_level & set(OPTIONAL_MODULES), f"{path}: imports an optional module at module level"
+        for module in {m.split(".")[0] for m in imported_modules(path)} & set(OPTIONAL_MODULES):
+            assert path.parent.name in OPTIONAL_MODULES[module][0], f"{path}: imports {module}"
     tree = ast.parse((REPO / "setup.py").read_text())
     call = next(n for n in ast.walk(tree) if isinstance(n, ast.Call) and getattr(n.func, "id", "") == "setup")
-    extras = ast.literal_eval(next(k.value for k in call.keywords if k.arg == "extras_require"))
+    named = {*ast.literal_eval(next(k.value for k in call.keywords if k.arg == "install_requires")),
+             *(name for names in ast.literal_eval(next(k.value for k in call.keywords if k.arg == "extras_require"))
+               .values() for name in names)}
     for module in package_imports(optional=True):
-        extra, name = OPTIONAL_MODULES[module]
-        assert name in extras[extra], module
+        assert OPTIONAL_MODULES[module][1] in named, module
 
 
 def test_package_xml_names_only_jazzy_keys_and_every_import():

@@ -24,6 +24,7 @@ class OutputKind(Enum):
     """What a program writes."""
 
     CSV = "csv"
+    PARQUET = "parquet"
     GINS = "gins"
     BAG = "bag"
 
@@ -42,6 +43,7 @@ class FormatCost:
 # 1,100 bytes an epoch (Imu + Odometry + records), a GNSS epoch 600 (NavSatFix + twist).
 FORMAT_COSTS = {
     OutputKind.CSV: FormatCost(epoch_bytes=760.0, gnss_epoch_bytes=150.0, epochs_per_s=35_000.0),
+    OutputKind.PARQUET: FormatCost(epoch_bytes=300.0, gnss_epoch_bytes=100.0, epochs_per_s=600_000.0),
     OutputKind.GINS: FormatCost(epoch_bytes=350.0, gnss_epoch_bytes=80.0, epochs_per_s=60_000.0),
     OutputKind.BAG: FormatCost(epoch_bytes=1_100.0, gnss_epoch_bytes=600.0, epochs_per_s=50_000.0),
 }

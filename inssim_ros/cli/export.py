@@ -1,12 +1,14 @@
 """``inssim_export``: write a scenario's truth and sensor outputs as CSV files.
 
-    inssim_export SCENARIO.yaml -o DIR [--seed N] [--imu-rate-hz N] [--format csv|gins ...] [--start-time T]
-        [--force] [--allow-large]
+    inssim_export SCENARIO.yaml -o DIR [--seed N] [--imu-rate-hz N] [--format csv|parquet|gins ...]
+        [--start-time T] [--force] [--allow-large] [--quiet]
 
 The scenario gives motion segments or a trajectory file; either way the same files come out
 (:mod:`inssim_ros.outputs.csv_files`): ``truth.csv``, ``imu_true.csv``, ``imu.csv``, ``errors.csv``,
 ``gnss.csv`` (when the scenario has a receiver) and ``run.yaml`` (seed, grades, resolved error terms);
-with ``--format gins`` the text layout of :mod:`inssim_ros.outputs.gins_files`.
+with ``--format parquet`` the same tables as ``.parquet`` files (run.yaml's text in each file's metadata
+under ``inssim_ros.run``), with ``--format gins`` the text layout of :mod:`inssim_ros.outputs.gins_files`.
+On a terminal, a run longer than 2 s shows a progress line on stderr (:mod:`inssim_ros.cli.progress`).
 DIR is written as a scratch folder beside it and renamed into place when complete, so it is either
 absent or complete; an existing non-empty DIR needs ``--force`` (and must be an export: it holds
 ``run.yaml``). Prints a summary. Exit status 2 for bad input, with one line naming the file and the field;
@@ -34,6 +36,7 @@ from inssim_ros.cli.common import (
     start_time_argument,
     write_folder,
 )
+from inssim_ros.cli.progress import ProgressLine
 from inssim_ros.core.gnss import GnssTimingError
 from inssim_ros.core.gps_time import DEFAULT_START_TIME, gps_week_and_start_sow, parse_start_time_ns
 from inssim_ros.core.limits import Bound, violation
@@ -41,18 +44,32 @@ from inssim_ros.core.scenario import Scenario, ScenarioError, load_scenario
 from inssim_ros.core.sensors import SampleChunk, SampleStream
 from inssim_ros.core.summary import TrajectorySummary
 from inssim_ros.outputs.csv_files import (
-    ERRORS_CSV,
-    GNSS_CSV,
-    IMU_CSV,
-    IMU_TRUE_CSV,
+    ERRORS,
+    ERRORS_COLUMNS,
+    GNSS,
+    GNSS_COLUMNS,
+    GNSS_INTEGER_COLUMNS,
+    IMU,
+    IMU_COLUMNS,
+    IMU_TRUE,
     RUN_YAML,
-    TRUTH_CSV,
-    SensorCsvWriter,
-    TruthCsvWriter,
+    TRUTH,
+    TRUTH_COLUMNS,
+    SensorTables,
+    TruthTables,
     run_description,
 )
-from inssim_ros.outputs.files import OutputFiles
-from inssim_ros.outputs.gins_files import GNSS_TXT, IMU_TXT, TRUTH_NAV, GinsTextWriter
+from inssim_ros.outputs.files import OutputFiles, TableFormat
+from inssim_ros.outputs.gins_files import (
+    GNSS_TXT,
+    GNSS_TXT_COLUMNS,
+    IMU_TXT,
+    IMU_TXT_COLUMNS,
+    TRUTH_NAV,
+    TRUTH_NAV_COLUMNS,
+    GinsTextWriter,
+)
+from inssim_ros.outputs.tables import TextTable, default_text_backend, parquet_missing, text_backend_note
 from inssim_ros.process import check_signal
 from inssim_ros.scratch import OutputExistsError, check_target
 
@@ -64,10 +81,14 @@ class ExportFormat(Enum):
     """What ``--format`` writes."""
 
     CSV = "csv"
+    PARQUET = "parquet"
     GINS = "gins"
 
 
-OUTPUT_KINDS = {ExportFormat.CSV: OutputKind.CSV, ExportFormat.GINS: OutputKind.GINS}
+OUTPUT_KINDS = {ExportFormat.CSV: OutputKind.CSV, ExportFormat.PARQUET: OutputKind.PARQUET,
+                ExportFormat.GINS: OutputKind.GINS}
+TABLE_FORMATS = {ExportFormat.CSV: TableFormat.CSV, ExportFormat.PARQUET: TableFormat.PARQUET}
+RUN_METADATA_KEY = "inssim_ros.run"  # a Parquet file's key-value metadata: run.yaml's text
 
 
 def build_parser() -> ArgumentParser:
@@ -79,13 +100,16 @@ def build_parser() -> ArgumentParser:
     parser.add_argument("--seed", type=seed_argument, metavar="N", help="override the scenario's seed")
     parser.add_argument("--imu-rate-hz", type=finite_float, metavar="N", help="override the scenario's IMU rate")
     parser.add_argument("--format", choices=[f.value for f in ExportFormat], action="append",
-                        help="csv (default) and/or gins (imu.txt, gnss.txt, truth.nav); repeat for both")
+                        help="csv (default), parquet (the same tables, one .parquet file each) and/or gins "
+                        "(imu.txt, gnss.txt, truth.nav); repeat for several")
     parser.add_argument("--start-time", type=start_time_argument, default=parse_start_time_ns(DEFAULT_START_TIME),
                         metavar="T", help=f"UTC of t = 0 for the GPS week/seconds of the gins files, seconds since "
                         f"1970 or ISO 8601 (default {DEFAULT_START_TIME})")
     parser.add_argument("--force", action="store_true", help="replace DIR if it is an earlier export")
     parser.add_argument("--allow-large", action="store_true", help="run even if the output is estimated over the "
                         "budget (4 GB or 15 min)")
+    parser.add_argument("--quiet", action="store_true", help="no progress line (it is shown only on a terminal, "
+                        "after 2 s)")
     return parser
 
 
@@ -124,30 +148,47 @@ def warm_up(stream: SampleStream) -> None:
 
 def write_export(stream: SampleStream, folder: Path, formats: set[ExportFormat], *, start_time_ns: int,
                  week: int, start_sow: float, summary: TrajectorySummary,
-                 observer: Callable[[SampleChunk], None] | None = None) -> list[str]:
+                 observer: Callable[[SampleChunk], None] | None = None,
+                 progress: Callable[[int], None] | None = None) -> list[str]:
     """Every file of the export into ``folder``, chunk by chunk (a received signal stops it between chunks:
-    :class:`~inssim_ros.process.Interrupted`); returns the file names. ``observer`` sees every chunk too."""
+    :class:`~inssim_ros.process.Interrupted`); returns the file names. ``observer`` sees every chunk too;
+    ``progress`` is told the epochs done after each."""
+    description = {**run_description(stream), "start_time_unix_ns": start_time_ns, "gps_week": week,
+                   "gps_start_sow": start_sow}
+    run_yaml = yaml.safe_dump(description, sort_keys=False)
     with OutputFiles(folder) as files:
         writers = []
-        if ExportFormat.CSV in formats:
-            truth = TruthCsvWriter(files.open_text(TRUTH_CSV), files.open_text(IMU_TRUE_CSV), stream.truth.initial)
-            sensors = SensorCsvWriter(files.open_text(IMU_CSV), files.open_text(ERRORS_CSV),
-                                      None if stream.gnss_model is None else files.open_text(GNSS_CSV))
-            writers += [lambda chunk: truth.add(chunk.truth, chunk.dtheta_true_b, chunk.dvel_true_b), sensors.add]
+        for export_format in sorted(formats & TABLE_FORMATS.keys(), key=list(ExportFormat).index):
+            table_format = TABLE_FORMATS[export_format]
+
+            def table(stem: str, columns: tuple[str, ...], integer_columns: tuple[str, ...] = (),
+                      table_format: TableFormat = table_format):
+                return files.table(stem, columns, table_format, integer_columns=integer_columns,
+                                   metadata={RUN_METADATA_KEY: run_yaml})
+
+            truth = TruthTables(table(TRUTH, TRUTH_COLUMNS), table(IMU_TRUE, IMU_COLUMNS), stream.truth.initial)
+            gnss = None if stream.gnss_model is None else table(GNSS, GNSS_COLUMNS, GNSS_INTEGER_COLUMNS)
+            sensors = SensorTables(table(IMU, IMU_COLUMNS), table(ERRORS, ERRORS_COLUMNS), gnss)
+            writers += [truth.add_chunk, sensors.add]
         if ExportFormat.GINS in formats:
-            gins = GinsTextWriter(files.open_text(IMU_TXT),
-                                  None if stream.gnss_model is None else files.open_text(GNSS_TXT),
-                                  files.open_text(TRUTH_NAV), stream.truth.initial, week=week, start_sow=start_sow)
+            def text(name: str, columns: tuple[str, ...]) -> TextTable:
+                return files.text_table(name, columns, separator=" ", header=False)
+
+            gins = GinsTextWriter(text(IMU_TXT, IMU_TXT_COLUMNS),
+                                  None if stream.gnss_model is None else text(GNSS_TXT, GNSS_TXT_COLUMNS),
+                                  text(TRUTH_NAV, TRUTH_NAV_COLUMNS), stream.truth.initial, week=week,
+                                  start_sow=start_sow)
             writers.append(gins.add)
         if observer is not None:
             writers.append(observer)
-        yaml.safe_dump({**run_description(stream), "start_time_unix_ns": start_time_ns, "gps_week": week,
-                        "gps_start_sow": start_sow}, files.open_text(RUN_YAML), sort_keys=False)
+        files.open_text(RUN_YAML).write(run_yaml)
         for chunk in stream.chunks():
             check_signal()
             for write in writers:
                 write(chunk)
             summary.add(chunk.truth)
+            if progress is not None:
+                progress(int(chunk.truth.epoch[-1]))
         return files.names
 
 
@@ -165,19 +206,26 @@ def main(argv: list[str] | None = None) -> int:
                           args.output, allow_large=args.allow_large)
         if problem is not None:
             raise ScenarioError(str(args.scenario), "", problem)
+        if ExportFormat.PARQUET in formats and parquet_missing() is not None:
+            raise ScenarioError(str(args.scenario), "", parquet_missing())
         stream = open_stream(scenario, imu_rate_hz=args.imu_rate_hz, seed=args.seed)
     except (ScenarioError, OutputExistsError) as exc:
         report(PROGRAM, "error", str(exc))
         return ExitStatus.BAD_INPUT
     print_notes(PROGRAM, stream)
+    if formats & {ExportFormat.CSV, ExportFormat.GINS}:
+        note = text_backend_note(default_text_backend())
+        if note is not None:
+            report(PROGRAM, "note", note)
     summary = TrajectorySummary(stream.truth.initial)
     warm_up(stream)
     prepare_output(PROGRAM, args.output)
 
     def write(folder: Path) -> list[str]:
         print(f"{PROGRAM}: writing {args.output} ({stream.truth.last_epoch} epochs)", flush=True)
-        return write_export(stream, folder, formats, start_time_ns=args.start_time, week=week, start_sow=start_sow,
-                            summary=summary)
+        with ProgressLine(PROGRAM, stream.truth.last_epoch, unit="epochs", quiet=args.quiet) as progress:
+            return write_export(stream, folder, formats, start_time_ns=args.start_time, week=week,
+                                start_sow=start_sow, summary=summary, progress=progress.update)
 
     status, names = write_folder(PROGRAM, args.output, write)
     if status is not None:

@@ -157,6 +157,16 @@ def body_and_path(tables, piece, t):
 
 
 @jit
+def initial_motion(tables):
+    """``(v^n, roll, pitch, yaw)`` of the body at t = 0 (a cached kernel: calling the inlined helpers from Python
+    would compile them in every process)."""
+    velocity_n = body_and_path(tables, 0, 0.0)[2]
+    motion = motion_at(tables, 0, 0.0)
+    offsets = oscillation_at(tables, 0.0)
+    return velocity_n, motion[2] + offsets[0], motion[3] + offsets[1], motion[4] + offsets[2]
+
+
+@jit
 def _rates_at(tables, piece, t, t_ref, sin_lat_ref, cos_lat_ref, height_ref, velocity_ref, meridian_ref):
     """True ``(w_ib^b, f^b, v^n)`` at time ``t``; position advanced from the reference epoch ``t_ref``."""
     mat_nb, w_nb_b, velocity_n, accel_n = body_and_path(tables, piece, t)
@@ -406,15 +416,13 @@ class TruthStream(EpochStream):
                                                                        MAX_PANEL_PHASE_RAD / fastest)
         header = np.array([[max_panel, 0.0, 0.0, 0.0]])
         self._tables = (*scenario.profile.kernel_tables(), np.concatenate([header, oscillations]))
-        _, _, velocity_n, _ = body_and_path(self._tables, 0, 0.0)
-        _, _, roll, pitch, yaw, *_ = motion_at(self._tables, 0, 0.0)
-        d_roll, d_pitch, d_yaw, *_ = oscillation_at(self._tables, 0.0)
+        velocity_n, roll, pitch, yaw = initial_motion(self._tables)
         self.initial = NavState(
             lat_rad=scenario.initial.lat_rad,
             lon_rad=scenario.initial.lon_rad,
             height_m=scenario.initial.height_m,
             velocity_n=np.array(velocity_n),
-            quat_nb=np.array(quat_from_euler(roll + d_roll, pitch + d_pitch, yaw + d_yaw)),
+            quat_nb=np.array(quat_from_euler(roll, pitch, yaw)),
         )
 
     def angular_rate_b(self, epochs: np.ndarray, nav: NavSolution, dtheta_b: np.ndarray) -> np.ndarray:

@@ -1,8 +1,8 @@
-"""CSV exports of the sample stream (full double precision, shortest round-trip form)."""
+"""The export's tables of the sample stream (CSV or Parquet; doubles exact, text in shortest round-trip form)."""
 
 from __future__ import annotations
 
-from typing import TextIO
+from typing import Protocol, TextIO
 
 import numpy as np
 
@@ -12,6 +12,7 @@ from inssim_ros.core.imu_errors import SensorErrorModel
 from inssim_ros.core.mechanization import NavSolution, NavState
 from inssim_ros.core.sensors import SampleChunk, SampleStream
 from inssim_ros.core.truth import TruthChunk
+from inssim_ros.outputs.tables import default_text_backend, format_text
 
 TRUTH_CSV = "truth.csv"
 TRUTH_COLUMNS = ("t_s", "lat_deg", "lon_deg", "h_m", "vn_mps", "ve_mps", "vd_mps", "roll_deg", "pitch_deg", "yaw_deg")
@@ -20,17 +21,22 @@ IMU_COLUMNS = ("t_s", "dtheta_x_rad", "dtheta_y_rad", "dtheta_z_rad", "dvel_x_mp
 
 
 def write_rows(handle: TextIO, rows: np.ndarray) -> None:
-    """Write a 2-D float array as CSV rows; ``%r`` gives the shortest exact decimal form
-    (``+ 0.0`` turns negative zeros into plain zeros)."""
-    line = ",".join(["%r"] * rows.shape[1]) + "\n"
-    handle.write("".join(map(line.__mod__, map(tuple, (rows + 0.0).tolist()))))
+    """Write a 2-D float array as CSV rows, each value the shortest decimal that reads back to the same double
+    (:mod:`inssim_ros.outputs.tables`; negative zeros as plain zeros)."""
+    if len(rows):
+        handle.write(format_text([rows[:, j] for j in range(rows.shape[1])], backend=default_text_backend())
+                     .decode("ascii"))
+
+
+def truth_columns(time_s: np.ndarray, nav: NavSolution) -> list[np.ndarray]:
+    """Columns (1-D, or 2-D for three of them) in :data:`TRUTH_COLUMNS` order."""
+    euler_deg = np.degrees(euler_from_quat_array(nav.quat_nb))
+    return [time_s, np.degrees(nav.lat_rad), np.degrees(nav.lon_rad), nav.height_m, nav.velocity_n, euler_deg]
 
 
 def truth_rows(time_s: np.ndarray, nav: NavSolution) -> np.ndarray:
     """Rows in :data:`TRUTH_COLUMNS` order."""
-    euler_deg = np.degrees(euler_from_quat_array(nav.quat_nb))
-    return np.column_stack([time_s, np.degrees(nav.lat_rad), np.degrees(nav.lon_rad), nav.height_m,
-                            nav.velocity_n, euler_deg])
+    return np.column_stack(truth_columns(time_s, nav))
 
 
 def initial_solution(initial: NavState) -> NavSolution:
@@ -40,66 +46,69 @@ def initial_solution(initial: NavState) -> NavSolution:
                        quat_nb=initial.quat_nb[None, :])
 
 
-class TruthCsvWriter:
-    """``truth.csv`` (one row per epoch from t = 0; IMU point, vehicle attitude) and ``imu_true.csv`` (one row
-    per interval, increments in the IMU frame b)."""
+class Table(Protocol):
+    """Where rows go (:class:`~inssim_ros.outputs.tables.TextTable` or ``ParquetTable``)."""
 
-    def __init__(self, truth: TextIO, imu_true: TextIO, initial: NavState) -> None:
-        self.truth, self.imu_true = truth, imu_true
-        truth.write(",".join(TRUTH_COLUMNS) + "\n")
-        imu_true.write(",".join(IMU_COLUMNS) + "\n")
-        write_rows(truth, truth_rows(np.zeros(1), initial_solution(initial)))
-        self.truth_rows, self.imu_rows = 1, 0
+    rows: int
 
-    def add(self, truth: TruthChunk, dtheta_true_b: np.ndarray, dvel_true_b: np.ndarray) -> None:
-        """Append one chunk: the truth and the true increments in the IMU frame b."""
-        write_rows(self.truth, truth_rows(truth.time_s, truth.nav))
-        write_rows(self.imu_true, np.column_stack([truth.time_s, dtheta_true_b, dvel_true_b]))
-        self.truth_rows += len(truth)
-        self.imu_rows += len(truth)
+    def add(self, *columns: np.ndarray) -> None:
+        """Append rows given as columns."""
 
 
+TRUTH = "truth"  # the tables' names without their suffix (.csv or .parquet)
+IMU_TRUE = "imu_true"
+IMU = "imu"
+GNSS = "gnss"
+ERRORS = "errors"
 IMU_CSV = "imu.csv"
 GNSS_CSV = "gnss.csv"
 GNSS_COLUMNS = ("t_s", "lat_deg", "lon_deg", "h_m", "vn_mps", "ve_mps", "vd_mps", "std_n_m", "std_e_m", "std_d_m",
                 "std_vn_mps", "std_ve_mps", "std_vd_mps", "status")
+GNSS_INTEGER_COLUMNS = ("status",)
 ERRORS_CSV = "errors.csv"
 ERRORS_COLUMNS = ("t_s", *(f"gyro_bias_{axis}_rad_s" for axis in "xyz"), *(f"accel_bias_{axis}_mps2" for axis in "xyz"),
                   *(f"gyro_scale_factor_{axis}" for axis in "xyz"), *(f"accel_scale_factor_{axis}" for axis in "xyz"))
 RUN_YAML = "run.yaml"
 
 
-def gnss_rows(gnss: GnssChunk) -> np.ndarray:
-    """Rows in :data:`GNSS_COLUMNS` order (the status as a float column, written as an integer)."""
-    return np.column_stack([gnss.time_s, np.degrees(gnss.lat_rad), np.degrees(gnss.lon_rad), gnss.height_m,
-                            gnss.velocity_n, gnss.position_std_m, gnss.velocity_std_mps])
+class TruthTables:
+    """``truth`` (one row per epoch from t = 0; IMU point, vehicle attitude) and ``imu_true`` (one row per
+    interval, increments in the IMU frame b)."""
+
+    def __init__(self, truth: Table, imu_true: Table, initial: NavState) -> None:
+        self.truth, self.imu_true = truth, imu_true
+        truth.add(*truth_columns(np.zeros(1), initial_solution(initial)))
+
+    def add(self, truth: TruthChunk, dtheta_true_b: np.ndarray, dvel_true_b: np.ndarray) -> None:
+        """Append one chunk: the truth and the true increments in the IMU frame b."""
+        self.truth.add(*truth_columns(truth.time_s, truth.nav))
+        self.imu_true.add(truth.time_s, dtheta_true_b, dvel_true_b)
+
+    def add_chunk(self, chunk: SampleChunk) -> None:
+        """Append the truth of one chunk of the sample stream."""
+        self.add(chunk.truth, chunk.dtheta_true_b, chunk.dvel_true_b)
 
 
-class SensorCsvWriter:
-    """``imu.csv`` (measured increments, :data:`IMU_COLUMNS`), ``errors.csv`` (realized error states) and,
-    with a receiver, ``gnss.csv`` (antenna point)."""
+def gnss_columns(gnss: GnssChunk) -> list[np.ndarray]:
+    """Columns in :data:`GNSS_COLUMNS` order (the status as integers)."""
+    return [gnss.time_s, np.degrees(gnss.lat_rad), np.degrees(gnss.lon_rad), gnss.height_m, gnss.velocity_n,
+            gnss.position_std_m, gnss.velocity_std_mps, gnss.status.astype(np.int64)]
 
-    def __init__(self, imu: TextIO, errors: TextIO, gnss: TextIO | None) -> None:
+
+class SensorTables:
+    """``imu`` (measured increments, :data:`IMU_COLUMNS`), ``errors`` (realized error states) and, with a
+    receiver, ``gnss`` (antenna point)."""
+
+    def __init__(self, imu: Table, errors: Table, gnss: Table | None) -> None:
         self.imu, self.errors, self.gnss = imu, errors, gnss
-        imu.write(",".join(IMU_COLUMNS) + "\n")
-        errors.write(",".join(ERRORS_COLUMNS) + "\n")
-        if gnss is not None:
-            gnss.write(",".join(GNSS_COLUMNS) + "\n")
-        self.imu_rows = self.gnss_rows = 0
 
     def add(self, chunk: SampleChunk) -> None:
         """Append one chunk of the stream."""
         time_s = chunk.truth.time_s
-        write_rows(self.imu, np.column_stack([time_s, chunk.gyro.measured, chunk.accel.measured]))
-        write_rows(self.errors, np.column_stack([time_s, chunk.gyro.bias, chunk.accel.bias,
-                                                 chunk.gyro.scale_factor, chunk.accel.scale_factor]))
-        self.imu_rows += len(chunk)
+        self.imu.add(time_s, chunk.gyro.measured, chunk.accel.measured)
+        self.errors.add(time_s, chunk.gyro.bias, chunk.accel.bias, chunk.gyro.scale_factor, chunk.accel.scale_factor)
         if self.gnss is not None and chunk.gnss is not None and len(chunk.gnss):
-            rows = gnss_rows(chunk.gnss)
-            line = ",".join(["%r"] * rows.shape[1]) + ",%d\n"
-            self.gnss.write("".join(line % (*row, status) for row, status in
-                                    zip((rows + 0.0).tolist(), chunk.gnss.status.tolist(), strict=True)))
-            self.gnss_rows += len(chunk.gnss)
+            self.gnss.add(*gnss_columns(chunk.gnss))
 
 
 def _sensor_summary(model: SensorErrorModel) -> dict:

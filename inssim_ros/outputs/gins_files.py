@@ -12,31 +12,27 @@ the shortest exact decimal form, space separated.
 
 from __future__ import annotations
 
-from typing import TextIO
-
 import numpy as np
 
 from inssim_ros.core.gnss import FixStatus
 from inssim_ros.core.gps_time import SECONDS_PER_WEEK
 from inssim_ros.core.mechanization import NavState
 from inssim_ros.core.sensors import SampleChunk
-from inssim_ros.outputs.csv_files import initial_solution, truth_rows
+from inssim_ros.outputs.csv_files import Table, initial_solution, truth_columns
 
 IMU_TXT = "imu.txt"
 GNSS_TXT = "gnss.txt"
 TRUTH_NAV = "truth.nav"
-
-
-def write_table(handle: TextIO, rows: np.ndarray, *, integer_first: bool = False) -> None:
-    """Space-separated rows, shortest exact decimal form (the first column as an integer if asked)."""
-    line = " ".join(["%d" if integer_first else "%r"] + ["%r"] * (rows.shape[1] - 1)) + "\n"
-    handle.write("".join(map(line.__mod__, map(tuple, (rows + 0.0).tolist()))))
+IMU_TXT_COLUMNS = ("sow", "dtheta_x", "dtheta_y", "dtheta_z", "dvel_x", "dvel_y", "dvel_z")  # not written: no header
+GNSS_TXT_COLUMNS = ("sow", "lat_deg", "lon_deg", "h_m", "std_n", "std_e", "std_d")
+TRUTH_NAV_COLUMNS = ("week", "sow", "lat_deg", "lon_deg", "h_m", "vn", "ve", "vd", "roll_deg", "pitch_deg", "yaw_deg")
 
 
 class GinsTextWriter:
-    """The three text files of a run that starts at GPS ``week``, ``start_sow``."""
+    """The three text files of a run that starts at GPS ``week``, ``start_sow`` (space-separated text tables
+    without a header, from :meth:`OutputFiles.text_table`)."""
 
-    def __init__(self, imu: TextIO, gnss: TextIO | None, truth: TextIO, initial: NavState, *, week: int,
+    def __init__(self, imu: Table, gnss: Table | None, truth: Table, initial: NavState, *, week: int,
                  start_sow: float) -> None:
         self.imu, self.gnss, self.truth = imu, gnss, truth
         self.week, self.start_sow = week, start_sow
@@ -45,23 +41,21 @@ class GinsTextWriter:
     def _week_sow(self, time_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         total = self.start_sow + time_s
         weeks = np.floor(total / SECONDS_PER_WEEK)
-        return self.week + weeks, total - weeks * SECONDS_PER_WEEK
+        return self.week + weeks.astype(np.int64), total - weeks * SECONDS_PER_WEEK
 
     def _write_truth(self, time_s: np.ndarray, nav) -> None:
-        rows = truth_rows(time_s, nav)
         weeks, sow = self._week_sow(time_s)
-        write_table(self.truth, np.column_stack([weeks, sow, rows[:, 1:]]), integer_first=True)
+        self.truth.add(weeks, sow, *truth_columns(time_s, nav)[1:])
 
     def add(self, chunk: SampleChunk) -> None:
         """Append one chunk."""
         time_s = chunk.truth.time_s
         _, sow = self._week_sow(time_s)
-        write_table(self.imu, np.column_stack([sow, chunk.gyro.measured, chunk.accel.measured]))
+        self.imu.add(sow, chunk.gyro.measured, chunk.accel.measured)
         self._write_truth(time_s, chunk.truth.nav)
         gnss = chunk.gnss
         if self.gnss is not None and gnss is not None and len(gnss):
             fix = gnss.status != FixStatus.NO_FIX
             _, gnss_sow = self._week_sow(gnss.time_s[fix])
-            write_table(self.gnss, np.column_stack([gnss_sow, np.degrees(gnss.lat_rad[fix]),
-                                                    np.degrees(gnss.lon_rad[fix]), gnss.height_m[fix],
-                                                    gnss.position_std_m[fix]]))
+            self.gnss.add(gnss_sow, np.degrees(gnss.lat_rad[fix]), np.degrees(gnss.lon_rad[fix]), gnss.height_m[fix],
+                          gnss.position_std_m[fix])
