@@ -17,7 +17,9 @@ from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 from test_ros_node import SCENARIO, read_csv
 
-from inssim_ros.ros.bag import PARTIAL_KEY
+from inssim_ros.core.scenario import load_scenario
+from inssim_ros.core.sensors import SampleStream
+from inssim_ros.ros.bag import PARTIAL_KEY, ChunkCompression, chunk_compressor, write_bag
 from inssim_ros.ros.messages import MESSAGE_TYPES, Topic
 
 START = "1700000000"
@@ -239,3 +241,50 @@ def test_the_bag_records_what_rosbag2_jazzy_records(mcap_bag, tmp_path):
     sqlite = write(tmp_path, "sq", "--storage", "sqlite3", "--duration-s", "0.5")
     with sqlite3.connect(sqlite / "inssim_0.db3") as connection:
         assert connection.execute("SELECT ros_distro FROM schema").fetchall() == [("jazzy",)]
+
+
+@pytest.mark.parametrize("compression", list(ChunkCompression))
+def test_block_writing_gives_rosbags_own_bytes(tmp_path, compression):
+    """The MCAP written a block at a time is byte for byte what rosbags' per-message writer makes of the same
+    messages (chunk boundaries, message indexes, summary and metadata.yaml included), for every chunk compression,
+    over several MCAP chunks and stream chunks, a GNSS outage and a duration that ends inside a stream chunk."""
+    scenario = tmp_path / "scenario.yaml"
+    scenario.write_text(SCENARIO.replace("  - [1, 2, 0, 0]", "  - [1, 80, 0, 0]"))
+    stream = SampleStream(load_scenario(scenario))
+    files = {}
+    for per_message in (False, True):
+        bag = tmp_path / str(per_message) / "bag"
+        bag.parent.mkdir()
+        report = write_bag(stream, bag, start_ns=START_NS, duration_s=61.23, compression=compression,
+                           per_message=per_message)
+        files[per_message] = [(bag / name).read_bytes() for name in ("bag.mcap", "metadata.yaml")]
+        assert report.imu_count == 6123 and not report.partial
+    assert files[False] == files[True]
+    with (tmp_path / "False" / "bag" / "bag.mcap").open("rb") as handle:
+        summary = make_reader(handle).get_summary()
+    assert len(summary.chunk_indexes) > 4
+    assert {index.compression for index in summary.chunk_indexes} == {chunk_compressor(compression)[0]}
+
+
+@pytest.mark.parametrize("compression", ["zstd", "lz4"])
+def test_compressed_bags_hold_the_same_messages(mcap_bag, tmp_path, compression):
+    """--compression zstd|lz4: rosbags and the mcap reader read the same payloads at the same times as from the
+    uncompressed bag, and the bag is smaller."""
+    bag = write(tmp_path, "packed", "--compression", compression)
+    reference, _ = mcap_bag
+    assert read_raw(bag) == read_raw(reference)
+    with bag.joinpath("inssim_0.mcap").open("rb") as handle:
+        packed = [(m.log_time, m.data) for _, _, m in make_reader(handle).iter_messages()]
+    with reference.joinpath("inssim_0.mcap").open("rb") as handle:
+        plain = [(m.log_time, m.data) for _, _, m in make_reader(handle).iter_messages()]
+    assert packed == plain
+    assert (bag / "inssim_0.mcap").stat().st_size < (reference / "inssim_0.mcap").stat().st_size / 2
+
+
+def test_compression_of_a_sqlite3_bag_is_refused(tmp_path):
+    """--compression with --storage sqlite3: one line saying it applies to MCAP, exit 2, nothing written."""
+    scenario = tmp_path / "scenario.yaml"
+    scenario.write_text(SCENARIO)
+    result = run_program("inssim_bag", scenario, "-o", tmp_path / "out", "--storage", "sqlite3", "--compression", "lz4")
+    assert result.returncode == 2 and "compresses MCAP chunks" in result.stderr.strip().splitlines()[-1]
+    assert "Traceback" not in result.stderr and not (tmp_path / "out").exists()

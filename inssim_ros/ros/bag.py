@@ -5,13 +5,20 @@ caller names; ``inssim_bag`` names it :data:`BAG_NAME` inside a scratch folder a
 closed. Message log time = header stamp. Topics as the node's defaults with their offered QoS (reliable,
 keep last 100, volatile), plus ``/tf_static`` (transient local) with ``base_link -> imu_link`` (the mounting
 rotation) and ``base_link -> gnss_link`` (the lever arm). An interrupt (``stop()`` true, e.g. after SIGINT)
-ends the bag after the current epoch: it is closed, readable, marked partial in its metadata, and holds a
-prefix of the full run.
+ends the bag after the current block of epochs (one chunk of the stream): it is closed, readable, marked
+partial in its metadata, and holds a prefix of the full run.
+
+MCAP is written a block of messages at a time: the records of a chunk of the stream are laid out with numpy
+(:mod:`inssim_ros.ros.mcap_blocks`) and cut into MCAP chunks exactly where rosbags' writer cuts them, so the
+file is byte for byte what rosbags writes message by message (5x slower), with the chunks optionally
+compressed (zstd or lz4, :class:`ChunkCompression`). The mcap library's own writer is per message too
+(3.9 us a message, 5.8 s for an hour's 1.5 M messages), so it is not used.
 """
 
 from __future__ import annotations
 
 import math
+from collections import defaultdict
 from collections.abc import Callable
 from dataclasses import dataclass
 from enum import Enum
@@ -19,17 +26,29 @@ from io import BytesIO
 from pathlib import Path
 from typing import ClassVar
 
+import numpy as np
 import yaml
 from rosbags.interfaces import Connection, Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.rosbag2.enums import CompressionMode
-from rosbags.rosbag2.storage_mcap import Channel, McapWriter, write_channel, write_string
+from rosbags.rosbag2.storage_mcap import (
+    Channel,
+    McapWriter,
+    PendingChunk,
+    write_channel,
+    write_record,
+    write_string,
+    write_uint16,
+    write_uint32,
+    write_uint64,
+)
 from rosbags.rosbag2.storage_sqlite3 import Sqlite3Writer
 from rosbags.typesys import Stores, get_typestore
 
 from inssim_ros.core.sensors import SampleStream
 from inssim_ros.core.truth import last_epoch_of
 from inssim_ros.outputs.csv_files import run_description
+from inssim_ros.ros.mcap_blocks import MessageBlock, TopicMessages, interleave
 from inssim_ros.ros.messages import MessageFactory, Topic
 from inssim_ros.ros.transforms import TF_MESSAGE_TYPE, TF_STATIC_TOPIC, static_transforms, tf_message_payload
 
@@ -58,9 +77,50 @@ def _as_jazzy(metadata: str) -> str:
     return metadata.replace(_ROSBAGS_DISTRO, f"ros_distro: {ROS_DISTRO}")
 
 
+class ChunkCompression(Enum):
+    """How the MCAP chunks are compressed (rosbag2's storage presets offer zstd and lz4 too)."""
+
+    NONE = "none"
+    ZSTD = "zstd"
+    LZ4 = "lz4"
+
+
+def chunk_compressor(compression: ChunkCompression) -> tuple[str, Callable[[bytes], bytes]]:
+    """The MCAP compression name and function (both libraries come with rosbags)."""
+    if compression is ChunkCompression.ZSTD:
+        try:
+            from compression import zstd
+        except ImportError:  # before Python 3.14
+            from backports import zstd
+        return "zstd", zstd.compress
+    if compression is ChunkCompression.LZ4:
+        import lz4.frame
+
+        return "lz4", lz4.frame.compress
+    return "", bytes
+
+
+def _index_pairs(parts: list) -> np.ndarray:
+    """``(n, 2)`` uint64 (log time, offset) from a chunk's index entries: array pairs from
+    :meth:`_McapWriter.write_block`, integer pairs from rosbags' per-message ``write``."""
+    if all(isinstance(time, int) for time, _ in parts):
+        return np.array(parts, dtype="<u8").reshape(-1, 2)
+    return np.concatenate([np.column_stack([np.atleast_1d(times), np.atleast_1d(offsets)]).astype("<u8")
+                           for times, offsets in parts])
+
+
+MCAP_CHUNK_BYTES = 1 << 20  # a chunk is closed after the message that takes it past this (as rosbags does)
+
+
 class _McapWriter(McapWriter):
-    """rosbags' MCAP storage, with the channel metadata rosbag2 (Jazzy) writes: the offered QoS profiles and the
-    type hash (``topic_type_hash``), and the distribution in the embedded metadata."""
+    """rosbags' MCAP storage, with the channel metadata rosbag2 (Jazzy) writes (the offered QoS profiles and the
+    type hash, ``topic_type_hash``), the distribution in the embedded metadata, a chosen chunk compression, and
+    whole blocks of message records written at once (:meth:`write_block`): the file is byte for byte what
+    rosbags' per-message ``write`` makes of the same messages."""
+
+    def set_chunk_compression(self, compression: ChunkCompression) -> None:
+        """Compress the chunks closed from now on (call before any message)."""
+        self.compression, self.compressor = chunk_compressor(compression)
 
     def add_connection(self, connection: Connection, offered_qos_profiles: str) -> None:
         """A channel whose metadata map holds ``offered_qos_profiles`` and ``topic_type_hash`` (rosbags' own
@@ -73,6 +133,74 @@ class _McapWriter(McapWriter):
                                      connection.ext.serialization_format, metadata.getvalue()))
         self.channel_stats[connection.id] = 0
         write_channel(self.chunk.bio, self.channels[-1], self.schemas)
+
+    def write_block(self, block: MessageBlock) -> None:
+        """Append a block's records, closing a chunk after the message that takes it past
+        :data:`MCAP_CHUNK_BYTES`."""
+        first, count = 0, len(block.starts)
+        while first < count:
+            limit = block.starts[first] + (MCAP_CHUNK_BYTES - self.chunk.bio.tell())
+            closing = first + int(np.searchsorted(block.ends[first:], limit, side="right"))
+            end = min(closing + 1, count)
+            self._append(block, first, end)
+            if closing < count:
+                self.close_chunk()
+            first = end
+
+    def _append(self, block: MessageBlock, first: int, end: int) -> None:
+        base = self.chunk.bio.tell() - int(block.starts[first])
+        self.chunk.bio.write(memoryview(block.data)[block.starts[first]:block.ends[end - 1]])
+        channels, times = block.channel_ids[first:end], block.log_times[first:end]
+        offsets = block.starts[first:end] + base
+        _, first_seen = np.unique(channels, return_index=True)
+        for channel in channels[np.sort(first_seen)].tolist():  # the chunk's index order: first message first
+            mine = channels == channel
+            self.chunk.msgs[channel].append((times[mine], offsets[mine]))
+            self.channel_stats[channel] += int(np.count_nonzero(mine))
+        start, stop = int(times.min()), int(times.max())
+        self.chunk.message_start_time = min(start, self.chunk.message_start_time)
+        self.chunk.message_end_time = max(stop, self.chunk.message_end_time)
+        self.message_start_time = min(start, self.message_start_time)
+        self.message_end_time = max(stop, self.message_end_time)
+
+    def close_chunk(self) -> None:
+        """The pending chunk, its message indexes and its chunk index entry (rosbags' layout; the index entries
+        written from arrays)."""
+        content = self.chunk.bio.getvalue()
+        record = BytesIO()
+        for value in (self.chunk.message_start_time, self.chunk.message_end_time, len(content)):
+            write_uint64(record, value)
+        write_uint32(record, 0)  # no CRC
+        compressed = self.compressor(content)
+        write_string(record, self.compression)
+        write_uint64(record, len(compressed))
+        record.write(compressed)
+        chunk_start = self.bio.tell()
+        write_record(self.bio, 0x06, record)
+        chunk_end = self.bio.tell()
+        index_offsets = []
+        for channel, parts in self.chunk.msgs.items():
+            index_offsets.append((channel, self.bio.tell()))
+            pairs = _index_pairs(parts)
+            record = BytesIO()
+            write_uint16(record, channel)
+            write_uint32(record, pairs.size * 8)
+            record.write(pairs.tobytes())
+            write_record(self.bio, 0x07, record)
+        record = BytesIO()
+        for value in (self.chunk.message_start_time, self.chunk.message_end_time, chunk_start,
+                      chunk_end - chunk_start):
+            write_uint64(record, value)
+        write_uint32(record, len(index_offsets) * 10)
+        for channel, offset in index_offsets:
+            write_uint16(record, channel)
+            write_uint64(record, offset)
+        write_uint64(record, self.bio.tell() - chunk_end)
+        write_string(record, self.compression)
+        write_uint64(record, len(compressed))
+        write_uint64(record, len(content))
+        self.chunks.append(record)
+        self.chunk = PendingChunk(2**63 - 1, 0, BytesIO(), defaultdict(list))
 
     def close(self, version: int, metadata: str) -> None:
         """Close, recording the distribution."""
@@ -92,9 +220,35 @@ class _Sqlite3Writer(Sqlite3Writer):
 
 
 class JazzyWriter(Writer):
-    """rosbags' rosbag2 writer with the storage plugins above and ``ros_distro: jazzy`` in metadata.yaml."""
+    """rosbags' rosbag2 writer with the storage plugins above and ``ros_distro: jazzy`` in metadata.yaml; MCAP
+    chunks compressed as ``chunk_compression`` says, and blocks of messages written at once (:meth:`write_block`)."""
 
     STORAGE_PLUGINS: ClassVar = {StoragePlugin.MCAP: _McapWriter, StoragePlugin.SQLITE3: _Sqlite3Writer}
+
+    def __init__(self, path: Path, *, version: int, storage_plugin: StoragePlugin,
+                 chunk_compression: ChunkCompression = ChunkCompression.NONE) -> None:
+        super().__init__(path, version=version, storage_plugin=storage_plugin)
+        if chunk_compression is not ChunkCompression.NONE and storage_plugin is not StoragePlugin.MCAP:
+            raise ValueError("chunk compression applies to MCAP storage only")
+        self.chunk_compression = chunk_compression
+
+    def open(self) -> None:
+        """Open the storage, set to the chosen chunk compression."""
+        super().open()
+        if isinstance(self.storage, _McapWriter):
+            self.storage.set_chunk_compression(self.chunk_compression)
+
+    def write_block(self, block: MessageBlock) -> None:
+        """Write a block of message records (MCAP storage), counted as :meth:`write` counts messages."""
+        assert isinstance(self.storage, _McapWriter), "blocks are written to MCAP storage only"
+        if not len(block.starts):
+            return
+        self.storage.write_block(block)
+        channels, counts = np.unique(block.channel_ids, return_counts=True)
+        for channel, count in zip(channels.tolist(), counts.tolist(), strict=True):
+            self.counts[channel] += count
+        self.min_timestamp = min(int(block.log_times.min()), self.min_timestamp)
+        self.max_timestamp = max(int(block.log_times.max()), self.max_timestamp)
 
     def close(self) -> None:
         """Close, then record the distribution in metadata.yaml as well."""
@@ -138,30 +292,38 @@ class BagReport:
 
 def write_bag(stream: SampleStream, bag_dir: Path, *, storage: BagStorage = BagStorage.MCAP, start_ns: int,
               duration_s: float | None = None, stop: Callable[[], bool] | None = None,
-              progress: Callable[[float], None] | None = None) -> BagReport:
+              progress: Callable[[int], None] | None = None,
+              compression: ChunkCompression = ChunkCompression.NONE, per_message: bool = False) -> BagReport:
     """Write the stream as the rosbag2 directory ``bag_dir`` (created; it must not exist), see the module
-    docstring; returns what was written. ``stop()`` is asked after every epoch (true: end the bag there)."""
+    docstring; returns what was written. ``stop()`` is asked after every block of epochs (true: end the bag
+    there); ``progress(epochs)`` is told the epochs written so far. MCAP chunks are compressed as
+    ``compression`` says. MCAP is written a block of messages at a time (:mod:`inssim_ros.ros.mcap_blocks`);
+    ``per_message`` writes each message through rosbags' own ``write`` instead (the same bytes, 5x slower;
+    sqlite3 always is)."""
     typestore = get_typestore(Stores.ROS2_JAZZY)
     factory = MessageFactory(stream, start_ns=start_ns)
     last_epoch = stream.truth.last_epoch
     if duration_s is not None:
         last_epoch = min(last_epoch, last_epoch_of(duration_s, stream.imu_rate_hz))
     report = BagReport(path=bag_dir, counts={})
-    with JazzyWriter(bag_dir, version=9, storage_plugin=STORAGE_PLUGINS[storage]) as writer:
+    with JazzyWriter(bag_dir, version=9, storage_plugin=STORAGE_PLUGINS[storage],
+                     chunk_compression=compression) as writer:
         connections = {}
         for topic, name in BAG_TOPICS.items():
             if topic in (Topic.GNSS_FIX, Topic.GNSS_VELOCITY) and stream.gnss_model is None:
                 continue
             connections[topic] = writer.add_connection(name, BAG_TYPES[topic], typestore=typestore,
                                                        offered_qos_profiles=[offered_qos()])
-            report.counts[name] = 0
         tf = writer.add_connection(TF_STATIC_TOPIC, TF_MESSAGE_TYPE, typestore=typestore,
                                    offered_qos_profiles=[offered_qos(transient_local=True, depth=1)])
         frames = factory.frames
         writer.write(tf, start_ns, tf_message_payload(static_transforms(stream, base=frames.base, imu=frames.imu,
                                                                         gnss=frames.gnss), start_ns))
-        report.counts[TF_STATIC_TOPIC] = 1
-        _write_epochs(stream, factory, writer, connections, report, last_epoch, stop, progress)
+        if storage is BagStorage.MCAP and not per_message:
+            _write_blocks(stream, factory, writer, connections, report, last_epoch, stop, progress)
+        else:
+            _write_epochs(stream, factory, writer, connections, report, last_epoch, stop, progress)
+        report.counts = {connection.topic: writer.counts[connection.id] for connection in writer.connections}
         if report.partial:
             writer.set_custom_data(PARTIAL_KEY, "true")
         initial = stream.truth.initial
@@ -172,14 +334,39 @@ def write_bag(stream: SampleStream, bag_dir: Path, *, storage: BagStorage = BagS
     return report
 
 
+def _stopped(stop: Callable[[], bool] | None) -> bool:
+    return stop is not None and stop()
+
+
+def _write_blocks(stream, factory, writer, connections, report, last_epoch, stop, progress) -> None:
+    """Chunk by chunk of the stream, each as one block of message records in publishing order."""
+    order = [topic for topic in (Topic.IMU, Topic.GNSS_FIX, Topic.GNSS_VELOCITY, Topic.TRUTH) if topic in connections]
+    for chunk in stream.chunks():
+        blocks = factory.blocks(chunk)
+        kept = int(np.searchsorted(blocks.epochs, last_epoch, side="right"))
+        topics = []
+        for topic in order:
+            block = blocks.topics.get(topic)
+            if block is not None:
+                count = int(np.searchsorted(block.rows, kept))
+                topics.append(TopicMessages(connections[topic].id, block.rows[:count], block.raw[:count]))
+        writer.write_block(interleave(blocks.stamps_ns[:kept], topics))
+        if kept:
+            report.last_stamp_ns = int(blocks.stamps_ns[kept - 1])
+            report.last_time_s = int(blocks.epochs[kept - 1]) / stream.imu_rate_hz
+        done = kept == 0 or int(blocks.epochs[kept - 1]) >= last_epoch
+        if progress is not None:
+            progress(int(blocks.epochs[kept - 1]) if kept else 0)
+        if done or _stopped(stop):
+            report.partial = not done
+            return
+
+
 def _write_epochs(stream, factory, writer, connections, report, last_epoch, stop, progress) -> None:
-    """Epoch by epoch, in publishing order; a tight loop (this is where the bag's time goes)."""
-    counts = report.counts
+    """Epoch by epoch, in publishing order, each message through rosbags' ``write``."""
     write = writer.write
     imu, truth = connections[Topic.IMU], connections[Topic.TRUTH]
     fix, velocity = connections.get(Topic.GNSS_FIX), connections.get(Topic.GNSS_VELOCITY)
-    next_progress = 0.0
-    total_s = last_epoch / stream.imu_rate_hz
     for chunk in stream.chunks():
         block = factory.payloads(chunk)
         gnss, truths = block.gnss, block.truth
@@ -191,24 +378,17 @@ def _write_epochs(stream, factory, writer, connections, report, last_epoch, stop
             if row in gnss:
                 fix_payload, velocity_payload = gnss[row]
                 write(fix, stamp, fix_payload)
-                counts[BAG_TOPICS[Topic.GNSS_FIX]] += 1
                 if velocity_payload is not None:  # none without a fix, as drivers publish it
                     write(velocity, stamp, velocity_payload)
-                    counts[BAG_TOPICS[Topic.GNSS_VELOCITY]] += 1
             if row in truths:
                 write(truth, stamp, truths[row])
-                counts[BAG_TOPICS[Topic.TRUTH]] += 1
             written = row + 1
-            if stop is not None and stop():
-                break
-        counts[BAG_TOPICS[Topic.IMU]] += written
         if written:
             report.last_stamp_ns = block.stamps_ns[written - 1]
             report.last_time_s = block.epochs[written - 1] / stream.imu_rate_hz
-        if written < len(block.epochs) or (stop is not None and stop()):
-            stopped = stop is not None and stop()
-            report.partial = stopped and (written == 0 or block.epochs[written - 1] < last_epoch)
+        done = written == 0 or block.epochs[written - 1] >= last_epoch
+        if progress is not None:
+            progress(block.epochs[written - 1] if written else 0)
+        if done or _stopped(stop):
+            report.partial = not done
             return
-        if progress is not None and report.last_time_s >= next_progress:
-            progress(report.last_time_s / total_s)
-            next_progress = report.last_time_s + 0.01 * total_s

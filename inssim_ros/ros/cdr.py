@@ -74,6 +74,19 @@ class Layout:
         return np.frombuffer(bytearray(bytes(template) * count), dtype=dtype)
 
 
+def raw_rows(block: np.ndarray) -> np.ndarray:
+    """A filled block's bytes as a ``(count, message size)`` uint8 array (indexing it keeps every byte: the
+    header, strings and padding too, which indexing the structured block would drop)."""
+    return np.frombuffer(block.data, dtype=np.uint8).reshape(len(block), block.dtype.itemsize)
+
+
+def split_raw(raw: np.ndarray) -> list[bytes]:
+    """Each row of a :func:`raw_rows` array as its own ``bytes``."""
+    data = raw.tobytes()
+    size = raw.shape[1] if raw.ndim == 2 else 0
+    return [data[start:start + size] for start in range(0, len(data), size)] if size else []
+
+
 def split_rows(block: np.ndarray) -> list[bytes]:
     """Each message of a filled block as its own ``bytes``."""
     data = block.tobytes()

@@ -35,7 +35,7 @@ from inssim_ros.core.attitude import dcm_from_quat_array, quat_from_dcm_array
 from inssim_ros.core.earth import geodetic_to_enu, rotation_rates_n_array
 from inssim_ros.core.gnss import FixStatus
 from inssim_ros.core.sensors import SampleChunk, SampleStream
-from inssim_ros.ros.cdr import ENCAPSULATION_LE, Layout, set_stamps, split_rows
+from inssim_ros.ros.cdr import ENCAPSULATION_LE, Layout, raw_rows, set_stamps, split_raw
 from inssim_ros.ros.frames import (
     frd_covariance_to_flu,
     frd_to_flu,
@@ -44,7 +44,7 @@ from inssim_ros.ros.frames import (
     quat_mul_rows,
     quat_nb_to_ros,
 )
-from inssim_ros.ros.transforms import pose_tf_payloads
+from inssim_ros.ros.transforms import pose_tf_block
 
 NANOSECONDS = 1_000_000_000
 _NO_ORIENTATION = [0.0, 0.0, 0.0, 1.0]
@@ -115,6 +115,23 @@ class EpochMessages:
 
 
 @dataclass(frozen=True)
+class TopicBlock:
+    """One topic's messages in a chunk: the chunk rows they belong to and their bytes, one row each."""
+
+    rows: np.ndarray  # (k,) sorted rows of the chunk
+    raw: np.ndarray  # (k, message size) uint8
+
+
+@dataclass
+class ChunkBlocks:
+    """A chunk's messages as byte blocks: the epochs, their stamps and each topic's :class:`TopicBlock`."""
+
+    epochs: np.ndarray  # (n,)
+    stamps_ns: np.ndarray  # (n,) int64
+    topics: dict[Topic, TopicBlock]
+
+
+@dataclass
 class ChunkPayloads:
     """A chunk's payloads: one IMU message per row; GNSS (fix, velocity) and truth by row where they occur."""
 
@@ -184,27 +201,40 @@ class MessageFactory:
             velocity = ned_variances_to_enu(gnss.velocity_std_mps**2).tolist()
             self._velocity_covariance = _diagonal([*velocity, *[UNMEASURED_VARIANCE] * 3])
 
-    def payloads(self, chunk: SampleChunk) -> ChunkPayloads:
-        """The serialized messages (CDR bytes, :mod:`inssim_ros.ros.cdr`) of ``chunk``, by topic and row."""
+    def blocks(self, chunk: SampleChunk) -> ChunkBlocks:
+        """The serialized messages of ``chunk`` as byte blocks (one row of bytes per message), by topic."""
         epochs = chunk.truth.epoch
         stamps = self.grid.stamps(epochs)
         first = int(epochs[0])
-        gnss: dict[int, tuple[bytes, bytes | None]] = {}
+        topics = {Topic.IMU: TopicBlock(np.arange(len(epochs)), raw_rows(self._imu_block(chunk, stamps)))}
         if chunk.gnss is not None and len(chunk.gnss):
             rows = chunk.gnss.epoch - first
-            fixes, velocities = self._gnss_payloads(chunk, stamps[rows])
-            gnss = dict(zip(rows.tolist(), zip(fixes, velocities, strict=True), strict=True))
+            fixes, velocities, known = self._gnss_blocks(chunk, stamps[rows])
+            topics[Topic.GNSS_FIX] = TopicBlock(rows, raw_rows(fixes))
+            topics[Topic.GNSS_VELOCITY] = TopicBlock(rows[known], raw_rows(velocities)[known])  # only with a fix
         truth_rows = np.flatnonzero(epochs % self.truth_step == 0)
-        truth = dict(zip(truth_rows.tolist(), self._odometry_payloads(chunk, truth_rows, stamps[truth_rows]),
-                         strict=True))
-        tf: dict[int, bytes] = {}
+        topics[Topic.TRUTH] = TopicBlock(truth_rows, raw_rows(self._odometry_block(chunk, truth_rows,
+                                                                                 stamps[truth_rows])))
         if self.tf_step is not None:
             tf_rows = np.flatnonzero(epochs % self.tf_step == 0)
             position, orientation = self._truth_pose(chunk, tf_rows)
-            tf = dict(zip(tf_rows.tolist(), pose_tf_payloads(self.frames.map, self.frames.base, stamps[tf_rows],
-                                                             position, orientation), strict=True))
-        return ChunkPayloads(epochs=epochs.tolist(), stamps_ns=stamps.tolist(), imu=self._imu_payloads(chunk, stamps),
-                             gnss=gnss, truth=truth, tf=tf)
+            topics[Topic.TF] = TopicBlock(tf_rows, raw_rows(pose_tf_block(self.frames.map, self.frames.base,
+                                                                          stamps[tf_rows], position, orientation)))
+        return ChunkBlocks(epochs=epochs, stamps_ns=stamps, topics=topics)
+
+    def payloads(self, chunk: SampleChunk) -> ChunkPayloads:
+        """The serialized messages (CDR bytes, :mod:`inssim_ros.ros.cdr`) of ``chunk``, by topic and row."""
+        blocks = self.blocks(chunk)
+
+        def by_row(topic: Topic) -> dict[int, bytes]:
+            block = blocks.topics.get(topic)
+            return {} if block is None else dict(zip(block.rows.tolist(), split_raw(block.raw), strict=True))
+
+        velocities = by_row(Topic.GNSS_VELOCITY)
+        gnss = {row: (fix, velocities.get(row)) for row, fix in by_row(Topic.GNSS_FIX).items()}
+        return ChunkPayloads(epochs=blocks.epochs.tolist(), stamps_ns=blocks.stamps_ns.tolist(),
+                             imu=split_raw(blocks.topics[Topic.IMU].raw), gnss=gnss, truth=by_row(Topic.TRUTH),
+                             tf=by_row(Topic.TF))
 
     def epochs(self, chunk: SampleChunk) -> Iterator[EpochMessages]:
         """The serialized messages of every epoch of ``chunk``, in publishing order."""
@@ -222,7 +252,7 @@ class MessageFactory:
                 messages.append((Topic.TF, block.tf[row]))
             yield EpochMessages(epoch, stamp_ns, tuple(messages))
 
-    def _imu_payloads(self, chunk: SampleChunk, stamps: np.ndarray) -> list[bytes]:
+    def _imu_block(self, chunk: SampleChunk, stamps: np.ndarray) -> np.ndarray:
         block = self._layouts[Topic.IMU].block(len(chunk))
         set_stamps(block, stamps)
         rate = 1.0 / self.dt
@@ -235,9 +265,10 @@ class MessageFactory:
             block["orientation"] = quat_nb_to_ros(quat_mul_rows(chunk.truth.nav.quat_nb, self._quat_bv))
         else:
             block["orientation"] = _NO_ORIENTATION
-        return split_rows(block)
+        return block
 
-    def _gnss_payloads(self, chunk: SampleChunk, stamps: np.ndarray) -> tuple[list[bytes], list[bytes]]:
+    def _gnss_blocks(self, chunk: SampleChunk, stamps: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Fix and velocity blocks of every GNSS epoch, and which epochs have a fix."""
         gnss = chunk.gnss
         count = len(gnss)
         fix = self._layouts[Topic.GNSS_FIX].block(count)
@@ -259,8 +290,7 @@ class MessageFactory:
             covariance = np.tile(self._velocity_covariance.reshape(6, 6), (count, 1, 1))
             covariance[:, :3, :3] = frd_covariance_to_flu(gnss.velocity_covariance_v)
             velocity["covariance"] = covariance.reshape(count, 36)
-        velocities = [payload if ok else None for payload, ok in zip(split_rows(velocity), known, strict=True)]
-        return split_rows(fix), velocities
+        return fix, velocity, known
 
     def _truth_pose(self, chunk: SampleChunk, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The truth's position in map (ENU at the start, exact through ECEF) and orientation (ROS order)."""
@@ -270,7 +300,7 @@ class MessageFactory:
                                    origin_height_m=self._origin[2])
         return position, quat_nb_to_ros(nav.quat_nb[rows])
 
-    def _odometry_payloads(self, chunk: SampleChunk, rows: np.ndarray, stamps: np.ndarray) -> list[bytes]:
+    def _odometry_block(self, chunk: SampleChunk, rows: np.ndarray, stamps: np.ndarray) -> np.ndarray:
         truth = chunk.truth
         nav = truth.nav
         lat, height = nav.lat_rad[rows], nav.height_m[rows]
@@ -285,7 +315,7 @@ class MessageFactory:
         w_ie, w_en = rotation_rates_n_array(lat, height, velocity_n)
         rate_nv = rate_iv - np.einsum("nji,nj->ni", mat_nv, w_ie + w_en)
         block["twist"][:, 3:] = frd_to_flu(rate_nv)
-        return split_rows(block)
+        return block
 
 
 def message_layouts(frames: FrameIds, velocity_frame: VelocityFrame = VelocityFrame.ENU) -> dict[Topic, Layout]:

@@ -64,11 +64,12 @@ def tf_message_payload(transforms: list[Transform], stamp_ns: int) -> bytes:
     return split_rows(block)[0]
 
 
-def pose_tf_payloads(parent: str, child: str, stamps_ns: np.ndarray, position: np.ndarray,
-                     quat_xyzw: np.ndarray) -> list[bytes]:
-    """TFMessages of one transform each, ``child`` in ``parent`` at each stamp (``(n, 3)``, ``(n, 4)`` ROS order)."""
+def pose_tf_block(parent: str, child: str, stamps_ns: np.ndarray, position: np.ndarray,
+                  quat_xyzw: np.ndarray) -> np.ndarray:
+    """TFMessages of one transform each, ``child`` in ``parent`` at each stamp (``(n, 3)``, ``(n, 4)`` ROS order),
+    as a CDR block (:mod:`inssim_ros.ros.cdr`)."""
     block = _layout([(parent, child)]).block(len(stamps_ns))
     set_stamps(block, stamps_ns, prefix="t0_")
     block["t0_translation"] = position
     block["t0_rotation"] = quat_xyzw
-    return split_rows(block)
+    return block
