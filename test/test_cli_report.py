@@ -109,3 +109,30 @@ def test_report_refuses_what_it_cannot_read(tmp_path):
     """A folder that is neither an export nor a bag: one line naming it, exit 2."""
     result = run_program("inssim_report", tmp_path, "-o", tmp_path / "r.html")
     assert result.returncode == 2 and "not an inssim_export folder (truth.csv is missing)" in result.stderr
+
+
+def test_bag_and_export_give_the_same_run_summary_and_allan_data(outputs, tmp_path):
+    """Read back in blocks, the bag gives the export's duration, distance and maxima of the truth (to 1e-6; the
+    acceleration to 1e-5), the same
+    longest still stretch (from its first odometry, one IMU interval after the export's t = 0 row), and in it the
+    measured increments of imu.csv (to 1e-12 relative: the bag holds them as rates); an sqlite3 bag and a
+    zstd-compressed MCAP bag give exactly the MCAP bag's report data."""
+    from inssim_ros.analysis.report_data import load_export
+    from inssim_ros.ros.bag_report import load_bag
+
+    export, bag = load_export(outputs / "export"), load_bag(outputs / "bag")
+    for name in ("duration_s", "distance_m", "max_speed_mps"):
+        assert abs(getattr(bag, name) - getattr(export, name)) < 1e-6, name
+    # The odometry's orientation is relative to the local ENU at the vehicle (see above): its velocity turns by
+    # distance / R against the map's, by 2e-5 rad here, and the difference quotient sees that turn change.
+    assert abs(bag.max_accel_mps2 - export.max_accel_mps2) < 1e-5
+    assert bag.static[1] == export.static[1] and 0 <= bag.static[0] - export.static[0] <= 0.02 + 1e-9
+    assert len(bag.static_increments) == round((bag.static[1] - bag.static[0]) * 50) > 3000
+    np.testing.assert_allclose(bag.static_increments, export.static_increments[-len(bag.static_increments):],
+                               rtol=1e-12, atol=1e-18)
+    for args in (("--storage", "sqlite3"), ("--compression", "zstd")):
+        other = tmp_path / args[1]
+        assert run_program("inssim_bag", outputs / "scenario.yaml", "-o", other, *args).returncode == 0
+        again = load_bag(other)
+        for field in ("plot_position_enu", "imu_plot_rate_b", "gnss_enu", "antenna_velocity_enu", "static_increments"):
+            np.testing.assert_array_equal(getattr(again, field), getattr(bag, field), err_msg=field)

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from inssim_ros.analysis.static import longest, still_stretches_from_truth
+from inssim_ros.analysis.static import runs, still_intervals
 from inssim_ros.core.attitude import dcm_from_euler_array, quat_from_dcm_array
 from inssim_ros.core.earth import geodetic_to_enu
 from inssim_ros.core.fields import os_error_text, read_yaml_file
@@ -31,21 +31,25 @@ class ReportInputError(Exception):
     """An input the report cannot read; the message names the file."""
 
 
+TARGET_POINTS = 4_000  # samples (or min/max bins) per plotted series: over 3 per pixel of a 1200-pixel-wide plot
+ALLAN_MIN_DURATION_S = 60.0
+
+
 @dataclass
 class ReportData:
-    """One run, ENU about the initial position."""
+    """One run as the report shows it, ENU about the initial position: series decimated for plotting, the GNSS
+    fixes in full, the run's summary figures, and the measured IMU of the longest still stretch."""
 
     source: str
-    time_s: np.ndarray  # (n,) truth epochs
-    position_enu: np.ndarray  # (n, 3)
-    velocity_enu: np.ndarray  # (n, 3)
-    euler_deg: np.ndarray  # (n, 3) roll, pitch, yaw (NED heading)
-    imu_time_s: np.ndarray  # (m,)
-    rate_b: np.ndarray  # (m, 3) rad/s, FRD (true increments / dt if known, else measured)
-    accel_b: np.ndarray  # (m, 3) m/s^2
+    run: dict
     imu_label: str
-    measured_rate_b: np.ndarray  # (m, 3) with errors (for the Allan analysis)
-    measured_accel_b: np.ndarray
+    plot_time_s: np.ndarray  # (p,) every k-th truth epoch
+    plot_position_enu: np.ndarray  # (p, 3)
+    plot_speed_mps: np.ndarray  # (p,)
+    plot_euler_deg: np.ndarray  # (p, 3) roll, pitch, yaw (NED heading)
+    imu_plot_time_s: np.ndarray  # (q,) per bin of k IMU samples its first time, twice (min, then max)
+    imu_plot_rate_b: np.ndarray  # (q, 3) rad/s, FRD, the bins' minima and maxima in turn
+    imu_plot_accel_b: np.ndarray  # (q, 3) m/s^2
     gnss_time_s: np.ndarray  # (k,)
     gnss_enu: np.ndarray  # (k, 3) NaN without a fix
     gnss_velocity_enu: np.ndarray
@@ -54,7 +58,14 @@ class ReportData:
     gnss_status: np.ndarray
     antenna_enu: np.ndarray  # (k, 3) truth at the fixes
     antenna_velocity_enu: np.ndarray
-    run: dict
+    duration_s: float  # the last truth epoch's time (from t = 0)
+    distance_m: float
+    max_speed_mps: float
+    max_accel_mps2: float
+    max_rate_rad_s: float
+    static: tuple[float, float] | None  # the longest stretch at rest, if >= ALLAN_MIN_DURATION_S
+    static_increments: np.ndarray  # (m, 6) measured gyro and accel increments inside it
+    imu_interval_s: float
     joins_s: tuple[float, ...] = ()
 
     @property
@@ -66,6 +77,160 @@ class ReportData:
     def velocity_error_enu(self) -> np.ndarray:
         """Fix minus true antenna velocity (m/s)."""
         return self.gnss_velocity_enu - self.antenna_velocity_enu
+
+
+def _stride(total: int, target: int) -> int:
+    return max(1, -(-total // target))
+
+
+class _Envelope:
+    """Per bin of ``stride`` consecutive samples, the first time and each column's minimum and maximum."""
+
+    def __init__(self, stride: int) -> None:
+        self.stride = stride
+        self._times: list[np.ndarray] = []
+        self._low: list[np.ndarray] = []
+        self._high: list[np.ndarray] = []
+        self._rest_t = np.zeros(0)
+        self._rest = np.zeros((0, 0))
+
+    def add(self, time_s: np.ndarray, values: np.ndarray) -> None:
+        time_s = np.concatenate([self._rest_t, time_s])
+        values = values if not len(self._rest) else np.concatenate([self._rest, values])
+        bins = len(time_s) // self.stride
+        used = bins * self.stride
+        self._bins(time_s[:used], values[:used], bins)
+        self._rest_t, self._rest = time_s[used:], values[used:]
+
+    def _bins(self, time_s: np.ndarray, values: np.ndarray, bins: int) -> None:
+        if bins:
+            shaped = values.reshape(bins, len(values) // bins, values.shape[1])
+            self._times.append(time_s[::len(values) // bins])
+            self._low.append(shaped.min(axis=1))
+            self._high.append(shaped.max(axis=1))
+
+    def result(self, columns: int) -> tuple[np.ndarray, np.ndarray]:
+        """Times and values, each bin as its minimum then its maximum (the samples themselves at stride 1)."""
+        if len(self._rest_t):
+            self._bins(self._rest_t, self._rest, 1)
+            self._rest_t = np.zeros(0)
+        if not self._times:
+            return np.zeros(0), np.zeros((0, columns))
+        times, low, high = (np.concatenate(parts) for parts in (self._times, self._low, self._high))
+        if self.stride == 1:
+            return times, low
+        return np.repeat(times, 2), np.stack([low, high], axis=1).reshape(-1, columns)
+
+
+class ReportBuilder:
+    """Builds :class:`ReportData` from blocks of the run in time order, keeping only what the report shows:
+    every k-th truth epoch and min/max bins of the IMU (k from the totals, about :data:`TARGET_POINTS` each),
+    all GNSS fixes, running sums and maxima, and the still stretches (from the truth at every epoch, as
+    :func:`~inssim_ros.analysis.static.still_stretches_from_truth` finds them)."""
+
+    def __init__(self, *, source: str, run: dict, truth_count: int, imu_count: int, imu_label: str,
+                 target_points: int = TARGET_POINTS) -> None:
+        self.source, self.run, self.imu_label = source, run, imu_label
+        self._truth_stride = _stride(truth_count, target_points)
+        self._imu_rate = _Envelope(_stride(imu_count, target_points))
+        self._imu_accel = _Envelope(_stride(imu_count, target_points))
+        self._truth_seen = 0
+        self._plot: list[tuple[np.ndarray, ...]] = []
+        self._gnss: list[tuple[np.ndarray, ...]] = []
+        self._last: tuple[float, np.ndarray, np.ndarray, np.ndarray] | None = None  # t, position, velocity, euler
+        self._open_since: float | None = None
+        self.still: tuple[float, float] | None = None
+        self.first_time_s = math.nan
+        self.last_time_s = math.nan
+        self.distance_m = 0.0
+        self.max_speed_mps = self.max_accel_mps2 = self.max_rate_rad_s = 0.0
+
+    def add_truth(self, time_s: np.ndarray, position_enu: np.ndarray, velocity_enu: np.ndarray,
+                  euler_deg: np.ndarray) -> None:
+        """The next truth epochs ``(n,)``, ``(n, 3)`` x 3."""
+        if not len(time_s):
+            return
+        keep = (self._truth_seen + np.arange(len(time_s))) % self._truth_stride == 0
+        self._plot.append((time_s[keep], position_enu[keep], np.linalg.norm(velocity_enu[keep], axis=1),
+                           euler_deg[keep]))
+        self._truth_seen += len(time_s)
+        if self._last is not None:
+            t0, p0, v0, e0 = self._last
+            time_s = np.concatenate([[t0], time_s])
+            position_enu, velocity_enu = np.vstack([p0, position_enu]), np.vstack([v0, velocity_enu])
+            euler_deg = np.vstack([e0, euler_deg])
+        else:
+            self.first_time_s = float(time_s[0])
+            self.max_speed_mps = float(np.linalg.norm(velocity_enu[0]))
+        self.distance_m += float(np.linalg.norm(np.diff(position_enu, axis=0), axis=1).sum())
+        speed = np.linalg.norm(velocity_enu, axis=1)
+        self.max_speed_mps = max(self.max_speed_mps, float(speed.max()))
+        if len(time_s) > 1:
+            accel = np.linalg.norm(np.diff(velocity_enu, axis=0), axis=1) / np.diff(time_s)
+            self.max_accel_mps2 = max(self.max_accel_mps2, float(accel.max()))
+        self._still(time_s, speed, np.radians(euler_deg))
+        self._last = (float(time_s[-1]), position_enu[-1], velocity_enu[-1], euler_deg[-1])
+        self.last_time_s = float(time_s[-1])
+
+    def _still(self, time_s: np.ndarray, speed: np.ndarray, euler_rad: np.ndarray) -> None:
+        """Continue the runs of still intervals (an interval still when both ends are below 1 mm/s with the same
+        attitude) across blocks; keep the longest closed one."""
+        flags = still_intervals(speed, euler_rad)
+        if self._open_since is not None and (not len(flags) or not flags[0]):
+            self._close(self._open_since, float(time_s[0]))
+            self._open_since = None
+        for first, last in runs(flags):
+            start = self._open_since if first == 0 and self._open_since is not None else float(time_s[first])
+            self._open_since = None
+            if last == len(flags) - 1:
+                self._open_since = start
+            else:
+                self._close(start, float(time_s[last + 1]))
+
+    def _close(self, start: float, end: float) -> None:
+        if self.still is None or end - start > self.still[1] - self.still[0]:
+            self.still = (start, end)
+
+    def add_imu(self, time_s: np.ndarray, rate_b: np.ndarray, accel_b: np.ndarray) -> None:
+        """The next plotted IMU samples (rad/s, m/s^2, FRD) at the ends of their intervals."""
+        if len(time_s):
+            self._imu_rate.add(time_s, rate_b)
+            self._imu_accel.add(time_s, accel_b)
+            self.max_rate_rad_s = max(self.max_rate_rad_s, float(np.linalg.norm(rate_b, axis=1).max()))
+
+    def add_gnss(self, time_s: np.ndarray, enu: np.ndarray, velocity_enu: np.ndarray, std_enu: np.ndarray,
+                 velocity_std_enu: np.ndarray, status: np.ndarray, antenna_enu: np.ndarray,
+                 antenna_velocity_enu: np.ndarray) -> None:
+        """The next GNSS epochs and the true antenna at each."""
+        self._gnss.append((time_s, enu, velocity_enu, std_enu, velocity_std_enu, status, antenna_enu,
+                           antenna_velocity_enu))
+
+    def static_stretch(self, *, min_duration_s: float = ALLAN_MIN_DURATION_S) -> tuple[float, float] | None:
+        """The longest still stretch so far (the open one included), if it lasts ``min_duration_s``."""
+        best = self.still
+        if self._open_since is not None and (best is None or self.last_time_s - self._open_since > best[1] - best[0]):
+            best = (self._open_since, self.last_time_s)
+        return best if best is not None and best[1] - best[0] >= min_duration_s else None
+
+    def finish(self, *, static_increments: np.ndarray | None, imu_interval_s: float) -> ReportData:
+        """The report's data; ``static_increments``: the measured increments inside :meth:`static_stretch`."""
+        if self._last is None:
+            raise ValueError("no truth epochs")
+        plot = [np.concatenate(parts) for parts in zip(*self._plot, strict=True)]
+        imu_time, rate = self._imu_rate.result(3)
+        _, accel = self._imu_accel.result(3)
+        empty = (np.zeros(0), *(np.zeros((0, 3)),) * 4, np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3)))
+        gnss = [np.concatenate(parts) for parts in zip(*self._gnss, strict=True)] if self._gnss else list(empty)
+        return ReportData(
+            source=self.source, run=self.run, imu_label=self.imu_label, plot_time_s=plot[0],
+            plot_position_enu=plot[1], plot_speed_mps=plot[2], plot_euler_deg=plot[3], imu_plot_time_s=imu_time,
+            imu_plot_rate_b=rate, imu_plot_accel_b=accel, gnss_time_s=gnss[0], gnss_enu=gnss[1],
+            gnss_velocity_enu=gnss[2], gnss_std_enu=gnss[3], gnss_velocity_std_enu=gnss[4], gnss_status=gnss[5],
+            antenna_enu=gnss[6], antenna_velocity_enu=gnss[7], duration_s=self.last_time_s,
+            distance_m=self.distance_m, max_speed_mps=self.max_speed_mps, max_accel_mps2=self.max_accel_mps2,
+            max_rate_rad_s=self.max_rate_rad_s, static=self.static_stretch(),
+            static_increments=np.zeros((0, 6)) if static_increments is None else static_increments,
+            imu_interval_s=imu_interval_s, joins_s=segment_starts(self.run))
 
 
 def _read_table(path: Path, columns: int, *, min_rows: int = 1) -> np.ndarray:
@@ -112,7 +277,7 @@ def gnss_error_statistics(data: ReportData) -> dict[str, list[float]]:
 
 
 def load_export(folder: Path) -> ReportData:
-    """An ``inssim_export`` folder (csv format)."""
+    """An ``inssim_export`` folder (csv format), read whole and then shown as a bag is."""
     for name in ("truth.csv", "imu_true.csv", "imu.csv", "run.yaml"):
         if not (folder / name).is_file():
             raise ReportInputError(f"{folder}: not an inssim_export folder ({name} is missing)")
@@ -131,13 +296,11 @@ def load_export(folder: Path) -> ReportData:
     lat, lon, height = np.radians(truth[:, 1]), np.radians(truth[:, 2]), truth[:, 3]
     position = geodetic_to_enu(lat, lon, height, origin_lat_rad=lat[0], origin_lon_rad=lon[0],
                                origin_height_m=height[0])
-    data = ReportData(
-        source=str(folder), time_s=truth[:, 0], position_enu=position, velocity_enu=truth[:, 4:7] @ C_ENU_NED.T,
-        euler_deg=truth[:, 7:10], imu_time_s=imu_true[:, 0], rate_b=imu_true[:, 1:4] * rate_hz,
-        accel_b=imu_true[:, 4:7] * rate_hz, imu_label="true IMU", measured_rate_b=imu[:, 1:4] * rate_hz,
-        measured_accel_b=imu[:, 4:7] * rate_hz, gnss_time_s=np.zeros(0), gnss_enu=np.zeros((0, 3)),
-        gnss_velocity_enu=np.zeros((0, 3)), gnss_std_enu=np.zeros((0, 3)), gnss_velocity_std_enu=np.zeros((0, 3)),
-        gnss_status=np.zeros(0), antenna_enu=np.zeros((0, 3)), antenna_velocity_enu=np.zeros((0, 3)), run=run)
+    builder = ReportBuilder(source=str(folder), run=run, truth_count=len(truth), imu_count=len(imu_true),
+                            imu_label="true IMU")
+    builder.add_truth(truth[:, 0], position, truth[:, 4:7] @ C_ENU_NED.T, truth[:, 7:10])
+    rate_b = imu_true[:, 1:4] * rate_hz
+    builder.add_imu(imu_true[:, 0], rate_b, imu_true[:, 4:7] * rate_hz)
     if (folder / "gnss.csv").is_file():
         gnss = _read_table(folder / "gnss.csv", 14, min_rows=0)
         if len(gnss):
@@ -145,45 +308,36 @@ def load_export(folder: Path) -> ReportData:
             if not np.all((rows >= 1) & (rows < len(truth))):
                 raise ReportInputError(f"{folder / 'gnss.csv'}: t_s: fixes outside the truth's time (0 .. "
                                        f"{truth[-1, 0]:g} s)")
-            _add_export_gnss(data, gnss, truth, lat[0], lon[0], height[0])
-    data.joins_s = segment_starts(run)
-    return data
+            builder.add_gnss(*_export_gnss(run, gnss, truth, rate_b, lat[0], lon[0], height[0]))
+    static = builder.static_stretch()
+    inside = np.zeros(len(imu), dtype=bool) if static is None else (imu[:, 0] > static[0]) & (imu[:, 0] <= static[1])
+    return builder.finish(static_increments=imu[inside, 1:7], imu_interval_s=1.0 / rate_hz)
 
 
-def _add_export_gnss(data: ReportData, gnss: np.ndarray, truth: np.ndarray, lat0: float, lon0: float,
-                     h0: float) -> None:
-    rate_hz = float(data.run["imu_rate_hz"])
+def _export_gnss(run: dict, gnss: np.ndarray, truth: np.ndarray, rate_b: np.ndarray, lat0: float, lon0: float,
+                 h0: float) -> tuple[np.ndarray, ...]:
+    """The arguments of :meth:`ReportBuilder.add_gnss` from gnss.csv's rows and the truth tables."""
+    rate_hz = float(run["imu_rate_hz"])
     rows = np.rint(gnss[:, 0] * rate_hz).astype(np.int64)  # truth row = epoch (row 0 is t = 0)
-    data.gnss_time_s = gnss[:, 0]
-    data.gnss_status = gnss[:, 13]
-    data.gnss_enu = geodetic_to_enu(np.radians(gnss[:, 1]), np.radians(gnss[:, 2]), gnss[:, 3], origin_lat_rad=lat0,
-                                    origin_lon_rad=lon0, origin_height_m=h0)
-    data.gnss_velocity_enu = gnss[:, 4:7] @ C_ENU_NED.T  # NaN rows (no fix) stay NaN
-    data.gnss_std_enu = gnss[:, 7:10][:, [1, 0, 2]]
-    data.gnss_velocity_std_enu = gnss[:, 10:13][:, [1, 0, 2]]
-    lever_b = np.array(data.run.get("gnss_lever_arm_b_m") or [0.0, 0.0, 0.0])
-    mat_vb = dcm_from_euler_array(np.array(data.run.get("imu_mounting_rad") or [0.0, 0.0, 0.0])).T
+    gnss_enu = geodetic_to_enu(np.radians(gnss[:, 1]), np.radians(gnss[:, 2]), gnss[:, 3], origin_lat_rad=lat0,
+                               origin_lon_rad=lon0, origin_height_m=h0)
+    lever_b = np.array(run.get("gnss_lever_arm_b_m") or [0.0, 0.0, 0.0])
+    mat_vb = dcm_from_euler_array(np.array(run.get("imu_mounting_rad") or [0.0, 0.0, 0.0])).T
     lever_v = mat_vb.T @ lever_b
     mat_nv = dcm_from_euler_array(np.radians(truth[rows, 7:10]))
     nav = NavSolution(lat_rad=np.radians(truth[rows, 1]), lon_rad=np.radians(truth[rows, 2]), height_m=truth[rows, 3],
                       velocity_n=truth[rows, 4:7], quat_nb=quat_from_dcm_array(mat_nv))
     # Exactly through ECEF, as the simulator does (core.gnss), then into the map ENU frame.
-    antenna = antenna_position(nav, mat_nv, lever_v)
-    data.antenna_enu = geodetic_to_enu(*antenna, origin_lat_rad=lat0, origin_lon_rad=lon0, origin_height_m=h0)
-    rate_v = data.rate_b[np.clip(rows - 1, 0, len(data.rate_b) - 1)] @ mat_vb  # w^v = C_b^v w^b
+    antenna = geodetic_to_enu(*antenna_position(nav, mat_nv, lever_v), origin_lat_rad=lat0, origin_lon_rad=lon0,
+                              origin_height_m=h0)
+    rate_v = rate_b[np.clip(rows - 1, 0, len(rate_b) - 1)] @ mat_vb  # w^v = C_b^v w^b
     # v_ant = v + C_b^n (w x l), in the NED axes at the point, shown as ENU components (as gnss.csv's are).
-    data.antenna_velocity_enu = (nav.velocity_n + np.einsum("nij,nj->ni", mat_nv, np.cross(rate_v, lever_v))
-                                 ) @ C_ENU_NED.T
+    antenna_velocity = (nav.velocity_n + np.einsum("nij,nj->ni", mat_nv, np.cross(rate_v, lever_v))) @ C_ENU_NED.T
+    return (gnss[:, 0], gnss_enu, gnss[:, 4:7] @ C_ENU_NED.T, gnss[:, 7:10][:, [1, 0, 2]],
+            gnss[:, 10:13][:, [1, 0, 2]], gnss[:, 13], antenna, antenna_velocity)  # NaN rows (no fix) stay NaN
 
 
 def segment_starts(run: dict) -> tuple[float, ...]:
     """Segment start times after t = 0, as the run description records them (none for a trajectory file)."""
     starts = run.get("segment_starts_s") or []
     return tuple(float(t) for t in starts[1:])
-
-
-def static_stretch(data: ReportData, *, min_duration_s: float = 60.0) -> tuple[float, float] | None:
-    """The longest stretch with the vehicle at rest (:func:`~inssim_ros.analysis.static.still_stretches_from_truth`),
-    if it lasts at least ``min_duration_s``."""
-    stretches = still_stretches_from_truth(data.time_s, data.velocity_enu, np.radians(data.euler_deg))
-    return longest(stretches, min_duration_s=min_duration_s)

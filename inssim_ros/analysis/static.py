@@ -26,7 +26,7 @@ STEADY_STANDARD_ERRORS = 6.0
 STEADY_FLOOR = np.array([1e-7, 1e-7, 1e-7, 1e-5, 1e-5, 1e-5])  # rad/s (gyro), m/s^2 (accel)
 
 
-def _runs(flags: np.ndarray) -> list[tuple[int, int]]:
+def runs(flags: np.ndarray) -> list[tuple[int, int]]:
     """``[first, last]`` index pairs of the runs of True in ``flags``."""
     padded = np.concatenate([[False], flags, [False]])
     edges = np.flatnonzero(np.diff(padded.astype(np.int8)))
@@ -38,10 +38,16 @@ def still_stretches_from_truth(time_s: np.ndarray, velocity: np.ndarray,
     """``(start, end)`` times of the stretches at rest, from truth epochs ``time_s`` ``(n,)`` with velocities and
     Euler angles ``(n, 3)``: the IMU intervals whose two ends are below 1 mm/s with the same attitude (within
     1e-9 rad)."""
-    speed_still = np.linalg.norm(velocity, axis=1) < STILL_SPEED_MPS
+    interval_still = still_intervals(np.linalg.norm(velocity, axis=1), euler_rad)
+    return [(float(time_s[a]), float(time_s[b + 1])) for a, b in runs(interval_still)]
+
+
+def still_intervals(speed: np.ndarray, euler_rad: np.ndarray) -> np.ndarray:
+    """``(n - 1,)``: whether the interval between epochs ``i`` and ``i + 1`` is at rest (both ends below 1 mm/s,
+    the attitude unchanged within 1e-9 rad), from speeds ``(n,)`` and Euler angles ``(n, 3)``."""
+    speed_still = speed < STILL_SPEED_MPS
     same_attitude = np.abs(np.angle(np.exp(1j * np.diff(euler_rad, axis=0)))).max(axis=1) < STILL_ATTITUDE_STEP_RAD
-    interval_still = speed_still[:-1] & speed_still[1:] & same_attitude  # [i]: the interval ending at epoch i + 1
-    return [(float(time_s[a]), float(time_s[b + 1])) for a, b in _runs(interval_still)]
+    return speed_still[:-1] & speed_still[1:] & same_attitude
 
 
 def steady_stretches_from_increments(time_s: np.ndarray, rates: np.ndarray,
@@ -57,7 +63,7 @@ def steady_stretches_from_increments(time_s: np.ndarray, rates: np.ndarray,
     tolerance = STEADY_STANDARD_ERRORS * np.sqrt((stds[1:] ** 2 + stds[:-1] ** 2) / window) + STEADY_FLOOR
     steady_pair = np.all(np.abs(np.diff(means, axis=0)) <= tolerance, axis=1)
     stretches = []
-    for a, b in _runs(steady_pair):  # pair i joins windows i and i + 1
+    for a, b in runs(steady_pair):  # pair i joins windows i and i + 1
         first, last = a * window, (b + 2) * window - 1
         stretches.append((float(time_s[first] - interval_s), float(time_s[last])))
     return stretches

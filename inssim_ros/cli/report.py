@@ -1,12 +1,15 @@
 """``inssim_report``: one self-contained HTML page of the pictures a navigation engineer looks at first.
 
-    inssim_report INPUT -o report.html
+    inssim_report INPUT -o report.html [--png-dir DIR] [--quiet]
 
-INPUT is an ``inssim_export`` folder or an ``inssim_bag`` directory. The page embeds PNG figures
-(matplotlib, Agg): plan view and altitude with the GNSS fixes and outages; speed, attitude and the IMU
-against time with the segment joins; GNSS position and velocity error against the truth with the
-configured 1-sigma band; the Allan deviation of every axis over the longest static stretch with the
-configured terms' curves; and a table of the run (duration, distance, maxima, grades, seed).
+INPUT is an ``inssim_export`` folder or an ``inssim_bag`` directory; a bag is read block by block, with
+bounded memory (:mod:`inssim_ros.ros.bag_report`), and series longer than a plot can show are decimated:
+every k-th truth epoch and GNSS fix, and the minimum and maximum of each bin of k IMU samples (about 4,000
+of each). The page embeds PNG figures (matplotlib, Agg): plan view and altitude with the GNSS fixes and
+outages; speed, attitude and the IMU against time with the segment joins; GNSS position and velocity error
+against the truth with the configured 1-sigma band; the Allan deviation of every axis over the longest
+static stretch with the configured terms' curves; and a table of the run (duration, distance, maxima,
+grades, seed).
 """
 
 from __future__ import annotations
@@ -23,13 +26,14 @@ import numpy as np
 
 from inssim_ros.analysis.allan import NoiseTerms, overlapping_allan_variance
 from inssim_ros.analysis.report_data import (
+    TARGET_POINTS,
     ReportData,
     ReportInputError,
     gnss_error_statistics,
     load_export,
-    static_stretch,
 )
 from inssim_ros.cli.common import ArgumentParser, ExitStatus, report
+from inssim_ros.cli.progress import ProgressLine
 from inssim_ros.process import Interrupted, check_signal, signal_name, signal_status, working
 from inssim_ros.scratch import OutputExistsError, Scratch, sweep_stale
 
@@ -38,12 +42,13 @@ AXES = ("x", "y", "z")
 ENU = ("east", "north", "up")
 
 
-def load(path: Path) -> ReportData:
-    """An export folder or a bag."""
+def load(path: Path, *, quiet: bool = False) -> ReportData:
+    """An export folder or a bag (read block by block, with a progress line on a terminal)."""
     if (path / "metadata.yaml").is_file():
-        from inssim_ros.ros.bag_report import load_bag
+        from inssim_ros.ros.bag_report import load_bag, message_total
 
-        return load_bag(path)
+        with ProgressLine(PROGRAM, message_total(path), unit="messages", quiet=quiet) as progress:
+            return load_bag(path, progress=progress.update)
     if not path.is_dir():
         raise ReportInputError(f"{path}: no such directory (expected an inssim_export folder or an inssim_bag bag)")
     return load_export(path)
@@ -65,6 +70,12 @@ def _joins(axes, data: ReportData) -> None:
             ax.axvline(t, color="0.7", linewidth=0.6, linestyle=":")
 
 
+def plotted_fixes(data: ReportData) -> np.ndarray:
+    """Indices of every k-th GNSS epoch, k such that about TARGET_POINTS are plotted (the statistics use all;
+    a legend's location is fixed, as "best" would search every point)."""
+    return np.arange(0, len(data.gnss_time_s), max(1, -(-len(data.gnss_time_s) // TARGET_POINTS)))
+
+
 def figures(data: ReportData) -> dict[str, str]:
     """Every figure as base64 PNG, by name."""
     import matplotlib
@@ -75,20 +86,22 @@ def figures(data: ReportData) -> dict[str, str]:
     out = {}
     fig, (plan, altitude) = plt.subplots(1, 2, figsize=(12, 5), gridspec_kw={"width_ratios": [3, 2]},
                                          constrained_layout=True)
-    plan.plot(data.position_enu[:, 0], data.position_enu[:, 1], color="k", linewidth=1, label="truth (IMU point)")
-    fixed = data.gnss_status != -1
+    plan.plot(data.plot_position_enu[:, 0], data.plot_position_enu[:, 1], color="k", linewidth=1,
+              label="truth (IMU point)")
+    shown = plotted_fixes(data)  # every k-th fix: as many as a plot shows
+    fixed = data.gnss_status[shown] != -1
     if len(data.gnss_time_s):
-        plan.plot(data.gnss_enu[fixed, 0], data.gnss_enu[fixed, 1], ".", markersize=2, color="tab:blue",
-                  label="GNSS fixes")
+        plan.plot(data.gnss_enu[shown][fixed, 0], data.gnss_enu[shown][fixed, 1], ".", markersize=2,
+                  color="tab:blue", label="GNSS fixes")
         if np.any(~fixed):
-            plan.plot(data.antenna_enu[~fixed, 0], data.antenna_enu[~fixed, 1], "x", color="tab:red", markersize=4,
-                      label="outage (no fix)")
+            plan.plot(data.antenna_enu[shown][~fixed, 0], data.antenna_enu[shown][~fixed, 1], "x", color="tab:red",
+                      markersize=4, label="outage (no fix)")
     plan.set_aspect("equal", adjustable="datalim")
     plan.set_xlabel("east (m)")
     plan.set_ylabel("north (m)")
     plan.set_title("plan view (ENU at the start)")
-    plan.legend(fontsize=8)
-    altitude.plot(data.time_s, data.position_enu[:, 2], color="k", linewidth=1)
+    plan.legend(fontsize=8, loc="upper right")
+    altitude.plot(data.plot_time_s, data.plot_position_enu[:, 2], color="k", linewidth=1)
     altitude.set_xlabel("time (s)")
     altitude.set_ylabel("up (m)")
     altitude.set_title("altitude")
@@ -96,43 +109,41 @@ def figures(data: ReportData) -> dict[str, str]:
     out["trajectory"] = png_base64(fig)
 
     fig, axes = plt.subplots(4, 1, figsize=(12, 11), sharex=True, constrained_layout=True)
-    axes[0].plot(data.time_s, np.linalg.norm(data.velocity_enu, axis=1), color="k")
+    axes[0].plot(data.plot_time_s, data.plot_speed_mps, color="k")
     axes[0].set_ylabel("speed (m/s)")
     for i, name in enumerate(("roll", "pitch", "yaw")):
-        axes[1].plot(data.time_s, data.euler_deg[:, i], label=name)
+        axes[1].plot(data.plot_time_s, data.plot_euler_deg[:, i], label=name)
     axes[1].set_ylabel("attitude (deg)")
-    axes[1].legend(fontsize=8)
+    axes[1].legend(fontsize=8, loc="upper right")
     for i in range(3):
-        axes[2].plot(data.imu_time_s, np.degrees(data.rate_b[:, i]), label=AXES[i], linewidth=0.8)
-        axes[3].plot(data.imu_time_s, data.accel_b[:, i], label=AXES[i], linewidth=0.8)
+        axes[2].plot(data.imu_plot_time_s, np.degrees(data.imu_plot_rate_b[:, i]), label=AXES[i], linewidth=0.8)
+        axes[3].plot(data.imu_plot_time_s, data.imu_plot_accel_b[:, i], label=AXES[i], linewidth=0.8)
     axes[2].set_ylabel(f"{data.imu_label}:\nangular rate (deg/s)")
     axes[3].set_ylabel("specific force (m/s^2)")
     axes[3].set_xlabel("time (s); dotted: segment joins")
     for ax in axes[2:]:
-        ax.legend(fontsize=8)
+        ax.legend(fontsize=8, loc="upper right")
     _joins(axes, data)
     out["motion"] = png_base64(fig)
 
     if len(data.gnss_time_s):
         fig, axes = plt.subplots(2, 3, figsize=(13, 6), sharex=True, constrained_layout=True)
+        time_s = data.gnss_time_s[shown]
         for row, (errors, sigma, unit) in enumerate(((data.position_error_enu, data.gnss_std_enu, "m"),
                                                      (data.velocity_error_enu, data.gnss_velocity_std_enu, "m/s"))):
             for i in range(3):
                 ax = axes[row, i]
-                ax.fill_between(data.gnss_time_s, -sigma[:, i], sigma[:, i], color="tab:orange", alpha=0.3,
+                ax.fill_between(time_s, -sigma[shown, i], sigma[shown, i], color="tab:orange", alpha=0.3,
                                 label="configured 1 sigma")
-                ax.plot(data.gnss_time_s, errors[:, i], ".", markersize=2, color="tab:blue", label="fix - truth")
+                ax.plot(time_s, errors[shown, i], ".", markersize=2, color="tab:blue", label="fix - truth")
                 ax.set_title(f"{'position' if row == 0 else 'velocity'} {ENU[i]} ({unit})", fontsize=9)
-                ax.legend(fontsize=7)
+                ax.legend(fontsize=7, loc="upper right")
         axes[1, 1].set_xlabel("time (s)")
         out["gnss_error"] = png_base64(fig)
 
-    stretch = static_stretch(data)
-    if stretch is not None:
-        inside = (data.imu_time_s > stretch[0]) & (data.imu_time_s <= stretch[1])
-        dt = float(np.median(np.diff(data.imu_time_s)))
-        increments = np.column_stack([data.measured_rate_b[inside], data.measured_accel_b[inside]]) * dt
-        result = overlapping_allan_variance(increments, dt)
+    stretch = data.static
+    if stretch is not None and len(data.static_increments) >= 2:
+        result = overlapping_allan_variance(data.static_increments, data.imu_interval_s)
         fig, axes = plt.subplots(1, 2, figsize=(12, 5), constrained_layout=True)
         for panel, triad, offset, scale, unit in ((axes[0], "gyro", 0, 3600 / (math.pi / 180), "deg/h"),
                                                   (axes[1], "accel", 3, 1e5, "mGal")):
@@ -146,22 +157,17 @@ def figures(data: ReportData) -> dict[str, str]:
             panel.set_xlabel("tau (s)")
             panel.set_ylabel(unit)
             panel.grid(True, which="both", alpha=0.3)
-            panel.legend(fontsize=8)
+            panel.legend(fontsize=8, loc="lower left")
         out["allan"] = png_base64(fig)
     return out
 
 
 def summary_rows(data: ReportData) -> list[tuple[str, str]]:
     """The table of the run."""
-    steps = np.linalg.norm(np.diff(data.position_enu, axis=0), axis=1)
-    speed = np.linalg.norm(data.velocity_enu, axis=1)
-    dt = np.diff(data.time_s)
-    accel = np.linalg.norm(np.diff(data.velocity_enu, axis=0), axis=1) / dt if len(dt) else np.zeros(1)
-    rate = np.linalg.norm(data.rate_b, axis=1)
     run = data.run
-    return [("duration", f"{data.time_s[-1]:.3f} s"), ("distance", f"{steps.sum():.3f} m"),
-            ("max speed", f"{speed.max():.3f} m/s"), ("max acceleration", f"{accel.max():.3f} m/s^2"),
-            ("max angular rate", f"{math.degrees(rate.max()):.3f} deg/s ({data.imu_label})"),
+    return [("duration", f"{data.duration_s:.3f} s"), ("distance", f"{data.distance_m:.3f} m"),
+            ("max speed", f"{data.max_speed_mps:.3f} m/s"), ("max acceleration", f"{data.max_accel_mps2:.3f} m/s^2"),
+            ("max angular rate", f"{math.degrees(data.max_rate_rad_s):.3f} deg/s ({data.imu_label})"),
             ("IMU grade", f"{run.get('imu_grade')} at {run.get('imu_rate_hz')} Hz"),
             ("GNSS grade", f"{run.get('gnss_grade')} at {run.get('gnss_rate_hz')} Hz"),
             ("seed", str(run.get("seed"))),
@@ -196,6 +202,8 @@ def build_parser() -> ArgumentParser:
     parser.add_argument("input", type=Path, help="inssim_export folder or inssim_bag directory")
     parser.add_argument("-o", "--output", type=Path, required=True, metavar="HTML", help="the page to write")
     parser.add_argument("--png-dir", type=Path, metavar="DIR", help="also write each figure as DIR/NAME.png")
+    parser.add_argument("--quiet", action="store_true", help="no progress line (it is shown only on a terminal, "
+                        "after 2 s)")
     return parser
 
 
@@ -230,7 +238,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         check_outputs(args.output, args.png_dir)
-        data = load(args.input)
+        data = load(args.input, quiet=args.quiet)
     except (ReportInputError, OutputExistsError) as exc:
         report(PROGRAM, "error", str(exc))
         return ExitStatus.BAD_INPUT

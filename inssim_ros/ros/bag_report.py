@@ -8,23 +8,23 @@ Converting back from ENU/FLU uses the same frame functions as writing (each is i
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
-from inssim_ros.analysis.report_data import ReportData, ReportInputError, checked_run, segment_starts
+from inssim_ros.analysis.report_data import ReportBuilder, ReportData, ReportInputError, checked_run
 from inssim_ros.core.attitude import dcm_from_quat_array, euler_from_dcm_array
 from inssim_ros.core.earth import geodetic_to_enu
 from inssim_ros.core.fields import parse_yaml_text, read_yaml_file
 from inssim_ros.core.scenario_error import ScenarioError
-from inssim_ros.ros.bag import ORIGIN_KEY, RUN_KEY
+from inssim_ros.ros.bag import BAG_TOPICS, ORIGIN_KEY, RUN_KEY
 from inssim_ros.ros.frames import frd_to_flu, mat_nb_from_ros
-
-
-def _stamp(message) -> float:
-    return message.header.stamp.sec + message.header.stamp.nanosec * 1e-9
+from inssim_ros.ros.messages import FrameIds, Topic, message_layouts
+from inssim_ros.ros.transforms import TF_STATIC_TOPIC
 
 
 def read_run_metadata(path: Path) -> tuple[dict, int, tuple[float, float, float]]:
@@ -51,85 +51,326 @@ def read_run_metadata(path: Path) -> tuple[dict, int, tuple[float, float, float]
     return run, start_ns, (lat0, lon0, h0)
 
 
-def load_bag(path: Path) -> ReportData:
-    """An inssim_bag directory."""
-    run, start_ns, origin = read_run_metadata(path)
-    by_topic: dict[str, list] = {}
-    try:
-        with AnyReader([path], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
-            for connection, _, raw in reader.messages():
-                by_topic.setdefault(connection.topic, []).append(reader.deserialize(raw, connection.msgtype))
-    except Exception as exc:  # whatever the storage reader makes of a damaged file: one line naming the bag
-        raise ReportInputError(f"{path}: cannot read the bag ({type(exc).__name__}: {exc})") from None
-    odometry = by_topic.get("/ground_truth/odom", [])
-    imu = by_topic.get("/imu/data_raw", [])
-    if not odometry or not imu:
-        raise ReportInputError(f"{path}: the bag has no /ground_truth/odom or /imu/data_raw messages")
-    try:
-        return _report_data(path, run, start_ns * 1e-9, origin, by_topic)
-    except (ValueError, IndexError) as exc:  # a bag whose topics do not fit together
-        raise ReportInputError(f"{path}: its topics do not fit together ({exc})") from None
+# The fields the report reads of each topic (the rest of each message is skipped unread).
+REPORT_FIELDS = {
+    Topic.IMU: ("sec", "nanosec", "angular_velocity", "linear_acceleration"),
+    Topic.TRUTH: ("sec", "nanosec", "pose", "twist"),
+    Topic.GNSS_FIX: ("sec", "nanosec", "status", "position", "position_covariance"),
+    Topic.GNSS_VELOCITY: ("sec", "nanosec", "twist", "covariance"),
+}
+_MESSAGE_HEADER = 31  # MCAP Message record: opcode, length, channel, sequence, log time, publish time
+_COMPRESSED = {"": lambda data, _: data, "zstd": lambda data, _: _zstd().decompress(data),
+               "lz4": lambda data, _: _lz4().decompress(data)}
 
 
-def _report_data(path: Path, run: dict, start_s: float, origin: tuple[float, float, float],
-                 by_topic: dict[str, list]) -> ReportData:
-    lat0, lon0, h0 = origin
-    odometry = by_topic["/ground_truth/odom"]
-    imu = by_topic["/imu/data_raw"]
-    time_s = np.array([_stamp(m) for m in odometry]) - start_s
-    position = np.array([[m.pose.pose.position.x, m.pose.pose.position.y, m.pose.pose.position.z] for m in odometry])
-    quat_ros = np.array([[m.pose.pose.orientation.x, m.pose.pose.orientation.y, m.pose.pose.orientation.z,
-                          m.pose.pose.orientation.w] for m in odometry])
-    mat_nb = mat_nb_from_ros(quat_ros)
-    mat_enu_flu = dcm_from_quat_array(quat_ros[:, [3, 0, 1, 2]])  # the orientation itself: FLU into ENU
-    body_velocity = np.array([[m.twist.twist.linear.x, m.twist.twist.linear.y, m.twist.twist.linear.z]
-                              for m in odometry])
-    body_rate = np.array([[m.twist.twist.angular.x, m.twist.twist.angular.y, m.twist.twist.angular.z]
-                          for m in odometry])
-    velocity_enu = np.einsum("nij,nj->ni", mat_enu_flu, body_velocity)
-    imu_time = np.array([_stamp(m) for m in imu]) - start_s
-    # FLU back to FRD: the flip is its own inverse.
-    rate = frd_to_flu(np.array([[m.angular_velocity.x, m.angular_velocity.y, m.angular_velocity.z] for m in imu]))
-    accel = frd_to_flu(np.array([[m.linear_acceleration.x, m.linear_acceleration.y, m.linear_acceleration.z]
-                                 for m in imu]))
-    data = ReportData(
-        source=str(path), time_s=time_s, position_enu=position, velocity_enu=velocity_enu,
-        euler_deg=np.degrees(euler_from_dcm_array(mat_nb)), imu_time_s=imu_time, rate_b=rate, accel_b=accel,
-        imu_label="measured IMU (the bag has no true IMU)", measured_rate_b=rate, measured_accel_b=accel,
-        gnss_time_s=np.zeros(0), gnss_enu=np.zeros((0, 3)), gnss_velocity_enu=np.zeros((0, 3)),
-        gnss_std_enu=np.zeros((0, 3)), gnss_velocity_std_enu=np.zeros((0, 3)), gnss_status=np.zeros(0),
-        antenna_enu=np.zeros((0, 3)), antenna_velocity_enu=np.zeros((0, 3)), run=run)
-    fixes, velocities = by_topic.get("/gnss/fix", []), by_topic.get("/gnss/vel", [])
-    if fixes:
-        lever_flu = np.zeros(3)
-        for message in by_topic.get("/tf_static", []):
-            for transform in message.transforms:
+def _zstd():
+    try:
+        from compression import zstd
+    except ImportError:  # before Python 3.14
+        from backports import zstd
+    return zstd
+
+
+def _lz4():
+    import lz4.frame
+
+    return lz4.frame
+
+
+@dataclass(frozen=True)
+class _TopicReader:
+    """How to read one topic's messages: their size, the bytes of the wanted fields and their dtype."""
+
+    topic: str
+    size: int
+    positions: np.ndarray
+    dtype: np.dtype
+    constants: list[tuple[int, bytes]]
+
+    def decode(self, field_bytes: np.ndarray) -> np.ndarray:
+        """The fields from ``(k, len(positions))`` bytes gathered at :attr:`positions` of each message."""
+        return np.ascontiguousarray(field_bytes).view(self.dtype).reshape(-1)
+
+    def check(self, message: bytes | np.ndarray, source: str) -> None:
+        """One message has the layout inssim_bag writes (its frame ids where they belong); ReportInputError if not."""
+        data = bytes(message)
+        if len(data) != self.size or any(data[o:o + len(c)] != c for o, c in self.constants):
+            raise ReportInputError(f"{source}: {self.topic}: messages of another layout than inssim_bag writes "
+                                   f"({len(data)} bytes, expected {self.size} with its frame ids)")
+
+
+def _topic_readers() -> dict[str, _TopicReader]:
+    layouts = message_layouts(FrameIds())
+    readers = {}
+    for topic, names in REPORT_FIELDS.items():
+        layout = layouts[topic]
+        positions, dtype = layout.fields(names)
+        readers[BAG_TOPICS[topic]] = _TopicReader(BAG_TOPICS[topic], layout.size, positions, dtype, layout.constants)
+    return readers
+
+
+def _uint(data: bytes, offset: int, size: int) -> int:
+    return int.from_bytes(data[offset:offset + size], "little")
+
+
+def _mcap_blocks(path: Path, readers: dict[str, _TopicReader], window_ns: tuple[int, int] | None
+                 ) -> Iterator[dict[str, np.ndarray]]:
+    """Per MCAP chunk (those overlapping ``window_ns``), the wanted fields of each topic's messages. The chunk
+    and message index records are read directly; the messages are gathered with the index offsets."""
+    from mcap.reader import make_reader
+
+    with path.open("rb") as handle:
+        summary = make_reader(handle).get_summary()
+        if summary is None or not summary.chunk_indexes:
+            raise ReportInputError(f"{path}: an MCAP file without a summary (not closed?)")
+        channels = {cid: channel.topic for cid, channel in summary.channels.items() if channel.topic in readers}
+        for index in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
+            if window_ns is not None and (index.message_end_time < window_ns[0]
+                                          or index.message_start_time > window_ns[1]):
+                continue
+            if not channels.keys() & index.message_index_offsets.keys():
+                continue
+            handle.seek(index.chunk_start_offset)
+            record = handle.read(index.chunk_length + index.message_index_length)
+            name_length = _uint(record, 37, 4)
+            compression = record[41:41 + name_length].decode()
+            size = _uint(record, 41 + name_length, 8)
+            start = 49 + name_length
+            content = np.frombuffer(_COMPRESSED[compression](record[start:start + size], index.uncompressed_size),
+                                    dtype=np.uint8)
+            block = {}
+            for cid, offset in index.message_index_offsets.items():
+                if cid not in channels:
+                    continue
+                at = offset - index.chunk_start_offset
+                length = _uint(record, at + 11, 4)
+                pairs = np.frombuffer(record, dtype="<u8", count=length // 8, offset=at + 15).reshape(-1, 2)
+                reader = readers[channels[cid]]
+                starts = pairs[:, 1].astype(np.int64) + _MESSAGE_HEADER
+                reader.check(content[starts[0]:starts[0] + reader.size], str(path))
+                lengths = np.frombuffer(np.ascontiguousarray(content[(starts - 30)[:, None] + np.arange(8)]),
+                                        dtype="<u8")  # the record length: what follows it, header and data
+                if np.any(lengths != reader.size + _MESSAGE_HEADER - 9):
+                    raise ReportInputError(f"{path}: {reader.topic}: messages of different sizes (not written by "
+                                           "inssim_bag)")
+                block[channels[cid]] = reader.decode(content[starts[:, None] + reader.positions[None, :]])
+            yield block
+
+
+def _sqlite_blocks(path: Path, readers: dict[str, _TopicReader], window_ns: tuple[int, int] | None,
+                   batch: int = 65_536) -> Iterator[dict[str, np.ndarray]]:
+    """Per batch of rows in time order (within ``window_ns``), the wanted fields of each topic's messages."""
+    import sqlite3
+
+    connection = sqlite3.connect(f"file:{path}?mode=ro", uri=True)
+    try:
+        topics = {tid: name for tid, name in connection.execute("SELECT id, name FROM topics") if name in readers}
+        low, high = window_ns if window_ns is not None else (0, 2**63 - 1)
+        marks = ",".join("?" * len(topics))
+        cursor = connection.execute(f"SELECT topic_id, data FROM messages WHERE topic_id IN ({marks}) AND "
+                                    "timestamp BETWEEN ? AND ? ORDER BY timestamp, id", (*topics, low, high))
+        while rows := cursor.fetchmany(batch):
+            by_topic: dict[int, list[bytes]] = {}
+            for tid, data in rows:
+                by_topic.setdefault(tid, []).append(data)
+            block = {}
+            for tid, payloads in by_topic.items():
+                reader = readers[topics[tid]]
+                reader.check(payloads[0], str(path))
+                joined = b"".join(payloads)
+                if len(joined) != reader.size * len(payloads):
+                    raise ReportInputError(f"{path}: {reader.topic}: messages of different sizes (not written by "
+                                           "inssim_bag)")
+                messages = np.frombuffer(joined, dtype=np.uint8).reshape(-1, reader.size)
+                block[topics[tid]] = reader.decode(messages[:, reader.positions])
+            yield block
+    finally:
+        connection.close()
+
+
+def bag_blocks(path: Path, *, window_ns: tuple[int, int] | None = None) -> Iterator[dict[str, np.ndarray]]:
+    """The report's fields of an inssim_bag bag, block by block in time order (see :data:`REPORT_FIELDS`)."""
+    metadata = read_yaml_file(path / "metadata.yaml", what="bag metadata")["rosbag2_bagfile_information"]
+    storage = metadata.get("storage_identifier")
+    files = metadata.get("relative_file_paths") or []
+    readers = _topic_readers()
+    blocks = {"mcap": _mcap_blocks, "sqlite3": _sqlite_blocks}.get(storage)
+    if blocks is None or len(files) != 1:
+        raise ReportInputError(f"{path / 'metadata.yaml'}: a {storage} bag of {len(files)} file(s) (inssim_bag "
+                               "writes one mcap or sqlite3 file)")
+    yield from blocks(path / files[0], readers, window_ns)
+
+
+def merged_blocks(blocks: Iterator[dict[str, np.ndarray]], *, rows: int = 1 << 15) -> Iterator[dict[str, np.ndarray]]:
+    """Consecutive blocks joined until one holds ``rows`` messages (fewer, larger steps; memory still bounded)."""
+    pending: list[dict[str, np.ndarray]] = []
+    count = 0
+    for block in blocks:
+        pending.append(block)
+        count += sum(len(fields) for fields in block.values())
+        if count >= rows:
+            yield _join(pending)
+            pending, count = [], 0
+    if pending:
+        yield _join(pending)
+
+
+def _join(blocks: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
+    topics = dict.fromkeys(topic for block in blocks for topic in block)
+    return {topic: np.concatenate([block[topic] for block in blocks if topic in block]) for topic in topics}
+
+
+def _message_counts(path: Path) -> dict[str, int]:
+    metadata = read_yaml_file(path / "metadata.yaml", what="bag metadata")["rosbag2_bagfile_information"]
+    return {entry["topic_metadata"]["name"]: int(entry["message_count"])
+            for entry in metadata.get("topics_with_message_count") or []}
+
+
+def message_total(path: Path) -> int:
+    """Messages of the topics the report reads (from the metadata; 0 if it cannot say)."""
+    try:
+        counts = _message_counts(path)
+    except (ScenarioError, KeyError, TypeError, ValueError):
+        return 0
+    return sum(counts.get(BAG_TOPICS[topic], 0) for topic in REPORT_FIELDS)
+
+
+def _lever_arm_flu(path: Path) -> np.ndarray:
+    """The GNSS lever arm (FLU) from ``/tf_static`` (zero if the bag has none)."""
+    lever_flu = np.zeros(3)
+    with AnyReader([path], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        connections = [c for c in reader.connections if c.topic == TF_STATIC_TOPIC]
+        for connection, _, raw in reader.messages(connections=connections):
+            for transform in reader.deserialize(raw, connection.msgtype).transforms:
                 if transform.child_frame_id == "gnss_link":
                     t = transform.transform.translation
                     lever_flu = np.array([t.x, t.y, t.z])
-        gnss_time = np.array([_stamp(m) for m in fixes]) - start_s
-        rows = np.searchsorted(time_s, gnss_time - 1e-9)
-        data.gnss_time_s = gnss_time
-        data.gnss_status = np.array([m.status.status for m in fixes], dtype=float)
-        data.gnss_enu = geodetic_to_enu(np.radians([m.latitude for m in fixes]),
-                                        np.radians([m.longitude for m in fixes]),
-                                        np.array([m.altitude for m in fixes]), origin_lat_rad=np.radians(lat0),
-                                        origin_lon_rad=np.radians(lon0), origin_height_m=h0)
-        # A velocity exists only with a fix: matched to its fix by stamp, NaN where there is none.
-        if any(m.header.frame_id != "enu" for m in velocities):
-            raise ValueError("the GNSS velocity is not in the enu frame")
-        by_stamp = {_stamp(m): m for m in velocities}
-        matched = [by_stamp.get(_stamp(m)) for m in fixes]
-        nan6 = [math.nan] * 6
-        data.gnss_velocity_enu = np.array([[m.twist.twist.linear.x, m.twist.twist.linear.y, m.twist.twist.linear.z]
-                                           if m is not None else nan6[:3] for m in matched])
-        data.gnss_std_enu = np.sqrt(np.array([[m.position_covariance[0], m.position_covariance[4],
-                                               m.position_covariance[8]] for m in fixes]))
-        data.gnss_velocity_std_enu = np.sqrt(np.array([[m.twist.covariance[0], m.twist.covariance[7],
-                                                        m.twist.covariance[14]] if m is not None else nan6[:3]
-                                                       for m in matched]))
-        data.antenna_enu = position[rows] + mat_enu_flu[rows] @ lever_flu
-        data.antenna_velocity_enu = velocity_enu[rows] + np.einsum("nij,nj->ni", mat_enu_flu[rows],
-                                                                   np.cross(body_rate[rows], lever_flu))
-    data.joins_s = segment_starts(run)
-    return data
+    return lever_flu
+
+
+def _seconds(fields: np.ndarray, start_ns: int) -> np.ndarray:
+    """Seconds from t = 0 of the messages' header stamps (from integer nanoseconds: exact to the rounding of
+    the last step, where seconds since 1970 as a double would lose 0.2 microseconds)."""
+    return (_stamps_ns(fields) - start_ns) / 1e9
+
+
+def _stamps_ns(fields: np.ndarray) -> np.ndarray:
+    return fields["sec"].astype(np.int64) * 1_000_000_000 + fields["nanosec"]
+
+
+class _BagGnss:
+    """Fixes wait here until the truth of their epoch arrives (the odometry follows the fix and the velocity of
+    the same epoch), then go to the builder with the true antenna."""
+
+    def __init__(self, builder: ReportBuilder, origin: tuple[float, float, float], lever_flu: np.ndarray,
+                 start_ns: int) -> None:
+        self.builder, self.origin, self.lever_flu, self.start_ns = builder, origin, lever_flu, start_ns
+        self.fixes: list[np.ndarray] = []
+        self.velocities: list[np.ndarray] = []
+
+    def add(self, fixes: np.ndarray | None, velocities: np.ndarray | None) -> None:
+        if fixes is not None:
+            self.fixes.append(fixes)
+        if velocities is not None:
+            self.velocities.append(velocities)
+
+    def match(self, truth_stamps: np.ndarray, position: np.ndarray, mat_enu_flu: np.ndarray,
+              velocity_enu: np.ndarray, body_rate: np.ndarray) -> None:
+        """Hand over the waiting fixes of these truth epochs."""
+        if not self.fixes:
+            return
+        fixes = np.concatenate(self.fixes)
+        stamps = _stamps_ns(fixes)
+        rows = np.searchsorted(truth_stamps, stamps)
+        found = (rows < len(truth_stamps)) & (truth_stamps[np.minimum(rows, len(truth_stamps) - 1)] == stamps)
+        self.fixes = [fixes[~found]] if np.any(~found) else []
+        if not np.any(found):
+            return
+        fixes, rows = fixes[found], rows[found]
+        velocities = np.concatenate(self.velocities) if self.velocities else None
+        nan3 = np.full((len(fixes), 3), math.nan)
+        gnss_velocity, velocity_std = nan3.copy(), nan3.copy()
+        if velocities is not None and len(velocities):
+            velocity_stamps = _stamps_ns(velocities)
+            at = np.searchsorted(velocity_stamps, _stamps_ns(fixes))
+            has = (at < len(velocities)) & (velocity_stamps[np.minimum(at, len(velocities) - 1)] == _stamps_ns(fixes))
+            matched = velocities[at[has]]
+            gnss_velocity[has] = matched["twist"][:, :3]
+            velocity_std[has] = np.sqrt(matched["covariance"][:, [0, 7, 14]])
+            self.velocities = [velocities[velocity_stamps > _stamps_ns(fixes).max()]]
+        lat0, lon0, h0 = self.origin
+        position_fix = fixes["position"]
+        lever = self.lever_flu
+        self.builder.add_gnss(
+            _seconds(fixes, self.start_ns),
+            geodetic_to_enu(np.radians(position_fix[:, 0]), np.radians(position_fix[:, 1]), position_fix[:, 2],
+                            origin_lat_rad=np.radians(lat0), origin_lon_rad=np.radians(lon0), origin_height_m=h0),
+            gnss_velocity, np.sqrt(fixes["position_covariance"][:, [0, 4, 8]]), velocity_std,
+            fixes["status"].astype(float), position[rows] + mat_enu_flu[rows] @ lever,
+            velocity_enu[rows] + np.einsum("nij,nj->ni", mat_enu_flu[rows], np.cross(body_rate[rows], lever)))
+
+    def finish(self, path: Path) -> None:
+        if self.fixes and any(len(f) for f in self.fixes):
+            raise ReportInputError(f"{path}: its topics do not fit together (GNSS fixes without the truth of their "
+                                   "epoch)")
+
+
+def load_bag(path: Path, *, progress: Callable[[int], None] | None = None) -> ReportData:
+    """An inssim_bag directory, read block by block (memory bounded by the decimated series and the fixes); the
+    Allan panel's still stretch is read again on its own. ``progress(messages)`` after each block."""
+    run, start_ns, origin = read_run_metadata(path)
+    counts = _message_counts(path)
+    if not counts.get(BAG_TOPICS[Topic.TRUTH]) or not counts.get(BAG_TOPICS[Topic.IMU]):
+        raise ReportInputError(f"{path}: the bag has no /ground_truth/odom or /imu/data_raw messages")
+    try:
+        builder = ReportBuilder(source=str(path), run=run, truth_count=counts.get(BAG_TOPICS[Topic.TRUTH], 0),
+                                imu_count=counts.get(BAG_TOPICS[Topic.IMU], 0),
+                                imu_label="measured IMU (the bag has no true IMU)")
+        gnss = _BagGnss(builder, origin, _lever_arm_flu(path), start_ns)
+        done = 0
+        for block in merged_blocks(bag_blocks(path)):
+            _add_block(builder, gnss, block, start_ns)
+            done += sum(len(fields) for fields in block.values())
+            if progress is not None:
+                progress(done)
+        gnss.finish(path)
+        static = builder.static_stretch()
+        increments = None
+        interval_s = 1.0 / float(run["imu_rate_hz"])
+        if static is not None:
+            window = (start_ns + math.floor(static[0] * 1e9), start_ns + math.ceil(static[1] * 1e9))
+            parts = []
+            for block in bag_blocks(path, window_ns=window):
+                imu = block.get(BAG_TOPICS[Topic.IMU])
+                if imu is not None and len(imu):
+                    time_s = _seconds(imu, start_ns)
+                    inside = (time_s > static[0]) & (time_s <= static[1])
+                    parts.append(frd_to_flu(np.column_stack([imu["angular_velocity"], imu["linear_acceleration"]])
+                                            .reshape(-1, 2, 3)).reshape(-1, 6)[inside] * interval_s)
+            increments = np.concatenate(parts) if parts else np.zeros((0, 6))
+        return builder.finish(static_increments=increments, imu_interval_s=interval_s)
+    except ReportInputError:
+        raise
+    except (ValueError, IndexError) as exc:  # a bag whose topics do not fit together
+        raise ReportInputError(f"{path}: its topics do not fit together ({exc})") from None
+    except Exception as exc:  # whatever the storage reader makes of a damaged file: one line naming the bag
+        raise ReportInputError(f"{path}: cannot read the bag ({type(exc).__name__}: {exc})") from None
+
+
+def _add_block(builder: ReportBuilder, gnss: _BagGnss, block: dict[str, np.ndarray], start_ns: int) -> None:
+    """One block of the bag into the builder (FLU back to FRD, ENU as the odometry gives it)."""
+    gnss.add(block.get(BAG_TOPICS[Topic.GNSS_FIX]), block.get(BAG_TOPICS[Topic.GNSS_VELOCITY]))
+    odometry = block.get(BAG_TOPICS[Topic.TRUTH])
+    if odometry is not None and len(odometry):
+        pose, twist = odometry["pose"], odometry["twist"]
+        quat_ros = pose[:, 3:7]
+        mat_enu_flu = dcm_from_quat_array(quat_ros[:, [3, 0, 1, 2]])  # the orientation itself: FLU into ENU
+        velocity_enu = np.einsum("nij,nj->ni", mat_enu_flu, twist[:, :3])
+        builder.add_truth(_seconds(odometry, start_ns), pose[:, :3], velocity_enu,
+                          np.degrees(euler_from_dcm_array(mat_nb_from_ros(quat_ros))))
+        gnss.match(_stamps_ns(odometry), pose[:, :3], mat_enu_flu, velocity_enu, twist[:, 3:])
+    imu = block.get(BAG_TOPICS[Topic.IMU])
+    if imu is not None and len(imu):
+        # FLU back to FRD: the flip is its own inverse.
+        builder.add_imu(_seconds(imu, start_ns), frd_to_flu(imu["angular_velocity"]),
+                        frd_to_flu(imu["linear_acceleration"]))

@@ -61,6 +61,22 @@ class Layout:
         self.offset += 4
         return self
 
+    @property
+    def size(self) -> int:
+        """Bytes of one message (encapsulation header included)."""
+        return _HEADER_SIZE + self.offset
+
+    def fields(self, names: list[str] | tuple[str, ...]) -> tuple[np.ndarray, np.dtype]:
+        """The byte positions in a message of the named fields, in order, and the packed dtype that reads those
+        bytes (gathered from many messages at once) as the fields."""
+        positions, formats = [], []
+        for name in names:
+            index = self.names.index(name)
+            item = np.dtype(self.formats[index])
+            positions.append(np.arange(self.offsets[index], self.offsets[index] + item.itemsize))
+            formats.append(self.formats[index])
+        return np.concatenate(positions), np.dtype({"names": list(names), "formats": formats})
+
     def block(self, count: int) -> np.ndarray:
         """``count`` zeroed messages with the encapsulation header and the constant strings in place."""
         dtype = np.dtype({"names": self.names, "formats": self.formats, "offsets": self.offsets,
