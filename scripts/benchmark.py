@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Benchmarks: print one figure per line as ``name: value unit`` (nothing is asserted).
 
-    python scripts/benchmark.py        (or: make bench)
+    python scripts/benchmark.py [--e2e] [--long]        (or: make bench)
 
 Figures
 - jit_compile_cold / jit_load_cached: first use of the kernels in a new process,
@@ -14,8 +14,13 @@ Figures
 - inverse_*: the same hour's truth fed back as a trajectory (in memory, so file
   parsing is not timed): exact inverse mechanization at 200 Hz (the rows are the
   epochs), and from the same trajectory decimated to 10 Hz (splines to 200 Hz).
-- bag_*: that hour (STIM300, truth at 200 Hz, GNSS at 1 Hz) written as an MCAP bag by write_bag
-  (720,000 IMU + 720,000 truth + 3,600 x 2 GNSS messages); one run, from a warm process.
+- bag_*: that hour (STIM300, truth at 200 Hz, GNSS at 10 Hz) written as an MCAP bag by write_bag
+  (720,000 IMU + 720,000 truth + 36,000 x 2 GNSS messages); one run, from a warm process.
+- e2e_*: what a user sees: the installed programs on that hour as a scenario file, wall time of the whole
+  process (start, kernels loaded, every file written and closed), best of 3, and its peak RSS:
+  inssim_export (CSV; Parquet), inssim_bag (MCAP; zstd chunks), inssim_report on the bag; e2e_startup is
+  inssim_export of a 1 s scenario (the fixed cost inside every figure). ``--long`` adds a 6 h export
+  against the 1 h one (time per hour and peak RSS: memory stays flat).
 - closed_loop_*: a 10 min straight run and a 3 deg/s circle against an
   independent DOP853 integration of the same motion (position error, m).
 """
@@ -104,19 +109,88 @@ def as_trajectory(stream: TruthStream, chunk: TruthChunk, every: int) -> Scenari
 
 
 def bag_writing(scenario: Scenario) -> tuple[float, int]:
-    """Seconds and messages to write the hour as an MCAP bag, GNSS at 1 Hz."""
-    import dataclasses
-
+    """Seconds and messages to write the hour as an MCAP bag (the shipped 10 Hz GNSS)."""
     from inssim_ros.ros.bag import write_bag
 
-    one_hz = dataclasses.replace(scenario, gnss=dataclasses.replace(scenario.gnss, rate_hz=1.0))
-    stream = SampleStream(one_hz)
+    stream = SampleStream(scenario)
     with tempfile.TemporaryDirectory() as directory:
         write_bag(stream, Path(directory) / "warm", start_ns=0, duration_s=1.0)  # loads the kernels
         t0 = time.perf_counter()
         report = write_bag(stream, Path(directory) / "bag", start_ns=0)
         seconds = time.perf_counter() - t0
     return seconds, sum(report.counts.values())
+
+
+def hour_scenario_file(directory: Path, hours: int = 1) -> Path:
+    """The hour-long vehicle drive (``hours`` of it) as a scenario file."""
+    import yaml
+
+    vehicle = load_scenario(ROOT / "config" / "scenarios" / "vehicle.yaml")
+    data = yaml.safe_load((ROOT / "config" / "scenarios" / "vehicle.yaml").read_text())
+    passes = int(hours * HOUR_S // vehicle.profile.duration_s)
+    data["motion"] = [{"repeat": {"count": passes, "motion": data["motion"]}},
+                      [1, hours * HOUR_S - passes * vehicle.profile.duration_s, 0, 0]]
+    path = directory / f"vehicle_{hours}h.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return path
+
+
+def run_program(name: str, *args: str | Path) -> tuple[float, float]:
+    """Wall seconds and peak RSS (MB) of one run of an installed program (stdout and stderr discarded)."""
+    program = Path(sys.prefix) / "lib" / "inssim_ros" / name
+    t0 = time.perf_counter()
+    process = subprocess.Popen([str(program), *map(str, args)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    _, status, usage = os.wait4(process.pid, 0)
+    seconds = time.perf_counter() - t0
+    process.returncode = os.waitstatus_to_exitcode(status)
+    if process.returncode != 0:
+        raise RuntimeError(f"{name} failed: {process.stderr.read().decode()}")
+    return seconds, usage.ru_maxrss / 1024.0
+
+
+def end_to_end(long: bool) -> None:
+    """The e2e_* figures (module docstring)."""
+    import shutil
+
+    with tempfile.TemporaryDirectory() as directory:
+        folder = Path(directory)
+        hour = hour_scenario_file(folder)
+        tiny = folder / "tiny.yaml"
+        tiny.write_text("initial: {lat_deg: 30, lon_deg: 114, h_m: 0, speed_mps: 1, roll_deg: 0, pitch_deg: 0, "
+                        "yaw_deg: 0}\nimu: {rate_hz: 200, grade: stim300}\ngnss: {grade: mid, rate_hz: 10}\n"
+                        "motion: [[1, 1, 0, 0]]\n")
+
+        def best(name: str, *args: str | Path, output: Path) -> tuple[float, float]:
+            runs = []
+            for _ in range(3):
+                if output.is_dir():
+                    shutil.rmtree(output)
+                else:
+                    output.unlink(missing_ok=True)
+                runs.append(run_program(name, *args))
+            return min(runs)
+
+        cases = [("e2e_startup_export_1s", "inssim_export", (tiny, "-o", folder / "t"), folder / "t"),
+                 ("e2e_export_csv_1h_200hz", "inssim_export", (hour, "-o", folder / "csv"), folder / "csv"),
+                 ("e2e_export_parquet_1h_200hz", "inssim_export", (hour, "-o", folder / "pq", "--format", "parquet"),
+                  folder / "pq"),
+                 ("e2e_bag_zstd_1h_200hz", "inssim_bag", (hour, "-o", folder / "zbag", "--compression", "zstd"),
+                  folder / "zbag"),
+                 ("e2e_bag_mcap_1h_200hz", "inssim_bag", (hour, "-o", folder / "bag"), folder / "bag"),
+                 ("e2e_report_bag_1h_200hz", "inssim_report", (folder / "bag", "-o", folder / "r.html"),
+                  folder / "r.html")]
+        for name, program, args, output in cases:
+            seconds, rss = best(program, *args, output=output)
+            figure(name, seconds, "s")
+            figure(name + "_peak_rss", rss, "MB")
+        if long:
+            six = hour_scenario_file(folder, hours=6)
+            for label, scenario in (("1h", hour), ("6h", six)):
+                shutil.rmtree(folder / "long", ignore_errors=True)
+                seconds, rss = run_program("inssim_export", scenario, "-o", folder / "long", "--allow-large")
+                hours = 1 if label == "1h" else 6
+                figure(f"e2e_export_csv_{label}_per_hour", seconds / hours, "s")
+                figure(f"e2e_export_csv_{label}_peak_rss", rss, "MB")
 
 
 def closed_loop_error_m(yaw_rate_dps: float) -> float:
@@ -145,7 +219,11 @@ def closed_loop_error_m(yaw_rate_dps: float) -> float:
 
 
 def main() -> None:
-    """Run every benchmark."""
+    """Run every benchmark (``--e2e``: only the end-to-end figures; ``--long``: with the 6 h export)."""
+    long = "--long" in sys.argv
+    if "--e2e" in sys.argv:
+        end_to_end(long)
+        return
     with tempfile.TemporaryDirectory() as cache_dir:
         figure("jit_compile_cold", first_use_seconds(cache_dir), "s")
         figure("jit_load_cached", first_use_seconds(cache_dir), "s")
@@ -200,6 +278,7 @@ def main() -> None:
 
     figure("closed_loop_straight_10min_position_error", closed_loop_error_m(0.0), "m")
     figure("closed_loop_circle_3dps_10min_position_error", closed_loop_error_m(3.0), "m")
+    end_to_end(long)
 
 
 if __name__ == "__main__":

@@ -1,6 +1,6 @@
 """``inssim_allan``: overlapping Allan deviation of an IMU file, printed and plotted.
 
-    inssim_allan DIR/imu.csv [-o allan.png] [--model DIR/run.yaml] [--start-s S] [--end-s S]
+    inssim_allan DIR/imu.csv [-o allan.png] [--model DIR/run.yaml] [--start-s S] [--end-s S] [--quiet]
 
 Reads increments in the ``imu.csv`` / ``imu_true.csv`` layout, computes the overlapping Allan
 deviation of each gyro and accelerometer axis (for a static stretch of the data), fits the classic
@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 import sys
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -30,6 +31,7 @@ from inssim_ros.analysis.allan import (
 )
 from inssim_ros.analysis.static import longest, steady_stretches_from_increments, still_stretches_from_truth
 from inssim_ros.cli.common import ArgumentParser, ExitStatus, finite_float, parse_arguments, report
+from inssim_ros.cli.progress import ProgressLine
 from inssim_ros.core.fields import os_error_text, read_yaml_file
 from inssim_ros.core.scenario_error import ScenarioError
 from inssim_ros.outputs.csv_files import IMU_COLUMNS, RUN_YAML, TRUTH_COLUMNS, TRUTH_CSV
@@ -68,16 +70,25 @@ class InputError(Exception):
     """A file that cannot be analysed: the message names the file."""
 
 
-def read_increments(path: Path) -> tuple[np.ndarray, np.ndarray]:
-    """Times ``(n,)`` and increments ``(n, 6)`` of an IMU CSV file (evenly spaced, finite)."""
+READ_ROWS = 1 << 17  # rows per read: the progress line moves between reads
+
+
+def read_increments(path: Path, *, progress: Callable[[int], None] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Times ``(n,)`` and increments ``(n, 6)`` of an IMU CSV file (evenly spaced, finite); ``progress(bytes)``
+    after each batch of rows read."""
     try:
         with path.open(encoding="utf-8") as handle:
             header = handle.readline().strip()
             if header != ",".join(IMU_COLUMNS):
                 raise InputError(f"{path}: line 1: expected the header {','.join(IMU_COLUMNS)}, got {header[:80]!r}")
+            parts = []
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")  # numpy's "input contained no data": said below
-                data = np.loadtxt(handle, delimiter=",", ndmin=2)
+                while (part := np.loadtxt(handle, delimiter=",", ndmin=2, max_rows=READ_ROWS)).size:
+                    parts.append(part)
+                    if progress is not None:
+                        progress(handle.buffer.tell())
+            data = np.concatenate(parts) if parts else np.zeros((0, 0))
     except (OSError, UnicodeDecodeError) as exc:
         raise InputError(f"{path}: cannot read the file: {os_error_text(exc)}") from None
     except ValueError as exc:
@@ -250,6 +261,8 @@ def build_parser() -> ArgumentParser:
     parser.add_argument("--start-s", type=finite_float, metavar="S", help="use samples after this time (default: "
                         "the longest static stretch, found from truth.csv beside FILE or from the data)")
     parser.add_argument("--end-s", type=finite_float, metavar="S", help="use samples up to this time")
+    parser.add_argument("--quiet", action="store_true", help="no progress line (it is shown only on a terminal, "
+                        "after 2 s)")
     return parser
 
 
@@ -263,7 +276,9 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if output.is_dir():
             raise InputError(f"{output}: is a folder (give the PNG file name)")
-        time_s, increments = read_increments(args.file)
+        size = args.file.stat().st_size if args.file.is_file() else 0
+        with ProgressLine(PROGRAM, size, unit="bytes", quiet=args.quiet) as progress:
+            time_s, increments = read_increments(args.file, progress=progress.update)
         run = load_run(args.model or args.file.parent / RUN_YAML)
         if args.start_s is None and args.end_s is None:
             found = find_static_stretch(args.file, time_s, increments)

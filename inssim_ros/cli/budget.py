@@ -39,13 +39,15 @@ class FormatCost:
 
 
 # Measured on the vehicle drive (101,000 epochs at 200 Hz, STIM300, 10 Hz GNSS): truth.csv 192, imu_true.csv 133,
-# imu.csv 142, errors.csv 281 bytes a row, gnss.csv 146; imu.txt 146, truth.nav 200, gnss.txt 77; the MCAP bag
-# 1,100 bytes an epoch (Imu + Odometry + records), a GNSS epoch 600 (NavSatFix + twist).
+# imu.csv 142, errors.csv 281 bytes a row, gnss.csv 146; imu.txt 146, truth.nav 200, gnss.txt 77; the Parquet
+# tables 165 bytes an epoch (zstd), gnss.parquet 60 a fix; the MCAP bag 1,100 bytes an epoch (Imu + Odometry +
+# records), a GNSS epoch 600 (NavSatFix + twist), uncompressed. Rates: the hour of scripts/benchmark.py (e2e_*)
+# on a slow minute of the development machine, rounded down.
 FORMAT_COSTS = {
-    OutputKind.CSV: FormatCost(epoch_bytes=760.0, gnss_epoch_bytes=150.0, epochs_per_s=35_000.0),
-    OutputKind.PARQUET: FormatCost(epoch_bytes=300.0, gnss_epoch_bytes=100.0, epochs_per_s=600_000.0),
-    OutputKind.GINS: FormatCost(epoch_bytes=350.0, gnss_epoch_bytes=80.0, epochs_per_s=60_000.0),
-    OutputKind.BAG: FormatCost(epoch_bytes=1_100.0, gnss_epoch_bytes=600.0, epochs_per_s=50_000.0),
+    OutputKind.CSV: FormatCost(epoch_bytes=760.0, gnss_epoch_bytes=150.0, epochs_per_s=150_000.0),
+    OutputKind.PARQUET: FormatCost(epoch_bytes=165.0, gnss_epoch_bytes=60.0, epochs_per_s=300_000.0),
+    OutputKind.GINS: FormatCost(epoch_bytes=350.0, gnss_epoch_bytes=80.0, epochs_per_s=200_000.0),
+    OutputKind.BAG: FormatCost(epoch_bytes=1_100.0, gnss_epoch_bytes=600.0, epochs_per_s=150_000.0),
 }
 
 

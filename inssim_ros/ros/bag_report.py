@@ -3,6 +3,11 @@
 The bag carries everything needed: the truth (``/ground_truth/odom``, ENU in ``map``), the measured IMU,
 the fixes, ``/tf_static`` (the lever arm), and in its metadata the run description and the map origin.
 Converting back from ENU/FLU uses the same frame functions as writing (each is its own inverse).
+
+The bag is read block by block, never whole: an MCAP file chunk by chunk through its summary's chunk index
+and each chunk's message indexes (the records are located by offset and only the bytes of the fields in
+:data:`REPORT_FIELDS` are gathered, with numpy), an sqlite3 file in batches of rows. Every message must have
+the layout inssim_bag writes (its size and frame ids; checked), so the fields sit at known offsets.
 """
 
 from __future__ import annotations
@@ -113,18 +118,66 @@ def _uint(data: bytes, offset: int, size: int) -> int:
     return int.from_bytes(data[offset:offset + size], "little")
 
 
+@dataclass(frozen=True)
+class _ChunkIndex:
+    """An MCAP Chunk Index record: where a chunk and its message indexes are, and its time span."""
+
+    message_start_time: int
+    message_end_time: int
+    chunk_start_offset: int
+    chunk_length: int
+    message_index_offsets: dict[int, int]
+    message_index_length: int
+    uncompressed_size: int
+
+
+_MAGIC = b"\x89MCAP0\r\n"
+_FOOTER_SIZE = 1 + 8 + 20  # opcode, length, summary start, summary offset start, summary CRC
+
+
+def _string(data: bytes, at: int) -> tuple[str, int]:
+    length = _uint(data, at, 4)
+    return data[at + 4:at + 4 + length].decode(), at + 4 + length
+
+
+def _mcap_summary(path: Path, handle) -> tuple[dict[int, str], list[_ChunkIndex]]:
+    """The channels (id: topic) and chunk indexes of an MCAP file's summary section (MCAP spec: Footer,
+    Channel 0x04, Chunk Index 0x08)."""
+    size = handle.seek(0, 2)
+    handle.seek(size - _FOOTER_SIZE - len(_MAGIC))
+    footer = handle.read(_FOOTER_SIZE + len(_MAGIC))
+    if footer[-len(_MAGIC):] != _MAGIC or footer[0] != 0x02 or not _uint(footer, 9, 8):
+        raise ReportInputError(f"{path}: an MCAP file without a summary (not closed?)")
+    start, end = _uint(footer, 9, 8), _uint(footer, 17, 8) or size - _FOOTER_SIZE - len(_MAGIC)
+    handle.seek(start)
+    summary = handle.read(end - start)
+    channels, indexes, at = {}, [], 0
+    while at < len(summary):
+        opcode, length = summary[at], _uint(summary, at + 1, 8)
+        body = summary[at + 9:at + 9 + length]
+        if opcode == 0x04:
+            channels[_uint(body, 0, 2)] = _string(body, 4)[0]
+        elif opcode == 0x08:
+            map_length = _uint(body, 32, 4)
+            offsets = {_uint(body, 36 + i, 2): _uint(body, 38 + i, 8) for i in range(0, map_length, 10)}
+            rest = 36 + map_length
+            _, after_name = _string(body, rest + 8)
+            indexes.append(_ChunkIndex(_uint(body, 0, 8), _uint(body, 8, 8), _uint(body, 16, 8), _uint(body, 24, 8),
+                                       offsets, _uint(body, rest, 8), _uint(body, after_name + 8, 8)))
+        at += 9 + length
+    if not indexes:
+        raise ReportInputError(f"{path}: an MCAP file without a chunk index")
+    return channels, indexes
+
+
 def _mcap_blocks(path: Path, readers: dict[str, _TopicReader], window_ns: tuple[int, int] | None
                  ) -> Iterator[dict[str, np.ndarray]]:
-    """Per MCAP chunk (those overlapping ``window_ns``), the wanted fields of each topic's messages. The chunk
-    and message index records are read directly; the messages are gathered with the index offsets."""
-    from mcap.reader import make_reader
-
+    """Per MCAP chunk (those overlapping ``window_ns``), the wanted fields of each topic's messages. The summary,
+    chunk and message index records are read directly; the messages are gathered with the index offsets."""
     with path.open("rb") as handle:
-        summary = make_reader(handle).get_summary()
-        if summary is None or not summary.chunk_indexes:
-            raise ReportInputError(f"{path}: an MCAP file without a summary (not closed?)")
-        channels = {cid: channel.topic for cid, channel in summary.channels.items() if channel.topic in readers}
-        for index in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
+        all_channels, chunk_indexes = _mcap_summary(path, handle)
+        channels = {cid: topic for cid, topic in all_channels.items() if topic in readers}
+        for index in sorted(chunk_indexes, key=lambda c: c.chunk_start_offset):
             if window_ns is not None and (index.message_end_time < window_ns[0]
                                           or index.message_start_time > window_ns[1]):
                 continue
