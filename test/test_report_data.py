@@ -74,3 +74,28 @@ def test_the_imu_envelope_holds_each_bins_extremes_and_its_size_is_bounded():
     np.testing.assert_array_equal(result.imu_plot_time_s[0::2], data["time_s"][::k])
     np.testing.assert_array_equal(result.plot_time_s, data["time_s"][::k])
     assert len(result.plot_time_s) == 1_000 and len(result.imu_plot_time_s) == 2_000
+
+
+def test_gnss_statistics_use_every_fix_while_the_plot_keeps_every_kth():
+    """Fixes fed in uneven blocks: mean, std (ddof 1) and RMS of fix minus truth over all fixes with a fix (an
+    outage's left out) equal numpy's over the whole set to 1e-12; the plotted fixes are every k-th."""
+    rng = np.random.default_rng(5)
+    count = 50_000
+    time_s = np.arange(count) * 0.1
+    truth = rng.normal(0.0, 100.0, (count, 3))
+    fixes = truth + rng.normal([0.1, -0.2, 0.3], [0.3, 0.3, 0.6], (count, 3))
+    status = np.where((time_s > 100.0) & (time_s < 130.0), -1.0, 0.0)
+    builder = ReportBuilder(source="test", run=RUN, truth_count=1, imu_count=1, imu_label="x", gnss_count=count,
+                            target_points=1_000)
+    builder.add_truth(np.zeros(1), np.zeros((1, 3)), np.zeros((1, 3)), np.zeros((1, 3)))
+    for a, b in zip([0, 7, 9_999, 31_000], [7, 9_999, 31_000, count], strict=True):
+        sigma = np.ones((b - a, 3))
+        builder.add_gnss(time_s[a:b], fixes[a:b], fixes[a:b] * 0.01, sigma, sigma, status[a:b], truth[a:b],
+                         truth[a:b] * 0.01)
+    result = builder.finish(static_increments=None, imu_interval_s=0.01)
+    errors = (fixes - truth)[status != -1]
+    expected = {"position_mean": errors.mean(axis=0), "position_std": errors.std(axis=0, ddof=1),
+                "position_rms": np.sqrt((errors**2).mean(axis=0)), "velocity_mean": 0.01 * errors.mean(axis=0)}
+    for name, values in expected.items():
+        np.testing.assert_allclose(result.gnss_statistics[name], values, rtol=1e-12, err_msg=name)
+    np.testing.assert_array_equal(result.gnss_time_s, time_s[::50])

@@ -50,7 +50,8 @@ class ReportData:
     imu_plot_time_s: np.ndarray  # (q,) per bin of k IMU samples its first time, twice (min, then max)
     imu_plot_rate_b: np.ndarray  # (q, 3) rad/s, FRD, the bins' minima and maxima in turn
     imu_plot_accel_b: np.ndarray  # (q, 3) m/s^2
-    gnss_time_s: np.ndarray  # (k,)
+    gnss_statistics: dict[str, list[float]]  # over every fix (:class:`Moments`)
+    gnss_time_s: np.ndarray  # (k,) every k-th GNSS epoch (for plotting)
     gnss_enu: np.ndarray  # (k, 3) NaN without a fix
     gnss_velocity_enu: np.ndarray
     gnss_std_enu: np.ndarray  # (k, 3) position 1-sigma
@@ -122,6 +123,39 @@ class _Envelope:
         return np.repeat(times, 2), np.stack([low, high], axis=1).reshape(-1, columns)
 
 
+class Moments:
+    """Count, mean, sum of squared deviations and sum of squares of 3-vectors, merged block by block (Chan et
+    al.'s pairwise update), for the mean, standard deviation (ddof 1) and RMS of the whole set."""
+
+    def __init__(self) -> None:
+        self.count = 0
+        self.mean = np.zeros(3)
+        self.deviations = np.zeros(3)
+        self.squares = np.zeros(3)
+
+    def add(self, values: np.ndarray) -> None:
+        """Merge ``(n, 3)`` more values."""
+        count = len(values)
+        if not count:
+            return
+        mean = values.mean(axis=0)
+        delta = mean - self.mean
+        total = self.count + count
+        self.deviations = self.deviations + ((values - mean) ** 2).sum(axis=0) + delta**2 * self.count * count / total
+        self.mean = self.mean + delta * count / total
+        self.squares = self.squares + (values**2).sum(axis=0)
+        self.count = total
+
+    def statistics(self, name: str) -> dict[str, list[float]]:
+        """``{name}_mean``, ``{name}_std``, ``{name}_rms`` per axis (NaN where undefined)."""
+        nan = [math.nan] * 3
+        if not self.count:
+            return {f"{name}_mean": nan, f"{name}_std": nan, f"{name}_rms": nan}
+        return {f"{name}_mean": self.mean.tolist(),
+                f"{name}_std": np.sqrt(self.deviations / (self.count - 1)).tolist() if self.count > 1 else nan,
+                f"{name}_rms": np.sqrt(self.squares / self.count).tolist()}
+
+
 class ReportBuilder:
     """Builds :class:`ReportData` from blocks of the run in time order, keeping only what the report shows:
     every k-th truth epoch and min/max bins of the IMU (k from the totals, about :data:`TARGET_POINTS` each),
@@ -129,9 +163,12 @@ class ReportBuilder:
     :func:`~inssim_ros.analysis.static.still_stretches_from_truth` finds them)."""
 
     def __init__(self, *, source: str, run: dict, truth_count: int, imu_count: int, imu_label: str,
-                 target_points: int = TARGET_POINTS) -> None:
+                 gnss_count: int = 0, target_points: int = TARGET_POINTS) -> None:
         self.source, self.run, self.imu_label = source, run, imu_label
         self._truth_stride = _stride(truth_count, target_points)
+        self._gnss_stride = _stride(gnss_count, target_points)
+        self._gnss_seen = 0
+        self._position_errors, self._velocity_errors = Moments(), Moments()
         self._imu_rate = _Envelope(_stride(imu_count, target_points))
         self._imu_accel = _Envelope(_stride(imu_count, target_points))
         self._truth_seen = 0
@@ -201,9 +238,15 @@ class ReportBuilder:
     def add_gnss(self, time_s: np.ndarray, enu: np.ndarray, velocity_enu: np.ndarray, std_enu: np.ndarray,
                  velocity_std_enu: np.ndarray, status: np.ndarray, antenna_enu: np.ndarray,
                  antenna_velocity_enu: np.ndarray) -> None:
-        """The next GNSS epochs and the true antenna at each."""
-        self._gnss.append((time_s, enu, velocity_enu, std_enu, velocity_std_enu, status, antenna_enu,
-                           antenna_velocity_enu))
+        """The next GNSS epochs and the true antenna at each: every one into the error statistics (fixes only),
+        every k-th kept for plotting."""
+        fixed = status != -1
+        self._position_errors.add((enu - antenna_enu)[fixed])
+        self._velocity_errors.add((velocity_enu - antenna_velocity_enu)[fixed])
+        keep = (self._gnss_seen + np.arange(len(time_s))) % self._gnss_stride == 0
+        self._gnss_seen += len(time_s)
+        self._gnss.append(tuple(values[keep] for values in (time_s, enu, velocity_enu, std_enu, velocity_std_enu,
+                                                            status, antenna_enu, antenna_velocity_enu)))
 
     def static_stretch(self, *, min_duration_s: float = ALLAN_MIN_DURATION_S) -> tuple[float, float] | None:
         """The longest still stretch so far (the open one included), if it lasts ``min_duration_s``."""
@@ -224,7 +267,10 @@ class ReportBuilder:
         return ReportData(
             source=self.source, run=self.run, imu_label=self.imu_label, plot_time_s=plot[0],
             plot_position_enu=plot[1], plot_speed_mps=plot[2], plot_euler_deg=plot[3], imu_plot_time_s=imu_time,
-            imu_plot_rate_b=rate, imu_plot_accel_b=accel, gnss_time_s=gnss[0], gnss_enu=gnss[1],
+            imu_plot_rate_b=rate, imu_plot_accel_b=accel,
+            gnss_statistics={**self._position_errors.statistics("position"),
+                             **self._velocity_errors.statistics("velocity")},
+            gnss_time_s=gnss[0], gnss_enu=gnss[1],
             gnss_velocity_enu=gnss[2], gnss_std_enu=gnss[3], gnss_velocity_std_enu=gnss[4], gnss_status=gnss[5],
             antenna_enu=gnss[6], antenna_velocity_enu=gnss[7], duration_s=self.last_time_s,
             distance_m=self.distance_m, max_speed_mps=self.max_speed_mps, max_accel_mps2=self.max_accel_mps2,
@@ -265,17 +311,6 @@ def checked_run(run: object, source: str) -> dict:
     return run
 
 
-def gnss_error_statistics(data: ReportData) -> dict[str, list[float]]:
-    """Mean, standard deviation and RMS of the position and velocity errors per E/N/U axis (fixes only)."""
-    fixed = data.gnss_status != -1
-    out = {}
-    for name, errors in (("position", data.position_error_enu[fixed]), ("velocity", data.velocity_error_enu[fixed])):
-        out[f"{name}_mean"] = errors.mean(axis=0).tolist()
-        out[f"{name}_std"] = errors.std(axis=0, ddof=1).tolist() if len(errors) > 1 else [math.nan] * 3
-        out[f"{name}_rms"] = np.sqrt(np.mean(errors**2, axis=0)).tolist()
-    return out
-
-
 def load_export(folder: Path) -> ReportData:
     """An ``inssim_export`` folder (csv format), read whole and then shown as a bag is."""
     for name in ("truth.csv", "imu_true.csv", "imu.csv", "run.yaml"):
@@ -296,19 +331,18 @@ def load_export(folder: Path) -> ReportData:
     lat, lon, height = np.radians(truth[:, 1]), np.radians(truth[:, 2]), truth[:, 3]
     position = geodetic_to_enu(lat, lon, height, origin_lat_rad=lat[0], origin_lon_rad=lon[0],
                                origin_height_m=height[0])
+    gnss = _read_table(folder / "gnss.csv", 14, min_rows=0) if (folder / "gnss.csv").is_file() else np.zeros((0, 14))
     builder = ReportBuilder(source=str(folder), run=run, truth_count=len(truth), imu_count=len(imu_true),
-                            imu_label="true IMU")
+                            imu_label="true IMU", gnss_count=len(gnss))
     builder.add_truth(truth[:, 0], position, truth[:, 4:7] @ C_ENU_NED.T, truth[:, 7:10])
     rate_b = imu_true[:, 1:4] * rate_hz
     builder.add_imu(imu_true[:, 0], rate_b, imu_true[:, 4:7] * rate_hz)
-    if (folder / "gnss.csv").is_file():
-        gnss = _read_table(folder / "gnss.csv", 14, min_rows=0)
-        if len(gnss):
-            rows = np.rint(gnss[:, 0] * rate_hz)
-            if not np.all((rows >= 1) & (rows < len(truth))):
-                raise ReportInputError(f"{folder / 'gnss.csv'}: t_s: fixes outside the truth's time (0 .. "
-                                       f"{truth[-1, 0]:g} s)")
-            builder.add_gnss(*_export_gnss(run, gnss, truth, rate_b, lat[0], lon[0], height[0]))
+    if len(gnss):
+        rows = np.rint(gnss[:, 0] * rate_hz)
+        if not np.all((rows >= 1) & (rows < len(truth))):
+            raise ReportInputError(f"{folder / 'gnss.csv'}: t_s: fixes outside the truth's time (0 .. "
+                                   f"{truth[-1, 0]:g} s)")
+        builder.add_gnss(*_export_gnss(run, gnss, truth, rate_b, lat[0], lon[0], height[0]))
     static = builder.static_stretch()
     inside = np.zeros(len(imu), dtype=bool) if static is None else (imu[:, 0] > static[0]) & (imu[:, 0] <= static[1])
     return builder.finish(static_increments=imu[inside, 1:7], imu_interval_s=1.0 / rate_hz)

@@ -26,10 +26,8 @@ import numpy as np
 
 from inssim_ros.analysis.allan import NoiseTerms, overlapping_allan_variance
 from inssim_ros.analysis.report_data import (
-    TARGET_POINTS,
     ReportData,
     ReportInputError,
-    gnss_error_statistics,
     load_export,
 )
 from inssim_ros.cli.common import ArgumentParser, ExitStatus, report
@@ -70,12 +68,6 @@ def _joins(axes, data: ReportData) -> None:
             ax.axvline(t, color="0.7", linewidth=0.6, linestyle=":")
 
 
-def plotted_fixes(data: ReportData) -> np.ndarray:
-    """Indices of every k-th GNSS epoch, k such that about TARGET_POINTS are plotted (the statistics use all;
-    a legend's location is fixed, as "best" would search every point)."""
-    return np.arange(0, len(data.gnss_time_s), max(1, -(-len(data.gnss_time_s) // TARGET_POINTS)))
-
-
 def figures(data: ReportData) -> dict[str, str]:
     """Every figure as base64 PNG, by name."""
     import matplotlib
@@ -88,14 +80,13 @@ def figures(data: ReportData) -> dict[str, str]:
                                          constrained_layout=True)
     plan.plot(data.plot_position_enu[:, 0], data.plot_position_enu[:, 1], color="k", linewidth=1,
               label="truth (IMU point)")
-    shown = plotted_fixes(data)  # every k-th fix: as many as a plot shows
-    fixed = data.gnss_status[shown] != -1
+    fixed = data.gnss_status != -1  # the plotted fixes: every k-th (ReportBuilder)
     if len(data.gnss_time_s):
-        plan.plot(data.gnss_enu[shown][fixed, 0], data.gnss_enu[shown][fixed, 1], ".", markersize=2,
-                  color="tab:blue", label="GNSS fixes")
+        plan.plot(data.gnss_enu[fixed, 0], data.gnss_enu[fixed, 1], ".", markersize=2, color="tab:blue",
+                  label="GNSS fixes")
         if np.any(~fixed):
-            plan.plot(data.antenna_enu[shown][~fixed, 0], data.antenna_enu[shown][~fixed, 1], "x", color="tab:red",
-                      markersize=4, label="outage (no fix)")
+            plan.plot(data.antenna_enu[~fixed, 0], data.antenna_enu[~fixed, 1], "x", color="tab:red", markersize=4,
+                      label="outage (no fix)")
     plan.set_aspect("equal", adjustable="datalim")
     plan.set_xlabel("east (m)")
     plan.set_ylabel("north (m)")
@@ -128,14 +119,13 @@ def figures(data: ReportData) -> dict[str, str]:
 
     if len(data.gnss_time_s):
         fig, axes = plt.subplots(2, 3, figsize=(13, 6), sharex=True, constrained_layout=True)
-        time_s = data.gnss_time_s[shown]
         for row, (errors, sigma, unit) in enumerate(((data.position_error_enu, data.gnss_std_enu, "m"),
                                                      (data.velocity_error_enu, data.gnss_velocity_std_enu, "m/s"))):
             for i in range(3):
                 ax = axes[row, i]
-                ax.fill_between(time_s, -sigma[shown, i], sigma[shown, i], color="tab:orange", alpha=0.3,
+                ax.fill_between(data.gnss_time_s, -sigma[:, i], sigma[:, i], color="tab:orange", alpha=0.3,
                                 label="configured 1 sigma")
-                ax.plot(time_s, errors[shown, i], ".", markersize=2, color="tab:blue", label="fix - truth")
+                ax.plot(data.gnss_time_s, errors[:, i], ".", markersize=2, color="tab:blue", label="fix - truth")
                 ax.set_title(f"{'position' if row == 0 else 'velocity'} {ENU[i]} ({unit})", fontsize=9)
                 ax.legend(fontsize=7, loc="upper right")
         axes[1, 1].set_xlabel("time (s)")
@@ -179,7 +169,7 @@ def page(data: ReportData, images: dict[str, str]) -> str:
     rows = "".join(f"<tr><th>{html.escape(k)}</th><td>{html.escape(v)}</td></tr>" for k, v in summary_rows(data))
     stats = ""
     if len(data.gnss_time_s):
-        statistics = gnss_error_statistics(data)
+        statistics = data.gnss_statistics
         stats = ("<h2>GNSS error against truth</h2><table id='gnss-error-stats'><tr><th></th>"
                  + "".join(f"<th>{axis}</th>" for axis in ENU) + "</tr>"
                  + "".join(f"<tr><th>{name}</th>" + "".join(f"<td data-value='{v!r}'>{v:.4g}</td>" for v in values)

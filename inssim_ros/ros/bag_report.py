@@ -378,7 +378,8 @@ def load_bag(path: Path, *, progress: Callable[[int], None] | None = None) -> Re
     try:
         builder = ReportBuilder(source=str(path), run=run, truth_count=counts.get(BAG_TOPICS[Topic.TRUTH], 0),
                                 imu_count=counts.get(BAG_TOPICS[Topic.IMU], 0),
-                                imu_label="measured IMU (the bag has no true IMU)")
+                                imu_label="measured IMU (the bag has no true IMU)",
+                                gnss_count=counts.get(BAG_TOPICS[Topic.GNSS_FIX], 0))
         gnss = _BagGnss(builder, origin, _lever_arm_flu(path), start_ns)
         done = 0
         for block in merged_blocks(bag_blocks(path)):
