@@ -135,17 +135,22 @@ def hour_scenario_file(directory: Path, hours: int = 1) -> Path:
     return path
 
 
+# Runs the program and prints its peak RSS. Linux keeps a process's peak RSS across fork and exec, so a child
+# forked from this (large) process would report at least this one's; the small launcher does not.
+LAUNCHER = ("import resource, subprocess, sys; subprocess.run(sys.argv[1:], check=True, stdout=subprocess.DEVNULL); "
+            "print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)")
+
+
 def run_program(name: str, *args: str | Path) -> tuple[float, float]:
-    """Wall seconds and peak RSS (MB) of one run of an installed program (stdout and stderr discarded)."""
+    """Wall seconds and peak RSS (MB) of one run of an installed program (its stdout discarded)."""
     program = Path(sys.prefix) / "lib" / "inssim_ros" / name
     t0 = time.perf_counter()
-    process = subprocess.Popen([str(program), *map(str, args)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    _, status, usage = os.wait4(process.pid, 0)
+    result = subprocess.run([sys.executable, "-c", LAUNCHER, str(program), *map(str, args)], capture_output=True,
+                            text=True)
     seconds = time.perf_counter() - t0
-    process.returncode = os.waitstatus_to_exitcode(status)
-    if process.returncode != 0:
-        raise RuntimeError(f"{name} failed: {process.stderr.read().decode()}")
-    return seconds, usage.ru_maxrss / 1024.0
+    if result.returncode != 0:
+        raise RuntimeError(f"{name} failed: {result.stderr}")
+    return seconds, int(result.stdout.split()[-1]) / 1024.0
 
 
 def end_to_end(long: bool) -> None:

@@ -167,8 +167,9 @@ def write_export(stream: SampleStream, folder: Path, formats: set[ExportFormat],
                                    metadata={RUN_METADATA_KEY: run_yaml})
 
             truth = TruthTables(table(TRUTH, TRUTH_COLUMNS), table(IMU_TRUE, IMU_COLUMNS), stream.truth.initial)
+            imu, errors = table(IMU, IMU_COLUMNS), table(ERRORS, ERRORS_COLUMNS)
             gnss = None if stream.gnss_model is None else table(GNSS, GNSS_COLUMNS, GNSS_INTEGER_COLUMNS)
-            sensors = SensorTables(table(IMU, IMU_COLUMNS), table(ERRORS, ERRORS_COLUMNS), gnss)
+            sensors = SensorTables(imu, errors, gnss)
             writers += [truth.add_chunk, sensors.add]
         if ExportFormat.GINS in formats:
             def text(name: str, columns: tuple[str, ...]) -> TextTable:
