@@ -82,9 +82,10 @@ MODULE_KEYS = {"numpy": ("python3-numpy", "numpy"), "yaml": ("python3-yaml", "py
 # without them. None has a rosdep key with a noble rule (none in rosdep/python.yaml), so package.xml cannot name
 # them; setup.py does (install_requires or the named extra). dask/distributed: inssim_campaign's engine (extra
 # "campaign", docs/campaigns.md); polars: text files at library speed (without it, the same text from Python's
-# formatter, with a note); pyarrow: Parquet exports and campaign results (without it, --format parquet is refused).
+# formatter, with a note) and the report's reading of export tables (without it, numpy's); pyarrow: Parquet
+# exports and campaign results (without it, --format parquet is refused).
 OPTIONAL_MODULES = {"dask": (("campaign",), "dask[distributed]"), "distributed": (("campaign",), "dask[distributed]"),
-                    "pyarrow": (("campaign", "outputs"), "pyarrow"), "polars": (("outputs",), "polars")}
+                    "pyarrow": (("campaign", "outputs"), "pyarrow"), "polars": (("outputs", "analysis"), "polars")}
 ROS_PACKAGES = frozenset({"rclpy", "rcl_interfaces", "rosgraph_msgs", "builtin_interfaces", "std_msgs",
                           "sensor_msgs", "nav_msgs", "geometry_msgs", "diagnostic_msgs", "tf2_msgs"})
 

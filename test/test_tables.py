@@ -127,3 +127,16 @@ def test_the_backend_is_polars_when_installed_and_the_fallback_says_so():
     """With polars installed (the development environment) it formats; the Python fallback comes with a note."""
     assert default_text_backend() is TextBackend.POLARS and text_backend_note(TextBackend.POLARS) is None
     assert "pip install polars" in text_backend_note(TextBackend.PYTHON)
+
+
+def test_polars_keyboard_interrupt_is_the_programs_interruption():
+    """polars ends a query with KeyboardInterrupt when SIGINT arrives (its handler chains to ours): inside a write
+    that becomes Interrupted(SIGINT), which the programs handle as any signal while working."""
+    import signal
+
+    from inssim_ros.outputs.tables import polars_interrupts
+    from inssim_ros.process import Interrupted
+
+    with pytest.raises(Interrupted) as caught, polars_interrupts():
+        raise KeyboardInterrupt
+    assert caught.value.signum == signal.SIGINT

@@ -24,6 +24,7 @@ from inssim_ros.core.fields import os_error_text, read_yaml_file
 from inssim_ros.core.gnss import antenna_position
 from inssim_ros.core.mechanization import NavSolution
 from inssim_ros.core.scenario_error import ScenarioError
+from inssim_ros.outputs.tables import polars_interrupts
 
 C_ENU_NED = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
 
@@ -306,7 +307,9 @@ def _read_with_polars(path: Path, columns: int) -> np.ndarray | None:
     import polars as pl
 
     try:
-        frame = pl.read_csv(path, has_header=False, skip_rows=1, schema={f"c{i}": pl.Float64 for i in range(columns)})
+        with polars_interrupts():
+            frame = pl.read_csv(path, has_header=False, skip_rows=1,
+                                schema={f"c{i}": pl.Float64 for i in range(columns)})
     except Exception:
         return None
     if frame.height == 0 or any(frame.null_count().row(0)):

@@ -39,7 +39,6 @@ class OutputFiles:
         self.writer = BackgroundWriter()
 
     def __enter__(self) -> OutputFiles:
-        self.writer.__enter__()
         return self
 
     def _path(self, name: str) -> Path:
@@ -76,21 +75,25 @@ class OutputFiles:
 
     def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
                  traceback: TracebackType | None) -> None:
-        failure = None
+        failure: OSError | None = None
+        completed = False
         try:
             if exc_type is None:
                 for table in self._tables:
                     table.flush()  # queues what waits
-            self.writer.__exit__(exc_type, exc, traceback)  # waits for every write: a full disk shows here
+                self.writer.drain()  # waits for every write: a full disk shows here
+                completed = True
         except OSError as error:
             failure = error
-        for table in self._tables:
-            if isinstance(table, ParquetTable) and (exc_type is not None or failure is not None):
-                table.abandon()
-        for handle in self._open:
-            try:
-                handle.close()  # flushes: a full disk shows here
-            except OSError as error:
-                failure = failure or error
+        finally:  # whatever happened (an error, or a signal coming out of a write), every file is closed
+            self.writer.close()
+            for table in self._tables:
+                if isinstance(table, ParquetTable) and not completed:
+                    table.abandon()
+            for handle in self._open:
+                try:
+                    handle.close()  # flushes: a full disk shows here
+                except OSError as error:
+                    failure = failure or error
         if failure is not None and exc_type is None:
             raise failure

@@ -17,16 +17,20 @@ caller computes the next rows (polars and pyarrow release the GIL); at most :dat
 
 from __future__ import annotations
 
+import contextlib
 import importlib.util
 import io
+import signal
 from collections import deque
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
 from enum import Enum
 from pathlib import Path
 from typing import BinaryIO
 
 import numpy as np
+
+from inssim_ros.process import Interrupted
 
 BATCH_ROWS = 1 << 16  # rows per formatting call and per Parquet row group
 QUEUE_DEPTH = 8  # batches waiting for the background writer before the caller waits
@@ -56,12 +60,16 @@ class BackgroundWriter:
     def __enter__(self) -> BackgroundWriter:
         return self
 
+    def close(self) -> None:
+        """Drop the writes that wait, wait for the one running, end the thread."""
+        self._executor.shutdown(wait=True, cancel_futures=True)
+
     def __exit__(self, *exc_info: object) -> None:
         try:
             if exc_info[0] is None:
                 self.drain()
         finally:
-            self._executor.shutdown(wait=True, cancel_futures=True)
+            self.close()
 
 
 def _run(writer: BackgroundWriter | None, write: Callable[..., None], *args: object) -> None:
@@ -76,6 +84,20 @@ class TextBackend(Enum):
 
     POLARS = "polars"
     PYTHON = "python"
+
+
+@contextlib.contextmanager
+def polars_interrupts() -> Iterator[None]:
+    """Turn polars' KeyboardInterrupt into :class:`~inssim_ros.process.Interrupted` (SIGINT).
+
+    On import polars chains its own SIGINT handler to ours, and a query running when SIGINT arrives ends with
+    KeyboardInterrupt (in whichever thread runs it). Our handler has recorded the signal too, so the program
+    stops as for any signal while it works (:mod:`inssim_ros.process`) instead of dying of the exception.
+    """
+    try:
+        yield
+    except KeyboardInterrupt:
+        raise Interrupted(signal.SIGINT) from None
 
 
 def default_text_backend() -> TextBackend:
@@ -150,7 +172,8 @@ def write_text(handle: BinaryIO, columns: Sequence[np.ndarray], separator: str =
         import polars as pl
 
         frame = pl.DataFrame({f"c{index}": column for index, column in enumerate(columns)})
-        frame.write_csv(handle, include_header=False, separator=separator)
+        with polars_interrupts():
+            frame.write_csv(handle, include_header=False, separator=separator)
         return
     fields = separator.join("%d" if column.dtype.kind in "iu" else "%r" for column in columns) + "\n"
     rows = zip(*(column.tolist() for column in columns), strict=True)
