@@ -158,7 +158,8 @@ class _Batches:
         if not self._pending:
             return None
         blocks, self._pending = self._pending, []
-        batch = blocks[0] if len(blocks) == 1 else [np.concatenate(parts) for parts in zip(*blocks, strict=True)]
+        # Owned copies: the batch may be formatted in another thread after the caller reuses its arrays.
+        batch = [np.concatenate(parts) for parts in zip(*blocks, strict=True)]
         self.rows_written += self._rows
         self._rows = 0
         return batch
