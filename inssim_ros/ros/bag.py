@@ -85,14 +85,19 @@ class ChunkCompression(Enum):
     LZ4 = "lz4"
 
 
+def zstd_module():
+    """The zstd module rosbags uses: the standard library's from Python 3.14, else backports.zstd."""
+    try:
+        from compression import zstd
+    except ImportError:  # before Python 3.14
+        from backports import zstd
+    return zstd
+
+
 def chunk_compressor(compression: ChunkCompression) -> tuple[str, Callable[[bytes], bytes]]:
     """The MCAP compression name and function (both libraries come with rosbags)."""
     if compression is ChunkCompression.ZSTD:
-        try:
-            from compression import zstd
-        except ImportError:  # before Python 3.14
-            from backports import zstd
-        return "zstd", zstd.compress
+        return "zstd", zstd_module().compress
     if compression is ChunkCompression.LZ4:
         import lz4.frame
 

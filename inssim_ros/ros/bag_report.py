@@ -26,7 +26,7 @@ from inssim_ros.core.attitude import dcm_from_quat_array, euler_from_dcm_array
 from inssim_ros.core.earth import geodetic_to_enu
 from inssim_ros.core.fields import parse_yaml_text, read_yaml_file
 from inssim_ros.core.scenario_error import ScenarioError
-from inssim_ros.ros.bag import BAG_TOPICS, ORIGIN_KEY, RUN_KEY
+from inssim_ros.ros.bag import BAG_TOPICS, ORIGIN_KEY, RUN_KEY, zstd_module
 from inssim_ros.ros.frames import frd_to_flu, mat_nb_from_ros
 from inssim_ros.ros.messages import FrameIds, Topic, message_layouts
 from inssim_ros.ros.transforms import TF_STATIC_TOPIC
@@ -64,16 +64,8 @@ REPORT_FIELDS = {
     Topic.GNSS_VELOCITY: ("sec", "nanosec", "twist", "covariance"),
 }
 _MESSAGE_HEADER = 31  # MCAP Message record: opcode, length, channel, sequence, log time, publish time
-_COMPRESSED = {"": lambda data, _: data, "zstd": lambda data, _: _zstd().decompress(data),
+_COMPRESSED = {"": lambda data, _: data, "zstd": lambda data, _: zstd_module().decompress(data),
                "lz4": lambda data, _: _lz4().decompress(data)}
-
-
-def _zstd():
-    try:
-        from compression import zstd
-    except ImportError:  # before Python 3.14
-        from backports import zstd
-    return zstd
 
 
 def _lz4():
