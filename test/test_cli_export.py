@@ -367,3 +367,37 @@ def test_every_value_of_every_csv_and_parquet_table_is_the_streams_double(tmp_pa
         parquet = np.column_stack([table[c].to_numpy().astype(np.float64) for c in columns[name]])
         assert same_bits(parquet, values), name
     assert str(pq.read_table(out / "gnss.parquet").schema.field("status").type) == "int64"
+
+
+HIDDEN_LIBRARIES = """import sys
+sys.modules["polars"] = None  # as on an apt Jazzy without pip packages: find_spec gives None, import fails
+sys.modules["pyarrow"] = None
+from inssim_ros.process import run
+sys.argv = sys.argv[1:]
+run(sys.argv[0])
+"""
+
+
+def test_without_polars_and_pyarrow_the_same_values_come_with_a_note(tmp_path):
+    """With polars and pyarrow missing: a note names polars and how to get it, every CSV value is the one written
+    with polars, and --format parquet is refused in one line before anything is written (exit 2)."""
+    import subprocess
+    import sys
+
+    path = tmp_path / "sensors.yaml"
+    path.write_text(SENSOR_SCENARIO)
+
+    def hidden(*args):
+        return subprocess.run([sys.executable, "-c", HIDDEN_LIBRARIES, "inssim_export", str(path), *map(str, args)],
+                              capture_output=True, text=True, timeout=300)
+
+    result = hidden("-o", tmp_path / "plain")
+    assert result.returncode == 0 and "note: polars is not installed" in result.stderr, result.stderr
+    assert run_program("inssim_export", path, "-o", tmp_path / "fast").returncode == 0
+    for name in ("truth", "imu_true", "imu", "errors", "gnss"):
+        header, plain = read_csv(tmp_path / "plain" / f"{name}.csv")
+        assert read_csv(tmp_path / "fast" / f"{name}.csv")[0] == header
+        assert same_bits(plain, read_csv(tmp_path / "fast" / f"{name}.csv")[1]), name
+    refused = hidden("-o", tmp_path / "pq", "--format", "parquet")
+    assert refused.returncode == 2 and "--format parquet needs pyarrow" in refused.stderr.strip().splitlines()[-1]
+    assert not (tmp_path / "pq").exists()
