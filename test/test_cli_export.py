@@ -401,3 +401,42 @@ def test_without_polars_and_pyarrow_the_same_values_come_with_a_note(tmp_path):
     refused = hidden("-o", tmp_path / "pq", "--format", "parquet")
     assert refused.returncode == 2 and "--format parquet needs pyarrow" in refused.stderr.strip().splitlines()[-1]
     assert not (tmp_path / "pq").exists()
+
+
+RECORDED_SCENARIO = MINIMAL_SCENARIO.replace("imu: {rate_hz: 200}", """seed: 2
+imu: {rate_hz: 200, grade: stim300,
+      gyro: {bias_deg_h: [1.0, -2.0, 3.0], scale_factor_ppm: [100, 0, -50],
+             cross_coupling_urad: [[0, 10, 0], [0, 0, 0], [0, 0, 0]],
+             g_sensitivity_deg_h_g: [[0.5, 0, 0], [0, 0, 0], [0, 0, 0]]},
+      accel: {bias_ug: [0, 100, 0]}}
+gnss: {grade: mid, rate_hz: 5, latency_s: 0.2, outages: [{start_s: 30, end_s: 40}]}""")
+
+
+def test_run_yaml_records_every_configured_term():
+    """run.yaml holds the fixed bias, constant scale factor, cross-coupling and g-sensitivity of each triad, the
+    1-sigma of its turn-on draws, and the receiver's white and Gauss-Markov terms, latency and outages, in SI,
+    equal to the model the stream ran with (which the degree and ppm inputs here give exactly)."""
+    import math
+
+    import yaml
+
+    from inssim_ros.core.scenario import parse_scenario
+    from inssim_ros.core.sensors import SampleStream
+    from inssim_ros.outputs.csv_files import run_description
+
+    stream = SampleStream(parse_scenario(yaml.safe_load(RECORDED_SCENARIO), source="test"))
+    run = yaml.safe_load(yaml.safe_dump(run_description(stream)))
+    gyro, accel = stream.imu_errors.gyro, stream.imu_errors.accel
+    deg_h = math.radians(1.0) / 3600.0
+    np.testing.assert_allclose(run["gyro"]["bias_si"], np.array([1.0, -2.0, 3.0]) * deg_h, rtol=1e-15)
+    np.testing.assert_allclose(run["gyro"]["scale_factor"], [1e-4, 0.0, -5e-5], rtol=1e-15)
+    assert run["gyro"]["cross_coupling"][0][1] == pytest.approx(1e-5, rel=1e-15)
+    assert run["gyro"]["g_sensitivity_si"][0][0] == pytest.approx(0.5 * deg_h / 9.80665, rel=1e-12)
+    assert run["accel"]["bias_si"] == pytest.approx([0.0, 100e-6 * 9.80665, 0.0], rel=1e-12)
+    for triad, model in (("gyro", gyro), ("accel", accel)):
+        assert run[triad]["bias_turn_on_sigma_si"] == model.bias_turn_on_sigma.tolist()
+        assert run[triad]["scale_factor_turn_on_sigma"] == model.scale_factor_turn_on_sigma.tolist()
+        assert max(run[triad]["bias_turn_on_sigma_si"]) > 0  # the STIM300 preset has turn-on terms
+    receiver = run["gnss"]
+    assert (receiver["latency_s"], receiver["outages_s"], receiver["outage_output"]) == (0.2, [[30.0, 40.0]], "no_fix")
+    assert receiver["position_white_sigma_m"] == stream.gnss_model.position_sigma_m.tolist()

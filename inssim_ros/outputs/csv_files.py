@@ -7,7 +7,7 @@ from typing import Protocol, TextIO
 import numpy as np
 
 from inssim_ros.core.attitude import euler_from_quat_array
-from inssim_ros.core.gnss import GnssChunk
+from inssim_ros.core.gnss import GnssChunk, GnssModel
 from inssim_ros.core.imu_errors import SensorErrorModel
 from inssim_ros.core.mechanization import NavSolution, NavState
 from inssim_ros.core.sensors import SampleChunk, SampleStream
@@ -112,7 +112,16 @@ class SensorTables:
 
 
 def _sensor_summary(model: SensorErrorModel) -> dict:
+    """Every configured term of one triad, SI (the turn-on draws themselves are under ``turn_on``)."""
     return {
+        "bias_si": model.bias.tolist(),
+        "bias_turn_on_sigma_si": model.bias_turn_on_sigma.tolist(),
+        "scale_factor": model.scale_factor.tolist(),
+        "scale_factor_turn_on_sigma": model.scale_factor_turn_on_sigma.tolist(),
+        "cross_coupling": model.cross_coupling.tolist(),
+        "g_sensitivity_si": model.g_sensitivity.tolist(),
+        "vibration": [{"axis": v.axis, "amplitude_si": v.amplitude, "frequency_hz": v.frequency_hz,
+                       "phase_rad": v.phase_rad} for v in model.vibration],
         "white_noise_density_si": model.white_noise_density.tolist(),
         "bias_random_walk_si": model.bias_random_walk.tolist(),
         "bias_gm_sigma_si": model.bias_gm.sigma.tolist(),
@@ -121,6 +130,25 @@ def _sensor_summary(model: SensorErrorModel) -> dict:
         "scale_factor_gm_correlation_time_s": model.scale_factor_gm.correlation_time_s.tolist(),
         "quantization_si": float(model.quantization),
         "range_si": float(model.range),
+    }
+
+
+def _gnss_summary(gnss: GnssModel) -> dict:
+    """Every configured term of the receiver, SI: white and Gauss-Markov parts, latency, outages."""
+    pattern = gnss.outage_pattern
+    return {
+        "position_white_sigma_m": gnss.position_sigma_m.tolist(),
+        "velocity_white_sigma_mps": gnss.velocity_sigma_mps.tolist(),
+        "position_gm_sigma_m": gnss.position_gm.sigma.tolist(),
+        "position_gm_correlation_time_s": gnss.position_gm.correlation_time_s.tolist(),
+        "velocity_gm_sigma_mps": gnss.velocity_gm.sigma.tolist(),
+        "velocity_gm_correlation_time_s": gnss.velocity_gm.correlation_time_s.tolist(),
+        "latency_s": float(gnss.latency_s),
+        "outages_s": [[float(start), float(end)] for start, end in gnss.outages_s],
+        "outage_pattern": None if pattern is None else {"period_s": pattern.period_s, "duration_s": pattern.duration_s,
+                                                        "first_start_s": pattern.first_start_s},
+        "outage_output": gnss.outage_output.value,
+        "fix_status": int(gnss.status),
     }
 
 
@@ -150,5 +178,6 @@ def run_description(stream: SampleStream) -> dict:
         "gnss_lever_arm_b_m": None if gnss is None else gnss.lever_arm_b_m.tolist(),
         "gnss_position_std_m": None if gnss is None else gnss.position_std_m.tolist(),
         "gnss_velocity_std_mps": None if gnss is None else gnss.velocity_std_mps.tolist(),
+        "gnss": None if gnss is None else _gnss_summary(gnss),
         "turn_on": {key: value.tolist() for key, value in stream.turn_on_states().items()},
     }
