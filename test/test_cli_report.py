@@ -136,3 +136,18 @@ def test_bag_and_export_give_the_same_run_summary_and_allan_data(outputs, tmp_pa
         again = load_bag(other)
         for field in ("plot_position_enu", "imu_plot_rate_b", "gnss_enu", "antenna_velocity_enu", "static_increments"):
             np.testing.assert_array_equal(getattr(again, field), getattr(bag, field), err_msg=field)
+
+
+def test_the_segment_joins_come_from_the_run_record_wherever_the_files_are(outputs, tmp_path):
+    """The export and the bag carry the segment start times themselves: copied to a folder with no scenario file,
+    both give the joins at 70 s and 80 s (the scenario's segment starts after t = 0)."""
+    import shutil
+
+    from inssim_ros.analysis.report_data import load_export
+    from inssim_ros.ros.bag_report import load_bag
+
+    for name in ("export", "bag"):
+        shutil.copytree(outputs / name, tmp_path / name)
+    moved = {"export": load_export(tmp_path / "export"), "bag": load_bag(tmp_path / "bag")}
+    for name, data in moved.items():
+        assert data.joins_s == (70.0, 80.0), name
