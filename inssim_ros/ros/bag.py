@@ -339,8 +339,19 @@ def write_bag(stream: SampleStream, bag_dir: Path, *, storage: BagStorage = BagS
     return report
 
 
-def _stopped(stop: Callable[[], bool] | None) -> bool:
-    return stop is not None and stop()
+def _block_written(report: BagReport, last: tuple[int, int] | None, last_epoch: int, rate_hz: float,
+                   stop: Callable[[], bool] | None, progress: Callable[[int], None] | None) -> bool:
+    """After a block: record its last written ``(epoch, stamp)`` (None: nothing was), tell ``progress``; true when
+    the bag ends here (complete, or stopped: then it is partial)."""
+    if last is not None:
+        report.last_stamp_ns, report.last_time_s = last[1], last[0] / rate_hz
+    done = last is None or last[0] >= last_epoch
+    if progress is not None:
+        progress(0 if last is None else last[0])
+    if done or (stop is not None and stop()):
+        report.partial = not done
+        return True
+    return False
 
 
 def _write_blocks(stream, factory, writer, connections, report, last_epoch, stop, progress) -> None:
@@ -356,44 +367,20 @@ def _write_blocks(stream, factory, writer, connections, report, last_epoch, stop
                 count = int(np.searchsorted(block.rows, kept))
                 topics.append(TopicMessages(connections[topic].id, block.rows[:count], block.raw[:count]))
         writer.write_block(interleave(blocks.stamps_ns[:kept], topics))
-        if kept:
-            report.last_stamp_ns = int(blocks.stamps_ns[kept - 1])
-            report.last_time_s = int(blocks.epochs[kept - 1]) / stream.imu_rate_hz
-        done = kept == 0 or int(blocks.epochs[kept - 1]) >= last_epoch
-        if progress is not None:
-            progress(int(blocks.epochs[kept - 1]) if kept else 0)
-        if done or _stopped(stop):
-            report.partial = not done
+        last = (int(blocks.epochs[kept - 1]), int(blocks.stamps_ns[kept - 1])) if kept else None
+        if _block_written(report, last, last_epoch, stream.imu_rate_hz, stop, progress):
             return
 
 
 def _write_epochs(stream, factory, writer, connections, report, last_epoch, stop, progress) -> None:
-    """Epoch by epoch, in publishing order, each message through rosbags' ``write``."""
-    write = writer.write
-    imu, truth = connections[Topic.IMU], connections[Topic.TRUTH]
-    fix, velocity = connections.get(Topic.GNSS_FIX), connections.get(Topic.GNSS_VELOCITY)
+    """Epoch by epoch (:meth:`MessageFactory.epochs`, publishing order), each message through rosbags' ``write``."""
     for chunk in stream.chunks():
-        block = factory.payloads(chunk)
-        gnss, truths = block.gnss, block.truth
-        written = 0
-        for row, stamp in enumerate(block.stamps_ns):
-            if block.epochs[row] > last_epoch:
+        last = None
+        for epoch in factory.epochs(chunk):
+            if epoch.epoch > last_epoch:
                 break
-            write(imu, stamp, block.imu[row])
-            if row in gnss:
-                fix_payload, velocity_payload = gnss[row]
-                write(fix, stamp, fix_payload)
-                if velocity_payload is not None:  # none without a fix, as drivers publish it
-                    write(velocity, stamp, velocity_payload)
-            if row in truths:
-                write(truth, stamp, truths[row])
-            written = row + 1
-        if written:
-            report.last_stamp_ns = block.stamps_ns[written - 1]
-            report.last_time_s = block.epochs[written - 1] / stream.imu_rate_hz
-        done = written == 0 or block.epochs[written - 1] >= last_epoch
-        if progress is not None:
-            progress(block.epochs[written - 1] if written else 0)
-        if done or _stopped(stop):
-            report.partial = not done
+            for topic, payload in epoch.messages:
+                writer.write(connections[topic], epoch.stamp_ns, payload)
+            last = (epoch.epoch, epoch.stamp_ns)
+        if _block_written(report, last, last_epoch, stream.imu_rate_hz, stop, progress):
             return

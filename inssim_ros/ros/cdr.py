@@ -80,7 +80,7 @@ class Layout:
     def block(self, count: int) -> np.ndarray:
         """``count`` zeroed messages with the encapsulation header and the constant strings in place."""
         dtype = np.dtype({"names": self.names, "formats": self.formats, "offsets": self.offsets,
-                          "itemsize": _HEADER_SIZE + self.offset})
+                          "itemsize": self.size})
         template = bytearray(dtype.itemsize)
         template[:_HEADER_SIZE] = ENCAPSULATION_LE
         for offset, data in self.constants:
@@ -105,9 +105,7 @@ def split_raw(raw: np.ndarray) -> list[bytes]:
 
 def split_rows(block: np.ndarray) -> list[bytes]:
     """Each message of a filled block as its own ``bytes``."""
-    data = block.tobytes()
-    size = block.dtype.itemsize
-    return [data[start:start + size] for start in range(0, len(data), size)]
+    return split_raw(raw_rows(block))
 
 
 def set_stamps(block: np.ndarray, stamps_ns: np.ndarray, prefix: str = "") -> None:
