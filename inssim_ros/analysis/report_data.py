@@ -171,15 +171,13 @@ class ReportBuilder:
         self._gnss_stride = _stride(gnss_count, target_points)
         self._gnss_seen = 0
         self._position_errors, self._velocity_errors = Moments(), Moments()
-        self._imu_rate = _Envelope(_stride(imu_count, target_points))
-        self._imu_accel = _Envelope(_stride(imu_count, target_points))
+        self._imu = _Envelope(_stride(imu_count, target_points))  # rate (3 columns), then specific force
         self._truth_seen = 0
         self._plot: list[tuple[np.ndarray, ...]] = []
         self._gnss: list[tuple[np.ndarray, ...]] = []
         self._last: tuple[float, np.ndarray, np.ndarray, np.ndarray] | None = None  # t, position, velocity, euler
         self._open_since: float | None = None
         self.still: tuple[float, float] | None = None
-        self.first_time_s = math.nan
         self.last_time_s = math.nan
         self.distance_m = 0.0
         self.max_speed_mps = self.max_accel_mps2 = self.max_rate_rad_s = 0.0
@@ -198,9 +196,6 @@ class ReportBuilder:
             time_s = np.concatenate([[t0], time_s])
             position_enu, velocity_enu = np.vstack([p0, position_enu]), np.vstack([v0, velocity_enu])
             euler_deg = np.vstack([e0, euler_deg])
-        else:
-            self.first_time_s = float(time_s[0])
-            self.max_speed_mps = float(np.linalg.norm(velocity_enu[0]))
         self.distance_m += float(np.linalg.norm(np.diff(position_enu, axis=0), axis=1).sum())
         speed = np.linalg.norm(velocity_enu, axis=1)
         self.max_speed_mps = max(self.max_speed_mps, float(speed.max()))
@@ -233,8 +228,7 @@ class ReportBuilder:
     def add_imu(self, time_s: np.ndarray, rate_b: np.ndarray, accel_b: np.ndarray) -> None:
         """The next plotted IMU samples (rad/s, m/s^2, FRD) at the ends of their intervals."""
         if len(time_s):
-            self._imu_rate.add(time_s, rate_b)
-            self._imu_accel.add(time_s, accel_b)
+            self._imu.add(time_s, np.hstack([rate_b, accel_b]))
             self.max_rate_rad_s = max(self.max_rate_rad_s, float(np.linalg.norm(rate_b, axis=1).max()))
 
     def add_gnss(self, time_s: np.ndarray, enu: np.ndarray, velocity_enu: np.ndarray, std_enu: np.ndarray,
@@ -262,8 +256,8 @@ class ReportBuilder:
         if self._last is None:
             raise ValueError("no truth epochs")
         plot = [np.concatenate(parts) for parts in zip(*self._plot, strict=True)]
-        imu_time, rate = self._imu_rate.result(3)
-        _, accel = self._imu_accel.result(3)
+        imu_time, imu = self._imu.result(6)
+        rate, accel = imu[:, :3], imu[:, 3:]
         empty = (np.zeros(0), *(np.zeros((0, 3)),) * 4, np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3)))
         gnss = [np.concatenate(parts) for parts in zip(*self._gnss, strict=True)] if self._gnss else list(empty)
         return ReportData(

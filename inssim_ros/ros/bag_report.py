@@ -303,6 +303,13 @@ def _stamps_ns(fields: np.ndarray) -> np.ndarray:
     return fields["sec"].astype(np.int64) * 1_000_000_000 + fields["nanosec"]
 
 
+def _matching(sorted_stamps: np.ndarray, stamps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For each of ``stamps``: its index in ``sorted_stamps`` and whether it is there."""
+    at = np.searchsorted(sorted_stamps, stamps)
+    found = (at < len(sorted_stamps)) & (sorted_stamps[np.minimum(at, len(sorted_stamps) - 1)] == stamps)
+    return at, found
+
+
 class _BagGnss:
     """Fixes wait here until the truth of their epoch arrives (the odometry follows the fix and the velocity of
     the same epoch), then go to the builder with the true antenna."""
@@ -325,24 +332,22 @@ class _BagGnss:
         if not self.fixes:
             return
         fixes = np.concatenate(self.fixes)
-        stamps = _stamps_ns(fixes)
-        rows = np.searchsorted(truth_stamps, stamps)
-        found = (rows < len(truth_stamps)) & (truth_stamps[np.minimum(rows, len(truth_stamps) - 1)] == stamps)
+        rows, found = _matching(truth_stamps, _stamps_ns(fixes))
         self.fixes = [fixes[~found]] if np.any(~found) else []
         if not np.any(found):
             return
         fixes, rows = fixes[found], rows[found]
+        stamps = _stamps_ns(fixes)
         velocities = np.concatenate(self.velocities) if self.velocities else None
         nan3 = np.full((len(fixes), 3), math.nan)
         gnss_velocity, velocity_std = nan3.copy(), nan3.copy()
         if velocities is not None and len(velocities):
             velocity_stamps = _stamps_ns(velocities)
-            at = np.searchsorted(velocity_stamps, _stamps_ns(fixes))
-            has = (at < len(velocities)) & (velocity_stamps[np.minimum(at, len(velocities) - 1)] == _stamps_ns(fixes))
+            at, has = _matching(velocity_stamps, stamps)
             matched = velocities[at[has]]
             gnss_velocity[has] = matched["twist"][:, :3]
             velocity_std[has] = np.sqrt(matched["covariance"][:, [0, 7, 14]])
-            self.velocities = [velocities[velocity_stamps > _stamps_ns(fixes).max()]]
+            self.velocities = [velocities[velocity_stamps > stamps.max()]]
         lat0, lon0, h0 = self.origin
         position_fix = fixes["position"]
         lever = self.lever_flu
