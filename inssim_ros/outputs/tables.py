@@ -189,16 +189,12 @@ def format_text(columns: Sequence[np.ndarray], *, separator: str = ",",
     return buffer.getvalue()
 
 
-class TextTable:
-    """A text table in ``handle`` (binary, opened by the caller): the header line, then rows in batches."""
+class _BatchedTable:
+    """Rows gathered into batches (:class:`_Batches`); each full batch goes to :meth:`_write`."""
 
-    def __init__(self, handle: BinaryIO, names: Sequence[str], *, separator: str = ",", header: bool = True,
-                 backend: TextBackend = TextBackend.POLARS, batch_rows: int = BATCH_ROWS,
-                 writer: BackgroundWriter | None = None) -> None:
-        self.handle, self.separator, self.backend, self.writer = handle, separator, backend, writer
+    def __init__(self, names: Sequence[str], batch_rows: int, writer: BackgroundWriter | None) -> None:
         self._batches = _Batches(names, batch_rows)
-        if header:
-            handle.write((separator.join(names) + "\n").encode("utf-8"))
+        self.writer = writer
 
     @property
     def rows(self) -> int:
@@ -211,17 +207,32 @@ class TextTable:
         if batch is not None:
             self._write(batch)
 
-    def _write(self, batch: list[np.ndarray]) -> None:
-        _run(self.writer, write_text, self.handle, batch, self.separator, self.backend)
-
     def flush(self) -> None:
         """Write what is waiting."""
         batch = self._batches.take()
         if batch is not None:
             self._write(batch)
 
+    def _write(self, batch: list[np.ndarray]) -> None:
+        raise NotImplementedError
 
-class ParquetTable:
+
+class TextTable(_BatchedTable):
+    """A text table in ``handle`` (binary, opened by the caller): the header line, then rows in batches."""
+
+    def __init__(self, handle: BinaryIO, names: Sequence[str], *, separator: str = ",", header: bool = True,
+                 backend: TextBackend = TextBackend.POLARS, batch_rows: int = BATCH_ROWS,
+                 writer: BackgroundWriter | None = None) -> None:
+        super().__init__(names, batch_rows, writer)
+        self.handle, self.separator, self.backend = handle, separator, backend
+        if header:
+            handle.write((separator.join(names) + "\n").encode("utf-8"))
+
+    def _write(self, batch: list[np.ndarray]) -> None:
+        _run(self.writer, write_text, self.handle, batch, self.separator, self.backend)
+
+
+class ParquetTable(_BatchedTable):
     """A Parquet file ``path`` with the given column names, ``metadata`` in its key-value metadata."""
 
     def __init__(self, path: Path, names: Sequence[str], *, integer_columns: Sequence[str] = (),
@@ -230,6 +241,7 @@ class ParquetTable:
         import pyarrow as pa
         import pyarrow.parquet as pq
 
+        super().__init__(names, batch_rows, writer)
         self._pa = pa
         fields = [pa.field(name, pa.int64() if name in integer_columns else pa.float64(), nullable=False)
                   for name in names]
@@ -238,29 +250,14 @@ class ParquetTable:
         # No dictionaries for the doubles: they almost never repeat, and trying costs 3x the write time.
         self._writer = pq.ParquetWriter(path, self.schema, compression=PARQUET_COMPRESSION,
                                         use_dictionary=list(integer_columns))
-        self._batches = _Batches(names, batch_rows)
-        self.writer = writer
-
-    @property
-    def rows(self) -> int:
-        """Rows written so far (including the ones waiting in the batch)."""
-        return self._batches.rows_written + self._batches._rows
 
     def _write(self, batch: list[np.ndarray]) -> None:
         table = self._pa.Table.from_arrays(batch, schema=self.schema)
         _run(self.writer, self._writer.write_table, table, len(batch[0]))
 
-    def add(self, *columns: np.ndarray) -> None:
-        """Append rows, as :meth:`TextTable.add`."""
-        batch = self._batches.add(columns)
-        if batch is not None:
-            self._write(batch)
-
     def flush(self) -> None:
         """Write what is waiting, then the file's footer (the file is complete)."""
-        batch = self._batches.take()
-        if batch is not None:
-            self._write(batch)
+        super().flush()
         _run(self.writer, self._writer.close)
 
     def abandon(self) -> None:
