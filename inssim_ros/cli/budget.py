@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from enum import Enum
 from pathlib import Path
 
+from inssim_ros.cli.progress import duration_text
 from inssim_ros.core.scenario import Scenario
 from inssim_ros.core.truth import last_epoch_of
 
@@ -61,7 +62,7 @@ class Estimate:
 
     def describe(self) -> str:
         """``about 12.6 GB (8,640,000 epochs), about 4.1 min``."""
-        return f"about {_size(self.bytes)} ({self.epochs:,} epochs), about {_duration(self.seconds)}"
+        return f"about {_size(self.bytes)} ({self.epochs:,} epochs), about {duration_text(self.seconds)}"
 
 
 def _size(count: float) -> str:
@@ -69,14 +70,6 @@ def _size(count: float) -> str:
         if count >= scale:
             return f"{count / scale:.3g} {unit}"
     return f"{count:.0f} bytes"
-
-
-def _duration(seconds: float) -> str:
-    if seconds >= 3600:
-        return f"{seconds / 3600:.3g} h"
-    if seconds >= 60:
-        return f"{seconds / 60:.3g} min"
-    return f"{seconds:.2g} s"
 
 
 def estimate(scenario: Scenario, kinds: set[OutputKind], *, imu_rate_hz: float | None = None,
@@ -107,7 +100,7 @@ def refusal(cost: Estimate, target: Path, *, allow_large: bool) -> str | None:
     the same input gets the same answer on every machine), or larger than the free space."""
     if not allow_large and (cost.bytes > BUDGET_BYTES or cost.seconds > BUDGET_S):
         return (f"the run would write {cost.describe()}, over the budget of {_size(BUDGET_BYTES)} or "
-                f"{_duration(BUDGET_S)}; pass --allow-large to run it anyway")
+                f"{duration_text(BUDGET_S)}; pass --allow-large to run it anyway")
     free = _free_bytes(target)
     if free is not None and cost.bytes > free:
         return (f"the run would write {cost.describe()}, more than the {_size(free)} free where {target} goes; "

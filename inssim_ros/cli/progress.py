@@ -29,12 +29,13 @@ def show_after_s() -> float:
     return value if value >= 0.0 else SHOW_AFTER_S
 
 
-def _duration(seconds: float) -> str:
+def duration_text(seconds: float, *, digits: str = ".3g", second_digits: str = ".2g") -> str:
+    """``1.2 h``, ``4.1 min`` or ``8.5 s`` (format specs for hours and minutes, and for seconds)."""
     if seconds >= 3600:
-        return f"{seconds / 3600:.1f} h"
+        return f"{seconds / 3600:{digits}} h"
     if seconds >= 60:
-        return f"{seconds / 60:.1f} min"
-    return f"{seconds:.0f} s"
+        return f"{seconds / 60:{digits}} min"
+    return f"{seconds:{second_digits}} s"
 
 
 class ProgressLine:
@@ -67,7 +68,7 @@ class ProgressLine:
             text += f" ({100 * done / self.total:.0f}%)"
         text += f", {rate:,.0f} {self.unit}/s"
         if rate > 0 and self.total > done:
-            text += f", {_duration((self.total - done) / rate)} left"
+            text += f", {duration_text((self.total - done) / rate, digits='.1f', second_digits='.0f')} left"
         return text
 
     def update(self, done: int) -> None:
