@@ -12,6 +12,7 @@ exit 128 + signal, no traceback, every line of stderr the program's own, and OUT
 from __future__ import annotations
 
 import os
+import re
 import signal
 import subprocess
 import threading
@@ -45,6 +46,8 @@ SIGNALS = (signal.SIGINT, signal.SIGTERM)
 WORKING_LINE = {"inssim_export": "inssim_export: writing", "inssim_bag": "inssim_bag: writing",
                 "inssim_node": "inssim_node: publishing"}
 WAIT_S = 120.0
+# The node's own ROS logger (rcutils' default format), e.g. a real-time lateness warning on a busy machine.
+NODE_LOG_LINE = re.compile(r"\[(DEBUG|INFO|WARN|ERROR|FATAL)\] \[\d+\.\d+\] \[inssim_node\]: ")
 
 
 def _blocked_signals() -> None:
@@ -113,6 +116,11 @@ def runs(tmp_path_factory) -> dict[tuple[str, int, str], Run]:
         return {job: future.result() for job, future in futures.items()}
 
 
+def own_line(program: str, line: str) -> bool:
+    """A line the program itself wrote: its ``program: `` lines, or (the node) its ROS logger's."""
+    return line.startswith(f"{program}: ") or (program == "inssim_node" and NODE_LOG_LINE.match(line) is not None)
+
+
 def leftovers(folder: Path) -> list[Path]:
     """Scratch entries (recognizable names) anywhere under ``folder``."""
     return [p for p in folder.rglob("*") if any(mark in p.name for mark in MARKS)]
@@ -137,7 +145,7 @@ def test_a_signal_at_any_moment_ends_the_program_cleanly(runs, program, signum, 
     name = signal.Signals(signum).name
     assert run.returncode == 128 + signum, (run.stdout, run.stderr)
     assert "Traceback" not in run.stderr and "Exception ignored" not in run.stderr, run.stderr
-    assert all(line.startswith(f"{program}: ") for line in run.stderr.splitlines()), run.stderr
+    assert all(own_line(program, line) for line in run.stderr.splitlines()), run.stderr
     assert f"interrupted by {name}" in run.stderr + run.stdout
     if moment == "working":  # past start-up: a clean stop, not the start-up exit
         assert "during start-up" not in run.stderr
