@@ -232,7 +232,11 @@ def test_the_gins_layout_gives_the_same_truth(tmp_path):
 
 
 def test_shipped_trajectories_run_and_are_what_the_script_writes(tmp_path):
-    """config/trajectories: each scenario runs; the files are exactly what scripts/make_trajectories.py writes."""
+    """config/trajectories: each scenario runs; the files are what scripts/make_trajectories.py writes: the same
+    header and rows, every value to the rounding of its computation (numpy's sin/cos are SIMD kernels chosen by
+    the CPU, whose last bit differs between machines, and the ECEF -> geodetic height amplifies it to 1e-9 m;
+    the files were written on another machine): positions to 1e-8 m, velocities to 1e-12 m/s, angles to 1e-11
+    deg, times exactly."""
     import subprocess
     import sys
 
@@ -242,7 +246,12 @@ def test_shipped_trajectories_run_and_are_what_the_script_writes(tmp_path):
                    check=True, capture_output=True)
     for name in ("projectile", "aircraft"):
         shipped = REPO / "config" / "trajectories" / f"{name}.csv"
-        assert (tmp_path / f"{name}.csv").read_bytes() == shipped.read_bytes()
+        written = (tmp_path / f"{name}.csv").read_text().splitlines()
+        assert written[0] == shipped.read_text().splitlines()[0]
+        metre_deg = 1.0 / 111_000.0
+        tolerance = np.array([0.0, 1e-8 * metre_deg, 1e-8 * metre_deg, 1e-8, 1e-12, 1e-12, 1e-12, 1e-11, 1e-11,
+                              1e-11])
+        assert np.all(np.abs(read_csv(tmp_path / f"{name}.csv") - read_csv(shipped)) <= tolerance)
         from inssim_ros.core.scenario import load_scenario
 
         stream = open_truth_stream(load_scenario(REPO / "config" / "trajectories" / f"{name}.yaml"))
