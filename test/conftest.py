@@ -39,6 +39,36 @@ def spec_gravity(lat_rad: float, height_m: float) -> float:
             + height_m * (0.0000000043977311 * s2 - 0.0000030876910891) + 0.0000000000007211 * height_m**2)
 
 
+def tr8350_gravity(lat_rad, height_m):
+    """WGS84 normal gravity as NIMA TR8350.2 writes it: eq. 4-1 (Somigliana) on the ellipsoid, eq. 4-3 above it,
+    with table 3.4's gamma_e, k and m."""
+    gamma_e, k, m = 9.7803253359, 0.00193185265241, 0.00344978650684
+    e2 = SPEC_F * (2 - SPEC_F)
+    s2 = np.sin(lat_rad) ** 2
+    gamma = gamma_e * (1 + k * s2) / np.sqrt(1 - e2 * s2)
+    return gamma * (1 - 2 / SPEC_A * (1 + SPEC_F + m - 2 * SPEC_F * s2) * height_m + 3 / SPEC_A**2 * height_m**2)
+
+
+def kf_gins_gravity(lat_rad, height_m):
+    """KF-GINS' Earth::gravity (src/common/earth.h), as written there."""
+    sin2 = np.sin(lat_rad) ** 2
+    return (9.7803267715 * (1 + 0.0052790414 * sin2 + 0.0000232718 * sin2 * sin2)
+            + height_m * (0.0000000043977311 * sin2 - 0.0000030876910891) + 0.0000000000007211 * height_m**2)
+
+
+def pyins_gravity(lat_rad, height_m):
+    """pyins' earth.gravity (pyins/earth.py), which takes the latitude in degrees."""
+    big_a, e2, ge, gp = 6378137.0, 6.6943799901413e-3, 9.7803253359, 9.8321849378
+    f = (1 - e2) ** 0.5 * gp / ge - 1
+    sin_lat = np.sin(np.deg2rad(np.degrees(lat_rad)))
+    return ge * (1 + f * sin_lat**2) / (1 - e2 * sin_lat**2) ** 0.5 * (1 - 2 * height_m / big_a)
+
+
+# earth.gravity value -> the formula it must reproduce, written independently of the core.
+INDEPENDENT_GRAVITY = {"series": spec_gravity, "wgs84": tr8350_gravity, "kf_gins": kf_gins_gravity,
+                       "pyins": pyins_gravity}
+
+
 def rotation_zyx(roll: float, pitch: float, yaw: float) -> np.ndarray:
     """``C_b^n = Rz(yaw) Ry(pitch) Rx(roll)`` from elementary rotations (independent of the core)."""
     cr, sr, cp, sp, cy, sy = np.cos(roll), np.sin(roll), np.cos(pitch), np.sin(pitch), np.cos(yaw), np.sin(yaw)

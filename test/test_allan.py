@@ -85,3 +85,64 @@ def test_averaging_factors_are_spaced_and_bounded():
     factors = averaging_factors(100_000)
     assert factors[0] == 1 and factors[-1] <= 25_000 and np.all(np.diff(factors) > 0)
     assert factors.size == pytest.approx(2 * np.log2(25_000), abs=2)
+
+
+ROUND_TRIP_PRESETS = ("pos830", "stim300", "adis16488")
+ROUND_TRIP_INTERVALS = len(ROUND_TRIP_PRESETS) * 2 * 3 * 2  # presets x triads x axes x conventions
+FAMILY_CONFIDENCE = 1.0 - 0.05 / ROUND_TRIP_INTERVALS  # Bonferroni: all of them hold together with 95 %
+
+
+def test_each_convention_maps_bias_instability_to_its_gauss_markov_sigma():
+    """plateau: sigma = B / 0.6174 (the peak of the GM's Allan deviation is B); allan_minimum (IEEE Std 952):
+    sigma = sqrt(2 ln 2 / pi) B / 0.6174 (the flat stretch is 0.6643 B, flicker noise of coefficient B)."""
+    import math
+
+    from inssim_ros.core.imu_errors import GM_ADEV_PEAK_RATIO
+    from inssim_ros.core.sensor_config import parse_imu
+
+    figure = math.radians(0.5) / 3600.0
+    for convention, ratio in (("plateau", 1.0), ("allan_minimum", math.sqrt(2 * math.log(2) / math.pi))):
+        _, model = parse_imu("test", {"rate_hz": 100, "bias_instability_convention": convention, "gyro": {
+            "bias_instability_deg_h": 0.5, "bias_correlation_time_s": 100.0}})
+        np.testing.assert_allclose(model.gyro.bias_gm.sigma, figure * ratio / GM_ADEV_PEAK_RATIO, rtol=1e-15)
+        np.testing.assert_allclose(model.gyro.bias_instability, figure, rtol=1e-15)
+
+
+@pytest.mark.parametrize("convention", ["plateau", "allan_minimum"])
+def test_ten_hours_at_rest_read_back_each_presets_bias_instability(convention):
+    """Each preset, 10 h at rest (10 Hz), configured by ``convention``: bias_instability_estimate reads back the
+    configured B of every gyro and accelerometer axis within its interval, taken family-wise over the 36
+    intervals of both conventions (Bonferroni, 1 - 0.05/36 each); and at least 15 of the 18 here within their
+    plain 95 % intervals (0.95^18 leaves 3 or more outside with probability 5.8 %; fixed seeds). The ADIS16488's
+    short correlation time makes its intervals narrow (+-10 %): read by the other convention (a factor 0.664 or
+    1.506 away), its configured B falls outside every one of them."""
+    from inssim_ros.analysis.allan import bias_instability_estimate
+    from inssim_ros.core.imu_errors import BiasInstabilityConvention, Sensor, SensorErrorGenerator
+    from inssim_ros.core.sensor_config import parse_imu
+
+    rate_hz, seconds = 10.0, 36_000.0
+    n = round(seconds * rate_hz)
+    zeros = np.zeros((n, 3))
+    inside_95 = 0
+    for index, grade in enumerate(ROUND_TRIP_PRESETS):
+        _, model = parse_imu("test", {"rate_hz": rate_hz, "grade": grade, "bias_instability_convention": convention})
+        for sensor in Sensor:
+            triad = model.sensor(sensor)
+            generator = SensorErrorGenerator(triad, sensor, seed=100 + index, rate_hz=rate_hz)
+            result = overlapping_allan_variance(generator.apply(np.arange(1, n + 1), zeros, zeros).measured,
+                                                1.0 / rate_hz)
+            for axis in range(3):
+                terms = NoiseTerms(white_density=triad.white_noise_density[axis],
+                                   random_walk=triad.bias_random_walk[axis], gm_sigma=triad.bias_gm.sigma[axis],
+                                   gm_correlation_time_s=triad.bias_gm.correlation_time_s[axis])
+                configured = triad.bias_instability[axis]
+                family = bias_instability_estimate(result, axis, terms, BiasInstabilityConvention(convention),
+                                                   confidence=FAMILY_CONFIDENCE)
+                assert family.low <= configured <= family.high, (grade, sensor, axis, family, configured)
+                plain = bias_instability_estimate(result, axis, terms, BiasInstabilityConvention(convention))
+                inside_95 += plain.low <= configured <= plain.high
+                if grade == "adis16488":
+                    other = next(c for c in BiasInstabilityConvention if c.value != convention)
+                    wrong = bias_instability_estimate(result, axis, terms, other)
+                    assert not wrong.low <= configured <= wrong.high, (sensor, axis, wrong, configured)
+    assert inside_95 >= 15

@@ -89,3 +89,24 @@ def test_allan_finds_a_steady_stretch_from_the_data_alone(tmp_path):
     start, end = (float(v) for v in line.split()[1:4:2])
     assert "steady in the data (no truth.csv beside it)" in line
     assert abs(start - 135) <= 2 and abs(end - 435) <= 2, line
+
+
+def test_allan_reads_the_bias_instability_back_by_the_runs_convention(tmp_path):
+    """A static ADIS16488 run configured allan_minimum: every line gives the bias instability by that convention
+    with its 95 % interval, and the configured figure (8 deg/h, 129 mGal) lies in it on at least 5 of 6 axes
+    (fixed seed; at most 1 outside has probability 97 % for six 95 % intervals)."""
+    scenario = tmp_path / "static.yaml"
+    scenario.write_text(STATIC.replace("grade: adis16488", "grade: adis16488, bias_instability_convention: "
+                                                           "allan_minimum"))
+    out = tmp_path / "out"
+    assert run_program("inssim_export", scenario, "-o", out).returncode == 0
+    result = run_program("inssim_allan", out / "imu.csv", "-o", tmp_path / "allan.png")
+    assert result.returncode == 0, result.stderr
+    lines = [line for line in result.stdout.splitlines() if line.startswith(("gyro", "accel"))]
+    inside = 0
+    for line, configured in zip(lines, [8.0] * 3 + [129.0] * 3, strict=True):
+        part = line.split("| bias instability (allan_minimum) ")[1]
+        low, high = (float(v) for v in part.split("[")[1].split("]")[0].split(", "))
+        assert f"bias instability {configured:.4g} " in line and "(allan_minimum)" in line, line
+        inside += low <= configured <= high
+    assert inside >= 5

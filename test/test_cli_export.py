@@ -440,3 +440,23 @@ def test_run_yaml_records_every_configured_term():
     receiver = run["gnss"]
     assert (receiver["latency_s"], receiver["outages_s"], receiver["outage_output"]) == (0.2, [[30.0, 40.0]], "no_fix")
     assert receiver["position_white_sigma_m"] == stream.gnss_model.position_sigma_m.tolist()
+
+
+def test_the_scenario_embedded_in_run_yaml_runs_the_same_run_again(tmp_path):
+    """run.yaml embeds the scenario as written (with the run's seed), its gravity model among it: written to a
+    file in another folder and exported again, it gives byte-identical tables, and its run.yaml the same
+    embedded scenario."""
+    import yaml
+
+    scenario = tmp_path / "drive.yaml"
+    scenario.write_text(SENSOR_SCENARIO + "earth: {gravity: wgs84}\n")
+    assert run_program("inssim_export", scenario, "-o", tmp_path / "first").returncode == 0
+    run = yaml.safe_load((tmp_path / "first" / "run.yaml").read_text())
+    assert run["scenario"]["earth"] == {"gravity": "wgs84"} and run["earth"]["gravity"] == "wgs84"
+    (tmp_path / "elsewhere").mkdir()
+    again = tmp_path / "elsewhere" / "from_run.yaml"
+    again.write_text(yaml.safe_dump(run["scenario"]))
+    assert run_program("inssim_export", again, "-o", tmp_path / "second").returncode == 0
+    for name in ("truth.csv", "imu.csv", "imu_true.csv", "errors.csv", "gnss.csv"):
+        assert (tmp_path / "first" / name).read_bytes() == (tmp_path / "second" / name).read_bytes(), name
+    assert yaml.safe_load((tmp_path / "second" / "run.yaml").read_text())["scenario"] == run["scenario"]

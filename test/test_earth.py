@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pymap3d
 import pytest
-from conftest import EPS, SPEC_A, SPEC_F, SPEC_OMEGA_IE, spec_gravity
+from conftest import EPS, INDEPENDENT_GRAVITY, SPEC_A, SPEC_F, SPEC_OMEGA_IE, spec_gravity
 
 from inssim_ros.core import earth
 from inssim_ros.core.attitude import dcm_from_quat
@@ -95,6 +95,40 @@ def test_normal_gravity_is_the_spec_series_and_close_to_somigliana():
     s2 = np.sin(lat) ** 2
     somigliana = gamma_e * (1 + k * s2) / np.sqrt(1 - e2 * s2)
     assert np.abs(earth.normal_gravity(np.sin(lat), 0.0) - somigliana).max() < 2e-6
+
+
+@pytest.mark.parametrize("name", sorted(INDEPENDENT_GRAVITY))
+def test_each_gravity_model_is_its_source_formula(name):
+    """series, wgs84 (NIMA TR8350.2), kf_gins and pyins reproduce their source's formula, written out in the
+    test, to 1e-12 m/s^2 from pole to pole and from -400 m to 20 km."""
+    model = earth.GRAVITY_MODELS[earth.GravityChoice(name)]
+    lat = np.radians(np.linspace(-90, 90, 73))
+    for h in (-400.0, 0.0, 350.0, 5000.0, 20000.0):
+        assert np.abs(model.magnitude(np.sin(lat), h) - INDEPENDENT_GRAVITY[name](lat, h)).max() <= 1e-12
+
+
+def test_gravity_models_differ_as_their_constants_say():
+    """The sizes the models differ by: wgs84 and pyins lie 1.4e-6 m/s^2 below the series on the equator (GRS80's
+    9.7803267715 against WGS84's 9.7803253359); kf_gins is the series itself; wgs84 and pyins part with height
+    (pyins keeps only -2 g h / a)."""
+    models = earth.GRAVITY_MODELS
+    series, wgs84 = models[earth.GravityChoice.SERIES], models[earth.GravityChoice.WGS84]
+    pyins, kf_gins = models[earth.GravityChoice.PYINS], models[earth.GravityChoice.KF_GINS]
+    assert series.magnitude(0.0, 0.0) - wgs84.magnitude(0.0, 0.0) == pytest.approx(9.7803267715 - 9.7803253359,
+                                                                                 abs=1e-15)
+    lat = np.sin(np.radians(np.linspace(-90, 90, 19)))
+    assert np.array_equal(series.magnitude(lat, 123.0), kf_gins.magnitude(lat, 123.0))
+    assert np.abs(wgs84.magnitude(lat, 0.0) - pyins.magnitude(lat, 0.0)).max() < 1e-9
+    difference = pyins.magnitude(0.0, 10000.0) - wgs84.magnitude(0.0, 10000.0)
+    h = 10000.0  # on the equator eq. 4-3's factor is 1 - 2 (1 + f + m) h / a + 3 h^2 / a^2; pyins' 1 - 2 h / a
+    expected = 9.7803253359 * (2 / SPEC_A * (SPEC_F + 0.00344978650684) * h - 3 * h**2 / SPEC_A**2)
+    assert difference == pytest.approx(expected, rel=1e-6)
+
+
+def test_a_gravity_model_survives_its_run_record():
+    """describe() -> from_description() gives the same model, for every named one."""
+    for model in earth.GRAVITY_MODELS.values():
+        assert earth.GravityModel.from_description(model.describe()) == model
 
 
 def test_quat_ne_is_the_ned_frame_on_the_ellipsoid():

@@ -264,3 +264,21 @@ def test_rows_between_imu_epochs_are_not_dropped_silently(tmp_path):
     stream = TrajectoryTruthStream(trajectory_scenario(turning_file(tmp_path), rate_hz=20.0))
     assert stream.interpolated
     assert any("400 rows for 160 IMU epochs" in note for note in stream.notes())
+
+
+def test_a_trajectory_file_is_inverted_in_the_selected_gravity(tmp_path):
+    """A file at rest, earth.gravity wgs84: the inverse gives an IMU that reads TR8350.2's gravity (to 1e-12
+    relative, averaged over the run) and the truth stays on the file's position."""
+    from conftest import tr8350_gravity
+
+    t = np.arange(0.0, 10.01, 1.0)
+    lat, height = math.radians(52.0), 250.0
+    path = tmp_path / "still.csv"
+    write_trajectory(path, t, np.full(t.shape, lat), np.full(t.shape, math.radians(4.0)), np.full(t.shape, height),
+                     np.zeros((len(t), 3)), np.zeros((len(t), 3)))
+    stream = TrajectoryTruthStream(parse_scenario({"imu": {"rate_hz": 100}, "earth": {"gravity": "wgs84"},
+                                                   "trajectory": {"file": str(path)}},
+                                                  source=str(tmp_path / "scenario.yaml")))
+    chunk = run_whole(stream)
+    assert np.mean(chunk.dvel_b[:, 2]) * 100 == pytest.approx(-tr8350_gravity(lat, height), rel=1e-12)
+    assert np.abs(chunk.nav.height_m - height).max() < 1e-9

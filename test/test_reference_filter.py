@@ -4,6 +4,7 @@ estimates the sensor errors it can observe, and gives the same estimate from fil
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import replace
 
 import numpy as np
@@ -227,3 +228,58 @@ def test_an_initial_error_is_drawn_only_when_asked_and_said(tmp_path):
     assert "(no initial error drawn)" in result.stdout
     plain = np.loadtxt(tmp_path / "plain" / "estimate.csv", delimiter=",", skiprows=1, max_rows=1)
     np.testing.assert_allclose(plain[1:10], truth[1:10], rtol=0, atol=1e-12)  # Euler -> quaternion -> Euler
+
+
+def test_the_filter_integrates_in_the_runs_gravity_model():
+    """A static run in wgs84 gravity, ideal IMU, no GNSS, 120 s: the filter (given the run's model, as every
+    program gives it) stays within 1e-6 m of the truth's height; given the series instead, it falls by
+    a t^2 / 2 with a the models' 1.4356e-6 m/s^2 difference (1.03 cm), to the 1 % the vertical channel's
+    instability adds in 120 s (cosh(t sqrt(2 g / R)) - 1 = 0.6 %)."""
+    from inssim_ros.analysis.filter_run import initial_imu_state, settings_for
+    from inssim_ros.core.earth import GRAVITY_MODELS, GravityChoice
+    from inssim_ros.core.reference_filter import ReferenceFilter
+
+    scenario = parse_scenario({"initial": {"lat_deg": 0.0, "lon_deg": 10.0, "h_m": 0.0, "speed_mps": 0.0,
+                                           "roll_deg": 0.0, "pitch_deg": 0.0, "yaw_deg": 0.0},
+                               "imu": {"rate_hz": 100}, "earth": {"gravity": "wgs84"},
+                               "motion": [[1, 120, 0, 0]]}, source="test")
+    stream = SampleStream(scenario)
+    chunks = list(stream.chunks())
+    heights = {}
+    for name in ("wgs84", "series"):
+        settings = settings_for(stream.imu_errors, None, use_velocity=False,
+                                gravity=GRAVITY_MODELS[GravityChoice(name)])
+        engine = ReferenceFilter(initial_imu_state(stream.truth.initial, stream.imu_errors.mounting_rad), settings,
+                                 imu_interval_s=0.01)
+        heights[name] = np.concatenate([engine.run(c.gyro.measured, c.accel.measured).nav.height_m for c in chunks])
+    truth = np.concatenate([c.truth.nav.height_m for c in chunks])
+    assert np.abs(heights["wgs84"] - truth).max() < 1e-6
+    difference = GRAVITY_MODELS[GravityChoice.SERIES].magnitude(0.0, 0.0) - GRAVITY_MODELS[
+        GravityChoice.WGS84].magnitude(0.0, 0.0)
+    fall = truth[-1] - heights["series"][-1]
+    assert fall == pytest.approx(0.5 * difference * 120.0**2, rel=0.01)
+
+
+def test_a_filter_started_from_run_yaml_alone_has_the_configured_initial_covariance(tmp_path):
+    """inssim_filter on an export whose IMU terms are not the grade's preset: its first 1-sigma of every bias and
+    scale factor is the configured sqrt(fixed^2 + turn-on^2 + Gauss-Markov^2) per axis, computed here from the
+    datasheet figures (run.yaml is then the only place the filter can have them from; the scenario is deleted)."""
+    text = SHORT_DRIVE.format(imu=", grade: stim300, gyro: {bias_deg_h: [2.0, -1.0, 0.5], bias_turn_on_sigma_deg_h: "
+                              "7.0, bias_gm_sigma_deg_h: 0.9, scale_factor_turn_on_sigma_ppm: 55.0}, accel: "
+                              "{bias_turn_on_sigma_mg: 1.3, bias_gm_sigma_mg: 0.08, scale_factor_ppm: 30.0, "
+                              "scale_factor_turn_on_sigma_ppm: [40.0, 50.0, 60.0]}", gnss="mid", gnss_extra="")
+    scenario = tmp_path / "drive.yaml"
+    scenario.write_text(text)
+    export, filtered = tmp_path / "export", tmp_path / "filter"
+    assert run_program("inssim_export", scenario, "-o", export).returncode == 0
+    scenario.unlink()
+    result = run_program("inssim_filter", export, "-o", filtered)
+    assert result.returncode == 0, result.stderr
+    first = np.loadtxt(filtered / "estimate.csv", delimiter=",", skiprows=1, max_rows=1)
+    dph, mg, ppm = np.radians(1.0) / 3600.0, 9.80665e-3, 1e-6
+    gyro_bias = np.sqrt(np.array([2.0, -1.0, 0.5]) ** 2 + 7.0**2 + 0.9**2) * dph
+    accel_bias = np.full(3, math.hypot(1.3, 0.08)) * mg
+    gyro_scale = np.full(3, 55.0) * ppm
+    accel_scale = np.sqrt(30.0**2 + np.array([40.0, 50.0, 60.0]) ** 2) * ppm
+    np.testing.assert_allclose(first[31:43], np.concatenate([gyro_bias, accel_bias, gyro_scale, accel_scale]),
+                               rtol=1e-12)

@@ -163,6 +163,26 @@ BAD_SCENARIOS = [
     ("imu: {rate_hz: 100}\ntrajectory: {file: t.csv, rate_hz: 5}\n", "trajectory.rate_hz",
      "unknown key (accepted: file, format)"),
     ("imu: {rate_hz: 100}\ntrajectory: {format: csv}\n", "trajectory.file", "missing"),
+    ("imu: {rate_hz: 100}\ntrajectory: {file: t.csv}\nearth: {gravity: egm2008}\n", "earth.gravity",
+     "unknown value 'egm2008' (accepted: series, wgs84, kf_gins, pyins, custom)"),
+    ("imu: {rate_hz: 100}\ntrajectory: {file: t.csv}\nearth: {gravity: custom}\n", "earth.custom_gravity",
+     "missing: gravity: custom takes the series coefficients (equator_mps2, sin2"),
+    ("imu: {rate_hz: 100}\ntrajectory: {file: t.csv}\nearth: {gravity: wgs84, custom_gravity: {}}\n",
+     "earth.custom_gravity", "only with gravity: custom (the model here is wgs84)"),
+    ("imu: {rate_hz: 100}\ntrajectory: {file: t.csv}\nearth: {gravity: custom, custom_gravity: {equator_mps2: 978.03, "
+     "sin2: 0.005, sin4: 0.0, height_per_s2: -3.1e-6}}\n", "earth.custom_gravity.equator_mps2",
+     "must be within [9.7, 9.9] m/s^2 (normal gravity on the equator), got 978.03"),
+    ("imu: {rate_hz: 100}\ntrajectory: {file: t.csv}\nearth: {gravity: custom, custom_gravity: {equator_mps2: 9.78, "
+     "sin2: 0.005, sin4: 0.0}}\n", "earth.custom_gravity.height_per_s2", "missing"),
+    ("imu: {rate_hz: 100}\ntrajectory: {file: t.csv}\nearth: {geoid: egm96}\n", "earth.geoid",
+     "unknown key (accepted: gravity, custom_gravity)"),
+    ("imu: {rate_hz: 100}\ntrajectory: {file: t.csv}\ntruth: {method: exact}\n", "truth.method",
+     "exact needs motion segments; a trajectory file's truth is the forward mechanization of its inverse"),
+    ("imu: {rate_hz: 100}\ntrajectory: {file: t.csv}\ntruth: {method: rk4}\n", "truth.method",
+     "unknown value 'rk4' (accepted: mechanized, exact)"),
+    ("initial: {lat_deg: 0, lon_deg: 0, h_m: 0, speed_mps: 0, roll_deg: 0, pitch_deg: 0, yaw_deg: 0}\n"
+     "imu: {rate_hz: 100}\nmotion: [[1, 10, 0, 0]]\ntruth: {mode: exact}\n", "truth.mode",
+     "unknown key (accepted: method)"),
 ]
 
 

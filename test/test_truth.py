@@ -7,7 +7,17 @@ import tracemalloc
 
 import numpy as np
 import pytest
-from conftest import EPS, SPEC_A, SPEC_OMEGA_IE, rotation_zyx, run_whole, scenario, spec_gravity
+from conftest import (
+    EPS,
+    INDEPENDENT_GRAVITY,
+    SPEC_A,
+    SPEC_F,
+    SPEC_OMEGA_IE,
+    rotation_zyx,
+    run_whole,
+    scenario,
+    spec_gravity,
+)
 from scipy.integrate import quad, solve_ivp
 
 from inssim_ros.core import earth
@@ -16,6 +26,7 @@ from inssim_ros.core.truth import DEFAULT_CHUNK_SIZE, TruthStream
 
 RATE_HZ = 200.0
 DT = 1.0 / RATE_HZ
+SPEC_E2 = SPEC_F * (2.0 - SPEC_F)
 
 
 def wrap(angle: np.ndarray) -> np.ndarray:
@@ -38,6 +49,36 @@ def test_static_imu_reads_earth_rate_and_normal_gravity(lat_deg, euler_deg):
                                atol=1e-12 * SPEC_OMEGA_IE)
     np.testing.assert_allclose(chunk.dvel_b / DT, np.tile(-mat_nb.T @ g_n, (len(chunk), 1)), rtol=0,
                                atol=1e-12 * g_n[2])
+
+
+@pytest.mark.parametrize("gravity", sorted(INDEPENDENT_GRAVITY))
+@pytest.mark.parametrize(("lat_deg", "h_m"), [(0.0, -50.0), (45.0, 3000.0), (-78.5, 12000.0)])
+def test_static_imu_reads_the_selected_gravity_model(gravity, lat_deg, h_m):
+    """earth.gravity chooses what a static IMU reads: dv/dt = -C_n^b g^n with the model's own formula (written
+    out in the test from its source) to 1e-12 relative, and the mechanized truth stays at rest in it."""
+    stream = TruthStream(scenario([[1, 20, 0, 0]], lat_deg=lat_deg, h_m=h_m, pitch_deg=4.0, yaw_deg=30.0,
+                                  earth={"gravity": gravity}))
+    chunk = run_whole(stream)
+    mat_nb = rotation_zyx(0.0, math.radians(4.0), math.radians(30.0))
+    g_n = np.array([0.0, 0.0, INDEPENDENT_GRAVITY[gravity](math.radians(lat_deg), h_m)])
+    np.testing.assert_allclose(chunk.dvel_b / DT, np.tile(-mat_nb.T @ g_n, (len(chunk), 1)), rtol=0,
+                               atol=1e-12 * g_n[2])
+    assert np.abs(chunk.nav.height_m - h_m).max() < 1e-6 and np.abs(chunk.nav.velocity_n).max() < 1e-7
+
+
+def test_custom_gravity_is_the_series_with_the_users_coefficients():
+    """gravity: custom with KF-GINS' numbers written as coefficients reads what kf_gins reads, bit for bit; a
+    constant 9.8 m/s^2 (every other term 0) is read as 9.8 at every height."""
+    coefficients = {"equator_mps2": 9.7803267715, "sin2": 0.0052790414, "sin4": 0.0000232718,
+                    "height_per_s2": -0.0000030876910891, "height_sin2_per_s2": 0.0000000043977311,
+                    "height2_per_m_s2": 0.0000000000007211}
+    custom = run_whole(TruthStream(scenario([[1, 2, 0, 0]], h_m=800.0, earth={
+        "gravity": "custom", "custom_gravity": coefficients})))
+    named = run_whole(TruthStream(scenario([[1, 2, 0, 0]], h_m=800.0, earth={"gravity": "kf_gins"})))
+    assert np.array_equal(custom.dvel_b, named.dvel_b)
+    flat = run_whole(TruthStream(scenario([[1, 2, 0, 0]], h_m=800.0, earth={"gravity": "custom", "custom_gravity": {
+        "equator_mps2": 9.8, "sin2": 0.0, "sin4": 0.0, "height_per_s2": 0.0}})))
+    np.testing.assert_allclose(flat.dvel_b[:, 2] / DT, -9.8, rtol=1e-12)
 
 
 def test_static_truth_does_not_move():
@@ -269,3 +310,106 @@ def test_a_day_long_scenario_streams_in_bounded_memory():
     finally:
         tracemalloc.stop()
     assert peak < 4 * one_chunk_bytes
+
+
+def exact(scenario_):
+    """The same scenario with truth.method exact."""
+    from dataclasses import replace
+
+    from inssim_ros.core.scenario import TruthMethod
+
+    return replace(scenario_, truth_method=TruthMethod.EXACT)
+
+
+def test_exact_truth_follows_the_ships_designed_heave():
+    """The shipped ship (100 Hz, 20 min, heave 0.6 m over 8 s, roll and pitch sway): the exact truth's height is
+    the designed heave -0.6 sin(2 pi t / 8) to 1 mm (it is to 1e-9 m); the mechanized truth has walked away from
+    it by the two-sample algorithm's residual under sway (0.18 m here, docs/design.md)."""
+    from conftest import SCENARIOS
+
+    from inssim_ros.core.scenario import load_scenario
+
+    ship = load_scenario(SCENARIOS / "ship.yaml")
+    assert ship.initial.height_m == 0.0
+    exact_chunk = run_whole(TruthStream(exact(ship)))
+    designed = -0.6 * np.sin(2 * math.pi / 8.0 * exact_chunk.time_s)
+    assert np.abs(exact_chunk.nav.height_m - designed).max() <= 1e-9
+    mechanized = run_whole(TruthStream(ship))
+    assert np.abs(mechanized.nav.height_m - designed).max() > 0.1
+
+
+def dop853_positions(stream: TruthStream, times: np.ndarray) -> np.ndarray:
+    """lat, lon, h ``(n, 3)`` at ``times`` from DOP853 (scipy, rtol 1e-12) of dlat/dt = v_N / (M + h),
+    dlon/dt = v_E / ((N + h) cos lat), dh/dt = -v_D, the radii written out here, the velocity the profile's,
+    restarted at every profile piece (where the motion's derivatives may jump)."""
+    def rates(t, y):
+        v = stream.profile_velocity_n(np.array([t]))[0]
+        w = 1.0 - SPEC_E2 * math.sin(y[0]) ** 2
+        prime_vertical, meridian = SPEC_A / math.sqrt(w), SPEC_A * (1.0 - SPEC_E2) / w**1.5
+        return [v[0] / (meridian + y[2]), v[1] / ((prime_vertical + y[2]) * math.cos(y[0])), -v[2]]
+
+    boundaries = np.asarray(stream.scenario.profile.boundaries_s)
+    y = [stream.initial.lat_rad, stream.initial.lon_rad, stream.initial.height_m]
+    rows, start = [], 0.0
+    for end in [*boundaries[(boundaries > 0.0) & (boundaries < times[-1])], times[-1]]:
+        inside = times[(times > start) & (times <= end)]
+        solution = solve_ivp(rates, (start, end), y, method="DOP853", dense_output=True, rtol=1e-12,
+                             atol=[1e-14, 1e-14, 1e-8])
+        rows.append(solution.sol(inside).T)
+        y, start = solution.y[:, -1], end
+    return np.concatenate(rows)
+
+
+@pytest.mark.parametrize("name", ["aircraft", "circle", "cross", "figure8", "l_turn", "projectile", "s_curve",
+                                  "ship", "static", "validation", "vehicle"])
+def test_exact_truth_of_every_shipped_scenario_agrees_with_dop853(name):
+    """Every shipped motion scenario: the exact truth's position is an independent DOP853 integration of the
+    same profile's velocity to 1 mm (the worst is 5e-6 m, DOP853's own tolerance); its velocity and attitude are
+    the profile's at every epoch."""
+    from conftest import SCENARIOS
+
+    from inssim_ros.core.scenario import load_scenario
+
+    stream = TruthStream(exact(load_scenario(SCENARIOS / f"{name}.yaml")))
+    chunk = run_whole(stream)
+    reference = dop853_positions(stream, chunk.time_s)
+    assert len(reference) == len(chunk)
+    offset = earth.ned_offset(chunk.nav.lat_rad, chunk.nav.lon_rad, chunk.nav.height_m,
+                              reference_lat_rad=reference[:, 0], reference_lon_rad=reference[:, 1],
+                              reference_height_m=reference[:, 2])
+    assert np.abs(offset).max() <= 1e-3
+    assert np.array_equal(chunk.nav.velocity_n, stream.profile_velocity_n(chunk.time_s))
+
+
+@pytest.mark.parametrize("rate_hz", [100.0, 400.0])
+def test_mechanized_minus_exact_in_a_circle_is_the_dropped_sculling_term(rate_hz):
+    """A 120 s circle at 20 deg/s and 10 m/s. With w and f^b constant in b, the two-sample velocity update
+    computes dv + dtheta x dv / 2 (its sculling terms cancel) of the exact int C(tau) f dtau, and drops
+    w x (w x f) dt^3 / 6: a lateral a_e = w^3 v dt^2 / 6 toward the centre (docs/design.md). Fixed in b, it
+    turns with the vehicle, so mechanized minus exact velocity is (a_e / w) [cos(psi0 + w t) - cos psi0,
+    sin(psi0 + w t) - sin psi0, 0]; it holds to the Coriolis force on that difference, at most
+    2 W_ie (2 a_e / w) t, and 1e-3 of it for the higher-order terms (w dt / 4 = 1e-3 at 100 Hz)."""
+    psi0, w, v, duration = math.radians(30.0), math.radians(20.0), 10.0, 120.0
+    runs = {method: run_whole(TruthStream(scenario([[8, duration, 20, 0]], rate_hz=rate_hz, speed_mps=v,
+                                                    yaw_deg=30.0, truth={"method": method})))
+            for method in ("mechanized", "exact")}
+    t = runs["exact"].time_s
+    a_e = w**3 * v / rate_hz**2 / 6.0
+    predicted = (a_e / w) * np.column_stack([np.cos(psi0 + w * t) - math.cos(psi0),
+                                             np.sin(psi0 + w * t) - math.sin(psi0), np.zeros_like(t)])
+    difference = runs["mechanized"].nav.velocity_n - runs["exact"].nav.velocity_n
+    bound = 2 * SPEC_OMEGA_IE * (2 * a_e / w) * t + 1e-3 * (2 * a_e / w)
+    assert np.all(np.linalg.norm(difference - predicted, axis=1) <= bound)
+    assert np.abs(difference).max() > 0.5 * a_e / w  # the term is there to be seen
+
+
+def test_exact_truth_does_not_depend_on_the_chunk_size():
+    """The exact truth in chunks of 1, 777 and all epochs: the same bits (position sums carry their rounding)."""
+    stream = TruthStream(exact(scenario([[2, 10, 5, 0], [7, 12, 0, 90], [5, 8, 1.5, 4]], speed_mps=3.0,
+                                        sway={"roll": {"amplitude_deg": 2.0, "period_s": 3.0}})))
+    whole = run_whole(stream)
+    for size in (1, 777):
+        parts = list(stream.chunks(chunk_size=size))
+        assert np.array_equal(np.concatenate([p.nav.lat_rad for p in parts]), whole.nav.lat_rad)
+        assert np.array_equal(np.concatenate([p.nav.height_m for p in parts]), whole.nav.height_m)
+        assert np.array_equal(np.concatenate([p.dvel_b for p in parts]), whole.dvel_b)

@@ -14,6 +14,10 @@ Models of the configured terms (units: SI rate and time), summed:
 - bias random walk ``K``: ``K^2 tau / 3``;
 - first-order Gauss-Markov ``(sigma, T)``: :func:`~inssim_ros.core.imu_errors.gauss_markov_allan_variance`;
 - quantization ``Q`` (increment count): ``3 Q^2 / tau^2``.
+
+The bias instability is read where the Gauss-Markov term's Allan deviation peaks (``tau = 1.8926 T``), the
+curve's flat bias stretch, with the other configured terms' share there removed, and given by the run's
+convention (:class:`~inssim_ros.core.imu_errors.BiasInstabilityConvention`): :func:`bias_instability_estimate`.
 """
 
 from __future__ import annotations
@@ -24,9 +28,13 @@ from enum import Enum
 
 import numpy as np
 
-from inssim_ros.core.imu_errors import gauss_markov_allan_variance
-
-FLICKER_FLOOR_FACTOR = math.sqrt(2.0 * math.log(2.0) / math.pi)  # ADEV of flicker rate noise / its coefficient
+from inssim_ros.core.imu_errors import (
+    GM_ADEV_PEAK_RATIO,
+    GM_ADEV_PEAK_TAU_RATIO,
+    BiasInstabilityConvention,
+    bias_instability_from_plateau,
+    gauss_markov_allan_variance,
+)
 
 
 class NoiseType(Enum):
@@ -189,6 +197,52 @@ class NoiseTerms:
             NoiseType.WHITE_PHASE: 3.0 * self.quantization**2 / tau_s**2,
         }
         return max(parts, key=parts.get)
+
+
+@dataclass(frozen=True)
+class BiasInstabilityEstimate:
+    """A datasheet bias instability read from a measured curve: the value by ``convention``, its interval at
+    ``confidence``, and the averaging time it was read at (SI rate units)."""
+
+    value: float
+    low: float
+    high: float
+    tau_s: float
+    convention: BiasInstabilityConvention
+    confidence: float
+
+
+def bias_instability_estimate(result: AllanResult, column: int, terms: NoiseTerms,
+                              convention: BiasInstabilityConvention, *,
+                              confidence: float = 0.95) -> BiasInstabilityEstimate | None:
+    """``B`` of one channel from its measured AVAR at the computed tau nearest the Gauss-Markov peak
+    ``1.8926 T`` (None without a Gauss-Markov term, or when the data do not reach half that tau).
+
+    ``AVAR_meas(tau) - AVAR_others(tau)`` estimates the Gauss-Markov part there without bias, and divided by that
+    part's shape ``AVAR_GM(tau) / AVAR_GM(peak)`` its peak, ``(0.6174 sigma)^2``: the flat stretch's ADEV squared,
+    ``(r B)^2`` by the convention. The interval is the chi-squared interval of the measured AVAR (NIST SP 1065,
+    random-walk degrees of freedom: the fewest, so the widest) carried through the same steps.
+    """
+    time_s = terms.gm_correlation_time_s
+    if not (terms.gm_sigma > 0.0 and math.isfinite(time_s)):
+        return None
+    peak_tau = GM_ADEV_PEAK_TAU_RATIO * time_s
+    if result.tau_s[-1] < 0.5 * peak_tau:
+        return None
+    row = int(np.argmin(np.abs(np.log(result.tau_s / peak_tau))))
+    tau = float(result.tau_s[row])
+    gm_share = float(gauss_markov_allan_variance(np.array([tau]), 1.0, time_s)[0]) / GM_ADEV_PEAK_RATIO**2
+    others = float(terms.allan_variance(np.array([tau]))[0]) - float(
+        gauss_markov_allan_variance(np.array([tau]), terms.gm_sigma, time_s)[0])
+    avar = float(result.avar[row, column])
+    dof = equivalent_dof(result.phase_count, int(result.factors[row]), NoiseType.RANDOM_WALK_RATE)
+    low, high = confidence_interval(avar, dof, confidence=confidence)
+
+    def figure(value: float) -> float:
+        return float(bias_instability_from_plateau(math.sqrt(max(value - others, 0.0) / gm_share), convention))
+
+    return BiasInstabilityEstimate(value=figure(avar), low=figure(low), high=figure(high), tau_s=tau,
+                                   convention=convention, confidence=confidence)
 
 
 @dataclass(frozen=True)

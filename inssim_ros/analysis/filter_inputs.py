@@ -12,15 +12,29 @@ import numpy as np
 
 from inssim_ros.analysis.report_data import ReportInputError, read_run_description
 from inssim_ros.core.attitude import quat_from_euler_array
-from inssim_ros.core.earth import geodetic_to_ecef
+from inssim_ros.core.earth import DEFAULT_GRAVITY, GravityModel, geodetic_to_ecef
 from inssim_ros.core.fields import os_error_text
 from inssim_ros.core.gnss import FixStatus
 from inssim_ros.core.gps_time import SECONDS_PER_WEEK
-from inssim_ros.core.imu_errors import GaussMarkov, ImuErrorModel
+from inssim_ros.core.imu_errors import (
+    BiasInstabilityConvention,
+    GaussMarkov,
+    ImuErrorModel,
+    SensorErrorModel,
+    Vibration,
+)
 from inssim_ros.core.mechanization import NavState
 from inssim_ros.core.reference_filter import GnssFixes
 from inssim_ros.core.scenario_error import ScenarioError
-from inssim_ros.outputs.csv_files import GNSS_CSV, IMU_CSV, RUN_YAML, TRUTH_COLUMNS, TRUTH_CSV
+from inssim_ros.outputs.csv_files import (
+    GNSS_CSV,
+    IMU_CSV,
+    RUN_YAML,
+    TRIAD_ARRAY_TERMS,
+    TRIAD_SCALAR_TERMS,
+    TRUTH_COLUMNS,
+    TRUTH_CSV,
+)
 from inssim_ros.outputs.gins_files import GNSS_TXT, IMU_TXT, TRUTH_NAV
 
 
@@ -38,8 +52,28 @@ def _table(path: Path, columns: int, *, skiprows: int = 1, max_rows: int | None 
     return table.reshape(-1, columns)
 
 
+def _triad_from_run(base: SensorErrorModel, recorded: dict) -> SensorErrorModel:
+    """``base`` with every term ``recorded`` (a run.yaml triad block) holds put in its place; a term a run from an
+    earlier version did not record keeps the preset's value."""
+    arrays: dict[str, np.ndarray] = {}
+    for key, attribute in TRIAD_ARRAY_TERMS.items():
+        if key in recorded:
+            arrays[attribute] = np.array(recorded[key], dtype=np.float64)
+    gauss_markov = {}
+    for name in ("bias_gm", "scale_factor_gm"):
+        current = getattr(base, name)
+        gauss_markov[name] = GaussMarkov(arrays.pop(f"{name}.sigma", current.sigma),
+                                         arrays.pop(f"{name}.correlation_time_s", current.correlation_time_s))
+    scalars = {attribute: float(recorded[key]) for key, attribute in TRIAD_SCALAR_TERMS.items() if key in recorded}
+    vibration = base.vibration if "vibration" not in recorded else tuple(
+        Vibration(axis=int(v["axis"]), amplitude=float(v["amplitude_si"]), frequency_hz=float(v["frequency_hz"]),
+                  phase_rad=float(v["phase_rad"])) for v in recorded["vibration"])
+    return replace(base, **arrays, **gauss_markov, **scalars, vibration=vibration)
+
+
 def imu_model_from_run(run: dict, source: str) -> ImuErrorModel:
-    """The run's IMU error model: the grade's preset, with the terms ``run.yaml`` records put in its place."""
+    """The run's IMU error model from ``run.yaml`` alone: every term it records (all of them, since the run
+    record is complete), on the grade's preset for anything an older record lacks."""
     from inssim_ros.core.sensor_config import parse_imu
 
     try:
@@ -49,23 +83,30 @@ def imu_model_from_run(run: dict, source: str) -> ImuErrorModel:
     triads = {}
     for name in ("gyro", "accel"):
         recorded = run.get(name)
-        base = getattr(model, name)
-        if not isinstance(recorded, dict):
-            triads[name] = base
-            continue
         try:
-            triads[name] = replace(
-                base, white_noise_density=np.array(recorded["white_noise_density_si"], dtype=np.float64),
-                bias_random_walk=np.array(recorded["bias_random_walk_si"], dtype=np.float64),
-                bias_gm=GaussMarkov(np.array(recorded["bias_gm_sigma_si"], dtype=np.float64),
-                                    np.array(recorded["bias_gm_correlation_time_s"], dtype=np.float64)),
-                scale_factor_gm=GaussMarkov(np.array(recorded["scale_factor_gm_sigma"], dtype=np.float64),
-                                            np.array(recorded["scale_factor_gm_correlation_time_s"],
-                                                     dtype=np.float64)))
+            triads[name] = getattr(model, name) if not isinstance(recorded, dict) else _triad_from_run(
+                getattr(model, name), recorded)
         except (KeyError, TypeError, ValueError) as exc:
             raise ReportInputError(f"{source}: {name}: not an inssim run description ({exc})") from None
-    return replace(model, gyro=triads["gyro"], accel=triads["accel"],
+    convention = run.get("imu_bias_instability_convention", BiasInstabilityConvention.PLATEAU.value)
+    try:
+        convention = BiasInstabilityConvention(convention)
+    except ValueError:
+        raise ReportInputError(f"{source}: imu_bias_instability_convention: unknown value {convention!r}") from None
+    return replace(model, gyro=triads["gyro"], accel=triads["accel"], bias_instability_convention=convention,
                    mounting_rad=np.array(run.get("imu_mounting_rad") or [0.0, 0.0, 0.0], dtype=np.float64))
+
+
+def gravity_from_run(run: dict, source: str) -> GravityModel:
+    """The run's normal gravity as ``run.yaml`` records it under ``earth`` (a run from before gravity models were
+    selectable has none: SPEC section 2's series, the only model then)."""
+    recorded = run.get("earth")
+    if recorded is None:
+        return DEFAULT_GRAVITY
+    try:
+        return GravityModel.from_description(recorded)
+    except (KeyError, TypeError, ValueError, AttributeError) as exc:
+        raise ReportInputError(f"{source}: earth: not an inssim gravity model ({exc})") from None
 
 
 @dataclass

@@ -18,7 +18,7 @@ from inssim_ros.core.attitude import (
     euler_from_dcm_array,
     quat_from_dcm_array,
 )
-from inssim_ros.core.earth import geodetic_to_ecef
+from inssim_ros.core.earth import DEFAULT_GRAVITY, GravityModel, geodetic_to_ecef
 from inssim_ros.core.gnss import FixStatus
 from inssim_ros.core.imu_errors import ImuErrorModel
 from inssim_ros.core.mechanization import NavSolution, NavState
@@ -26,11 +26,13 @@ from inssim_ros.core.reference_filter import FilterOutput, FilterSettings, GnssF
 from inssim_ros.core.sensors import SampleStream
 
 
-def settings_for(model: ImuErrorModel, lever_arm_b_m: np.ndarray | None, *, use_velocity: bool) -> FilterSettings:
-    """The filter's settings for a run with IMU error ``model`` and antenna lever arm ``lever_arm_b_m``."""
+def settings_for(model: ImuErrorModel, lever_arm_b_m: np.ndarray | None, *, use_velocity: bool,
+                 gravity: GravityModel = DEFAULT_GRAVITY) -> FilterSettings:
+    """The filter's settings for a run with IMU error ``model``, antenna lever arm ``lever_arm_b_m`` and normal
+    gravity ``gravity`` (the run's)."""
     lever = np.zeros(3) if lever_arm_b_m is None else np.asarray(lever_arm_b_m, dtype=np.float64)
     return FilterSettings(gyro=sensor_noise(model.gyro), accel=sensor_noise(model.accel), lever_arm_b_m=lever,
-                          use_velocity=use_velocity)
+                          use_velocity=use_velocity, gravity=gravity)
 
 
 def initial_imu_state(vehicle: NavState, mounting_rad: np.ndarray) -> NavState:
@@ -160,7 +162,7 @@ def run_closed_loop(stream: SampleStream, *, use_velocity: bool = True,
     model = stream.imu_errors
     gnss_model = stream.gnss_model
     lever_b = None if gnss_model is None else gnss_model.lever_arm_b_m
-    settings = settings or settings_for(model, lever_b, use_velocity=use_velocity)
+    settings = settings or settings_for(model, lever_b, use_velocity=use_velocity, gravity=stream.scenario.gravity)
     start = stream.truth.initial
     state = initial_imu_state(start, model.mounting_rad)
     engine = ReferenceFilter(state, settings, imu_interval_s=1.0 / stream.imu_rate_hz)

@@ -6,7 +6,9 @@ Reads increments in the ``imu.csv`` / ``imu_true.csv`` layout, computes the over
 deviation of each gyro and accelerometer axis (for a static stretch of the data), fits the classic
 terms (quantization, white noise, bias-instability floor, random walk) and prints them in datasheet
 units. With the run's ``run.yaml`` (found next to the file, or ``--model``) the configured terms'
-expected curve is printed and drawn beside the data, with the slopes of the individual terms.
+expected curve is printed and drawn beside the data, with the slopes of the individual terms, and the bias
+instability is read back by the run's convention (``plateau`` or ``allan_minimum``,
+:func:`~inssim_ros.analysis.allan.bias_instability_estimate`) with its 95 % interval.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from inssim_ros.analysis.allan import (
     AllanResult,
     NoiseTerms,
     NoiseType,
+    bias_instability_estimate,
     confidence_interval,
     equivalent_dof,
     fit_power_law_terms,
@@ -33,6 +36,7 @@ from inssim_ros.analysis.static import longest, steady_stretches_from_increments
 from inssim_ros.cli.common import ArgumentParser, ExitStatus, finite_float, parse_arguments, report
 from inssim_ros.cli.progress import ProgressLine
 from inssim_ros.core.fields import os_error_text, read_yaml_file
+from inssim_ros.core.imu_errors import BiasInstabilityConvention
 from inssim_ros.core.scenario_error import ScenarioError
 from inssim_ros.outputs.csv_files import IMU_COLUMNS, RUN_YAML, TRUTH_COLUMNS, TRUTH_CSV
 from inssim_ros.process import Interrupted, check_signal, signal_name, signal_status, working
@@ -155,6 +159,10 @@ def load_run(path: Path | None) -> dict | None:
         raise InputError(f"{path}: not an inssim run description (its gyro/accel terms: {exc!r})") from None
     if not all(math.isfinite(t.white_density) and t.white_density >= 0 for t in terms):
         raise InputError(f"{path}: not an inssim run description (white noise densities must be numbers >= 0)")
+    try:
+        run_convention(run)
+    except InputError as exc:
+        raise InputError(f"{path}: {exc}") from None
     return run
 
 
@@ -175,11 +183,31 @@ def analyse(result: AllanResult, run: dict | None) -> list[str]:
                 f"{fit.random_walk * units.walk[1]:.4g} {units.walk[0]}, quantization "
                 f"{fit.quantization * units.quantization[1]:.3g} {units.quantization[0]}")
         if terms is not None:
-            line += (f" | configured: white {terms.white_density * units.white[1]:.4g}, Gauss-Markov sigma "
-                     f"{terms.gm_sigma * units.rate[1]:.4g} {units.rate[0]} (T {terms.gm_correlation_time_s:g} s), "
-                     f"random walk {terms.random_walk * units.walk[1]:.4g}")
+            convention = run_convention(run)
+            estimate = bias_instability_estimate(result, column, terms, convention)
+            if estimate is not None:
+                line += (f" | bias instability ({convention.value}) {estimate.value * units.floor[1]:.4g} "
+                         f"[{estimate.low * units.floor[1]:.4g}, {estimate.high * units.floor[1]:.4g}] "
+                         f"{units.floor[0]} ({estimate.confidence:.0%}, at tau {estimate.tau_s:g} s)")
+            configured = float(run[triad].get("bias_instability_si", [0.0] * 3)[axis])
+            line += (f" | configured: white {terms.white_density * units.white[1]:.4g}, "
+                     + (f"bias instability {configured * units.floor[1]:.4g} {units.floor[0]} ({convention.value}), "
+                        if configured > 0.0 else "")
+                     + f"Gauss-Markov sigma {terms.gm_sigma * units.rate[1]:.4g} {units.rate[0]} "
+                     f"(T {terms.gm_correlation_time_s:g} s), random walk {terms.random_walk * units.walk[1]:.4g}")
         lines.append(line)
     return lines
+
+
+def run_convention(run: dict) -> BiasInstabilityConvention:
+    """The bias-instability convention the run was configured with (``plateau`` for a record that predates the
+    choice, the only convention then)."""
+    name = run.get("imu_bias_instability_convention", BiasInstabilityConvention.PLATEAU.value)
+    try:
+        return BiasInstabilityConvention(name)
+    except ValueError:
+        raise InputError(f"imu_bias_instability_convention: unknown value {name!r} (accepted: "
+                         f"{', '.join(c.value for c in BiasInstabilityConvention)})") from None
 
 
 def flattest_adev(result: AllanResult, column: int) -> float:

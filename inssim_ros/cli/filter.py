@@ -7,11 +7,11 @@ INPUT is an ``inssim_export`` folder (csv format: imu.csv, gnss.csv, truth.csv, 
 layout: imu.txt, gnss.txt, truth.nav, run.yaml) or an ``inssim_bag`` bag. The filter
 (:mod:`inssim_ros.core.reference_filter`) starts, as simulation benches do, from the truth at the first epoch
 (t = 0 for an export; a bag's first ground-truth message) with small initial sigmas (``--initial-std``), plus
-an initial error drawn with them if ``--initial-error-seed`` is given. Its noise settings come from the run:
-the grade's preset for what ``run.yaml`` does not record (turn-on sigmas), the resolved terms it does record;
-``--scenario`` gives the whole error model from the scenario file instead. OUT gets ``estimate.csv``
-(truth.csv's columns, their 1-sigma, the estimated sensor errors and their 1-sigma) and ``filter.yaml`` (the
-settings it ran with).
+an initial error drawn with them if ``--initial-error-seed`` is given. Its noise settings and its normal
+gravity come from ``run.yaml`` alone (every resolved term with its 1-sigma; the grade's preset only for what a
+record from an earlier version lacks); ``--scenario`` gives the IMU error model from the scenario file instead.
+OUT gets ``estimate.csv`` (truth.csv's columns, their 1-sigma, the estimated sensor errors and their 1-sigma)
+and ``filter.yaml`` (the settings it ran with).
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ import numpy as np
 import yaml
 
 from inssim_ros.analysis.evaluation_files import STD_COLUMNS
-from inssim_ros.analysis.filter_inputs import FilterInput, export_input, gins_input
+from inssim_ros.analysis.filter_inputs import FilterInput, export_input, gins_input, gravity_from_run
 from inssim_ros.analysis.filter_run import (
     initial_imu_state,
     initial_output,
@@ -72,7 +72,7 @@ def describe_settings(settings: FilterSettings, mounting_rad: np.ndarray, start:
             "initial_attitude_std_rad": settings.initial_attitude_std_rad.tolist(),
             "gyro": triad(settings.gyro), "accel": triad(settings.accel),
             "lever_arm_b_m": settings.lever_arm_b_m.tolist(), "imu_mounting_rad": mounting_rad.tolist(),
-            "use_gnss_velocity": settings.use_velocity}
+            "use_gnss_velocity": settings.use_velocity, "earth": settings.gravity.describe()}
 
 
 def load_input(path: Path, scenario: Path | None) -> FilterInput:
@@ -158,7 +158,13 @@ def main(argv: list[str] | None = None) -> int:
         return ExitStatus.BAD_INPUT
     for note in data.notes:
         report(PROGRAM, "note", note)
-    settings = settings_for(data.model, data.run.get("gnss_lever_arm_b_m"), use_velocity=not args.no_velocity)
+    try:
+        gravity = gravity_from_run(data.run, data.source)
+    except ReportInputError as exc:
+        report(PROGRAM, "error", str(exc))
+        return ExitStatus.BAD_INPUT
+    settings = settings_for(data.model, data.run.get("gnss_lever_arm_b_m"), use_velocity=not args.no_velocity,
+                            gravity=gravity)
     if args.initial_std is not None:
         position, velocity, attitude = args.initial_std
         settings = replace(settings, initial_position_std_m=np.full(3, position),

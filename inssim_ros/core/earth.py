@@ -10,6 +10,8 @@ The scalar functions are numba kernels that also accept numpy arrays.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
+from enum import Enum, IntEnum
 
 import numpy as np
 
@@ -19,14 +21,6 @@ SEMI_MAJOR_AXIS_M = 6378137.0
 FLATTENING = 1.0 / 298.257223563
 ECCENTRICITY_SQ = FLATTENING * (2.0 - FLATTENING)
 EARTH_RATE_RADPS = 7.2921151467e-5
-
-# Normal gravity (SPEC section 2), down-positive, m/s^2.
-_G_EQUATOR_MPS2 = 9.7803267715
-_G_SIN2 = 0.0052790414
-_G_SIN4 = 0.0000232718
-_G_H_SIN2 = 0.0000000043977311
-_G_H = -0.0000030876910891
-_G_H2 = 0.0000000000007211
 
 _ECEF_TO_GEODETIC_ITERATIONS = 8  # each iteration gains a factor ~e^2 (0.0067)
 
@@ -41,15 +35,131 @@ def radii_of_curvature(sin_lat):
     return meridian, prime_vertical
 
 
+class GravityForm(IntEnum):
+    """How a gravity model's coefficients are read (the first entry of :attr:`GravityModel.array`)."""
+
+    SERIES = 0  # ge (1 + c1 s^2 + c2 s^4 + c3 s^6 + c4 s^8) + h (d1 + d2 s^2) + d3 h^2
+    CLOSED = 1  # ge (1 + k s^2) / sqrt(1 - e^2 s^2) * (1 + h (p1 + p2 s^2) + p3 h^2)
+
+
+GRAVITY_MODEL_SIZE = 10  # the form, then up to nine coefficients
+
+
+@dataclass(frozen=True)
+class GravityModel:
+    """Normal gravity, down-positive, m/s^2, as a function of ``s = sin(lat)`` and the ellipsoidal height ``h``
+    (SPEC section 2). ``coefficients`` in the order of the :class:`GravityForm` formula, SI (per m, per m^2)."""
+
+    name: str
+    form: GravityForm
+    coefficients: tuple[float, ...]
+    source: str = ""  # where the formula and its numbers come from
+
+    def __post_init__(self) -> None:
+        if len(self.coefficients) > GRAVITY_MODEL_SIZE - 1:
+            raise ValueError(f"a gravity model has at most {GRAVITY_MODEL_SIZE - 1} coefficients")
+
+    @property
+    def array(self) -> np.ndarray:
+        """``(GRAVITY_MODEL_SIZE,)``: what the kernels read (:func:`gravity_of_model`)."""
+        out = np.zeros(GRAVITY_MODEL_SIZE)
+        out[0] = float(self.form)
+        out[1:1 + len(self.coefficients)] = self.coefficients
+        return out
+
+    def describe(self) -> dict:
+        """What ``run.yaml`` records under ``earth`` (read back by :meth:`from_description`)."""
+        return {"gravity": self.name, "form": self.form.name.lower(), "coefficients": [float(c) for c in
+                                                                                   self.coefficients],
+                "source": self.source}
+
+    @staticmethod
+    def from_description(description: dict) -> GravityModel:
+        """The model :meth:`describe` wrote (KeyError, ValueError, TypeError on anything else)."""
+        coefficients = tuple(float(c) for c in description["coefficients"])
+        return GravityModel(str(description["gravity"]), GravityForm[str(description["form"]).upper()], coefficients,
+                            str(description.get("source", "")))
+
+    def magnitude(self, sin_lat, height_m):
+        """Normal gravity at ``sin(lat)`` and ``height_m`` (floats or arrays), m/s^2; evaluated in Python (the
+        kernel's own code, without loading numba)."""
+        return gravity_of_model.py_func(self.array, sin_lat, height_m)
+
+
+class GravityChoice(Enum):
+    """The models ``earth.gravity`` names (``custom``: the series form with the user's coefficients)."""
+
+    SERIES = "series"
+    WGS84 = "wgs84"
+    KF_GINS = "kf_gins"
+    PYINS = "pyins"
+    CUSTOM = "custom"
+
+
+def series_gravity(name: str, *, equator_mps2: float, sin2: float, sin4: float, sin6: float = 0.0,
+                   sin8: float = 0.0, height_per_s2: float = 0.0, height_sin2_per_s2: float = 0.0,
+                   height2_per_m_s2: float = 0.0, source: str = "") -> GravityModel:
+    """The series form ``ge (1 + c1 s^2 + c2 s^4 + c3 s^6 + c4 s^8) + h (d1 + d2 s^2) + d3 h^2``."""
+    return GravityModel(name, GravityForm.SERIES, (equator_mps2, sin2, sin4, sin6, sin8, height_per_s2,
+                                                  height_sin2_per_s2, height2_per_m_s2), source)
+
+
+def closed_gravity(name: str, *, equator_mps2: float, k: float, eccentricity_sq: float, height_per_m: float,
+                   height_sin2_per_m: float = 0.0, height2_per_m2: float = 0.0, source: str = "") -> GravityModel:
+    """Somigliana's closed form on the ellipsoid times a height factor
+    ``ge (1 + k s^2) / sqrt(1 - e^2 s^2) * (1 + h (p1 + p2 s^2) + p3 h^2)``."""
+    return GravityModel(name, GravityForm.CLOSED, (equator_mps2, k, eccentricity_sq, height_per_m, height_sin2_per_m,
+                                                  height2_per_m2), source)
+
+
+# NIMA TR8350.2 (WGS84, 3rd edition, amendment 2, 2000): table 3.4 and eqs. 4-1, 4-3.
+_TR8350_EQUATOR_MPS2 = 9.7803253359
+_TR8350_K = 0.00193185265241
+_TR8350_M = 0.00344978650684  # omega^2 a^2 b / GM
+# pyins (nmayorov/pyins, pyins/earth.py, gravity): GE, GP, E2 and F = sqrt(1 - E2) GP / GE - 1.
+_PYINS_EQUATOR_MPS2 = 9.7803253359
+_PYINS_POLE_MPS2 = 9.8321849378
+_PYINS_E2 = 6.6943799901413e-3
+
+GRAVITY_MODELS: dict[GravityChoice, GravityModel] = {
+    GravityChoice.SERIES: series_gravity(
+        "series", equator_mps2=9.7803267715, sin2=0.0052790414, sin4=0.0000232718,
+        height_per_s2=-0.0000030876910891, height_sin2_per_s2=0.0000000043977311, height2_per_m_s2=0.0000000000007211,
+        source="SPEC section 2 (the thesis' GRS80 series)"),
+    GravityChoice.WGS84: closed_gravity(
+        "wgs84", equator_mps2=_TR8350_EQUATOR_MPS2, k=_TR8350_K, eccentricity_sq=ECCENTRICITY_SQ,
+        height_per_m=-2.0 / SEMI_MAJOR_AXIS_M * (1.0 + FLATTENING + _TR8350_M),
+        height_sin2_per_m=4.0 * FLATTENING / SEMI_MAJOR_AXIS_M, height2_per_m2=3.0 / SEMI_MAJOR_AXIS_M**2,
+        source="NIMA TR8350.2 eq. 4-1 (Somigliana) and eq. 4-3 (height series)"),
+    GravityChoice.KF_GINS: series_gravity(
+        "kf_gins", equator_mps2=9.7803267715, sin2=0.0052790414, sin4=0.0000232718,
+        height_per_s2=-0.0000030876910891, height_sin2_per_s2=0.0000000043977311, height2_per_m_s2=0.0000000000007211,
+        source="KF-GINS src/common/earth.h, Earth::gravity (i2Nav-WHU/KF-GINS)"),
+    GravityChoice.PYINS: closed_gravity(
+        "pyins", equator_mps2=_PYINS_EQUATOR_MPS2,
+        k=math.sqrt(1.0 - _PYINS_E2) * _PYINS_POLE_MPS2 / _PYINS_EQUATOR_MPS2 - 1.0, eccentricity_sq=_PYINS_E2,
+        height_per_m=-2.0 / SEMI_MAJOR_AXIS_M, source="pyins/earth.py, gravity (nmayorov/pyins)"),
+}
+DEFAULT_GRAVITY = GRAVITY_MODELS[GravityChoice.SERIES]
+
+
 @jit
-def normal_gravity(sin_lat, height_m):
-    """Magnitude of normal gravity (down-positive), m/s^2."""
+def gravity_of_model(model, sin_lat, height_m):
+    """Normal gravity (down-positive, m/s^2) of ``model`` (:attr:`GravityModel.array`) at ``sin(lat)``,
+    ``height_m``. The series form is evaluated term by term in the SPEC's order, so its zero terms add exactly
+    nothing."""
     s2 = sin_lat * sin_lat
-    return (
-        _G_EQUATOR_MPS2 * (1.0 + _G_SIN2 * s2 + _G_SIN4 * s2 * s2)
-        + height_m * (_G_H_SIN2 * s2 + _G_H)
-        + _G_H2 * height_m * height_m
-    )
+    if model[0] == 0.0:
+        return (model[1] * (1.0 + model[2] * s2 + model[3] * s2 * s2 + model[4] * s2 * s2 * s2
+                            + model[5] * s2 * s2 * s2 * s2)
+                + height_m * (model[7] * s2 + model[6]) + model[8] * height_m * height_m)
+    on_ellipsoid = model[1] * (1.0 + model[2] * s2) / np.sqrt(1.0 - model[3] * s2)
+    return on_ellipsoid * (1.0 + height_m * (model[4] + model[5] * s2) + model[6] * height_m * height_m)
+
+
+def normal_gravity(sin_lat, height_m):
+    """The default model's normal gravity (SPEC section 2's series), m/s^2."""
+    return DEFAULT_GRAVITY.magnitude(sin_lat, height_m)
 
 
 @jit

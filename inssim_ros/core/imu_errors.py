@@ -19,9 +19,10 @@ Every random term has its own generator (:class:`NoiseSource`), derived from the
 fixed key: the same seed reproduces every term bit for bit, whatever the chunk size, and switching
 one term on or off never changes the realization of another.
 
-A datasheet bias instability ``B`` becomes a Gauss-Markov bias with ``sigma = B / GM_ADEV_PEAK_RATIO``:
-the Allan deviation of a Gauss-Markov process peaks at ``0.6174 sigma`` at ``tau = 1.8926 T``, so the
-simulated Allan curve's bias-instability plateau equals ``B`` (``docs/design.md``).
+A datasheet bias instability ``B`` becomes a Gauss-Markov bias whose Allan-deviation peak (``0.6174 sigma`` at
+``tau = 1.8926 T``, the curve's flat bias stretch) is ``B`` itself (``plateau``, the default) or, as IEEE Std
+952 reads a datasheet's flat Allan floor, ``sqrt(2 ln 2 / pi) B = 0.6643 B`` (``allan_minimum``):
+``sigma = r B / GM_ADEV_PEAK_RATIO`` with ``r`` = :data:`FLAT_ADEV_PER_BIAS_INSTABILITY` (``docs/design.md``).
 """
 
 from __future__ import annotations
@@ -53,9 +54,32 @@ def gauss_markov_allan_variance(tau_s: np.ndarray, sigma: float, correlation_tim
     return sigma * sigma * np.where(small, series, closed)
 
 
-def sigma_from_bias_instability(bias_instability: float) -> float:
-    """Gauss-Markov sigma whose Allan-deviation peak equals a datasheet bias instability."""
-    return bias_instability / GM_ADEV_PEAK_RATIO
+class BiasInstabilityConvention(Enum):
+    """What a datasheet bias instability ``B`` is on the Allan-deviation curve."""
+
+    PLATEAU = "plateau"  # the curve's flat bias stretch (the Gauss-Markov peak) is B
+    ALLAN_MINIMUM = "allan_minimum"  # IEEE Std 952: the flat floor is sqrt(2 ln 2 / pi) B (flicker noise of B)
+
+
+# IEEE Std 952-1997, annex C: bias-instability (flicker) noise of coefficient B has a flat Allan deviation
+# sqrt(2 ln 2 / pi) B; a datasheet quoting the floor of its Allan curve divides by this.
+IEEE952_FLOOR_RATIO = math.sqrt(2.0 * math.log(2.0) / math.pi)
+# The Allan deviation of the flat bias stretch per unit of B, by convention.
+FLAT_ADEV_PER_BIAS_INSTABILITY: dict[BiasInstabilityConvention, float] = {
+    BiasInstabilityConvention.PLATEAU: 1.0,
+    BiasInstabilityConvention.ALLAN_MINIMUM: IEEE952_FLOOR_RATIO,
+}
+
+
+def sigma_from_bias_instability(bias_instability, convention: BiasInstabilityConvention):
+    """Gauss-Markov sigma whose Allan-deviation peak is the flat stretch that ``convention`` makes of a datasheet
+    bias instability."""
+    return bias_instability * FLAT_ADEV_PER_BIAS_INSTABILITY[convention] / GM_ADEV_PEAK_RATIO
+
+
+def bias_instability_from_plateau(plateau_adev, convention: BiasInstabilityConvention):
+    """The datasheet figure ``B`` an Allan deviation ``plateau_adev`` of the flat bias stretch stands for."""
+    return plateau_adev / FLAT_ADEV_PER_BIAS_INSTABILITY[convention]
 
 
 class Sensor(Enum):
@@ -151,6 +175,7 @@ class SensorErrorModel:
     quantization: float = 0.0
     range: float = math.inf
     vibration: tuple[Vibration, ...] = ()
+    bias_instability: np.ndarray = field(default_factory=lambda: _ZERO3.copy())  # as configured (0: sigma given)
 
 
 @dataclass(frozen=True)
@@ -166,6 +191,7 @@ class ImuErrorModel:
     accel: SensorErrorModel = field(default_factory=SensorErrorModel)
     mounting_rad: np.ndarray = field(default_factory=lambda: _ZERO3.copy())
     vibration_mode: VibrationMode = VibrationMode.SENSOR
+    bias_instability_convention: BiasInstabilityConvention = BiasInstabilityConvention.PLATEAU
 
     def sensor(self, sensor: Sensor) -> SensorErrorModel:
         """The model of one triad."""

@@ -124,7 +124,8 @@ class TrajectoryTruthStream(EpochStream):
 
     def _start(self) -> tuple[np.ndarray, None]:
         velocity, quat = self.targets(np.array([0, 1]))
-        state = make_state(self.initial, previous_velocity_n=2.0 * velocity[0] - velocity[1])
+        state = make_state(self.initial, gravity=self.scenario.gravity,
+                           previous_velocity_n=2.0 * velocity[0] - velocity[1])
         _prime(state, tuple(velocity[1]), tuple(quat[1]), self.imu_interval_s, PRIMING_ITERATIONS)
         return state, None
 

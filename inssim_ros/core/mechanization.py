@@ -1,7 +1,9 @@
 """Two-sample forward strapdown mechanization in the NED frame (SPEC section 3).
 
 The state is a flat float64 array (layout below) so the compiled step can
-update it in place; :class:`Mechanizer` wraps it for Python callers.
+update it in place; :class:`Mechanizer` wraps it for Python callers. Its tail holds the
+gravity model the state is integrated in (:class:`~inssim_ros.core.earth.GravityModel`), so every
+consumer of a state (truth, inverse, reference filter) uses the one model it was made with.
 The same :func:`mechanization_step` integrates the true IMU in the truth
 generator and closes the loop in the tests.
 """
@@ -29,17 +31,20 @@ from inssim_ros.core.attitude import (
     scale,
 )
 from inssim_ros.core.earth import (
+    DEFAULT_GRAVITY,
     EARTH_RATE_RADPS,
+    GRAVITY_MODEL_SIZE,
+    GravityModel,
     earth_rate_n,
     geodetic_from_quat_ne,
-    normal_gravity,
+    gravity_of_model,
     quat_ne_from_geodetic,
     radii_of_curvature,
     sin_cos_lat_from_quat_ne,
     transport_rate_n,
 )
 
-# State layout: q_n^e, h, v^n(k-1), v^n(k-2), q_b^n, dtheta(k-1), dv(k-1).
+# State layout: q_n^e, h, v^n(k-1), v^n(k-2), q_b^n, dtheta(k-1), dv(k-1), the gravity model.
 QUAT_NE = slice(0, 4)
 HEIGHT = 4
 VELOCITY = slice(5, 8)
@@ -47,7 +52,9 @@ PREVIOUS_VELOCITY = slice(8, 11)
 QUAT_NB = slice(11, 15)
 PREVIOUS_DTHETA = slice(15, 18)
 PREVIOUS_DVEL = slice(18, 21)
-STATE_SIZE = 21
+GRAVITY_START = 21
+GRAVITY = slice(GRAVITY_START, GRAVITY_START + GRAVITY_MODEL_SIZE)
+STATE_SIZE = GRAVITY_START + GRAVITY_MODEL_SIZE
 
 
 @dataclass(frozen=True)
@@ -89,6 +96,7 @@ class NavSolution:
 def make_state(
     initial: NavState,
     *,
+    gravity: GravityModel = DEFAULT_GRAVITY,
     previous_velocity_n: np.ndarray | None = None,
     previous_dtheta_b: np.ndarray | None = None,
     previous_dvel_b: np.ndarray | None = None,
@@ -97,9 +105,11 @@ def make_state(
 
     The "previous" terms feed the two-sample corrections and the velocity
     extrapolation of the first step; by default the vehicle is taken to have
-    had ``initial.velocity_n`` and no increments before the first epoch.
+    had ``initial.velocity_n`` and no increments before the first epoch. ``gravity``: the normal gravity
+    the state is integrated in (SPEC section 2).
     """
     state = np.zeros(STATE_SIZE)
+    state[GRAVITY] = gravity.array
     state[QUAT_NE] = quat_ne_from_geodetic(initial.lat_rad, initial.lon_rad)
     state[HEIGHT] = initial.height_m
     state[VELOCITY] = initial.velocity_n
@@ -165,7 +175,7 @@ def _velocity_update_terms(state, dt):
     )
     w_ie_mid, w_en_mid, sin_lat_mid = _w_in(q_ne_mid, height_mid, velocity_mid)
     zeta = scale(add(w_ie_mid, w_en_mid), dt)
-    gravity = normal_gravity(sin_lat_mid, height_mid)
+    gravity = gravity_of_model(state[GRAVITY_START:GRAVITY_START + GRAVITY_MODEL_SIZE], sin_lat_mid, height_mid)
     coriolis = cross(add(scale(w_ie_mid, 2.0), w_en_mid), velocity_mid)
     dvel_gn = (-coriolis[0] * dt, -coriolis[1] * dt, (gravity - coriolis[2]) * dt)
     mat_nb = dcm_from_quat((state[11], state[12], state[13], state[14]))
@@ -322,6 +332,8 @@ class Mechanizer:
         State at the epoch before the first increment.
     imu_interval_s : float
         Sample interval ``dt`` of the increments.
+    gravity : GravityModel, optional
+        The normal gravity (default: SPEC section 2's series).
     previous_velocity_n, previous_dtheta_b, previous_dvel_b : (3,) arrays, optional
         See :func:`make_state`.
     """
@@ -331,6 +343,7 @@ class Mechanizer:
         initial: NavState,
         *,
         imu_interval_s: float,
+        gravity: GravityModel = DEFAULT_GRAVITY,
         previous_velocity_n: np.ndarray | None = None,
         previous_dtheta_b: np.ndarray | None = None,
         previous_dvel_b: np.ndarray | None = None,
@@ -340,6 +353,7 @@ class Mechanizer:
         self.imu_interval_s = imu_interval_s
         self.state = make_state(
             initial,
+            gravity=gravity,
             previous_velocity_n=previous_velocity_n,
             previous_dtheta_b=previous_dtheta_b,
             previous_dvel_b=previous_dvel_b,

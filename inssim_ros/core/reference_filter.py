@@ -35,14 +35,17 @@ import numpy as np
 from inssim_ros.core._jit import jit
 from inssim_ros.core.attitude import cross, dcm_from_quat, quat_from_rotvec, quat_mul, quat_renormalize
 from inssim_ros.core.earth import (
+    DEFAULT_GRAVITY,
     EARTH_RATE_RADPS,
     ECCENTRICITY_SQ,
+    GRAVITY_MODEL_SIZE,
+    GravityModel,
     geodetic_from_quat_ne,
-    normal_gravity,
+    gravity_of_model,
     quat_ne_from_geodetic,
     radii_of_curvature,
 )
-from inssim_ros.core.mechanization import NavSolution, NavState, make_state, mechanization_step
+from inssim_ros.core.mechanization import GRAVITY_START, NavSolution, NavState, make_state, mechanization_step
 
 STATE_COUNT = 21
 POSITION, VELOCITY, ATTITUDE = slice(0, 3), slice(3, 6), slice(6, 9)
@@ -96,6 +99,7 @@ class FilterSettings:
     initial_position_std_m: np.ndarray = field(default_factory=lambda: np.full(3, 1e-3))
     initial_velocity_std_mps: np.ndarray = field(default_factory=lambda: np.full(3, 1e-4))
     initial_attitude_std_rad: np.ndarray = field(default_factory=lambda: np.full(3, math.radians(1e-4)))
+    gravity: GravityModel = DEFAULT_GRAVITY  # the filter's normal gravity (the run's, for the reference filter)
 
     def initial_covariance(self) -> np.ndarray:
         """``P0`` (21, 21), diagonal."""
@@ -129,8 +133,8 @@ def _skew_into(m, row, col, v):
 
 
 @jit
-def _fill_f(f, pattern_rows, pattern_cols, lat, height, v, mat_nb, accel_b, rate_b, decay_rates):
-    """The error model's F (module docstring) at the previous epoch's state."""
+def _fill_f(f, pattern_rows, pattern_cols, lat, height, v, mat_nb, accel_b, rate_b, decay_rates, gravity_model):
+    """The error model's F (module docstring) at the previous epoch's state (``gravity_model``: the state's)."""
     for p in range(pattern_rows.shape[0]):
         f[pattern_rows[p], pattern_cols[p]] = 0.0
     sin_lat, cos_lat = math.sin(lat), math.cos(lat)
@@ -139,7 +143,7 @@ def _fill_f(f, pattern_rows, pattern_cols, lat, height, v, mat_nb, accel_b, rate
     rm, rn = meridian + height, prime + height
     vn, ve, vd = v[0], v[1], v[2]
     w = EARTH_RATE_RADPS
-    g = normal_gravity(sin_lat, height)
+    g = gravity_of_model(gravity_model, sin_lat, height)
     # position
     f[0, 0] = -vd / rm
     f[0, 2] = vn / rm
@@ -431,7 +435,7 @@ def _filter_block(nav, errors, cov, f, fp, work, h, dx, dz, r_diag, pattern_rows
         lat, _ = geodetic_from_quat_ne((nav[0], nav[1], nav[2], nav[3]))
         mat_nb = dcm_from_quat((nav[11], nav[12], nav[13], nav[14]))
         _fill_f(f, pattern_rows, pattern_cols, lat, nav[4], (nav[5], nav[6], nav[7]), mat_nb, accel_b, rate_b,
-                decay_rates)
+                decay_rates, nav[GRAVITY_START:GRAVITY_START + GRAVITY_MODEL_SIZE])
         mechanization_step(nav, dtheta_c, dvel_c, dt)
         _propagate_covariance(cov, f, fp, work, pattern_rows, pattern_cols, dt, mat_nb, variances)
         for i in range(12):
@@ -501,7 +505,7 @@ class ReferenceFilter:
     def __init__(self, initial: NavState, settings: FilterSettings, *, imu_interval_s: float) -> None:
         self.settings = settings
         self.dt = float(imu_interval_s)
-        self.nav = make_state(initial)
+        self.nav = make_state(initial, gravity=settings.gravity)
         self.errors = np.zeros(SENSOR_ERROR_COUNT)
         self.covariance = settings.initial_covariance()
         self._f = np.zeros((STATE_COUNT, STATE_COUNT))

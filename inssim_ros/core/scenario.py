@@ -15,14 +15,22 @@ Any problem raises :class:`ScenarioError`, naming the file and the field.
 from __future__ import annotations
 
 import bisect
+import copy
 import hashlib
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
+from enum import Enum
 from pathlib import Path
 from typing import Any
 
-from inssim_ros.core.earth import normal_gravity
+from inssim_ros.core.earth import (
+    DEFAULT_GRAVITY,
+    GRAVITY_MODELS,
+    GravityChoice,
+    GravityModel,
+    series_gravity,
+)
 from inssim_ros.core.fields import Fields, describe, number, parse_yaml_text, read_text_file
 from inssim_ros.core.gnss import GnssModel, GnssTimingError, epoch_timing
 from inssim_ros.core.imu_errors import ImuErrorModel, Sensor, VibrationMode
@@ -132,7 +140,9 @@ INITIAL_KEYS = ("lat_deg", "lon_deg", "h_m", "speed_mps", "roll_deg", "pitch_deg
 # The two kinds of scenario: motion segments from an initial state, or a trajectory file.
 MOTION_KEYS = ("initial", "motion")
 TRAJECTORY_KEY = "trajectory"
-TOP_LEVEL_OPTIONAL = ("name", "description", "seed", "gnss")
+EARTH_KEY = "earth"
+TRUTH_KEY = "truth"
+TOP_LEVEL_OPTIONAL = ("name", "description", "seed", "gnss", EARTH_KEY, TRUTH_KEY)
 SWAY_KEY = "sway"
 MOTION_OPTIONAL = (RAMP_FRACTION_KEY, SWAY_KEY)
 DEFAULT_SEED = 0
@@ -148,8 +158,22 @@ KINEMATIC_TARGETS: dict[Sensor, tuple[Oscillation | None, ...]] = {
     Sensor.GYRO: (Oscillation.ROLL, Oscillation.PITCH, Oscillation.YAW),
     Sensor.ACCEL: (Oscillation.SURGE, None, Oscillation.HEAVE),
 }
+# earth: {gravity: series | wgs84 | kf_gins | pyins | custom, custom_gravity: {...}} (SPEC section 2).
+GRAVITY_KEY = "gravity"
+CUSTOM_GRAVITY_KEY = "custom_gravity"
+CUSTOM_GRAVITY_REQUIRED = ("equator_mps2", "sin2", "sin4", "height_per_s2")
+CUSTOM_GRAVITY_OPTIONAL = ("sin6", "sin8", "height_sin2_per_s2", "height2_per_m_s2")
+# Normal gravity on the equator is 9.78 m/s^2 in every Earth model; outside this a coefficient is in other units.
+EQUATOR_GRAVITY_RANGE_MPS2 = (9.7, 9.9)
 TRAJECTORY_KEYS = ("file",)
 TRAJECTORY_OPTIONAL = ("format",)
+
+
+class TruthMethod(Enum):
+    """How the reference trajectory of a motion-segment scenario is computed (``truth.method``, SPEC section 4)."""
+
+    MECHANIZED = "mechanized"  # the thesis': the forward mechanization of the exact increments
+    EXACT = "exact"  # the motion itself: attitude and velocity from the profile, position by quadrature
 
 
 @dataclass(frozen=True)
@@ -183,6 +207,10 @@ class Scenario:
     # Kinematic oscillations (sway, kinematic vibration): rows (target, amplitude, omega_radps, phase_rad).
     oscillations: tuple[tuple[float, float, float, float], ...] = ()
     content_sha256: str = ""  # of the scenario text (what the outputs record instead of its path)
+    gravity: GravityModel = DEFAULT_GRAVITY  # earth.gravity: the one normal-gravity model of the run
+    truth_method: TruthMethod = TruthMethod.MECHANIZED
+    # The scenario as written (parsed YAML, keys as in the file): what run.yaml embeds instead of a path.
+    document: Mapping[str, Any] = field(default_factory=dict, repr=False, compare=False)
 
     @property
     def duration_s(self) -> float:
@@ -213,6 +241,7 @@ def _ramp_fraction(source: str, path: str, value: Any) -> float:
 def parse_scenario(data: Any, *, source: str = "<scenario>") -> Scenario:
     """Validate a scenario given as parsed YAML (a mapping); file paths in it are relative to ``source``."""
     top = Fields(source, "", data)
+    document = copy.deepcopy(dict(data))
     by_file = TRAJECTORY_KEY in data
     if by_file and any(key in data for key in MOTION_KEYS):
         raise ScenarioError(source, TRAJECTORY_KEY, "a scenario has either a trajectory file or initial + motion, "
@@ -226,15 +255,21 @@ def parse_scenario(data: Any, *, source: str = "<scenario>") -> Scenario:
         raise ScenarioError(source, "name", f"expected a string, got {describe(name)}")
     imu_rate_hz, imu_errors = parse_imu(source, data["imu"])
     sensors = {"imu_errors": imu_errors, "seed": parse_seed(source, data.get("seed", DEFAULT_SEED)),
-               "gnss": parse_gnss(source, data["gnss"]) if "gnss" in data else None}
+               "gnss": parse_gnss(source, data["gnss"]) if "gnss" in data else None,
+               "gravity": _parse_earth(Fields(source, EARTH_KEY, data[EARTH_KEY])) if EARTH_KEY in data
+               else DEFAULT_GRAVITY}
     oscillations = _kinematic_vibration(source, imu_errors)
     if by_file:
         if oscillations:
             raise ScenarioError(source, "imu.vibration_mode", "kinematic vibration needs motion segments; a "
                                 "trajectory file already is the motion (use vibration_mode: sensor)")
+        if TRUTH_KEY in data and _parse_truth(Fields(source, TRUTH_KEY, data[TRUTH_KEY])) is TruthMethod.EXACT:
+            raise ScenarioError(source, f"{TRUTH_KEY}.method", "exact needs motion segments; a trajectory file's "
+                                "truth is the forward mechanization of its inverse (SPEC section 5)")
         trajectory = _parse_trajectory(Fields(source, TRAJECTORY_KEY, data[TRAJECTORY_KEY]))
         _check_gnss_timing(source, sensors["gnss"], imu_rate_hz, trajectory.duration_s)
-        return Scenario(source=source, name=name, imu_rate_hz=imu_rate_hz, trajectory=trajectory, **sensors)
+        return Scenario(source=source, name=name, imu_rate_hz=imu_rate_hz, trajectory=trajectory, document=document,
+                        **sensors)
     if SWAY_KEY in data:
         oscillations += _parse_sway(Fields(source, SWAY_KEY, data[SWAY_KEY]))
     if oscillations:
@@ -256,14 +291,17 @@ def parse_scenario(data: Any, *, source: str = "<scenario>") -> Scenario:
             roll_rad=initial.roll_rad,
             pitch_rad=initial.pitch_rad,
             yaw_rad=initial.yaw_rad,
-            gravity_mps2=float(normal_gravity.py_func(math.sin(initial.lat_rad), initial.height_m)),  # no kernel load
+            gravity_mps2=float(sensors["gravity"].magnitude(math.sin(initial.lat_rad), initial.height_m)),
         )
     except ProfileError as exc:
         raise ScenarioError(source, exc.label, exc.message) from None
     _check_envelope(source, initial, segments, profile, oscillations)
     _check_gnss_timing(source, sensors["gnss"], imu_rate_hz, profile.duration_s)
+    truth_method = _parse_truth(Fields(source, TRUTH_KEY, data[TRUTH_KEY])) if TRUTH_KEY in data else \
+        TruthMethod.MECHANIZED
     return Scenario(source=source, name=name, imu_rate_hz=imu_rate_hz, initial=initial, segments=tuple(segments),
-                    profile=profile, oscillations=oscillations, **sensors)
+                    profile=profile, oscillations=oscillations, document=document, truth_method=truth_method,
+                    **sensors)
 
 
 def _check_gnss_timing(source: str, gnss: GnssModel | None, imu_rate_hz: float, duration_s: float) -> None:
@@ -406,6 +444,36 @@ def _kinematic_vibration(source: str, imu_errors: ImuErrorModel) -> tuple[tuple[
             else:
                 rows.append((float(target), vibration.amplitude / omega, omega, vibration.phase_rad - 0.5 * math.pi))
     return tuple(rows)
+
+
+def _parse_truth(fields: Fields) -> TruthMethod:
+    """``truth: {method: mechanized | exact}``."""
+    fields.check_keys((), ("method",))
+    return fields.choice("method", {m.value: m for m in TruthMethod}, TruthMethod.MECHANIZED.value)
+
+
+def _parse_earth(fields: Fields) -> GravityModel:
+    """``earth: {gravity, custom_gravity}``: one of :data:`~inssim_ros.core.earth.GRAVITY_MODELS`, or ``custom``
+    with the series form's coefficients (SI: m/s^2, per s^2 for the height terms, per m s^2 for h^2)."""
+    fields.check_keys((), (GRAVITY_KEY, CUSTOM_GRAVITY_KEY))
+    choice = fields.choice(GRAVITY_KEY, {c.value: c for c in GravityChoice}, GravityChoice.SERIES.value)
+    if choice is not GravityChoice.CUSTOM:
+        if CUSTOM_GRAVITY_KEY in fields.data:
+            raise ScenarioError(fields.source, fields.sub(CUSTOM_GRAVITY_KEY), f"only with gravity: custom (the "
+                                f"model here is {choice.value})")
+        return GRAVITY_MODELS[choice]
+    if CUSTOM_GRAVITY_KEY not in fields.data:
+        raise ScenarioError(fields.source, fields.sub(CUSTOM_GRAVITY_KEY), "missing: gravity: custom takes the "
+                            f"series coefficients ({', '.join(CUSTOM_GRAVITY_REQUIRED + CUSTOM_GRAVITY_OPTIONAL)})")
+    custom = Fields(fields.source, fields.sub(CUSTOM_GRAVITY_KEY), fields.data[CUSTOM_GRAVITY_KEY])
+    custom.check_keys(CUSTOM_GRAVITY_REQUIRED, CUSTOM_GRAVITY_OPTIONAL)
+    values = {key: custom.number(key) for key in CUSTOM_GRAVITY_REQUIRED + CUSTOM_GRAVITY_OPTIONAL
+              if key in custom.data}
+    low, high = EQUATOR_GRAVITY_RANGE_MPS2
+    if not low <= values["equator_mps2"] <= high:
+        raise ScenarioError(custom.source, custom.sub("equator_mps2"), f"must be within [{low}, {high}] m/s^2 "
+                            f"(normal gravity on the equator), got {values['equator_mps2']}")
+    return series_gravity("custom", **values, source="the scenario's earth.custom_gravity")
 
 
 def _parse_trajectory(fields: Fields) -> TrajectoryData:

@@ -28,6 +28,7 @@ from inssim_ros.core.gnss import (
     OutagePattern,
 )
 from inssim_ros.core.imu_errors import (
+    BiasInstabilityConvention,
     GaussMarkov,
     ImuErrorModel,
     Sensor,
@@ -164,7 +165,8 @@ IMU_PRESETS: dict[ImuGrade, dict[str, dict[str, Any]]] = {
 }
 
 IMU_KEYS = ("rate_hz",)
-IMU_OPTIONAL = ("grade", "mounting_deg", "vibration_mode", "gyro", "accel", *KALIBR_KEYS)
+CONVENTION_KEY = "bias_instability_convention"  # plateau | allan_minimum (imu_errors.BiasInstabilityConvention)
+IMU_OPTIONAL = ("grade", "mounting_deg", "vibration_mode", CONVENTION_KEY, "gyro", "accel", *KALIBR_KEYS)
 
 
 def split_key(key: str, quantities: Mapping[str, Quantity]) -> tuple[str, str] | None:
@@ -218,9 +220,7 @@ def _parse_sensor_block(source: str, path: str, data: Any, sensor: Sensor) -> di
         if quantity.field in entries:
             raise ScenarioError(source, key_path, f"{entries[quantity.field].path} already sets this term; give "
                                 "one of them")
-        if name == "bias_instability":
-            si = sigma_from_bias_instability(si)
-        entries[quantity.field] = _Entry(key_path, name, si)
+        entries[quantity.field] = _Entry(key_path, name, si)  # a bias instability becomes a sigma in _sensor_model
     return entries
 
 
@@ -237,10 +237,16 @@ def _gauss_markov(source: str, entries: dict[str, _Entry], sigma_field: str, tim
 
 
 def _sensor_model(source: str, path: str, entries: dict[str, _Entry], vibration: tuple[Vibration, ...],
-                  sensor: Sensor) -> SensorErrorModel:
+                  convention: BiasInstabilityConvention) -> SensorErrorModel:
     def get(name: str, default: Any) -> Any:
         entry = entries.get(name)
         return default if entry is None else entry.value
+
+    instability = np.zeros(3)
+    gm = entries.get("bias_gm_sigma")
+    if gm is not None and gm.quantity == "bias_instability":
+        instability = gm.value
+        entries = {**entries, "bias_gm_sigma": replace(gm, value=sigma_from_bias_instability(gm.value, convention))}
 
     coupling = entries.get("cross_coupling")
     if coupling is not None and np.any(np.diag(coupling.value) != 0.0):
@@ -260,6 +266,7 @@ def _sensor_model(source: str, path: str, entries: dict[str, _Entry], vibration:
         quantization=get("quantization", 0.0),
         range=get("range", math.inf),
         vibration=vibration,
+        bias_instability=instability,
     )
 
 
@@ -292,6 +299,8 @@ def parse_imu(source: str, data: Any) -> tuple[float, ImuErrorModel]:
     _refuse_implausible(source, fields.sub("rate_hz"), Bound.IMU_RATE, rate_hz)
     grade = fields.choice("grade", {g.value: g for g in ImuGrade}, ImuGrade.IDEAL.value)
     mode = fields.choice("vibration_mode", {m.value: m for m in VibrationMode}, VibrationMode.SENSOR.value)
+    convention = fields.choice(CONVENTION_KEY, {c.value: c for c in BiasInstabilityConvention},
+                               BiasInstabilityConvention.PLATEAU.value)
     mounting = np.zeros(3)
     if "mounting_deg" in fields.data:
         mounting = vector_of_three(source, fields.sub("mounting_deg"), fields.data["mounting_deg"]) * _DEG
@@ -301,7 +310,8 @@ def parse_imu(source: str, data: Any) -> tuple[float, ImuErrorModel]:
         if key in fields.data:
             kalibr[sensor][model_field] = _Entry(fields.sub(key), key, vector3(source, fields.sub(key),
                                                                                 fields.data[key], non_negative=True))
-    model = ImuErrorModel(grade=grade.value, mounting_rad=mounting, vibration_mode=mode)
+    model = ImuErrorModel(grade=grade.value, mounting_rad=mounting, vibration_mode=mode,
+                          bias_instability_convention=convention)
     for sensor in Sensor:
         path = fields.sub(sensor.value)
         user_block = fields.data.get(sensor.value) or {}
@@ -315,7 +325,7 @@ def parse_imu(source: str, data: Any) -> tuple[float, ImuErrorModel]:
         vibration = ()
         if isinstance(user_block, Mapping) and VIBRATION_KEY in user_block:
             vibration = parse_vibration(source, f"{path}.{VIBRATION_KEY}", user_block[VIBRATION_KEY], sensor)
-        model = model.with_sensor(sensor, _sensor_model(source, path, entries, vibration, sensor))
+        model = model.with_sensor(sensor, _sensor_model(source, path, entries, vibration, convention))
     return rate_hz, model
 
 

@@ -11,9 +11,12 @@ by 3-point Gauss-Legendre quadrature on every smooth stretch of the interval
 :data:`MAX_QUADRATURE_PANEL_S`), which is exact to rounding for these smooth
 integrands: the rule's error, h^7 f^(6) / 2016000, is below 1e-17 of the
 signal for h = 10 ms and motion up to a few rad/s. Attitude, speed and their rates come from the
-closed-form profile; position inside the interval from the mechanized state at
+closed-form profile; position inside the interval from the truth state at
 ``t_{k-1}``. The increments then drive :func:`mechanization_step`, whose output
-is the reference trajectory: truth and IMU agree by construction.
+is the reference trajectory: truth and IMU agree by construction. With
+``truth: {method: exact}`` the reference trajectory is the motion itself instead: attitude and
+velocity from the profile, position by quadrature of the navigation equations
+(:func:`_generate_exact_block`), so any mechanization shows its own algorithm error against it.
 (Frames: b = v here; the IMU mounting rotation arrives with the error models.)
 
 The stream yields :class:`TruthChunk` blocks, so any duration runs in bounded memory;
@@ -40,7 +43,8 @@ from inssim_ros.core.attitude import (
 )
 from inssim_ros.core.earth import (
     earth_rate_n,
-    normal_gravity,
+    gravity_of_model,
+    quat_ne_from_geodetic,
     radii_of_curvature,
     sin_cos_lat_from_quat_ne,
     transport_rate_n,
@@ -59,7 +63,7 @@ from inssim_ros.core.mechanization import (
 )
 from inssim_ros.core.oscillation import Oscillation
 from inssim_ros.core.profiles import motion_at
-from inssim_ros.core.scenario import Scenario
+from inssim_ros.core.scenario import Scenario, TruthMethod
 
 DEFAULT_CHUNK_SIZE = 4096
 MAX_QUADRATURE_PANEL_S = 0.01
@@ -90,6 +94,8 @@ class TruthChunk:
         return self.epoch.shape[0]
 
 
+# The truth kernels' tables: the profile's five (ProfileTable.kernel_tables), the oscillations (tables[5]) and the
+# gravity model (tables[6], GravityModel.array; the same the mechanization state carries).
 # Kinematic oscillation rows (tables[5] rows 1..; row 0 holds the quadrature panel length in its first column):
 OSCILLATION_COLUMNS = 4  # target, amplitude (rad, m/s or m), omega (rad/s), phase (rad)
 # Panel length times the fastest oscillation's angular frequency: the 3-point rule's relative error on a
@@ -184,7 +190,7 @@ def _rates_at(tables, piece, t, t_ref, sin_lat_ref, cos_lat_ref, height_ref, vel
     w_en = transport_rate_n(velocity_n, sin_lat, cos_lat, meridian, prime_vertical, height)
     w_ib_b = add(w_nb_b, dcm_transpose_rotate(mat_nb, add(w_ie, w_en)))
     coriolis = cross((2.0 * w_ie[0] + w_en[0], 2.0 * w_ie[1] + w_en[1], 2.0 * w_ie[2] + w_en[2]), velocity_n)
-    gravity = normal_gravity(sin_lat, height)
+    gravity = gravity_of_model(tables[6], sin_lat, height)
     # f^b = C_n^b (dv^n/dt + (2 w_ie + w_en) x v - g^n)
     f_b = dcm_transpose_rotate(mat_nb, (accel_n[0] + coriolis[0], accel_n[1] + coriolis[1],
                                         accel_n[2] + coriolis[2] - gravity))
@@ -204,6 +210,15 @@ def _angular_rates(tables, pieces, times, lat, height, velocity_n, out):
         w_ib_b = add(w_nb_b, dcm_transpose_rotate(mat_nb, w_in))
         for i in range(3):
             out[row, i] = w_ib_b[i]
+
+
+@jit
+def _profile_velocities(tables, pieces, times, out):
+    """The profile's ``v^n`` at ``times`` (in table pieces ``pieces``)."""
+    for row in range(times.shape[0]):
+        velocity = body_and_path(tables, pieces[row], times[row])[2]
+        for i in range(3):
+            out[row, i] = velocity[i]
 
 
 @jit
@@ -309,6 +324,110 @@ def _generate_block(tables, state, cursor, first_epoch, rate_hz, lat_lon_h, velo
     cursor[0] = piece
 
 
+@jit
+def body_attitude_at(tables, piece, t):
+    """``q_b^n`` of the body at ``t`` from the profile itself (path angles plus angle oscillations)."""
+    motion = motion_at(tables, piece, t)
+    roll, pitch, yaw = motion[2], motion[3], motion[4]
+    if tables[5].shape[0] > 1:
+        offsets = oscillation_at(tables, t)
+        roll, pitch, yaw = roll + offsets[0], pitch + offsets[1], yaw + offsets[2]
+    return quat_from_euler(roll, pitch, yaw)
+
+
+@jit
+def _position_rates(tables, piece, s, t_a, lat_a, height_a, velocity_a, lat_rate_a):
+    """``(dlat/dt, dlon/dt, dh/dt)`` at ``s`` (SPEC section 4, exact truth): the profile's velocity there, and the
+    position there predicted from ``t_a`` by the trapezoid rule (its error, ~v' dt^2 / R, moves the radii of
+    curvature by 1e-19 of themselves)."""
+    velocity = body_and_path(tables, piece, s)[2]
+    elapsed = s - t_a
+    meridian_a, _ = radii_of_curvature(math.sin(lat_a))
+    lat = lat_a + 0.5 * elapsed * (lat_rate_a + velocity[0] / (meridian_a + height_a))
+    height = height_a - 0.5 * elapsed * (velocity_a[2] + velocity[2])
+    sin_lat = math.sin(lat)
+    meridian, prime_vertical = radii_of_curvature(sin_lat)
+    return (velocity[0] / (meridian + height), velocity[1] / ((prime_vertical + height) * math.cos(lat)),
+            -velocity[2])
+
+
+@jit
+def _position_change(tables, piece, t_a, dt, lat_a, height_a, velocity_a):
+    """``(dlat, dlon, dh)`` over ``(t_a, t_a + dt]``: 3-point Gauss-Legendre on the increments' panels (split at
+    the profile's pieces, no longer than ``tables[5][0, 0]``), exact to rounding for these smooth integrands."""
+    boundaries = tables[0]
+    max_panel = tables[5][0, 0]
+    meridian_a, _ = radii_of_curvature(math.sin(lat_a))
+    lat_rate_a = velocity_a[0] / (meridian_a + height_a)
+    while boundaries[piece + 1] <= t_a:
+        piece += 1
+    change = (0.0, 0.0, 0.0)
+    start = t_a
+    consumed = 0.0
+    while True:
+        split = boundaries[piece + 1]
+        last = split - t_a >= dt
+        length = dt - consumed if last else split - start
+        panels = 1 if length <= max_panel else math.ceil(length / max_panel)
+        half = 0.5 * length / panels
+        for panel in range(panels):
+            mid = start + (2 * panel + 1) * half
+            for offset, weight in ((-_GAUSS_NODE, _GAUSS_WEIGHT_OUTER), (0.0, _GAUSS_WEIGHT_CENTER),
+                                   (_GAUSS_NODE, _GAUSS_WEIGHT_OUTER)):
+                rates = _position_rates(tables, piece, mid + offset * half, t_a, lat_a, height_a, velocity_a,
+                                        lat_rate_a)
+                change = add(change, (rates[0] * weight * half, rates[1] * weight * half, rates[2] * weight * half))
+        if last:
+            break
+        consumed += length
+        start = split
+        piece += 1
+    return change
+
+
+@jit
+def _compensated_add(total, carry, value):
+    """Kahan summation: ``(total + value, new carry)``, so a day of 1e-7 rad steps keeps every bit of latitude."""
+    y = value - carry
+    t = total + y
+    return t, (t - total) - y
+
+
+@jit
+def _generate_exact_block(tables, state, position, cursor, first_epoch, rate_hz, lat_lon_h, velocity_n, quat_nb,
+                          dtheta_b, dvel_b):
+    """``truth.method: exact``: epochs ``first_epoch ..``, each the exact increments from the exact state at the
+    interval start, then the exact state at its end: attitude and velocity from the profile, position by
+    quadrature of the navigation equations. ``position`` = [lat, lon, h, and their Kahan carries]."""
+    dt = 1.0 / rate_hz
+    piece = cursor[0]
+    for row in range(lat_lon_h.shape[0]):
+        epoch = first_epoch + row
+        t_a = (epoch - 1) / rate_hz
+        dtheta, dvel, piece_end = _increments(tables, piece, t_a, dt, state)
+        change = _position_change(tables, piece, t_a, dt, position[0], position[2],
+                                  (state[5], state[6], state[7]))
+        for i in range(3):
+            position[i], position[3 + i] = _compensated_add(position[i], position[3 + i], change[i])
+        piece = piece_end
+        t_b = epoch / rate_hz
+        velocity = body_and_path(tables, piece, t_b)[2]
+        quat = body_attitude_at(tables, piece, t_b)
+        q_ne = quat_ne_from_geodetic(position[0], position[1])
+        for i in range(4):
+            state[i] = q_ne[i]
+            state[11 + i] = quat[i]
+            quat_nb[row, i] = quat[i]
+        state[4] = position[2]
+        for i in range(3):
+            state[5 + i] = velocity[i]
+            velocity_n[row, i] = velocity[i]
+            lat_lon_h[row, i] = position[i]
+            dtheta_b[row, i] = dtheta[i]
+            dvel_b[row, i] = dvel[i]
+    cursor[0] = piece
+
+
 def last_epoch_of(duration_s: float, imu_rate_hz: float) -> int:
     """The last IMU epoch ``k`` with ``k / imu_rate_hz`` at or before ``duration_s`` (to :data:`EPOCH_COUNT_SLACK`)."""
     return math.floor(duration_s * imu_rate_hz * (1.0 + EPOCH_COUNT_SLACK))
@@ -373,8 +492,9 @@ class EpochStream(ABC):
 
     def mechanizer(self) -> Mechanizer:
         """A :class:`Mechanizer` in the stream's state at t = 0 (including the motion just before it):
-        fed the stream's increments, it reproduces the stream's truth bit for bit."""
-        mechanizer = Mechanizer(self.initial, imu_interval_s=self.imu_interval_s)
+        fed the stream's increments, it reproduces a mechanized truth bit for bit (an exact truth, by design,
+        only to the two-sample algorithm's own error)."""
+        mechanizer = Mechanizer(self.initial, imu_interval_s=self.imu_interval_s, gravity=self.scenario.gravity)
         mechanizer.state[:] = self._start()[0]
         return mechanizer
 
@@ -415,7 +535,8 @@ class TruthStream(EpochStream):
         max_panel = MAX_QUADRATURE_PANEL_S if fastest == 0.0 else min(MAX_QUADRATURE_PANEL_S,
                                                                        MAX_PANEL_PHASE_RAD / fastest)
         header = np.array([[max_panel, 0.0, 0.0, 0.0]])
-        self._tables = (*scenario.profile.kernel_tables(), np.concatenate([header, oscillations]))
+        self._tables = (*scenario.profile.kernel_tables(), np.concatenate([header, oscillations]),
+                        scenario.gravity.array)
         velocity_n, roll, pitch, yaw = initial_motion(self._tables)
         self.initial = NavState(
             lat_rad=scenario.initial.lat_rad,
@@ -434,15 +555,30 @@ class TruthStream(EpochStream):
                        np.ascontiguousarray(nav.velocity_n), out)
         return out
 
+    def profile_velocity_n(self, times_s: np.ndarray) -> np.ndarray:
+        """The motion's own NED velocity ``(n, 3)`` at ``times_s`` (within the scenario), from the closed-form
+        profile (what ``truth.method: exact`` integrates into position)."""
+        times = np.ascontiguousarray(times_s, dtype=np.float64)
+        pieces = np.clip(np.searchsorted(self._tables[0], times, side="right") - 1, 0, len(self._tables[0]) - 2)
+        out = np.empty((times.shape[0], 3))
+        _profile_velocities(self._tables, pieces.astype(np.int64), times, out)
+        return out
+
     def notes(self) -> list[str]:
         """Jumps in the motion, and time not sampled."""
         return [f"discontinuous motion at {join.describe()}" for join in self.scenario.profile.joins] + super().notes()
 
-    def _start(self) -> tuple[np.ndarray, np.ndarray]:
-        state = make_state(self.initial)
+    def _start(self) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray]]:
+        state = make_state(self.initial, gravity=self.scenario.gravity)
         _prime_state(self._tables, state, self.imu_rate_hz)
-        return state, np.zeros(1, dtype=np.int64)  # the profile piece the pass is in
+        position = np.array([self.initial.lat_rad, self.initial.lon_rad, self.initial.height_m, 0.0, 0.0, 0.0])
+        return state, (np.zeros(1, dtype=np.int64), position)  # the profile piece the pass is in; exact position
 
     def _fill(self, state, carried, epochs, lat_lon_h, velocity_n, quat_nb, dtheta_b, dvel_b) -> None:
-        _generate_block(self._tables, state, carried, int(epochs[0]), self.imu_rate_hz, lat_lon_h, velocity_n,
-                        quat_nb, dtheta_b, dvel_b)
+        cursor, position = carried
+        if self.scenario.truth_method is TruthMethod.EXACT:
+            _generate_exact_block(self._tables, state, position, cursor, int(epochs[0]), self.imu_rate_hz, lat_lon_h,
+                                  velocity_n, quat_nb, dtheta_b, dvel_b)
+        else:
+            _generate_block(self._tables, state, cursor, int(epochs[0]), self.imu_rate_hz, lat_lon_h, velocity_n,
+                            quat_nb, dtheta_b, dvel_b)

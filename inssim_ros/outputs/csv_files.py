@@ -111,26 +111,40 @@ class SensorTables:
             self.gnss.add(*gnss_columns(chunk.gnss))
 
 
+# run.yaml's key for each array term of a triad -> the SensorErrorModel attribute (a dotted path into its
+# Gauss-Markov terms), SI; read back by inssim_ros.analysis.filter_inputs.imu_model_from_run.
+TRIAD_ARRAY_TERMS: dict[str, str] = {
+    "bias_si": "bias",
+    "bias_turn_on_sigma_si": "bias_turn_on_sigma",
+    "scale_factor": "scale_factor",
+    "scale_factor_turn_on_sigma": "scale_factor_turn_on_sigma",
+    "cross_coupling": "cross_coupling",
+    "g_sensitivity_si": "g_sensitivity",
+    "white_noise_density_si": "white_noise_density",
+    "bias_random_walk_si": "bias_random_walk",
+    "bias_instability_si": "bias_instability",  # as configured (0: the Gauss-Markov sigma was given instead)
+    "bias_gm_sigma_si": "bias_gm.sigma",
+    "bias_gm_correlation_time_s": "bias_gm.correlation_time_s",
+    "scale_factor_gm_sigma": "scale_factor_gm.sigma",
+    "scale_factor_gm_correlation_time_s": "scale_factor_gm.correlation_time_s",
+}
+TRIAD_SCALAR_TERMS: dict[str, str] = {"quantization_si": "quantization", "range_si": "range"}
+
+
+def _term(model: SensorErrorModel, attribute: str):
+    value = model
+    for name in attribute.split("."):
+        value = getattr(value, name)
+    return value
+
+
 def _sensor_summary(model: SensorErrorModel) -> dict:
     """Every configured term of one triad, SI (the turn-on draws themselves are under ``turn_on``)."""
-    return {
-        "bias_si": model.bias.tolist(),
-        "bias_turn_on_sigma_si": model.bias_turn_on_sigma.tolist(),
-        "scale_factor": model.scale_factor.tolist(),
-        "scale_factor_turn_on_sigma": model.scale_factor_turn_on_sigma.tolist(),
-        "cross_coupling": model.cross_coupling.tolist(),
-        "g_sensitivity_si": model.g_sensitivity.tolist(),
-        "vibration": [{"axis": v.axis, "amplitude_si": v.amplitude, "frequency_hz": v.frequency_hz,
-                       "phase_rad": v.phase_rad} for v in model.vibration],
-        "white_noise_density_si": model.white_noise_density.tolist(),
-        "bias_random_walk_si": model.bias_random_walk.tolist(),
-        "bias_gm_sigma_si": model.bias_gm.sigma.tolist(),
-        "bias_gm_correlation_time_s": model.bias_gm.correlation_time_s.tolist(),
-        "scale_factor_gm_sigma": model.scale_factor_gm.sigma.tolist(),
-        "scale_factor_gm_correlation_time_s": model.scale_factor_gm.correlation_time_s.tolist(),
-        "quantization_si": float(model.quantization),
-        "range_si": float(model.range),
-    }
+    summary = {key: _term(model, attribute).tolist() for key, attribute in TRIAD_ARRAY_TERMS.items()}
+    summary.update({key: float(_term(model, attribute)) for key, attribute in TRIAD_SCALAR_TERMS.items()})
+    summary["vibration"] = [{"axis": v.axis, "amplitude_si": v.amplitude, "frequency_hz": v.frequency_hz,
+                             "phase_rad": v.phase_rad} for v in model.vibration]
+    return summary
 
 
 def _gnss_summary(gnss: GnssModel) -> dict:
@@ -157,7 +171,9 @@ def run_description(stream: SampleStream) -> dict:
 
     It depends only on the scenario's content (its SHA-256, and the trajectory file's), the seed and the
     program's options, never on the paths the files were given by, so equal runs write equal bytes.
-    The segment start times are recorded so that a report never needs the scenario file again.
+    The segment start times and the scenario itself (as written, with the seed the run used, under ``scenario``;
+    a trajectory file by its SHA-256) are recorded, so a report or a filter never needs the scenario file again
+    and the embedded scenario, run again, reproduces the run.
     """
     errors = stream.imu_errors
     gnss = stream.gnss_model
@@ -168,9 +184,12 @@ def run_description(stream: SampleStream) -> dict:
         "trajectory_sha256": None if scenario.trajectory is None else scenario.trajectory.content_sha256,
         "segment_starts_s": [] if scenario.profile is None else [float(t) for t in scenario.profile.segment_starts_s],
         "seed": stream.seed,
+        "earth": scenario.gravity.describe(),
+        "truth_method": scenario.truth_method.value,
         "imu_rate_hz": stream.imu_rate_hz,
         "imu_grade": errors.grade,
         "imu_mounting_rad": errors.mounting_rad.tolist(),
+        "imu_bias_instability_convention": errors.bias_instability_convention.value,
         "gyro": _sensor_summary(errors.gyro),
         "accel": _sensor_summary(errors.accel),
         "gnss_grade": None if gnss is None else gnss.grade,
@@ -180,4 +199,5 @@ def run_description(stream: SampleStream) -> dict:
         "gnss_velocity_std_mps": None if gnss is None else gnss.velocity_std_mps.tolist(),
         "gnss": None if gnss is None else _gnss_summary(gnss),
         "turn_on": {key: value.tolist() for key, value in stream.turn_on_states().items()},
+        "scenario": {**scenario.document, "seed": stream.seed},  # as written, with the seed the run used
     }

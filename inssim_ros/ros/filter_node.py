@@ -101,7 +101,8 @@ class FilterNode(Node):
         self._mat_vb = dcm_from_euler_array(self.mounting)  # C_b^v
         self._last_euler = np.array(euler_from_quat_array(truth.initial.quat_nb[None, :])[0])
         lever = None if self.scenario.gnss is None else self.scenario.gnss.lever_arm_b_m
-        self.settings = settings_for(errors, lever, use_velocity=bool(values["use_gnss_velocity"]))
+        self.settings = settings_for(errors, lever, use_velocity=bool(values["use_gnss_velocity"]),
+                                     gravity=self.scenario.gravity)
         start = truth.initial
         self.origin = (start.lat_rad, start.lon_rad, start.height_m)
         self.filter = ReferenceFilter(initial_imu_state(start, self.mounting), self.settings, imu_interval_s=self.dt)
