@@ -110,7 +110,7 @@ def test_each_convention_maps_bias_instability_to_its_gauss_markov_sigma():
 
 @pytest.mark.parametrize("convention", ["plateau", "allan_minimum"])
 def test_ten_hours_at_rest_read_back_each_presets_bias_instability(convention):
-    """Each preset, 10 h at rest (10 Hz), configured by ``convention``: bias_instability_estimate reads back the
+    """Each preset, 10 h at rest (5 Hz), configured by ``convention``: bias_instability_estimate reads back the
     configured B of every gyro and accelerometer axis within its interval, taken family-wise over the 36
     intervals of both conventions (Bonferroni, 1 - 0.05/36 each); and at least 15 of the 18 here within their
     plain 95 % intervals (0.95^18 leaves 3 or more outside with probability 5.8 %; fixed seeds). The ADIS16488's
@@ -120,7 +120,7 @@ def test_ten_hours_at_rest_read_back_each_presets_bias_instability(convention):
     from inssim_ros.core.imu_errors import BiasInstabilityConvention, Sensor, SensorErrorGenerator
     from inssim_ros.core.sensor_config import parse_imu
 
-    rate_hz, seconds = 10.0, 36_000.0
+    rate_hz, seconds = 5.0, 36_000.0
     n = round(seconds * rate_hz)
     zeros = np.zeros((n, 3))
     inside_95 = 0

@@ -7,7 +7,7 @@ from conftest import run_program
 STATIC = """\
 seed: 2
 initial: {lat_deg: 30.5, lon_deg: 114.3, h_m: 20.0, speed_mps: 0.0, roll_deg: 0.0, pitch_deg: 0.0, yaw_deg: 0.0}
-imu: {rate_hz: 100, grade: adis16488}
+imu: {rate_hz: 100, grade: adis16488, bias_instability_convention: allan_minimum}
 motion:
   - [1, 1200, 0, 0]
 """
@@ -17,7 +17,10 @@ def test_allan_prints_fitted_and_configured_terms_and_writes_a_png(tmp_path):
     """Six lines (gyro and accel x, y, z), the configured terms from run.yaml, and a PNG file. The classic fit's
     white noise is within 3% of the preset's 0.26 deg/sqrt(h) and 0.029 m/s/sqrt(h): the short-tau points it
     rests on have 1-sigma 0.4% at 120,000 samples, and the rest allows for the classic basis lacking the
-    Gauss-Markov term (the statistical recovery of every term is in test_imu_errors.py)."""
+    Gauss-Markov term (the statistical recovery of every term is in test_imu_errors.py). The run is configured
+    allan_minimum: every line gives the bias instability by that convention with its 95 % interval, and the
+    configured figure (8 deg/h, 129 mGal) lies in it on at least 5 of 6 axes (fixed seed; at most one outside
+    has probability 97 % for six 95 % intervals)."""
     scenario = tmp_path / "static.yaml"
     scenario.write_text(STATIC)
     out = tmp_path / "out"
@@ -29,6 +32,13 @@ def test_allan_prints_fitted_and_configured_terms_and_writes_a_png(tmp_path):
     for line, expected in zip(lines, [0.26] * 3 + [0.029] * 3, strict=True):
         fitted = float(line.split("white ")[1].split()[0])
         assert abs(fitted / expected - 1) < 0.03, line
+    inside = 0
+    for line, configured in zip(lines, [8.0] * 3 + [129.0] * 3, strict=True):
+        part = line.split("| bias instability (allan_minimum) ")[1]
+        low, high = (float(v) for v in part.split("[")[1].split("]")[0].split(", "))
+        assert f"bias instability {configured:.4g} " in line, line
+        inside += low <= configured <= high
+    assert inside >= 5
     png = (tmp_path / "allan.png").read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 20_000
 
@@ -90,23 +100,3 @@ def test_allan_finds_a_steady_stretch_from_the_data_alone(tmp_path):
     assert "steady in the data (no truth.csv beside it)" in line
     assert abs(start - 135) <= 2 and abs(end - 435) <= 2, line
 
-
-def test_allan_reads_the_bias_instability_back_by_the_runs_convention(tmp_path):
-    """A static ADIS16488 run configured allan_minimum: every line gives the bias instability by that convention
-    with its 95 % interval, and the configured figure (8 deg/h, 129 mGal) lies in it on at least 5 of 6 axes
-    (fixed seed; at most 1 outside has probability 97 % for six 95 % intervals)."""
-    scenario = tmp_path / "static.yaml"
-    scenario.write_text(STATIC.replace("grade: adis16488", "grade: adis16488, bias_instability_convention: "
-                                                           "allan_minimum"))
-    out = tmp_path / "out"
-    assert run_program("inssim_export", scenario, "-o", out).returncode == 0
-    result = run_program("inssim_allan", out / "imu.csv", "-o", tmp_path / "allan.png")
-    assert result.returncode == 0, result.stderr
-    lines = [line for line in result.stdout.splitlines() if line.startswith(("gyro", "accel"))]
-    inside = 0
-    for line, configured in zip(lines, [8.0] * 3 + [129.0] * 3, strict=True):
-        part = line.split("| bias instability (allan_minimum) ")[1]
-        low, high = (float(v) for v in part.split("[")[1].split("]")[0].split(", "))
-        assert f"bias instability {configured:.4g} " in line and "(allan_minimum)" in line, line
-        inside += low <= configured <= high
-    assert inside >= 5

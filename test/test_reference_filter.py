@@ -264,10 +264,12 @@ def test_a_filter_started_from_run_yaml_alone_has_the_configured_initial_covaria
     """inssim_filter on an export whose IMU terms are not the grade's preset: its first 1-sigma of every bias and
     scale factor is the configured sqrt(fixed^2 + turn-on^2 + Gauss-Markov^2) per axis, computed here from the
     datasheet figures (run.yaml is then the only place the filter can have them from; the scenario is deleted)."""
-    text = SHORT_DRIVE.format(imu=", grade: stim300, gyro: {bias_deg_h: [2.0, -1.0, 0.5], bias_turn_on_sigma_deg_h: "
-                              "7.0, bias_gm_sigma_deg_h: 0.9, scale_factor_turn_on_sigma_ppm: 55.0}, accel: "
-                              "{bias_turn_on_sigma_mg: 1.3, bias_gm_sigma_mg: 0.08, scale_factor_ppm: 30.0, "
-                              "scale_factor_turn_on_sigma_ppm: [40.0, 50.0, 60.0]}", gnss="mid", gnss_extra="")
+    imu = ("grade: stim300, gyro: {bias_deg_h: [2.0, -1.0, 0.5], bias_turn_on_sigma_deg_h: 7.0, bias_gm_sigma_deg_h: "
+           "0.9, scale_factor_turn_on_sigma_ppm: 55.0}, accel: {bias_turn_on_sigma_mg: 1.3, bias_gm_sigma_mg: 0.08, "
+           "scale_factor_ppm: 30.0, scale_factor_turn_on_sigma_ppm: [40.0, 50.0, 60.0]}")
+    text = ("initial: {lat_deg: 30.5, lon_deg: 114.3, h_m: 20.0, speed_mps: 0.0, roll_deg: 0.0, pitch_deg: 0.0, "
+            f"yaw_deg: 30.0}}\nimu: {{rate_hz: 100, {imu}}}\ngnss: {{grade: mid, rate_hz: 1}}\n"
+            "motion: [[1, 5, 0, 0]]\n")
     scenario = tmp_path / "drive.yaml"
     scenario.write_text(text)
     export, filtered = tmp_path / "export", tmp_path / "filter"
