@@ -4,7 +4,8 @@
 A new clone has no compiled kernels: the first program to use them compiles them (about 14 s), and every
 program started before the cache is written compiles them too, all at once (a test suite starts dozens).
 This runs each kind of kernel once on tiny inputs of the same types (motion segments with sway, sensor
-errors, GNSS, a trajectory file's inverse mechanization, the reference filter), so that later processes only
+errors, GNSS, a trajectory file's inverse mechanization, the reference filter, the exact truth and the profile's
+velocity), so that later processes only
 load them (about 0.6 s). Prints how long it took.
 """
 
@@ -27,13 +28,21 @@ motion:
 def main() -> None:
     """Run every kind of kernel once."""
     started = time.perf_counter()
+    from dataclasses import replace
+
+    import numpy as np
+
     from inssim_ros.analysis.filter_run import run_closed_loop
-    from inssim_ros.core.scenario import load_scenario, parse_scenario_text
+    from inssim_ros.core.scenario import TruthMethod, load_scenario, parse_scenario_text
     from inssim_ros.core.sensors import SampleStream
+    from inssim_ros.core.truth import TruthStream
 
     run_closed_loop(SampleStream(parse_scenario_text(SCENARIO)))
     for path in (ROOT / "config" / "trajectories" / "projectile.yaml", ROOT / "config" / "scenarios" / "ship.yaml"):
         next(SampleStream(load_scenario(path)).chunks(chunk_size=8))
+    exact = replace(load_scenario(ROOT / "config" / "scenarios" / "ship.yaml"), truth_method=TruthMethod.EXACT)
+    next(SampleStream(exact).chunks(chunk_size=8))
+    TruthStream(exact).profile_velocity_n(np.zeros(1))
     print(f"compiled kernels cached in {time.perf_counter() - started:.1f} s", flush=True)
 
 
