@@ -420,9 +420,9 @@ def test_run_yaml_records_every_configured_term():
 
     import yaml
 
+    from inssim_ros.core.run_record import run_description
     from inssim_ros.core.scenario import parse_scenario
     from inssim_ros.core.sensors import SampleStream
-    from inssim_ros.outputs.csv_files import run_description
 
     stream = SampleStream(parse_scenario(yaml.safe_load(RECORDED_SCENARIO), source="test"))
     run = yaml.safe_load(yaml.safe_dump(run_description(stream)))

@@ -40,6 +40,24 @@ def test_core_source_imports_nothing_from_ros():
         assert not offending, f"{path.name} imports {offending}"
 
 
+# Which of the package's own subpackages each layer may import (imports inside functions count too).
+LAYER_RULES = {
+    "core": ("inssim_ros.core",),
+    "ros": ("inssim_ros.core", "inssim_ros.ros", "inssim_ros.analysis", "inssim_ros.paths", "inssim_ros.process"),
+}
+
+
+@pytest.mark.parametrize("layer", sorted(LAYER_RULES))
+def test_each_layer_imports_only_the_layers_below_it(layer):
+    """core imports nothing of the package outside core; the ROS edge never imports the programs (cli) or the
+    file outputs (outputs): what both need (the run record, exit statuses) lives below them."""
+    allowed = LAYER_RULES[layer]
+    for path in (REPO / "inssim_ros" / layer).glob("*.py"):
+        own = {m for m in imported_modules(path) if m == "inssim_ros" or m.startswith("inssim_ros.")}
+        offending = {m for m in own if not m.startswith(allowed)}
+        assert not offending, f"{layer}/{path.name} imports {sorted(offending)}"
+
+
 def test_importing_the_core_loads_no_ros_module():
     """In a fresh interpreter, importing every core and analysis module (and running a scenario with sensor
     errors) loads no ROS module."""

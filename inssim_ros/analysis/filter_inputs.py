@@ -25,13 +25,12 @@ from inssim_ros.core.imu_errors import (
 )
 from inssim_ros.core.mechanization import NavState
 from inssim_ros.core.reference_filter import GnssFixes
+from inssim_ros.core.run_record import TRIAD_ARRAY_TERMS, TRIAD_SCALAR_TERMS
 from inssim_ros.core.scenario_error import ScenarioError
 from inssim_ros.outputs.csv_files import (
     GNSS_CSV,
     IMU_CSV,
     RUN_YAML,
-    TRIAD_ARRAY_TERMS,
-    TRIAD_SCALAR_TERMS,
     TRUTH_COLUMNS,
     TRUTH_CSV,
 )

@@ -40,6 +40,7 @@ from inssim_ros.cli.progress import ProgressLine
 from inssim_ros.core.gnss import GnssTimingError
 from inssim_ros.core.gps_time import DEFAULT_START_TIME, gps_week_and_start_sow, parse_start_time_ns
 from inssim_ros.core.limits import Bound, violation
+from inssim_ros.core.run_record import run_description
 from inssim_ros.core.scenario import Scenario, ScenarioError, load_scenario
 from inssim_ros.core.sensors import SampleChunk, SampleStream
 from inssim_ros.core.summary import TrajectorySummary
@@ -57,7 +58,6 @@ from inssim_ros.outputs.csv_files import (
     TRUTH_COLUMNS,
     SensorTables,
     TruthTables,
-    run_description,
 )
 from inssim_ros.outputs.files import OutputFiles, TableFormat
 from inssim_ros.outputs.gins_files import (
