@@ -5,12 +5,15 @@ update it in place; :class:`Mechanizer` wraps it for Python callers. Its tail ho
 gravity model the state is integrated in (:class:`~inssim_ros.core.earth.GravityModel`), so every
 consumer of a state (truth, inverse, reference filter) uses the one model it was made with.
 The same :func:`mechanization_step` integrates the true IMU in the truth
-generator and closes the loop in the tests.
+generator and closes the loop in the tests. It reads as SPEC section 3: :func:`velocity_update` (with the
+mid-epoch :func:`velocity_update_terms`), :func:`position_update`, :func:`attitude_update`; the inverse
+(:func:`inverse_increments`) reuses the same stages.
 """
 
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 from dataclasses import dataclass
 
 import numpy as np
@@ -152,18 +155,40 @@ def _moved_frame(q_ne, earth_turn_n, zeta):
     return quat_rotated_by_small(q_ne, scale(earth_turn_n, -1.0), zeta)
 
 
-@jit
-def _velocity_update_terms(state, dt):
-    """Everything the velocity update takes from the state alone (SPEC 3.1): the mid-epoch extrapolation.
+# Offsets of the state's parts, as the kernels read them (numba folds module-level ints into constants).
+_Q_NE = QUAT_NE.start
+_V = VELOCITY.start
+_V_PREV = PREVIOUS_VELOCITY.start
+_Q_NB = QUAT_NB.start
+_DTHETA_PREV = PREVIOUS_DTHETA.start
+_DVEL_PREV = PREVIOUS_DVEL.start
 
-    Returns ``(zeta, dvel_gn, mat_nb, q_ne_mid, earth_turn, w_ie_mid)``: the n-frame rotation over the
-    interval, the gravity/Coriolis increment, ``C_b^n(k-1)``, the mid-epoch position, ``C_e^n(k-1) xi`` and
-    ``w_ie^n`` there.
-    """
-    q_ne = (state[0], state[1], state[2], state[3])
-    height = state[4]
-    velocity = (state[5], state[6], state[7])
-    velocity_prev = (state[8], state[9], state[10])
+
+@jit
+def _vector_at(state, offset):
+    """The 3-vector of ``state`` at ``offset``."""
+    return (state[offset], state[offset + 1], state[offset + 2])
+
+
+@jit
+def _quat_at(state, offset):
+    """The quaternion of ``state`` at ``offset``."""
+    return (state[offset], state[offset + 1], state[offset + 2], state[offset + 3])
+
+
+# What the velocity update takes from the state alone (SPEC 3.1's mid-epoch extrapolation): the n-frame rotation
+# over the interval zeta, the gravity/Coriolis increment, C_b^n(k-1), the mid-epoch position, C_e^n(k-1) xi and
+# w_ie^n there.
+VelocityTerms = namedtuple("VelocityTerms", ("zeta", "dvel_gn", "mat_nb", "q_ne_mid", "earth_turn", "w_ie_mid"))
+
+
+@jit
+def velocity_update_terms(state, dt):
+    """:class:`VelocityTerms` of the step from ``state`` (SPEC 3.1, first bullets)."""
+    q_ne = _quat_at(state, _Q_NE)
+    height = state[HEIGHT]
+    velocity = _vector_at(state, _V)
+    velocity_prev = _vector_at(state, _V_PREV)
     earth_turn = scale(_earth_rate_in_n(q_ne), dt)  # C_e^n(k-1) [0, 0, w_ie dt]
     w_ie, w_en, _ = _w_in(q_ne, height, velocity)
     q_ne_mid = _moved_frame(q_ne, scale(earth_turn, 0.5), scale(add(w_ie, w_en), 0.5 * dt))
@@ -178,8 +203,8 @@ def _velocity_update_terms(state, dt):
     gravity = gravity_of_model(state[GRAVITY_START:GRAVITY_START + GRAVITY_MODEL_SIZE], sin_lat_mid, height_mid)
     coriolis = cross(add(scale(w_ie_mid, 2.0), w_en_mid), velocity_mid)
     dvel_gn = (-coriolis[0] * dt, -coriolis[1] * dt, (gravity - coriolis[2]) * dt)
-    mat_nb = dcm_from_quat((state[11], state[12], state[13], state[14]))
-    return zeta, dvel_gn, mat_nb, q_ne_mid, earth_turn, w_ie_mid
+    mat_nb = dcm_from_quat(_quat_at(state, _Q_NB))
+    return VelocityTerms(zeta, dvel_gn, mat_nb, q_ne_mid, earth_turn, w_ie_mid)
 
 
 @jit
@@ -194,23 +219,41 @@ def _sculled_dvel_n(dtheta, dvel, dtheta_prev, dvel_prev, mat_nb, zeta):
 
 
 @jit
-def _position_and_frame_rotation(state, velocity_new, dt, q_ne_mid, earth_turn, w_ie_mid, mat_nb):
-    """Position update (SPEC 3.2) given the new velocity, and the n-frame rotation the attitude update
-    undoes (SPEC 3.3), expressed in b: ``(q_ne_new, height_new, -C_n^b w_in^n dt)``."""
-    q_ne = (state[0], state[1], state[2], state[3])
-    height = state[4]
-    velocity_avg = scale(add((state[5], state[6], state[7]), velocity_new), 0.5)
+def velocity_update(state, dtheta, dvel, terms):
+    """SPEC 3.1: ``v_k = v_(k-1) + dv_f^n + dv_g``."""
+    sculled = _sculled_dvel_n(dtheta, dvel, _vector_at(state, _DTHETA_PREV), _vector_at(state, _DVEL_PREV),
+                              terms.mat_nb, terms.zeta)
+    return add(add(_vector_at(state, _V), sculled), terms.dvel_gn)
+
+
+# The position update's result, and the mid-interval motion the attitude update's frame rotation is taken at.
+PositionUpdate = namedtuple("PositionUpdate", ("q_ne", "height", "zeta", "velocity_avg", "height_avg"))
+
+
+@jit
+def position_update(state, velocity_new, dt, terms):
+    """SPEC 3.2: ``h_k = h_(k-1) - v_mid,D dt`` and ``q_n(k)^e(k)`` from ``w_in^n dt`` at the mid position with
+    ``v_mid``; a :class:`PositionUpdate`."""
+    q_ne = _quat_at(state, _Q_NE)
+    height = state[HEIGHT]
+    velocity_avg = scale(add(_vector_at(state, _V), velocity_new), 0.5)
     height_new = height - velocity_avg[2] * dt
     height_avg = 0.5 * (height + height_new)
-    _, w_en_pos, _ = _w_in(q_ne_mid, height_avg, velocity_avg)
-    zeta_pos = scale(add(w_ie_mid, w_en_pos), dt)
-    q_ne_new = quat_renormalize(_moved_frame(q_ne, earth_turn, zeta_pos))
-    # w_in at the updated mid position and velocity: q(-zeta) * q_nb * q(phi) is evaluated as
-    # q_nb * q(-C_n^b zeta) * q(phi), for the reason given in _moved_frame.
-    q_ne_mid_updated = _moved_frame(q_ne, scale(earth_turn, 0.5), scale(zeta_pos, 0.5))
-    w_ie_att, w_en_att, _ = _w_in(q_ne_mid_updated, height_avg, velocity_avg)
-    zeta_att_b = dcm_transpose_rotate(mat_nb, scale(add(w_ie_att, w_en_att), -dt))
-    return q_ne_new, height_new, zeta_att_b
+    _, w_en_pos, _ = _w_in(terms.q_ne_mid, height_avg, velocity_avg)
+    zeta_pos = scale(add(terms.w_ie_mid, w_en_pos), dt)
+    q_ne_new = quat_renormalize(_moved_frame(q_ne, terms.earth_turn, zeta_pos))
+    return PositionUpdate(q_ne_new, height_new, zeta_pos, velocity_avg, height_avg)
+
+
+@jit
+def _frame_rotation_b(state, dt, terms, position):
+    """The n-frame rotation the attitude update undoes (SPEC 3.3, ``w_in^n`` at the updated mid position and
+    velocity), in b: ``-C_n^b w_in^n dt``. ``q(-zeta) * q_nb * q(phi)`` is then evaluated as
+    ``q_nb * q(-C_n^b zeta) * q(phi)``, for the reason given in :func:`_moved_frame`."""
+    q_ne_mid_updated = _moved_frame(_quat_at(state, _Q_NE), scale(terms.earth_turn, 0.5),
+                                    scale(position.zeta, 0.5))
+    w_ie_att, w_en_att, _ = _w_in(q_ne_mid_updated, position.height_avg, position.velocity_avg)
+    return dcm_transpose_rotate(terms.mat_nb, scale(add(w_ie_att, w_en_att), -dt))
 
 
 @jit
@@ -220,23 +263,33 @@ def _coning_rotation(dtheta, dtheta_prev):
 
 
 @jit
-def mechanization_step(state, dtheta, dvel, dt):
-    """Advance ``state`` in place by one epoch with increments ``dtheta``, ``dvel`` (3-tuples, b frame)."""
-    velocity = (state[5], state[6], state[7])
-    dtheta_prev = (state[15], state[16], state[17])
-    dvel_prev = (state[18], state[19], state[20])
-    zeta, dvel_gn, mat_nb, q_ne_mid, earth_turn, w_ie_mid = _velocity_update_terms(state, dt)
-    velocity_new = add(add(velocity, _sculled_dvel_n(dtheta, dvel, dtheta_prev, dvel_prev, mat_nb, zeta)), dvel_gn)
-    q_ne_new, height_new, zeta_att_b = _position_and_frame_rotation(state, velocity_new, dt, q_ne_mid, earth_turn,
-                                                                    w_ie_mid, mat_nb)
-    q_nb = (state[11], state[12], state[13], state[14])
-    q_nb_new = quat_renormalize(quat_rotated_by_small(q_nb, zeta_att_b, _coning_rotation(dtheta, dtheta_prev)))
+def attitude_update(state, dtheta, frame_rotation_b):
+    """SPEC 3.3: ``q_b(k)^n(k) = q_n(k-1)^n(k) * q_b(k-1)^n(k-1) * q(Phi_k)``."""
+    phi = _coning_rotation(dtheta, _vector_at(state, _DTHETA_PREV))
+    return quat_renormalize(quat_rotated_by_small(_quat_at(state, _Q_NB), frame_rotation_b, phi))
+
+
+@jit
+def set_navigation(state, q_ne, height_m, velocity_n, q_nb):
+    """Write the navigation part of ``state``: position ``q_ne``, ``height_m``, ``velocity_n``, attitude ``q_nb``."""
     for i in range(4):
-        state[i] = q_ne_new[i]
-        state[11 + i] = q_nb_new[i]
-    state[4] = height_new
+        state[_Q_NE + i] = q_ne[i]
+        state[_Q_NB + i] = q_nb[i]
+    state[HEIGHT] = height_m
     for i in range(3):
-        state[5 + i] = velocity_new[i]
+        state[_V + i] = velocity_n[i]
+
+
+@jit
+def mechanization_step(state, dtheta, dvel, dt):
+    """Advance ``state`` in place by one epoch with increments ``dtheta``, ``dvel`` (3-tuples, b frame):
+    velocity, position, attitude (SPEC section 3)."""
+    velocity = _vector_at(state, _V)
+    terms = velocity_update_terms(state, dt)
+    velocity_new = velocity_update(state, dtheta, dvel, terms)
+    position = position_update(state, velocity_new, dt, terms)
+    q_nb_new = attitude_update(state, dtheta, _frame_rotation_b(state, dt, terms, position))
+    set_navigation(state, position.q_ne, position.height, velocity_new, q_nb_new)
     set_previous_terms(state, velocity, dtheta, dvel)
 
 
@@ -253,7 +306,7 @@ def _solve_identity_plus_skew(a, y):
 @jit
 def inverse_increments(state, velocity_target, quat_target, dt):
     """The increments ``(dtheta, dvel)`` with which :func:`mechanization_step` takes ``state`` to
-    ``velocity_target`` (v^n) and ``quat_target`` (q_b^n) in one step (SPEC section 5).
+    ``velocity_target`` (v^n) and ``quat_target`` (q_b^n) in one step (SPEC section 5), through the same stages.
 
     Position depends only on the new velocity, so the position update and the n-frame rotation follow
     from the target velocity; then the coning relation is linear in the current dtheta,
@@ -261,20 +314,20 @@ def inverse_increments(state, velocity_target, quat_target, dt):
     ``dv_f^b = (I + [(dtheta / 2 + dtheta_prev / 12) x]) dvel + dvel_prev x dtheta / 12``; both are
     solved in closed form.
     """
-    velocity = (state[5], state[6], state[7])
-    q_nb = (state[11], state[12], state[13], state[14])
-    dtheta_prev = (state[15], state[16], state[17])
-    dvel_prev = (state[18], state[19], state[20])
-    zeta, dvel_gn, mat_nb, q_ne_mid, earth_turn, w_ie_mid = _velocity_update_terms(state, dt)
-    _, _, zeta_att_b = _position_and_frame_rotation(state, velocity_target, dt, q_ne_mid, earth_turn, w_ie_mid,
-                                                    mat_nb)
-    # Attitude: q_target = q_nb * q(zeta_att_b) * q(Phi).
-    q_phi = quat_mul(quat_conj(quat_from_rotvec(zeta_att_b)), quat_mul(quat_conj(q_nb), quat_target))
+    velocity = _vector_at(state, _V)
+    q_nb = _quat_at(state, _Q_NB)
+    dtheta_prev = _vector_at(state, _DTHETA_PREV)
+    dvel_prev = _vector_at(state, _DVEL_PREV)
+    terms = velocity_update_terms(state, dt)
+    frame_rotation_b = _frame_rotation_b(state, dt, terms, position_update(state, velocity_target, dt, terms))
+    # Attitude: q_target = q_nb * q(frame_rotation_b) * q(Phi).
+    q_phi = quat_mul(quat_conj(quat_from_rotvec(frame_rotation_b)), quat_mul(quat_conj(q_nb), quat_target))
     dtheta = _solve_identity_plus_skew(scale(dtheta_prev, 1.0 / 12.0), rotvec_from_quat(q_phi))
     # Velocity: v_target = v + (I - [zeta x]/2) C_b^n dv_f^b + dvel_gn.
+    dvel_gn = terms.dvel_gn
     dvel_fn = (velocity_target[0] - velocity[0] - dvel_gn[0], velocity_target[1] - velocity[1] - dvel_gn[1],
                velocity_target[2] - velocity[2] - dvel_gn[2])
-    dvel_fb = dcm_transpose_rotate(mat_nb, _solve_identity_plus_skew(scale(zeta, -0.5), dvel_fn))
+    dvel_fb = dcm_transpose_rotate(terms.mat_nb, _solve_identity_plus_skew(scale(terms.zeta, -0.5), dvel_fn))
     coupling = scale(cross(dvel_prev, dtheta), 1.0 / 12.0)
     dvel = _solve_identity_plus_skew(add(scale(dtheta, 0.5), scale(dtheta_prev, 1.0 / 12.0)),
                                      (dvel_fb[0] - coupling[0], dvel_fb[1] - coupling[1], dvel_fb[2] - coupling[2]))
@@ -284,29 +337,29 @@ def inverse_increments(state, velocity_target, quat_target, dt):
 @jit
 def current_position_velocity(state):
     """``(q_ne, height_m, velocity_n)`` of the epoch the state is at."""
-    return (state[0], state[1], state[2], state[3]), state[4], (state[5], state[6], state[7])
+    return _quat_at(state, _Q_NE), state[HEIGHT], _vector_at(state, _V)
 
 
 @jit
 def set_previous_terms(state, velocity_n, dtheta, dvel):
     """Store the previous epoch's velocity and increments (two-sample terms, velocity extrapolation)."""
     for i in range(3):
-        state[8 + i] = velocity_n[i]
-        state[15 + i] = dtheta[i]
-        state[18 + i] = dvel[i]
+        state[_V_PREV + i] = velocity_n[i]
+        state[_DTHETA_PREV + i] = dtheta[i]
+        state[_DVEL_PREV + i] = dvel[i]
 
 
 @jit
 def store_state(state, row, lat_lon_h, velocity_n, quat_nb):
     """Copy the navigation part of ``state`` into row ``row`` of the output arrays."""
-    lat, lon = geodetic_from_quat_ne((state[0], state[1], state[2], state[3]))
+    lat, lon = geodetic_from_quat_ne(_quat_at(state, _Q_NE))
     lat_lon_h[row, 0] = lat
     lat_lon_h[row, 1] = lon
-    lat_lon_h[row, 2] = state[4]
+    lat_lon_h[row, 2] = state[HEIGHT]
     for i in range(3):
-        velocity_n[row, i] = state[5 + i]
+        velocity_n[row, i] = state[_V + i]
     for i in range(4):
-        quat_nb[row, i] = state[11 + i]
+        quat_nb[row, i] = state[_Q_NB + i]
 
 
 @jit

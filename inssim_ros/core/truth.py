@@ -57,6 +57,7 @@ from inssim_ros.core.mechanization import (
     current_position_velocity,
     make_state,
     mechanization_step,
+    set_navigation,
     set_previous_terms,
     solution_from_arrays,
     store_state,
@@ -406,21 +407,17 @@ def _generate_exact_block(tables, state, position, cursor, first_epoch, rate_hz,
         t_a = (epoch - 1) / rate_hz
         dtheta, dvel, piece_end = _increments(tables, piece, t_a, dt, state)
         change = _position_change(tables, piece, t_a, dt, position[0], position[2],
-                                  (state[5], state[6], state[7]))
+                                  current_position_velocity(state)[2])
         for i in range(3):
             position[i], position[3 + i] = _compensated_add(position[i], position[3 + i], change[i])
         piece = piece_end
         t_b = epoch / rate_hz
         velocity = body_and_path(tables, piece, t_b)[2]
         quat = body_attitude_at(tables, piece, t_b)
-        q_ne = quat_ne_from_geodetic(position[0], position[1])
+        set_navigation(state, quat_ne_from_geodetic(position[0], position[1]), position[2], velocity, quat)
         for i in range(4):
-            state[i] = q_ne[i]
-            state[11 + i] = quat[i]
             quat_nb[row, i] = quat[i]
-        state[4] = position[2]
         for i in range(3):
-            state[5 + i] = velocity[i]
             velocity_n[row, i] = velocity[i]
             lat_lon_h[row, i] = position[i]
             dtheta_b[row, i] = dtheta[i]
