@@ -233,3 +233,13 @@ def test_a_missing_trajectory_file_is_named_relative_to_the_scenario(tmp_path):
     """trajectory.file is resolved next to the scenario file, and a missing one is named."""
     with pytest.raises(ScenarioError, match=rf"^{tmp_path / 'gone.csv'}: cannot read the file"):
         parse_scenario_text("imu: {rate_hz: 100}\ntrajectory: {file: gone.csv}\n", source=str(tmp_path / "s.yaml"))
+
+
+def test_values_in_si_carry_si_names():
+    """A key's value converted to SI is named for its SI unit (degrees become angle_rad, deg/s rate_radps); keys
+    already in SI keep their names."""
+    from inssim_ros.core.fields import si_factor, si_key
+
+    assert [si_key(k) for k in ("angle_deg", "rate_dps", "period_s", "speed_mps", "accel_mps2", "h_m")] == [
+        "angle_rad", "rate_radps", "period_s", "speed_mps", "accel_mps2", "h_m"]
+    assert si_factor("angle_deg") == math.pi / 180.0 and si_factor("period_s") == 1.0

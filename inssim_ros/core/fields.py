@@ -107,6 +107,18 @@ UNIT_SUFFIXES: dict[str, float] = {
 }
 
 
+# A unit suffix whose SI value is named otherwise (the rest are SI already: _s, _m, _mps, _mps2, _hz).
+SI_SUFFIXES: dict[str, str] = {"_deg": "_rad", "_dps": "_radps"}
+
+
+def si_key(key: str) -> str:
+    """The name of ``key``'s value once in SI (:func:`si_factor`): ``angle_deg`` -> ``angle_rad``."""
+    for suffix, si_suffix in SI_SUFFIXES.items():
+        if key.endswith(suffix):
+            return key[: -len(suffix)] + si_suffix
+    return key
+
+
 def si_factor(key: str) -> float:
     """SI factor of a key from its unit suffix; unitless keys (``ramp_fraction``) give 1."""
     for suffix in sorted(UNIT_SUFFIXES, key=len, reverse=True):

@@ -31,7 +31,7 @@ from inssim_ros.core.earth import (
     GravityModel,
     series_gravity,
 )
-from inssim_ros.core.fields import Fields, describe, number, parse_yaml_text, read_text_file
+from inssim_ros.core.fields import Fields, describe, number, parse_yaml_text, read_text_file, si_key
 from inssim_ros.core.gnss import GnssModel, GnssTimingError, epoch_timing
 from inssim_ros.core.imu_errors import ImuErrorModel, Sensor, VibrationMode
 from inssim_ros.core.limits import LIMITS, Bound, violation
@@ -62,7 +62,8 @@ RAMP_FRACTION_KEY = "ramp_fraction"
 
 @dataclass(frozen=True)
 class SegmentForm:
-    """A named segment form: its keys and how its parameters (SI) become channel shapes."""
+    """A named segment form: its keys (as written, with their units) and how its parameters become channel
+    shapes; ``build`` gets them in SI under their SI names (``angle_deg`` as ``angle_rad``, :func:`si_key`)."""
 
     keys: tuple[str, ...]
     build: Callable[[dict[str, float]], dict[Channel, Shape]]
@@ -75,22 +76,22 @@ def _axis_forms(axis: str, channel: Channel, change_name: str) -> dict[str, Segm
     ramp = RAMP_FRACTION_KEY
     return {
         change_name: SegmentForm(
-            ("angle_deg",), lambda p: {channel: SmoothStep(p["angle_deg"], p[ramp])}, ramped=True),
-        f"{axis}_rate": SegmentForm(("rate_dps",), lambda p: {channel: Constant(p["rate_dps"])}),
+            ("angle_deg",), lambda p: {channel: SmoothStep(p["angle_rad"], p[ramp])}, ramped=True),
+        f"{axis}_rate": SegmentForm(("rate_dps",), lambda p: {channel: Constant(p["rate_radps"])}),
         f"sine_{axis}_rate": SegmentForm(
-            ("amplitude_dps", "period_s"), lambda p: {channel: Sinusoid(p["amplitude_dps"], p["period_s"])},
+            ("amplitude_dps", "period_s"), lambda p: {channel: Sinusoid(p["amplitude_radps"], p["period_s"])},
             positive=frozenset({"period_s"})),
         f"cosine_{axis}_rate": SegmentForm(
             ("amplitude_dps", "period_s"),
-            lambda p: {channel: Sinusoid(p["amplitude_dps"], p["period_s"], 0.5 * math.pi)},
+            lambda p: {channel: Sinusoid(p["amplitude_radps"], p["period_s"], 0.5 * math.pi)},
             positive=frozenset({"period_s"})),
         f"linear_{axis}_rate": SegmentForm(
-            ("start_dps", "end_dps"), lambda p: {channel: Linear(p["start_dps"], p["end_dps"])}),
+            ("start_dps", "end_dps"), lambda p: {channel: Linear(p["start_radps"], p["end_radps"])}),
     }
 
 
 def _absolute_angle_form(channel: Channel) -> SegmentForm:
-    return SegmentForm(("angle_deg",), lambda p: {channel: ChangeTo(p["angle_deg"], SmoothStep, p[RAMP_FRACTION_KEY])},
+    return SegmentForm(("angle_deg",), lambda p: {channel: ChangeTo(p["angle_rad"], SmoothStep, p[RAMP_FRACTION_KEY])},
                        ramped=True)
 
 
@@ -493,7 +494,7 @@ def _parse_trajectory(fields: Fields) -> TrajectoryData:
 
 def _parse_initial(fields: Fields) -> InitialConditions:
     fields.check_keys(INITIAL_KEYS)
-    values = {key: fields.number(key) for key in INITIAL_KEYS}
+    values = {si_key(key): fields.number(key) for key in INITIAL_KEYS}  # SI, under SI names
     # Open intervals: NED and ZYX Euler angles are singular at the poles and at pitch +-90 deg.
     for key, why in (("lat_deg", "the NED frame is singular at the poles"),
                      ("pitch_deg", "ZYX Euler angles are singular at +-90 deg")):
@@ -507,8 +508,8 @@ def _parse_initial(fields: Fields) -> InitialConditions:
         problem = violation(bound, abs(values[key]) if bound is Bound.SPEED else values[key])
         if problem is not None:
             raise ScenarioError(fields.source, fields.sub(key), problem)
-    return InitialConditions(values["lat_deg"], values["lon_deg"], values["h_m"], values["speed_mps"],
-                             values["roll_deg"], values["pitch_deg"], values["yaw_deg"])
+    return InitialConditions(values["lat_rad"], values["lon_rad"], values["h_m"], values["speed_mps"],
+                             values["roll_rad"], values["pitch_rad"], values["yaw_rad"])
 
 
 def _parse_motion(source: str, path: str, entries: list, ramp: float, label_suffix: str = "") -> list[Segment]:
@@ -580,7 +581,7 @@ def _build_segment(source: str, path: str, name: Any, params: Any, ramp: float, 
     optional = (RAMP_FRACTION_KEY,) if form.ramped else ()
     required = ((DURATION_KEY,) if duration_given else ()) + form.keys
     fields.check_keys(required, optional)
-    values = {key: fields.number(key, positive=key in form.positive) for key in form.keys}
+    values = {si_key(key): fields.number(key, positive=key in form.positive) for key in form.keys}
     if duration_given:
         duration_s = fields.number(DURATION_KEY, positive=True)
     if form.ramped:
