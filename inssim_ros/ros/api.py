@@ -54,8 +54,8 @@ from sensor_msgs.msg import NavSatFix
 from inssim_ros.analysis.evaluation import Evaluation, evaluate
 from inssim_ros.ros.filter_node import NODE_NAME as FILTER_NODE_NAME
 from inssim_ros.ros.filter_node import READY_LINE as FILTER_READY_LINE
-from inssim_ros.ros.messages import Topic
-from inssim_ros.ros.node import DEFAULT_TOPICS, NODE_NAME, READY_LINE, SimulatorNode
+from inssim_ros.ros.messages import DEFAULT_TOPICS, Topic
+from inssim_ros.ros.node import NODE_NAME, READY_LINE, SimulatorNode
 from inssim_ros.ros.pacing import ACK_TIMEOUT_S
 
 STARTUP_TIMEOUT_S = 60.0

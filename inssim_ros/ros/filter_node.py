@@ -56,6 +56,7 @@ from inssim_ros.paths import default_scenario
 from inssim_ros.process import ExitStatus, received_signal, signal_name, signal_status, working
 from inssim_ros.ros.estimates import enu_velocity_n, fix_position_std_n, imu_increments, stamp_ns
 from inssim_ros.ros.frames import enu_covariance_to_ned, frd_covariance_to_flu, frd_to_flu, quat_nb_to_ros
+from inssim_ros.ros.messages import DEFAULT_TOPICS, IMU_TOPIC_RAW, Topic
 from inssim_ros.ros.pacing import ACK_TIMEOUT_S
 
 NODE_NAME = "inssim_filter_node"
@@ -64,9 +65,9 @@ FALLBACK_LAG_S = 1.0
 NAV_SAT_STATUS_NO_FIX = -1
 PARAMETERS = {
     "scenario": ("", "scenario YAML file the simulator runs (empty: the packaged default scenario)"),
-    "imu_topic": ("imu/data_raw", "IMU topic"),
-    "gnss_fix_topic": ("gnss/fix", "NavSatFix topic"),
-    "gnss_velocity_topic": ("gnss/vel", "GNSS velocity topic"),
+    "imu_topic": (IMU_TOPIC_RAW, "IMU topic"),
+    "gnss_fix_topic": (DEFAULT_TOPICS[Topic.GNSS_FIX], "NavSatFix topic"),
+    "gnss_velocity_topic": (DEFAULT_TOPICS[Topic.GNSS_VELOCITY], "GNSS velocity topic"),
     "output_topic": ("filter/odom", "Odometry topic of the estimate"),
     "use_gnss_velocity": (True, "update with the GNSS velocity too"),
     "map_frame": ("map", "frame id of the estimated pose (ENU at the scenario's initial position)"),

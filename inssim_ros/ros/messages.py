@@ -63,6 +63,10 @@ class Topic(Enum):
 
 MESSAGE_TYPES = {Topic.IMU: Imu, Topic.GNSS_FIX: NavSatFix, Topic.GNSS_VELOCITY: TwistWithCovarianceStamped,
                  Topic.TRUTH: Odometry}
+# Default topic names, declared once (the node, the filter node and the Python API take them from here). The IMU
+# topic follows the imu_tools convention: data_raw without orientation, data with it.
+DEFAULT_TOPICS = {Topic.GNSS_FIX: "gnss/fix", Topic.GNSS_VELOCITY: "gnss/vel", Topic.TRUTH: "ground_truth/odom"}
+IMU_TOPIC_RAW, IMU_TOPIC_ORIENTED = "imu/data_raw", "imu/data"
 
 
 class VelocityFrame(Enum):

@@ -48,6 +48,9 @@ from inssim_ros.paths import default_scenario
 from inssim_ros.process import ExitStatus, received_signal, signal_name, signal_status, working
 from inssim_ros.ros.diagnostics import DIAGNOSTICS_TOPIC, Health, diagnostic_array
 from inssim_ros.ros.messages import (
+    DEFAULT_TOPICS,
+    IMU_TOPIC_ORIENTED,
+    IMU_TOPIC_RAW,
     MESSAGE_TYPES,
     EpochMessages,
     FrameIds,
@@ -79,8 +82,6 @@ GIL_SWITCH_INTERVAL_S = 0.0001  # so the publishing thread gets the interpreter 
 # tests wait for it); before it a signal ends the process at once, after it the node stops cleanly.
 READY_LINE = "publishing"
 
-DEFAULT_TOPICS = {Topic.GNSS_FIX: "gnss/fix", Topic.GNSS_VELOCITY: "gnss/vel", Topic.TRUTH: "ground_truth/odom"}
-IMU_TOPIC_RAW, IMU_TOPIC_ORIENTED = "imu/data_raw", "imu/data"
 TOPIC_PARAMETERS = {Topic.IMU: "imu_topic", Topic.GNSS_FIX: "gnss_fix_topic",
                     Topic.GNSS_VELOCITY: "gnss_velocity_topic", Topic.TRUTH: "truth_topic"}
 
