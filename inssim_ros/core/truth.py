@@ -269,24 +269,38 @@ def _reference(state):
 
 
 @jit
+def _piece_at(boundaries, piece, t):
+    """The profile piece ``t`` lies in, searched forward from ``piece`` (a piece starts at its boundary)."""
+    while boundaries[piece + 1] <= t:
+        piece += 1
+    return piece
+
+
+@jit
+def _sub_interval(boundaries, piece, t_a, dt, start, consumed):
+    """``(length, last)`` of the stretch of ``(t_a, t_a + dt]`` from ``start`` to the end of ``piece`` or of the
+    interval. The lengths add up to ``dt`` itself (the last one is what is left of it), not to a difference of
+    absolute times; only the split points use ``t``."""
+    last = boundaries[piece + 1] - t_a >= dt
+    return (dt - consumed if last else boundaries[piece + 1] - start), last
+
+
+@jit
 def _increments(tables, piece, t_a, dt, state):
     """True increments over ``(t_a, t_a + dt]`` from the state at ``t_a``; returns them and the piece at the end.
 
-    The sub-interval lengths add up to ``dt`` itself, not to a difference of absolute times (whose rounding,
-    eps * t, would otherwise reach 1e-8 of the increments after a day); only the split points use ``t``.
+    The stretches between profile pieces come from :func:`_sub_interval`: their lengths add up to ``dt`` itself,
+    not to a difference of absolute times (whose rounding, eps * t, would reach 1e-8 of the increments in a day).
     """
     boundaries = tables[0]
     sin_lat, cos_lat, height, velocity, meridian = _reference(state)
-    while boundaries[piece + 1] <= t_a:
-        piece += 1
+    piece = _piece_at(boundaries, piece, t_a)
     dtheta = (0.0, 0.0, 0.0)
     dvel = (0.0, 0.0, 0.0)
     start = t_a
     consumed = 0.0
     while True:
-        split = boundaries[piece + 1]
-        last = split - t_a >= dt
-        length = dt - consumed if last else split - start
+        length, last = _sub_interval(boundaries, piece, t_a, dt, start, consumed)
         d_theta, d_vel = _integrate_smooth(tables, piece, start, length, t_a, sin_lat, cos_lat, height, velocity,
                                            meridian)
         dtheta = add(dtheta, d_theta)
@@ -294,7 +308,7 @@ def _increments(tables, piece, t_a, dt, state):
         if last:
             break
         consumed += length
-        start = split
+        start = boundaries[piece + 1]
         piece += 1
     return dtheta, dvel, piece
 
@@ -337,13 +351,12 @@ def body_attitude_at(tables, piece, t):
 
 
 @jit
-def _position_rates(tables, piece, s, t_a, lat_a, height_a, velocity_a, lat_rate_a):
+def _position_rates(tables, piece, s, t_a, lat_a, height_a, velocity_a, lat_rate_a, meridian_a):
     """``(dlat/dt, dlon/dt, dh/dt)`` at ``s`` (SPEC section 4, exact truth): the profile's velocity there, and the
     position there predicted from ``t_a`` by the trapezoid rule (its error, ~v' dt^2 / R, moves the radii of
-    curvature by 1e-19 of themselves)."""
+    curvature by 1e-19 of themselves); ``lat_rate_a``, ``meridian_a``: dlat/dt and M at ``t_a``."""
     velocity = body_and_path(tables, piece, s)[2]
     elapsed = s - t_a
-    meridian_a, _ = radii_of_curvature(math.sin(lat_a))
     lat = lat_a + 0.5 * elapsed * (lat_rate_a + velocity[0] / (meridian_a + height_a))
     height = height_a - 0.5 * elapsed * (velocity_a[2] + velocity[2])
     sin_lat = math.sin(lat)
@@ -360,15 +373,12 @@ def _position_change(tables, piece, t_a, dt, lat_a, height_a, velocity_a):
     max_panel = tables[5][0, 0]
     meridian_a, _ = radii_of_curvature(math.sin(lat_a))
     lat_rate_a = velocity_a[0] / (meridian_a + height_a)
-    while boundaries[piece + 1] <= t_a:
-        piece += 1
+    piece = _piece_at(boundaries, piece, t_a)
     change = (0.0, 0.0, 0.0)
     start = t_a
     consumed = 0.0
     while True:
-        split = boundaries[piece + 1]
-        last = split - t_a >= dt
-        length = dt - consumed if last else split - start
+        length, last = _sub_interval(boundaries, piece, t_a, dt, start, consumed)
         panels = 1 if length <= max_panel else math.ceil(length / max_panel)
         half = 0.5 * length / panels
         for panel in range(panels):
@@ -376,12 +386,12 @@ def _position_change(tables, piece, t_a, dt, lat_a, height_a, velocity_a):
             for offset, weight in ((-_GAUSS_NODE, _GAUSS_WEIGHT_OUTER), (0.0, _GAUSS_WEIGHT_CENTER),
                                    (_GAUSS_NODE, _GAUSS_WEIGHT_OUTER)):
                 rates = _position_rates(tables, piece, mid + offset * half, t_a, lat_a, height_a, velocity_a,
-                                        lat_rate_a)
+                                        lat_rate_a, meridian_a)
                 change = add(change, (rates[0] * weight * half, rates[1] * weight * half, rates[2] * weight * half))
         if last:
             break
         consumed += length
-        start = split
+        start = boundaries[piece + 1]
         piece += 1
     return change
 
