@@ -17,7 +17,6 @@ from inssim_ros.core.fields import os_error_text
 from inssim_ros.core.gnss import FixStatus
 from inssim_ros.core.gps_time import SECONDS_PER_WEEK
 from inssim_ros.core.imu_errors import (
-    BiasInstabilityConvention,
     GaussMarkov,
     ImuErrorModel,
     SensorErrorModel,
@@ -25,7 +24,7 @@ from inssim_ros.core.imu_errors import (
 )
 from inssim_ros.core.mechanization import NavState
 from inssim_ros.core.reference_filter import GnssFixes
-from inssim_ros.core.run_record import TRIAD_ARRAY_TERMS, TRIAD_SCALAR_TERMS
+from inssim_ros.core.run_record import TRIAD_ARRAY_TERMS, TRIAD_SCALAR_TERMS, recorded_convention
 from inssim_ros.core.scenario_error import ScenarioError
 from inssim_ros.outputs.csv_files import (
     GNSS_CSV,
@@ -87,11 +86,10 @@ def imu_model_from_run(run: dict, source: str) -> ImuErrorModel:
                 getattr(model, name), recorded)
         except (KeyError, TypeError, ValueError) as exc:
             raise ReportInputError(f"{source}: {name}: not an inssim run description ({exc})") from None
-    convention = run.get("imu_bias_instability_convention", BiasInstabilityConvention.PLATEAU.value)
     try:
-        convention = BiasInstabilityConvention(convention)
-    except ValueError:
-        raise ReportInputError(f"{source}: imu_bias_instability_convention: unknown value {convention!r}") from None
+        convention = recorded_convention(run)
+    except ValueError as exc:
+        raise ReportInputError(f"{source}: {exc}") from None
     return replace(model, gyro=triads["gyro"], accel=triads["accel"], bias_instability_convention=convention,
                    mounting_rad=np.array(run.get("imu_mounting_rad") or [0.0, 0.0, 0.0], dtype=np.float64))
 

@@ -37,6 +37,7 @@ from inssim_ros.cli.common import ArgumentParser, ExitStatus, finite_float, pars
 from inssim_ros.cli.progress import ProgressLine
 from inssim_ros.core.fields import os_error_text, read_yaml_file
 from inssim_ros.core.imu_errors import BiasInstabilityConvention
+from inssim_ros.core.run_record import recorded_convention
 from inssim_ros.core.scenario_error import ScenarioError
 from inssim_ros.outputs.csv_files import IMU_COLUMNS, RUN_YAML, TRUTH_COLUMNS, TRUTH_CSV
 from inssim_ros.process import Interrupted, check_signal, signal_name, signal_status, working
@@ -200,14 +201,11 @@ def analyse(result: AllanResult, run: dict | None) -> list[str]:
 
 
 def run_convention(run: dict) -> BiasInstabilityConvention:
-    """The bias-instability convention the run was configured with (``plateau`` for a record that predates the
-    choice, the only convention then)."""
-    name = run.get("imu_bias_instability_convention", BiasInstabilityConvention.PLATEAU.value)
+    """The bias-instability convention the run was configured with (:func:`recorded_convention`)."""
     try:
-        return BiasInstabilityConvention(name)
-    except ValueError:
-        raise InputError(f"imu_bias_instability_convention: unknown value {name!r} (accepted: "
-                         f"{', '.join(c.value for c in BiasInstabilityConvention)})") from None
+        return recorded_convention(run)
+    except ValueError as exc:
+        raise InputError(str(exc)) from None
 
 
 def flattest_adev(result: AllanResult, column: int) -> float:

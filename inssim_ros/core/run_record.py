@@ -8,9 +8,10 @@ importing the file outputs. ``docs/design.md`` (The run record) lists what it ho
 from __future__ import annotations
 
 from inssim_ros.core.gnss import GnssModel
-from inssim_ros.core.imu_errors import SensorErrorModel
+from inssim_ros.core.imu_errors import BiasInstabilityConvention, SensorErrorModel
 from inssim_ros.core.sensors import SampleStream
 
+CONVENTION_KEY = "imu_bias_instability_convention"
 # run.yaml's key for each array term of a triad -> the SensorErrorModel attribute (a dotted path into its
 # Gauss-Markov terms), SI; read back by inssim_ros.analysis.filter_inputs.imu_model_from_run.
 TRIAD_ARRAY_TERMS: dict[str, str] = {
@@ -89,7 +90,7 @@ def run_description(stream: SampleStream) -> dict:
         "imu_rate_hz": stream.imu_rate_hz,
         "imu_grade": errors.grade,
         "imu_mounting_rad": errors.mounting_rad.tolist(),
-        "imu_bias_instability_convention": errors.bias_instability_convention.value,
+        CONVENTION_KEY: errors.bias_instability_convention.value,
         "gyro": _sensor_summary(errors.gyro),
         "accel": _sensor_summary(errors.accel),
         "gnss_grade": None if gnss is None else gnss.grade,
@@ -101,3 +102,14 @@ def run_description(stream: SampleStream) -> dict:
         "turn_on": {key: value.tolist() for key, value in stream.turn_on_states().items()},
         "scenario": {**scenario.document, "seed": stream.seed},  # as written, with the seed the run used
     }
+
+
+def recorded_convention(run: dict) -> BiasInstabilityConvention:
+    """The bias-instability convention a run record names (``plateau`` for a record that predates the choice, the
+    only convention then); ValueError naming the key, the value and the accepted ones."""
+    name = run.get(CONVENTION_KEY, BiasInstabilityConvention.PLATEAU.value)
+    try:
+        return BiasInstabilityConvention(name)
+    except ValueError:
+        raise ValueError(f"{CONVENTION_KEY}: unknown value {name!r} (accepted: "
+                         f"{', '.join(c.value for c in BiasInstabilityConvention)})") from None
