@@ -11,13 +11,18 @@ against a good export), ``filter`` (recipes that damage a good export or bag, fo
 ``campaign`` (campaign files, beside a good scenario ``drive.yaml``, for inssim_campaign).
 
 Each program runs in its own process under limits (address space 2 GiB, 60 s of CPU), several at a time;
-every case must end within 60 s of wall time. "Nothing written": OUT is as it was (absent unless the case
-put something there) and no scratch entry (``*.inssim-*``) is left in the folder.
+every case must end within 60 s of wall time. The first case of each group runs through the installed console
+script; the others run the same entry point in a process forked from a helper that imported the programs'
+modules once (test/program_fork.py), which saves each case half a second of interpreter start and imports.
+"Nothing written": OUT is as it was (absent unless the case put something there) and no scratch entry
+(``*.inssim-*``) is left in the folder.
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
+import queue
 import resource
 import shutil
 import subprocess
@@ -29,6 +34,7 @@ from pathlib import Path
 import pytest
 import yaml
 from conftest import console_script, run_program
+from program_fork import ProgramHelper
 
 CORPUS = Path(__file__).resolve().parent / "corpus"
 CASES = sorted(CORPUS.glob("*/*.expect"))
@@ -36,6 +42,8 @@ MEMORY_LIMIT_BYTES = 2 << 30
 CPU_LIMIT_S = 60
 WALL_LIMIT_S = 60.0
 PARALLEL_RUNS = 3
+LIMITS = ((resource.RLIMIT_AS, MEMORY_LIMIT_BYTES), (resource.RLIMIT_CPU, CPU_LIMIT_S))
+FIRST_OF_GROUP = {min(c for c in CASES if c.parent == group) for group in {c.parent for c in CASES}}
 DEFAULT_PROGRAM = {"scenario": "inssim_export", "arguments": "inssim_export", "trajectory": "inssim_export",
                    "node": "inssim_node", "report": "inssim_report", "allan": "inssim_allan",
                    "evaluate": "inssim_evaluate", "filter": "inssim_filter", "campaign": "inssim_campaign"}
@@ -64,8 +72,8 @@ def input_files(case: Path) -> list[Path]:
 
 
 def _limits() -> None:
-    resource.setrlimit(resource.RLIMIT_AS, (MEMORY_LIMIT_BYTES, MEMORY_LIMIT_BYTES))
-    resource.setrlimit(resource.RLIMIT_CPU, (CPU_LIMIT_S, CPU_LIMIT_S))
+    for limit, value in LIMITS:
+        resource.setrlimit(limit, (value, value))
 
 
 @dataclass
@@ -222,20 +230,31 @@ def _command(case: Path, expect: dict, work: Path, bases: dict[str, Path], env: 
     return [str(console_script(program)), str(imu), "-o", str(plot), *args], names, plot
 
 
-def run_case(case: Path, root: Path, bases: dict[str, Path], env: dict) -> Outcome:
-    """Run one case in its own folder."""
+def run_case(case: Path, root: Path, bases: dict[str, Path], env: dict, helpers: queue.Queue) -> Outcome:
+    """Run one case in its own folder (through the console script if it is its group's first, else forked)."""
     work = root / f"{case.parent.name}-{case.stem}"
     work.mkdir()
     expect = yaml.safe_load(case.read_text())
     command, names, out = _command(case, expect, work, bases, env)
     before = snapshot(out)
     began = time.monotonic()
-    try:
-        result = subprocess.run(command, capture_output=True, text=True, env=env, cwd=work, preexec_fn=_limits,
-                                timeout=WALL_LIMIT_S, errors="replace")
-        returncode, stderr = result.returncode, result.stderr
-    except subprocess.TimeoutExpired as exc:
-        returncode, stderr = -1, f"timed out after {WALL_LIMIT_S} s: {exc.stderr}"
+    if case in FIRST_OF_GROUP:
+        try:
+            result = subprocess.run(command, capture_output=True, text=True, env=env, cwd=work, preexec_fn=_limits,
+                                    timeout=WALL_LIMIT_S, errors="replace")
+            returncode, stderr = result.returncode, result.stderr
+        except subprocess.TimeoutExpired as exc:
+            returncode, stderr = -1, f"timed out after {WALL_LIMIT_S} s: {exc.stderr}"
+    else:
+        stderr_path = root / f"{work.name}.stderr"
+        helper = helpers.get()
+        try:
+            status = helper.run(command, cwd=str(work), env=env, stderr_path=str(stderr_path), limits=LIMITS,
+                                timeout_s=WALL_LIMIT_S)
+        finally:
+            helpers.put(helper)
+        stderr = stderr_path.read_text(errors="replace")
+        returncode, stderr = (-1, f"timed out after {WALL_LIMIT_S} s: {stderr}") if status is None else (status, stderr)
     return Outcome(returncode=returncode, stderr=stderr, seconds=time.monotonic() - began, names=names,
                    output=out, output_before=before, workdir=work)
 
@@ -253,9 +272,13 @@ def outcomes(tmp_path_factory) -> dict[Path, Outcome]:
     assert run_program("inssim_export", bases_folder / "scenario.yaml", "-o", bases["export"]).returncode == 0
     assert run_program("inssim_bag", bases_folder / "scenario.yaml", "-o", bases["bag"]).returncode == 0
     env = {**os.environ, **ros_environment()}
-    with ThreadPoolExecutor(max_workers=PARALLEL_RUNS) as pool:
-        futures = {case: pool.submit(run_case, case, root, bases, env) for case in CASES}
-        return {case: future.result() for case, future in futures.items()}
+    helpers: queue.Queue = queue.Queue()
+    with contextlib.ExitStack() as stack:
+        for _ in range(PARALLEL_RUNS):
+            helpers.put(stack.enter_context(ProgramHelper()))
+        with ThreadPoolExecutor(max_workers=PARALLEL_RUNS) as pool:
+            futures = {case: pool.submit(run_case, case, root, bases, env, helpers) for case in CASES}
+            return {case: future.result() for case, future in futures.items()}
 
 
 @pytest.mark.parametrize("case", CASES, ids=lambda c: f"{c.parent.name}/{c.stem}")
