@@ -40,18 +40,19 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from inssim_ros.core.inverse import TrajectoryTruthStream  # noqa: E402
-from inssim_ros.core.mechanization import Mechanizer  # noqa: E402
-from inssim_ros.core.scenario import Scenario, load_scenario, parse_scenario  # noqa: E402
-from inssim_ros.core.sensors import SampleStream  # noqa: E402
-from inssim_ros.core.trajectory_file import TrajectoryData  # noqa: E402
-from inssim_ros.core.truth import TruthChunk, TruthStream  # noqa: E402
+from inssim_ros.core.nav.mechanization import Mechanizer  # noqa: E402
+from inssim_ros.core.sample_stream import SampleStream  # noqa: E402
+from inssim_ros.core.scenario.scenario import Scenario, load_scenario, parse_scenario  # noqa: E402
+from inssim_ros.core.scenario.trajectory_file import TrajectoryData  # noqa: E402
+from inssim_ros.core.truth.inverse import TrajectoryTruthStream  # noqa: E402
+from inssim_ros.core.truth.motion import TruthChunk, TruthStream  # noqa: E402
 
 HOUR_S = 3600.0
 REPEATS = 5
 COLD_START_SNIPPET = (
     "import time; t0 = time.perf_counter();"
-    "from inssim_ros.core.scenario import parse_scenario; from inssim_ros.core.truth import TruthStream;"
+    "from inssim_ros.core.scenario.scenario import parse_scenario;"
+    "from inssim_ros.core.truth.motion import TruthStream;"
     "s = parse_scenario({'initial': dict(lat_deg=30.0, lon_deg=114.0, h_m=0.0, speed_mps=1.0, roll_deg=0.0,"
     " pitch_deg=0.0, yaw_deg=0.0), 'imu': {'rate_hz': 100}, 'motion': [[7, 1, 0, 10]]});"
     "list(TruthStream(s).chunks()); print(time.perf_counter() - t0)"
@@ -202,7 +203,7 @@ def closed_loop_error_m(yaw_rate_dps: float) -> float:
     """Position error after 10 min at 10 m/s against solve_ivp(DOP853) of the kinematics."""
     from scipy.integrate import solve_ivp
 
-    from inssim_ros.core import earth
+    from inssim_ros.core.nav import earth
 
     speed, yaw0, lat0, lon0, h0, duration = 10.0, math.radians(30.0), math.radians(30.5), math.radians(114.3), 20.0, 600
     scenario = parse_scenario({"initial": dict(lat_deg=30.5, lon_deg=114.3, h_m=h0, speed_mps=speed, roll_deg=0.0,

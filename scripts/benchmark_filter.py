@@ -36,9 +36,9 @@ from inssim_ros.analysis.filter_run import (  # noqa: E402
     run_closed_loop,
     settings_for,
 )
-from inssim_ros.core.reference_filter import ReferenceFilter  # noqa: E402
-from inssim_ros.core.scenario import load_scenario  # noqa: E402
-from inssim_ros.core.sensors import SampleStream  # noqa: E402
+from inssim_ros.core.filter.reference_filter import ReferenceFilter  # noqa: E402
+from inssim_ros.core.sample_stream import SampleStream  # noqa: E402
+from inssim_ros.core.scenario.scenario import load_scenario  # noqa: E402
 
 VEHICLE = ROOT / "config" / "scenarios" / "vehicle.yaml"
 HOUR_S = 3600.0
@@ -58,7 +58,7 @@ def hour_stream() -> SampleStream:
     passes = int(np.ceil(HOUR_S / 505.0))
     data["motion"] = [{"repeat": {"count": passes, "motion": data["motion"]}}]
     scenario = load_scenario(VEHICLE)
-    from inssim_ros.core.scenario import parse_scenario
+    from inssim_ros.core.scenario.scenario import parse_scenario
 
     scenario = replace(parse_scenario(data, source="benchmark"), imu_errors=scenario.imu_errors)
     return SampleStream(scenario)

@@ -38,7 +38,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from inssim_ros.core import earth  # noqa: E402
+from inssim_ros.core.nav import earth  # noqa: E402
 from inssim_ros.outputs.csv_files import TRUTH_COLUMNS, write_rows  # noqa: E402
 
 KinematicsFn = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]

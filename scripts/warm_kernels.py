@@ -33,9 +33,9 @@ def main() -> None:
     import numpy as np
 
     from inssim_ros.analysis.filter_run import run_closed_loop
-    from inssim_ros.core.scenario import TruthMethod, load_scenario, parse_scenario_text
-    from inssim_ros.core.sensors import SampleStream
-    from inssim_ros.core.truth import TruthStream
+    from inssim_ros.core.sample_stream import SampleStream
+    from inssim_ros.core.scenario.scenario import TruthMethod, load_scenario, parse_scenario_text
+    from inssim_ros.core.truth.motion import TruthStream
 
     run_closed_loop(SampleStream(parse_scenario_text(SCENARIO)))
     for path in (ROOT / "config" / "trajectories" / "projectile.yaml", ROOT / "config" / "scenarios" / "ship.yaml"):

@@ -9,14 +9,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from inssim_ros.core.scenario import Scenario, parse_scenario
-from inssim_ros.core.truth import TruthChunk, TruthStream
+from inssim_ros.core.scenario.scenario import Scenario, parse_scenario
+from inssim_ros.core.truth.motion import TruthChunk, TruthStream
 
 REPO = Path(__file__).resolve().parents[1]
 SCENARIOS = REPO / "config" / "scenarios"
 EPS = np.finfo(float).eps
 
-# SPEC section 2, typed here independently of inssim_ros.core.earth.
+# SPEC section 2, typed here independently of inssim_ros.core.nav.earth.
 SPEC_OMEGA_IE = 7.2921151467e-5
 SPEC_A = 6378137.0
 SPEC_F = 1.0 / 298.257223563

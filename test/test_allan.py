@@ -97,8 +97,8 @@ def test_each_convention_maps_bias_instability_to_its_gauss_markov_sigma():
     sigma = sqrt(2 ln 2 / pi) B / 0.6174 (the flat stretch is 0.6643 B, flicker noise of coefficient B)."""
     import math
 
-    from inssim_ros.core.imu_errors import GM_ADEV_PEAK_RATIO
-    from inssim_ros.core.sensor_config import parse_imu
+    from inssim_ros.core.scenario.sensor_config import parse_imu
+    from inssim_ros.core.sensors.imu_errors import GM_ADEV_PEAK_RATIO
 
     figure = math.radians(0.5) / 3600.0
     for convention, ratio in (("plateau", 1.0), ("allan_minimum", math.sqrt(2 * math.log(2) / math.pi))):
@@ -117,8 +117,8 @@ def test_ten_hours_at_rest_read_back_each_presets_bias_instability(convention):
     short correlation time makes its intervals narrow (+-10 %): read by the other convention (a factor 0.664 or
     1.506 away), its configured B falls outside every one of them."""
     from inssim_ros.analysis.allan import bias_instability_estimate
-    from inssim_ros.core.imu_errors import BiasInstabilityConvention, Sensor, SensorErrorGenerator
-    from inssim_ros.core.sensor_config import parse_imu
+    from inssim_ros.core.scenario.sensor_config import parse_imu
+    from inssim_ros.core.sensors.imu_errors import BiasInstabilityConvention, Sensor, SensorErrorGenerator
 
     rate_hz, seconds = 5.0, 36_000.0
     n = round(seconds * rate_hz)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from conftest import EPS, rotation_zyx
 
-from inssim_ros.core import attitude
+from inssim_ros.core.nav import attitude
 
 RNG_SEED = 20261214
 

@@ -22,7 +22,7 @@ from conftest import console_script, run_program  # noqa: E402
 from inssim_ros.campaign import cluster as executors  # noqa: E402
 from inssim_ros.campaign.plan import load_campaign  # noqa: E402
 from inssim_ros.campaign.runner import METRIC_NAMES, TruthCache, execute_run  # noqa: E402
-from inssim_ros.core.scenario_error import ScenarioError  # noqa: E402
+from inssim_ros.core.scenario.fields import ScenarioError  # noqa: E402
 
 POSITION_SIGMA_M = 0.3  # the test drive's GNSS white noise per horizontal axis
 DRIVE = f"""\

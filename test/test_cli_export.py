@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 from conftest import MINIMAL_SCENARIO, run_program
 
-from inssim_ros.core.attitude import euler_from_quat_array
-from inssim_ros.core.scenario import load_scenario
-from inssim_ros.core.truth import TruthStream
+from inssim_ros.core.nav.attitude import euler_from_quat_array
+from inssim_ros.core.scenario.scenario import load_scenario
+from inssim_ros.core.truth.motion import TruthStream
 from inssim_ros.outputs.csv_files import IMU_COLUMNS, TRUTH_COLUMNS
 
 
@@ -226,7 +226,7 @@ def test_export_writes_the_sensor_files_of_the_stream(tmp_path):
     path.write_text(SENSOR_SCENARIO)
     out = tmp_path / "out"
     assert run_program("inssim_export", path, "-o", out).returncode == 0
-    from inssim_ros.core.sensors import SampleStream
+    from inssim_ros.core.sample_stream import SampleStream
     from inssim_ros.outputs.csv_files import ERRORS_COLUMNS, GNSS_COLUMNS
 
     stream = SampleStream(load_scenario(path))
@@ -346,7 +346,7 @@ def test_every_value_of_every_csv_and_parquet_table_is_the_streams_double(tmp_pa
     int64 and run.yaml's text in its metadata."""
     import pyarrow.parquet as pq
 
-    from inssim_ros.core.sensors import SampleStream
+    from inssim_ros.core.sample_stream import SampleStream
     from inssim_ros.outputs.csv_files import ERRORS_COLUMNS, GNSS_COLUMNS
 
     path = tmp_path / "sensors.yaml"
@@ -421,8 +421,8 @@ def test_run_yaml_records_every_configured_term():
     import yaml
 
     from inssim_ros.core.run_record import run_description
-    from inssim_ros.core.scenario import parse_scenario
-    from inssim_ros.core.sensors import SampleStream
+    from inssim_ros.core.sample_stream import SampleStream
+    from inssim_ros.core.scenario.scenario import parse_scenario
 
     stream = SampleStream(parse_scenario(yaml.safe_load(RECORDED_SCENARIO), source="test"))
     run = yaml.safe_load(yaml.safe_dump(run_description(stream)))

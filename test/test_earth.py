@@ -9,8 +9,8 @@ import pymap3d
 import pytest
 from conftest import EPS, INDEPENDENT_GRAVITY, SPEC_A, SPEC_F, SPEC_OMEGA_IE, spec_gravity
 
-from inssim_ros.core import earth
-from inssim_ros.core.attitude import dcm_from_quat
+from inssim_ros.core.nav import earth
+from inssim_ros.core.nav.attitude import dcm_from_quat
 
 WGS84 = pymap3d.Ellipsoid.from_name("wgs84")
 
@@ -171,7 +171,7 @@ def test_earth_and_transport_rates_are_the_rotation_of_the_ned_frame():
 
 def test_rotation_rate_arrays_are_the_kernels_row_by_row():
     """rotation_rates_n_array equals earth_rate_n and transport_rate_n on each row, bit for bit."""
-    from inssim_ros.core.earth import earth_rate_n, radii_of_curvature, rotation_rates_n_array, transport_rate_n
+    from inssim_ros.core.nav.earth import earth_rate_n, radii_of_curvature, rotation_rates_n_array, transport_rate_n
 
     rng = np.random.default_rng(3)
     lat, height, velocity = rng.uniform(-1.4, 1.4, 20), rng.uniform(-100, 9000, 20), rng.normal(0, 50, (20, 3))

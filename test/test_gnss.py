@@ -10,9 +10,9 @@ import pytest
 from conftest import SPEC_A, SPEC_F, scenario
 from scipy.stats import chi2
 
-from inssim_ros.core.gnss import FixStatus
-from inssim_ros.core.scenario import ScenarioError
-from inssim_ros.core.sensors import SampleStream
+from inssim_ros.core.sample_stream import SampleStream
+from inssim_ros.core.scenario.scenario import ScenarioError
+from inssim_ros.core.sensors.gnss import FixStatus
 
 QUIET = {"position_noise_m": 0.0, "velocity_noise_mps": 0.0}
 ELLIPSOID = pymap3d.Ellipsoid(semimajor_axis=SPEC_A, semiminor_axis=SPEC_A * (1 - SPEC_F))

@@ -18,15 +18,15 @@ from scipy.optimize import minimize_scalar
 from scipy.stats import chi2
 
 from inssim_ros.analysis.allan import NoiseType, equivalent_dof, gauss_markov_from_two_taus, overlapping_allan_variance
-from inssim_ros.core.imu_errors import (
+from inssim_ros.core.sample_stream import SampleStream
+from inssim_ros.core.scenario.sensor_config import parse_imu
+from inssim_ros.core.sensors.imu_errors import (
     GM_ADEV_PEAK_RATIO,
     GM_ADEV_PEAK_TAU_RATIO,
     Sensor,
     SensorErrorGenerator,
     gauss_markov_allan_variance,
 )
-from inssim_ros.core.sensor_config import parse_imu
-from inssim_ros.core.sensors import SampleStream
 
 DEG = math.pi / 180.0
 DEG_H = DEG / 3600.0
@@ -301,7 +301,7 @@ def test_kinematic_vibration_and_sway_move_the_truth():
     sway = {"pitch": {"amplitude_deg": 3.0, "period_s": 8.0}}
     stream = SampleStream(scenario([[1, 16, 0, 0]], imu=imu, sway=sway))
     (chunk,) = stream.chunks(chunk_size=stream.truth.last_epoch)
-    from inssim_ros.core.attitude import euler_from_quat_array
+    from inssim_ros.core.nav.attitude import euler_from_quat_array
 
     euler = np.degrees(euler_from_quat_array(chunk.truth.nav.quat_nb))
     assert np.max(np.abs(euler[:, 0])) == pytest.approx(2.0 / (2 * math.pi), rel=1e-3)

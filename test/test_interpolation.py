@@ -7,9 +7,9 @@ import math
 import numpy as np
 from conftest import EPS
 
-from inssim_ros.core.attitude import quat_from_euler_array, quat_from_rotvec_array, quat_mul, rotvec_from_quat_array
-from inssim_ros.core.interpolation import AttitudeSpline, CubicSpline
-from inssim_ros.core.trajectory_file import continuous_signs
+from inssim_ros.core.nav.attitude import quat_from_euler_array, quat_from_rotvec_array, quat_mul, rotvec_from_quat_array
+from inssim_ros.core.nav.interpolation import AttitudeSpline, CubicSpline
+from inssim_ros.core.scenario.trajectory_file import continuous_signs
 
 UNEVEN_TIMES = np.cumsum(np.r_[0.0, np.random.default_rng(5).uniform(0.05, 0.15, 40)])
 

@@ -9,12 +9,12 @@ import pytest
 import yaml
 from conftest import EPS, SCENARIOS, run_program, run_whole
 
-from inssim_ros.core import earth
-from inssim_ros.core.attitude import euler_from_quat_array, quat_mul, rotvec_from_quat_array
-from inssim_ros.core.inverse import TrajectoryTruthStream
-from inssim_ros.core.scenario import parse_scenario
-from inssim_ros.core.sources import open_truth_stream
-from inssim_ros.core.truth import TruthStream
+from inssim_ros.core.nav import earth
+from inssim_ros.core.nav.attitude import euler_from_quat_array, quat_mul, rotvec_from_quat_array
+from inssim_ros.core.scenario.scenario import parse_scenario
+from inssim_ros.core.truth.inverse import TrajectoryTruthStream
+from inssim_ros.core.truth.motion import TruthStream
+from inssim_ros.core.truth.recorded import open_truth_stream
 from inssim_ros.outputs.csv_files import TRUTH_COLUMNS, initial_solution, truth_rows, write_rows
 
 
@@ -252,7 +252,7 @@ def test_shipped_trajectories_run_and_are_what_the_script_writes(tmp_path):
         tolerance = np.array([0.0, 1e-8 * metre_deg, 1e-8 * metre_deg, 1e-8, 1e-12, 1e-12, 1e-12, 1e-11, 1e-11,
                               1e-11])
         assert np.all(np.abs(read_csv(tmp_path / f"{name}.csv") - read_csv(shipped)) <= tolerance)
-        from inssim_ros.core.scenario import load_scenario
+        from inssim_ros.core.scenario.scenario import load_scenario
 
         stream = open_truth_stream(load_scenario(REPO / "config" / "trajectories" / f"{name}.yaml"))
         chunk = run_whole(stream)

@@ -1,4 +1,4 @@
-"""Plausibility limits (inssim_ros.core.limits) and the motion envelope they are checked against."""
+"""Plausibility limits (inssim_ros.core.scenario.limits) and the motion envelope they are checked against."""
 
 from __future__ import annotations
 
@@ -8,9 +8,9 @@ import re
 import pytest
 from conftest import REPO, scenario
 
-from inssim_ros.core.limits import LIMITS, Bound, violation
-from inssim_ros.core.profiles import Extreme
-from inssim_ros.core.scenario import ScenarioError
+from inssim_ros.core.scenario.limits import LIMITS, Bound, violation
+from inssim_ros.core.scenario.profiles import Extreme
+from inssim_ros.core.scenario.scenario import ScenarioError
 
 
 def test_the_documented_table_is_the_table_the_checks_read():

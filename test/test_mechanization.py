@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 from conftest import EPS, SPEC_A, SPEC_OMEGA_IE, rotation_zyx, run_whole, scenario, spec_gravity
 
-from inssim_ros.core.attitude import dcm_from_quat_array, quat_from_euler_array
-from inssim_ros.core.mechanization import Mechanizer, NavState
-from inssim_ros.core.truth import TruthStream
+from inssim_ros.core.nav.attitude import dcm_from_quat_array, quat_from_euler_array
+from inssim_ros.core.nav.mechanization import Mechanizer, NavState
+from inssim_ros.core.truth.motion import TruthStream
 
 DT = 0.005
 TEN_MINUTES = 120_000  # steps at 200 Hz

@@ -35,38 +35,58 @@ def imported_modules(path: Path) -> set[str]:
 
 def test_core_source_imports_nothing_from_ros():
     """No module of inssim_ros.core or .analysis names rclpy, message packages or the ROS edge in an import."""
-    for path in (p for package in PURE_PACKAGES for p in package.glob("*.py")):
+    for path in (p for package in PURE_PACKAGES for p in package.rglob("*.py")):
         offending = {m for m in imported_modules(path) if m.startswith(ROS_MODULE_PREFIXES)}
         assert not offending, f"{path.name} imports {offending}"
 
 
-# Which of the package's own subpackages each layer may import (imports inside functions count too).
+# Which of the package's own modules each layer may import (imports inside functions count too). A layer is a
+# folder below inssim_ros/; its own modules are always allowed, and a layer's rule does not cover its subfolders.
+# Inside core, from the bottom up: nav (Earth, attitude, mechanization), sensors (error models) and filter, then
+# scenario (the input, which parses sensor blocks into models), truth (streams of a parsed scenario); the modules
+# in core/ itself (the sample stream combining truth and sensors, the run record, summaries) sit on top.
+_JIT = "inssim_ros.core._jit"
 LAYER_RULES = {
     "core": ("inssim_ros.core",),
+    "core/nav": (_JIT,),
+    "core/sensors": (_JIT, "inssim_ros.core.nav."),
+    "core/filter": (_JIT, "inssim_ros.core.nav."),
+    "core/scenario": (_JIT, "inssim_ros.core.nav.", "inssim_ros.core.sensors."),
+    "core/truth": (_JIT, "inssim_ros.core.nav.", "inssim_ros.core.scenario."),
     "ros": ("inssim_ros.core", "inssim_ros.ros", "inssim_ros.analysis", "inssim_ros.paths", "inssim_ros.process"),
 }
 
 
 @pytest.mark.parametrize("layer", sorted(LAYER_RULES))
 def test_each_layer_imports_only_the_layers_below_it(layer):
-    """core imports nothing of the package outside core; the ROS edge never imports the programs (cli) or the
-    file outputs (outputs): what both need (the run record, exit statuses) lives below them."""
-    allowed = LAYER_RULES[layer]
-    for path in (REPO / "inssim_ros" / layer).glob("*.py"):
+    """core imports nothing of the package outside core, and inside core no package imports one above it; the
+    ROS edge never imports the programs (cli) or the file outputs (outputs): what both need (the run record, exit
+    statuses) lives below them."""
+    folder = REPO / "inssim_ros" / layer
+    allowed = (*LAYER_RULES[layer], "inssim_ros." + layer.replace("/", ".") + ".")
+    modules = list(folder.glob("*.py"))
+    assert modules, folder
+    for path in modules:
         own = {m for m in imported_modules(path) if m == "inssim_ros" or m.startswith("inssim_ros.")}
         offending = {m for m in own if not m.startswith(allowed)}
         assert not offending, f"{layer}/{path.name} imports {sorted(offending)}"
 
 
+def test_every_core_subpackage_has_a_layer_rule():
+    """A new folder under core/ gets its place in the layering (a rule above) before it gets code."""
+    assert {f"core/{p.name}" for p in CORE.iterdir() if (p / "__init__.py").exists()} <= set(LAYER_RULES)
+
+
 def test_importing_the_core_loads_no_ros_module():
     """In a fresh interpreter, importing every core and analysis module (and running a scenario with sensor
     errors) loads no ROS module."""
-    modules = sorted(f"inssim_ros.{package.name}.{p.stem}" for package in PURE_PACKAGES for p in package.glob("*.py")
+    modules = sorted(".".join(p.relative_to(REPO).with_suffix("").parts) for package in PURE_PACKAGES
+                     for p in package.rglob("*.py")
                      if p.stem != "__init__")
     code = ("import importlib, sys\n"
             f"for name in {modules!r}: importlib.import_module(name)\n"
-            "from inssim_ros.core.scenario import parse_scenario_text\n"
-            "from inssim_ros.core.sensors import SampleStream\n"
+            "from inssim_ros.core.scenario.scenario import parse_scenario_text\n"
+            "from inssim_ros.core.sample_stream import SampleStream\n"
             "list(SampleStream(parse_scenario_text(open(sys.argv[1]).read())).chunks())\n"
             f"loaded = [m for m in sys.modules if m.startswith({ROS_MODULE_PREFIXES!r})]\n"
             "print(loaded)\n")

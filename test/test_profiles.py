@@ -9,7 +9,7 @@ import pytest
 from conftest import EPS, scenario
 from scipy.integrate import quad
 
-from inssim_ros.core.profiles import (
+from inssim_ros.core.scenario.profiles import (
     Ballistic,
     Channel,
     Linear,
@@ -21,7 +21,7 @@ from inssim_ros.core.profiles import (
     Trapezoid,
     piece_value,
 )
-from inssim_ros.core.scenario import ScenarioError
+from inssim_ros.core.scenario.scenario import ScenarioError
 
 START = SegmentStart(speed_mps=20.0, roll_rad=0.0, pitch_rad=math.radians(30.0), yaw_rad=0.0, gravity_mps2=9.8)
 

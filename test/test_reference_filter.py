@@ -13,9 +13,9 @@ from conftest import run_program
 
 from inssim_ros.analysis.evaluation import metrics, normalized_error_rms
 from inssim_ros.analysis.filter_run import run_closed_loop
-from inssim_ros.core.scenario import parse_scenario
-from inssim_ros.core.sensor_config import parse_gnss, parse_imu
-from inssim_ros.core.sensors import SampleStream
+from inssim_ros.core.sample_stream import SampleStream
+from inssim_ros.core.scenario.scenario import parse_scenario
+from inssim_ros.core.scenario.sensor_config import parse_gnss, parse_imu
 
 DRIVE = """\
 name: filter-drive
@@ -236,8 +236,8 @@ def test_the_filter_integrates_in_the_runs_gravity_model():
     a t^2 / 2 with a the models' 1.4356e-6 m/s^2 difference (1.03 cm), to the 1 % the vertical channel's
     instability adds in 120 s (cosh(t sqrt(2 g / R)) - 1 = 0.6 %)."""
     from inssim_ros.analysis.filter_run import initial_imu_state, settings_for
-    from inssim_ros.core.earth import GRAVITY_MODELS, GravityChoice
-    from inssim_ros.core.reference_filter import ReferenceFilter
+    from inssim_ros.core.filter.reference_filter import ReferenceFilter
+    from inssim_ros.core.nav.earth import GRAVITY_MODELS, GravityChoice
 
     scenario = parse_scenario({"initial": {"lat_deg": 0.0, "lon_deg": 10.0, "h_m": 0.0, "speed_mps": 0.0,
                                            "roll_deg": 0.0, "pitch_deg": 0.0, "yaw_deg": 0.0},

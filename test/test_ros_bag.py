@@ -17,8 +17,8 @@ from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 from test_ros_node import SCENARIO, read_csv
 
-from inssim_ros.core.scenario import load_scenario
-from inssim_ros.core.sensors import SampleStream
+from inssim_ros.core.sample_stream import SampleStream
+from inssim_ros.core.scenario.scenario import load_scenario
 from inssim_ros.ros.bag import PARTIAL_KEY, ChunkCompression, chunk_compressor, write_bag
 from inssim_ros.ros.messages import MESSAGE_TYPES, Topic
 

@@ -10,8 +10,8 @@ from ros_support import ros_environment
 
 from inssim_ros.analysis.evaluation import metrics
 from inssim_ros.analysis.filter_run import run_closed_loop
-from inssim_ros.core.scenario import load_scenario
-from inssim_ros.core.sensors import SampleStream
+from inssim_ros.core.sample_stream import SampleStream
+from inssim_ros.core.scenario.scenario import load_scenario
 from inssim_ros.ros.api import ReferenceFilterProcess, SimulatorProcess
 
 SCENARIO = """\

@@ -7,7 +7,7 @@ from conftest import scenario
 from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 
-from inssim_ros.core.sensors import SampleStream
+from inssim_ros.core.sample_stream import SampleStream
 from inssim_ros.ros.messages import MESSAGE_TYPES, FrameIds, MessageFactory, Topic, clock_payload
 
 GNSS = {"grade": "mid", "rate_hz": 10, "lever_arm_m": [0.3, 0.1, -1.0], "outages": [{"start_s": 0.5, "end_s": 0.7}]}

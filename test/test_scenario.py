@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from conftest import MINIMAL_SCENARIO, REPO, scenario
 
-from inssim_ros.core.profiles import Channel, motion_at
-from inssim_ros.core.scenario import (
+from inssim_ros.core.scenario.profiles import Channel, motion_at
+from inssim_ros.core.scenario.scenario import (
     SEGMENT_FORMS,
     THESIS_ROWS,
     ScenarioError,
@@ -238,7 +238,7 @@ def test_a_missing_trajectory_file_is_named_relative_to_the_scenario(tmp_path):
 def test_values_in_si_carry_si_names():
     """A key's value converted to SI is named for its SI unit (degrees become angle_rad, deg/s rate_radps); keys
     already in SI keep their names."""
-    from inssim_ros.core.fields import si_factor, si_key
+    from inssim_ros.core.scenario.fields import si_factor, si_key
 
     assert [si_key(k) for k in ("angle_deg", "rate_dps", "period_s", "speed_mps", "accel_mps2", "h_m")] == [
         "angle_rad", "rate_radps", "period_s", "speed_mps", "accel_mps2", "h_m"]

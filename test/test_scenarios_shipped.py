@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 from conftest import SCENARIOS, SPEC_A, SPEC_OMEGA_IE, run_whole
 
-from inssim_ros.core.attitude import euler_from_quat_array
-from inssim_ros.core.scenario import load_scenario
+from inssim_ros.core.nav.attitude import euler_from_quat_array
+from inssim_ros.core.scenario.scenario import load_scenario
 from inssim_ros.core.summary import TrajectorySummary
-from inssim_ros.core.truth import TruthStream
+from inssim_ros.core.truth.motion import TruthStream
 from inssim_ros.paths import default_scenario
 
 EXPECTED = {"static", "circle", "s_curve", "l_turn", "cross", "figure8", "vehicle", "ship", "aircraft", "projectile",

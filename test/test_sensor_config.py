@@ -7,10 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from inssim_ros.core.gnss import GNSS_GRADES, FixStatus, GnssGrade
-from inssim_ros.core.imu_errors import GM_ADEV_PEAK_RATIO, VibrationMode
-from inssim_ros.core.scenario import ScenarioError
-from inssim_ros.core.sensor_config import IMU_PRESETS, ImuGrade, parse_gnss, parse_imu
+from inssim_ros.core.scenario.scenario import ScenarioError
+from inssim_ros.core.scenario.sensor_config import IMU_PRESETS, ImuGrade, parse_gnss, parse_imu
+from inssim_ros.core.sensors.gnss import GNSS_GRADES, FixStatus, GnssGrade
+from inssim_ros.core.sensors.imu_errors import GM_ADEV_PEAK_RATIO, VibrationMode
 
 DEG = math.pi / 180.0
 G = 9.80665

@@ -20,9 +20,9 @@ from conftest import (
 )
 from scipy.integrate import quad, solve_ivp
 
-from inssim_ros.core import earth
-from inssim_ros.core.attitude import dcm_from_quat_array, euler_from_quat_array
-from inssim_ros.core.truth import DEFAULT_CHUNK_SIZE, TruthStream
+from inssim_ros.core.nav import earth
+from inssim_ros.core.nav.attitude import dcm_from_quat_array, euler_from_quat_array
+from inssim_ros.core.truth.motion import DEFAULT_CHUNK_SIZE, TruthStream
 
 RATE_HZ = 200.0
 DT = 1.0 / RATE_HZ
@@ -316,7 +316,7 @@ def exact(scenario_):
     """The same scenario with truth.method exact."""
     from dataclasses import replace
 
-    from inssim_ros.core.scenario import TruthMethod
+    from inssim_ros.core.scenario.scenario import TruthMethod
 
     return replace(scenario_, truth_method=TruthMethod.EXACT)
 
@@ -327,7 +327,7 @@ def test_exact_truth_follows_the_ships_designed_heave():
     it by the two-sample algorithm's residual under sway (0.18 m here, docs/design.md)."""
     from conftest import SCENARIOS
 
-    from inssim_ros.core.scenario import load_scenario
+    from inssim_ros.core.scenario.scenario import load_scenario
 
     ship = load_scenario(SCENARIOS / "ship.yaml")
     assert ship.initial.height_m == 0.0
@@ -368,7 +368,7 @@ def test_exact_truth_of_every_shipped_scenario_agrees_with_dop853(name):
     the profile's at every epoch."""
     from conftest import SCENARIOS
 
-    from inssim_ros.core.scenario import load_scenario
+    from inssim_ros.core.scenario.scenario import load_scenario
 
     stream = TruthStream(exact(load_scenario(SCENARIOS / f"{name}.yaml")))
     chunk = run_whole(stream)

@@ -12,12 +12,12 @@ Models of the configured terms (units: SI rate and time), summed:
 
 - white rate noise of density ``N``: ``N^2 / tau``;
 - bias random walk ``K``: ``K^2 tau / 3``;
-- first-order Gauss-Markov ``(sigma, T)``: :func:`~inssim_ros.core.imu_errors.gauss_markov_allan_variance`;
+- first-order Gauss-Markov ``(sigma, T)``: :func:`~inssim_ros.core.sensors.imu_errors.gauss_markov_allan_variance`;
 - quantization ``Q`` (increment count): ``3 Q^2 / tau^2``.
 
 The bias instability is read where the Gauss-Markov term's Allan deviation peaks (``tau = 1.8926 T``), the
 curve's flat bias stretch, with the other configured terms' share there removed, and given by the run's
-convention (:class:`~inssim_ros.core.imu_errors.BiasInstabilityConvention`): :func:`bias_instability_estimate`.
+convention (:class:`~inssim_ros.core.sensors.imu_errors.BiasInstabilityConvention`): :func:`bias_instability_estimate`.
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ from enum import Enum
 
 import numpy as np
 
-from inssim_ros.core.imu_errors import (
+from inssim_ros.core.sensors.imu_errors import (
     GM_ADEV_PEAK_RATIO,
     GM_ADEV_PEAK_TAU_RATIO,
     BiasInstabilityConvention,

@@ -25,16 +25,16 @@ from functools import cached_property
 
 import numpy as np
 
-from inssim_ros.core.attitude import (
+from inssim_ros.core.nav.attitude import (
     dcm_from_euler_array,
     euler_from_quat_array,
     quat_from_euler_array,
     wrap_angle_rad,
 )
-from inssim_ros.core.earth import ecef_to_geodetic, geodetic_to_ecef, ned_offset
-from inssim_ros.core.gnss import antenna_position
-from inssim_ros.core.interpolation import AttitudeSpline, CubicSpline
-from inssim_ros.core.mechanization import NavSolution
+from inssim_ros.core.nav.earth import ecef_to_geodetic, geodetic_to_ecef, ned_offset
+from inssim_ros.core.nav.interpolation import AttitudeSpline, CubicSpline
+from inssim_ros.core.nav.mechanization import NavSolution
+from inssim_ros.core.sensors.gnss import antenna_position
 
 GRID_TOLERANCE_S = 1e-6  # a stamp this close to a truth epoch is that epoch (bag stamps are whole ns)
 OUTAGE_GAP_PERIODS = 1.5

@@ -23,9 +23,9 @@ import numpy as np
 
 from inssim_ros.analysis.evaluation import Track, Truth, truth_from_rows
 from inssim_ros.analysis.report_data import ReportInputError, read_run_description
-from inssim_ros.core.attitude import dcm_from_euler_array
-from inssim_ros.core.fields import os_error_text
-from inssim_ros.core.gps_time import SECONDS_PER_WEEK, gps_week_and_start_sow
+from inssim_ros.core.nav.attitude import dcm_from_euler_array
+from inssim_ros.core.scenario.fields import os_error_text
+from inssim_ros.core.scenario.gps_time import SECONDS_PER_WEEK, gps_week_and_start_sow
 from inssim_ros.outputs.csv_files import GNSS_CSV, RUN_YAML, TRUTH_COLUMNS, TRUTH_CSV
 
 REQUIRED_COLUMNS = TRUTH_COLUMNS[:4]

@@ -11,21 +11,20 @@ from pathlib import Path
 import numpy as np
 
 from inssim_ros.analysis.report_data import ReportInputError, read_run_description
-from inssim_ros.core.attitude import quat_from_euler_array
-from inssim_ros.core.earth import DEFAULT_GRAVITY, GravityModel, geodetic_to_ecef
-from inssim_ros.core.fields import os_error_text
-from inssim_ros.core.gnss import FixStatus
-from inssim_ros.core.gps_time import SECONDS_PER_WEEK
-from inssim_ros.core.imu_errors import (
+from inssim_ros.core.filter.reference_filter import GnssFixes
+from inssim_ros.core.nav.attitude import quat_from_euler_array
+from inssim_ros.core.nav.earth import DEFAULT_GRAVITY, GravityModel, geodetic_to_ecef
+from inssim_ros.core.nav.mechanization import NavState
+from inssim_ros.core.run_record import TRIAD_ARRAY_TERMS, TRIAD_SCALAR_TERMS, recorded_convention
+from inssim_ros.core.scenario.fields import ScenarioError, os_error_text
+from inssim_ros.core.scenario.gps_time import SECONDS_PER_WEEK
+from inssim_ros.core.sensors.gnss import FixStatus
+from inssim_ros.core.sensors.imu_errors import (
     GaussMarkov,
     ImuErrorModel,
     SensorErrorModel,
     Vibration,
 )
-from inssim_ros.core.mechanization import NavState
-from inssim_ros.core.reference_filter import GnssFixes
-from inssim_ros.core.run_record import TRIAD_ARRAY_TERMS, TRIAD_SCALAR_TERMS, recorded_convention
-from inssim_ros.core.scenario_error import ScenarioError
 from inssim_ros.outputs.csv_files import (
     GNSS_CSV,
     IMU_CSV,
@@ -72,7 +71,7 @@ def _triad_from_run(base: SensorErrorModel, recorded: dict) -> SensorErrorModel:
 def imu_model_from_run(run: dict, source: str) -> ImuErrorModel:
     """The run's IMU error model from ``run.yaml`` alone: every term it records (all of them, since the run
     record is complete), on the grade's preset for anything an older record lacks."""
-    from inssim_ros.core.sensor_config import parse_imu
+    from inssim_ros.core.scenario.sensor_config import parse_imu
 
     try:
         _, model = parse_imu(source, {"rate_hz": run["imu_rate_hz"], "grade": run.get("imu_grade") or "ideal"})
@@ -127,7 +126,7 @@ def model_for(run: dict, source: str, scenario: Path | None) -> ImuErrorModel:
     """The IMU error model: the scenario's if given, else the run's (:func:`imu_model_from_run`)."""
     if scenario is None:
         return imu_model_from_run(run, source)
-    from inssim_ros.core.scenario import load_scenario
+    from inssim_ros.core.scenario.scenario import load_scenario
 
     try:
         return load_scenario(scenario).imu_errors

@@ -11,19 +11,25 @@ from dataclasses import dataclass
 import numpy as np
 
 from inssim_ros.analysis.evaluation import Evaluation, Track, Truth, evaluate
-from inssim_ros.core.attitude import (
+from inssim_ros.core.filter.reference_filter import (
+    FilterOutput,
+    FilterSettings,
+    GnssFixes,
+    ReferenceFilter,
+    sensor_noise,
+)
+from inssim_ros.core.nav.attitude import (
     dcm_from_euler_array,
     dcm_from_quat_array,
     euler_covariance_from_rotation_n,
     euler_from_dcm_array,
     quat_from_dcm_array,
 )
-from inssim_ros.core.earth import DEFAULT_GRAVITY, GravityModel, geodetic_to_ecef
-from inssim_ros.core.gnss import FixStatus
-from inssim_ros.core.imu_errors import ImuErrorModel
-from inssim_ros.core.mechanization import NavSolution, NavState
-from inssim_ros.core.reference_filter import FilterOutput, FilterSettings, GnssFixes, ReferenceFilter, sensor_noise
-from inssim_ros.core.sensors import SampleStream
+from inssim_ros.core.nav.earth import DEFAULT_GRAVITY, GravityModel, geodetic_to_ecef
+from inssim_ros.core.nav.mechanization import NavSolution, NavState
+from inssim_ros.core.sample_stream import SampleStream
+from inssim_ros.core.sensors.gnss import FixStatus
+from inssim_ros.core.sensors.imu_errors import ImuErrorModel
 
 
 def settings_for(model: ImuErrorModel, lever_arm_b_m: np.ndarray | None, *, use_velocity: bool,
@@ -47,8 +53,8 @@ def initial_imu_state(vehicle: NavState, mounting_rad: np.ndarray) -> NavState:
 def perturbed_state(state: NavState, settings: FilterSettings, rng: np.random.Generator) -> NavState:
     """``state`` with an error drawn from the filter's initial sigmas: a NED position offset, a velocity offset and
     an attitude error ``phi`` (``C_b^n,est = (I - [phi x]) C_b^n``, about n)."""
-    from inssim_ros.core.attitude import quat_from_rotvec, quat_mul
-    from inssim_ros.core.earth import radii_of_curvature
+    from inssim_ros.core.nav.attitude import quat_from_rotvec, quat_mul
+    from inssim_ros.core.nav.earth import radii_of_curvature
 
     offset = rng.standard_normal(3) * settings.initial_position_std_m
     meridian, prime = radii_of_curvature(np.sin(state.lat_rad))
@@ -120,7 +126,7 @@ class TruthRecorder:
         self.fix_times: list[np.ndarray] = []
 
     def add(self, chunk) -> None:
-        """Record one :class:`~inssim_ros.core.sensors.SampleChunk`."""
+        """Record one :class:`~inssim_ros.core.sample_stream.SampleChunk`."""
         self.navs.append(chunk.truth.nav)
         self.times.append(chunk.truth.time_s)
         if chunk.gnss is not None and len(chunk.gnss):

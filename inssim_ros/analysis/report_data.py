@@ -18,12 +18,11 @@ from pathlib import Path
 import numpy as np
 
 from inssim_ros.analysis.static import runs, still_intervals
-from inssim_ros.core.attitude import dcm_from_euler_array, quat_from_dcm_array
-from inssim_ros.core.earth import geodetic_to_enu
-from inssim_ros.core.fields import os_error_text, read_yaml_file
-from inssim_ros.core.gnss import antenna_position
-from inssim_ros.core.mechanization import NavSolution
-from inssim_ros.core.scenario_error import ScenarioError
+from inssim_ros.core.nav.attitude import dcm_from_euler_array, quat_from_dcm_array
+from inssim_ros.core.nav.earth import geodetic_to_enu
+from inssim_ros.core.nav.mechanization import NavSolution
+from inssim_ros.core.scenario.fields import ScenarioError, os_error_text, read_yaml_file
+from inssim_ros.core.sensors.gnss import antenna_position
 from inssim_ros.outputs.tables import polars_interrupts
 
 C_ENU_NED = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])

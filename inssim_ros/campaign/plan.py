@@ -36,13 +36,12 @@ from typing import Any
 import numpy as np
 import yaml
 
-from inssim_ros.core.fields import Fields, describe, number, parse_yaml_text, read_text_file
-from inssim_ros.core.gnss import GnssTimingError, epoch_timing
-from inssim_ros.core.scenario import Scenario, parse_scenario
-from inssim_ros.core.scenario_error import ScenarioError
-from inssim_ros.core.sensor_config import parse_seed
-from inssim_ros.core.sensors import SampleStream
-from inssim_ros.core.truth import last_epoch_of
+from inssim_ros.core.sample_stream import SampleStream
+from inssim_ros.core.scenario.fields import Fields, ScenarioError, describe, number, parse_yaml_text, read_text_file
+from inssim_ros.core.scenario.scenario import Scenario, parse_scenario
+from inssim_ros.core.scenario.sensor_config import parse_seed
+from inssim_ros.core.sensors.gnss import GnssTimingError, epoch_timing
+from inssim_ros.core.truth.motion import last_epoch_of
 
 CAMPAIGN_KEYS = ("name", "scenario", "scenarios", "matrix", "seeds", "seed", "filter", "metrics", "keep")
 RESERVED_COLUMNS = ("run_key", "cell", "scenario", "seed", "stream_seed", "wall_time_s", "worker", "error")

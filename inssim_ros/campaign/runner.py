@@ -36,10 +36,10 @@ from inssim_ros.analysis.evaluation import (
 from inssim_ros.analysis.evaluation_files import STD_COLUMNS, read_estimate_text
 from inssim_ros.analysis.report_data import ReportInputError
 from inssim_ros.campaign.plan import FilterKind, Keep, Placeholder, RunSpec
-from inssim_ros.core.gps_time import DEFAULT_START_TIME, gps_week_and_start_sow, parse_start_time_ns
-from inssim_ros.core.scenario_error import ScenarioError
-from inssim_ros.core.sensors import SampleStream
-from inssim_ros.core.sources import RecordedTruth, open_truth_stream
+from inssim_ros.core.sample_stream import SampleStream
+from inssim_ros.core.scenario.fields import ScenarioError
+from inssim_ros.core.scenario.gps_time import DEFAULT_START_TIME, gps_week_and_start_sow, parse_start_time_ns
+from inssim_ros.core.truth.recorded import RecordedTruth, open_truth_stream
 from inssim_ros.outputs.csv_files import TRUTH_COLUMNS, write_rows
 from inssim_ros.process import check_signal
 
@@ -58,7 +58,7 @@ COMMAND_LOG = "filter.log"
 
 
 class TruthCache:
-    """This process's recorded truth streams (:class:`~inssim_ros.core.sources.RecordedTruth`) by motion key:
+    """This process's recorded truth streams (:class:`~inssim_ros.core.truth.recorded.RecordedTruth`) by motion key:
     the runs of one motion (seeds, sensor grades) compute its truth once. At most :data:`TRUTH_CACHE_BYTES` in
     all, the least recently used dropped first; a truth larger than that is not kept."""
 

@@ -35,10 +35,9 @@ from inssim_ros.analysis.allan import (
 from inssim_ros.analysis.static import longest, steady_stretches_from_increments, still_stretches_from_truth
 from inssim_ros.cli.common import ArgumentParser, ExitStatus, finite_float, parse_arguments, report
 from inssim_ros.cli.progress import ProgressLine
-from inssim_ros.core.fields import os_error_text, read_yaml_file
-from inssim_ros.core.imu_errors import BiasInstabilityConvention
 from inssim_ros.core.run_record import recorded_convention
-from inssim_ros.core.scenario_error import ScenarioError
+from inssim_ros.core.scenario.fields import ScenarioError, os_error_text, read_yaml_file
+from inssim_ros.core.sensors.imu_errors import BiasInstabilityConvention
 from inssim_ros.outputs.csv_files import IMU_COLUMNS, RUN_YAML, TRUTH_COLUMNS, TRUTH_CSV
 from inssim_ros.process import Interrupted, check_signal, signal_name, signal_status, working
 from inssim_ros.scratch import Scratch, sweep_stale

@@ -14,8 +14,8 @@ from enum import Enum
 from pathlib import Path
 
 from inssim_ros.cli.progress import duration_text
-from inssim_ros.core.scenario import Scenario
-from inssim_ros.core.truth import last_epoch_of
+from inssim_ros.core.scenario.scenario import Scenario
+from inssim_ros.core.truth.motion import last_epoch_of
 
 BUDGET_BYTES = 4e9  # about 7 h of 200 Hz CSV, or 3.5 h of a 200 Hz bag
 BUDGET_S = 900.0

@@ -115,7 +115,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.output is None and not args.list:
         parser.error("the following arguments are required: -o/--output")
     from inssim_ros.campaign.plan import load_campaign
-    from inssim_ros.core.scenario_error import ScenarioError
+    from inssim_ros.core.scenario.fields import ScenarioError
     from inssim_ros.scratch import OutputExistsError, check_target
 
     try:

@@ -9,7 +9,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import NoReturn, TypeVar
 
-from inssim_ros.core.gps_time import check_gps_era, parse_start_time_ns
+from inssim_ros.core.scenario.gps_time import check_gps_era, parse_start_time_ns
 from inssim_ros.process import ExitStatus, Interrupted, check_signal, signal_name, signal_status, working
 from inssim_ros.scratch import Scratch, sweep_stale
 
@@ -64,7 +64,7 @@ def positive_float(text: str) -> float:
 
 def start_time_argument(text: str) -> int:
     """``--start-time``: seconds since 1970, or an ISO 8601 time (UTC unless it says otherwise), within the GPS
-    era (:func:`~inssim_ros.core.gps_time.check_gps_era`); Unix ns."""
+    era (:func:`~inssim_ros.core.scenario.gps_time.check_gps_era`); Unix ns."""
     try:
         return check_gps_era(parse_start_time_ns(text))
     except ValueError as exc:

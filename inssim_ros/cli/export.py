@@ -37,12 +37,12 @@ from inssim_ros.cli.common import (
     write_folder,
 )
 from inssim_ros.cli.progress import ProgressLine
-from inssim_ros.core.gnss import GnssTimingError
-from inssim_ros.core.gps_time import DEFAULT_START_TIME, gps_week_and_start_sow, parse_start_time_ns
-from inssim_ros.core.limits import Bound, violation
 from inssim_ros.core.run_record import run_description
-from inssim_ros.core.scenario import Scenario, ScenarioError, load_scenario
-from inssim_ros.core.sensors import SampleChunk, SampleStream
+from inssim_ros.core.sample_stream import SampleChunk, SampleStream
+from inssim_ros.core.scenario.gps_time import DEFAULT_START_TIME, gps_week_and_start_sow, parse_start_time_ns
+from inssim_ros.core.scenario.limits import Bound, violation
+from inssim_ros.core.scenario.scenario import Scenario, ScenarioError, load_scenario
+from inssim_ros.core.sensors.gnss import GnssTimingError
 from inssim_ros.core.summary import TrajectorySummary
 from inssim_ros.outputs.csv_files import (
     ERRORS,

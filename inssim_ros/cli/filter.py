@@ -5,7 +5,7 @@
 
 INPUT is an ``inssim_export`` folder (csv format: imu.csv, gnss.csv, truth.csv, run.yaml; or the gins text
 layout: imu.txt, gnss.txt, truth.nav, run.yaml) or an ``inssim_bag`` bag. The filter
-(:mod:`inssim_ros.core.reference_filter`) starts, as simulation benches do, from the truth at the first epoch
+(:mod:`inssim_ros.core.filter.reference_filter`) starts, as simulation benches do, from the truth at the first epoch
 (t = 0 for an export; a bag's first ground-truth message) with small initial sigmas (``--initial-std``), plus
 an initial error drawn with them if ``--initial-error-seed`` is given. Its noise settings and its normal
 gravity come from ``run.yaml`` alone (every resolved term with its 1-sigma; the grade's preset only for what a
@@ -35,14 +35,14 @@ from inssim_ros.analysis.filter_run import (
 )
 from inssim_ros.analysis.report_data import ReportInputError
 from inssim_ros.cli.common import ArgumentParser, ExitStatus, prepare_output, report, seed_argument, write_folder
-from inssim_ros.core.mechanization import NavState
-from inssim_ros.core.reference_filter import (
+from inssim_ros.core.filter.reference_filter import (
     FilterOutput,
     FilterSettings,
     GnssFixes,
     ReferenceFilter,
     SensorNoise,
 )
+from inssim_ros.core.nav.mechanization import NavState
 from inssim_ros.outputs.csv_files import (
     ERRORS_COLUMNS,
     IMU_CSV,

@@ -43,9 +43,9 @@ THESIS_TABLE_NUMBERS = {"pos830": "4-11", "stim300": "4-12", "adis16488": "4-13"
 def run_presets(scenario_path: Path, log) -> dict[str, dict]:
     """Every preset's figures (:func:`~inssim_ros.analysis.evaluation.metrics`) on the scenario."""
     from inssim_ros.analysis.filter_run import run_closed_loop
-    from inssim_ros.core.scenario import load_scenario
-    from inssim_ros.core.sensor_config import parse_imu
-    from inssim_ros.core.sensors import SampleStream
+    from inssim_ros.core.sample_stream import SampleStream
+    from inssim_ros.core.scenario.scenario import load_scenario
+    from inssim_ros.core.scenario.sensor_config import parse_imu
 
     base = load_scenario(scenario_path)
     out = {}
@@ -114,13 +114,13 @@ def build_parser() -> ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     """Entry point; returns the exit status."""
     args = build_parser().parse_args(argv)
-    from inssim_ros.core.scenario_error import ScenarioError
+    from inssim_ros.core.scenario.fields import ScenarioError
     from inssim_ros.paths import config_dir
 
     scenario = args.scenario or config_dir() / "scenarios" / VALIDATION_SCENARIO
     try:
         check_target(args.output, force=args.force, kind="inssim_validate folder", marker="validation.json")
-        from inssim_ros.core.scenario import load_scenario
+        from inssim_ros.core.scenario.scenario import load_scenario
 
         loaded = load_scenario(scenario)
         if loaded.gnss is None:

@@ -40,10 +40,11 @@ _PACKAGE = __name__.split(".")[0]
 
 @functools.cache
 def core_source_digest() -> bytes:
-    """sha256 over the names and contents of every module of the core (computed once per process)."""
+    """sha256 over the paths (inside core) and contents of every module of the core and its subpackages
+    (computed once per process)."""
     digest = hashlib.sha256()
-    for path in sorted(_CORE_DIR.glob("*.py")):
-        digest.update(path.name.encode())
+    for path in sorted(_CORE_DIR.rglob("*.py")):
+        digest.update(path.relative_to(_CORE_DIR).as_posix().encode())
         digest.update(path.read_bytes())
     return digest.digest()
 

@@ -7,9 +7,9 @@ importing the file outputs. ``docs/design.md`` (The run record) lists what it ho
 
 from __future__ import annotations
 
-from inssim_ros.core.gnss import GnssModel
-from inssim_ros.core.imu_errors import BiasInstabilityConvention, SensorErrorModel
-from inssim_ros.core.sensors import SampleStream
+from inssim_ros.core.sample_stream import SampleStream
+from inssim_ros.core.sensors.gnss import GnssModel
+from inssim_ros.core.sensors.imu_errors import BiasInstabilityConvention, SensorErrorModel
 
 CONVENTION_KEY = "imu_bias_instability_convention"
 # run.yaml's key for each array term of a triad -> the SensorErrorModel attribute (a dotted path into its

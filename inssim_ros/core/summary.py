@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from inssim_ros.core.mechanization import NavState
-from inssim_ros.core.truth import TruthChunk
+from inssim_ros.core.nav.mechanization import NavState
+from inssim_ros.core.truth.motion import TruthChunk
 
 
 class TrajectorySummary:

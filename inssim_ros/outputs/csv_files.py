@@ -6,11 +6,11 @@ from typing import Protocol, TextIO
 
 import numpy as np
 
-from inssim_ros.core.attitude import euler_from_quat_array
-from inssim_ros.core.gnss import GnssChunk
-from inssim_ros.core.mechanization import NavSolution, NavState
-from inssim_ros.core.sensors import SampleChunk
-from inssim_ros.core.truth import TruthChunk
+from inssim_ros.core.nav.attitude import euler_from_quat_array
+from inssim_ros.core.nav.mechanization import NavSolution, NavState
+from inssim_ros.core.sample_stream import SampleChunk
+from inssim_ros.core.sensors.gnss import GnssChunk
+from inssim_ros.core.truth.motion import TruthChunk
 from inssim_ros.outputs.tables import default_text_backend, format_text
 
 TRUTH_CSV = "truth.csv"

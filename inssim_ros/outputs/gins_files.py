@@ -6,7 +6,7 @@
   the format has no status);
 - ``truth.nav``: ``week sow lat_deg lon_deg h_m vn ve vd roll_deg pitch_deg yaw_deg`` (IMU point, from t = 0).
 
-GPS week and seconds of week come from the run's start time (:mod:`inssim_ros.core.gps_time`); values use
+GPS week and seconds of week come from the run's start time (:mod:`inssim_ros.core.scenario.gps_time`); values use
 the shortest exact decimal form, space separated.
 """
 
@@ -14,10 +14,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from inssim_ros.core.gnss import FixStatus
-from inssim_ros.core.gps_time import SECONDS_PER_WEEK
-from inssim_ros.core.mechanization import NavState
-from inssim_ros.core.sensors import SampleChunk
+from inssim_ros.core.nav.mechanization import NavState
+from inssim_ros.core.sample_stream import SampleChunk
+from inssim_ros.core.scenario.gps_time import SECONDS_PER_WEEK
+from inssim_ros.core.sensors.gnss import FixStatus
 from inssim_ros.outputs.csv_files import Table, initial_solution, truth_columns
 
 IMU_TXT = "imu.txt"

@@ -137,8 +137,8 @@ class TopicRecorder:
     def evaluation(self, topic: str, *, lever_arm_v_m=None, point: str = "imu") -> Evaluation:
         """The recorded ``topic`` against the recorded truth (:func:`~inssim_ros.analysis.evaluation.evaluate`)."""
         from inssim_ros.core.run_record import run_description
-        from inssim_ros.core.scenario import load_scenario
-        from inssim_ros.core.sensors import SampleStream
+        from inssim_ros.core.sample_stream import SampleStream
+        from inssim_ros.core.scenario.scenario import load_scenario
         from inssim_ros.paths import default_scenario
         from inssim_ros.ros.estimates import estimate_from_messages, truth_from_messages
 

@@ -46,8 +46,8 @@ from rosbags.rosbag2.storage_sqlite3 import Sqlite3Writer
 from rosbags.typesys import Stores, get_typestore
 
 from inssim_ros.core.run_record import run_description
-from inssim_ros.core.sensors import SampleStream
-from inssim_ros.core.truth import last_epoch_of
+from inssim_ros.core.sample_stream import SampleStream
+from inssim_ros.core.truth.motion import last_epoch_of
 from inssim_ros.ros.mcap_blocks import MessageBlock, TopicMessages, interleave
 from inssim_ros.ros.messages import MessageFactory, Topic
 from inssim_ros.ros.transforms import TF_MESSAGE_TYPE, TF_STATIC_TOPIC, static_transforms, tf_message_payload

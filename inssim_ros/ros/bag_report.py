@@ -22,10 +22,9 @@ from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
 from inssim_ros.analysis.report_data import ReportBuilder, ReportData, ReportInputError, checked_run
-from inssim_ros.core.attitude import dcm_from_quat_array, euler_from_dcm_array
-from inssim_ros.core.earth import geodetic_to_enu
-from inssim_ros.core.fields import parse_yaml_text, read_yaml_file
-from inssim_ros.core.scenario_error import ScenarioError
+from inssim_ros.core.nav.attitude import dcm_from_quat_array, euler_from_dcm_array
+from inssim_ros.core.nav.earth import geodetic_to_enu
+from inssim_ros.core.scenario.fields import ScenarioError, parse_yaml_text, read_yaml_file
 from inssim_ros.ros.bag import BAG_TOPICS, ORIGIN_KEY, RUN_KEY, zstd_module
 from inssim_ros.ros.frames import frd_to_flu, mat_nb_from_ros
 from inssim_ros.ros.messages import FrameIds, Topic, message_layouts

@@ -7,7 +7,7 @@ child frame, FLU), geometry_msgs/PoseWithCovarianceStamped and PoseStamped (pose
 the named functions of :mod:`inssim_ros.ros.frames`. A covariance of all zeros means "not given"
 (REP-103/105 have no other marker for Odometry and poses); a NavSatFix with ``COVARIANCE_TYPE_UNKNOWN``
 likewise. Orientation covariances are about the parent frame's fixed axes (REP-103) and become ZYX Euler
-1-sigma through :func:`~inssim_ros.core.attitude.euler_covariance_from_rotation_n`.
+1-sigma through :func:`~inssim_ros.core.nav.attitude.euler_covariance_from_rotation_n`.
 """
 
 from __future__ import annotations
@@ -21,10 +21,10 @@ import numpy as np
 from inssim_ros.analysis.evaluation import Track, Truth
 from inssim_ros.analysis.evaluation_files import lever_arm_v
 from inssim_ros.analysis.report_data import ReportInputError
-from inssim_ros.core.attitude import euler_covariance_from_rotation_n, euler_from_dcm_array, quat_from_dcm_array
-from inssim_ros.core.earth import enu_to_geodetic
-from inssim_ros.core.gps_time import gps_week_and_start_sow
-from inssim_ros.core.mechanization import NavSolution
+from inssim_ros.core.nav.attitude import euler_covariance_from_rotation_n, euler_from_dcm_array, quat_from_dcm_array
+from inssim_ros.core.nav.earth import enu_to_geodetic
+from inssim_ros.core.nav.mechanization import NavSolution
+from inssim_ros.core.scenario.gps_time import gps_week_and_start_sow
 from inssim_ros.ros.bag import BAG_TOPICS
 from inssim_ros.ros.bag_report import read_run_metadata
 from inssim_ros.ros.frames import (

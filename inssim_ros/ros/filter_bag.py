@@ -15,7 +15,7 @@ import numpy as np
 
 from inssim_ros.analysis.filter_inputs import FilterInput, fixes_on_rows, model_for
 from inssim_ros.analysis.report_data import ReportInputError
-from inssim_ros.core.mechanization import NavState
+from inssim_ros.core.nav.mechanization import NavState
 from inssim_ros.ros.bag import BAG_TOPICS
 from inssim_ros.ros.estimates import (
     enu_velocity_n,

@@ -41,17 +41,17 @@ from sensor_msgs.msg import Imu, NavSatFix
 from std_msgs.msg import Header
 
 from inssim_ros.analysis.filter_run import initial_imu_state, settings_for, vehicle_euler
-from inssim_ros.core.attitude import (
+from inssim_ros.core.filter.reference_filter import GnssFixes, ReferenceFilter
+from inssim_ros.core.nav.attitude import (
     dcm_from_euler_array,
     dcm_from_quat_array,
     euler_from_quat_array,
     quat_from_euler_array,
 )
-from inssim_ros.core.earth import geodetic_to_ecef, geodetic_to_enu
-from inssim_ros.core.gnss import epoch_timing
-from inssim_ros.core.reference_filter import GnssFixes, ReferenceFilter
-from inssim_ros.core.scenario import ScenarioError, load_scenario
-from inssim_ros.core.truth import TruthStream
+from inssim_ros.core.nav.earth import geodetic_to_ecef, geodetic_to_enu
+from inssim_ros.core.scenario.scenario import ScenarioError, load_scenario
+from inssim_ros.core.sensors.gnss import epoch_timing
+from inssim_ros.core.truth.motion import TruthStream
 from inssim_ros.paths import default_scenario
 from inssim_ros.process import ExitStatus, received_signal, signal_name, signal_status, working
 from inssim_ros.ros.estimates import enu_velocity_n, fix_position_std_n, imu_increments, stamp_ns

@@ -1,6 +1,6 @@
 """ROS 2 messages from the sample stream: what the live node publishes and the bag writer records.
 
-One :class:`MessageFactory` turns each :class:`~inssim_ros.core.sensors.SampleChunk` into the
+One :class:`MessageFactory` turns each :class:`~inssim_ros.core.sample_stream.SampleChunk` into the
 serialized messages (CDR bytes, vectorized per chunk: :mod:`inssim_ros.ros.cdr`) of its epochs, in
 publishing order (per epoch: Imu, then NavSatFix and GNSS velocity on
 GNSS epochs, then the truth Odometry on truth epochs), each with its topic key and stamp. Frames
@@ -31,10 +31,10 @@ from geometry_msgs.msg import TwistWithCovarianceStamped
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import Imu, NavSatFix, NavSatStatus
 
-from inssim_ros.core.attitude import dcm_from_quat_array, quat_from_dcm_array
-from inssim_ros.core.earth import geodetic_to_enu, rotation_rates_n_array
-from inssim_ros.core.gnss import FixStatus
-from inssim_ros.core.sensors import SampleChunk, SampleStream
+from inssim_ros.core.nav.attitude import dcm_from_quat_array, quat_from_dcm_array
+from inssim_ros.core.nav.earth import geodetic_to_enu, rotation_rates_n_array
+from inssim_ros.core.sample_stream import SampleChunk, SampleStream
+from inssim_ros.core.sensors.gnss import FixStatus
 from inssim_ros.ros.cdr import ENCAPSULATION_LE, Layout, raw_rows, set_stamps, split_raw
 from inssim_ros.ros.frames import (
     frd_covariance_to_flu,

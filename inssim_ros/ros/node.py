@@ -39,11 +39,11 @@ from rclpy.qos_overriding_options import QoSOverridingOptions
 from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 
-from inssim_ros.core.fields import read_yaml_file
-from inssim_ros.core.gnss import GnssTimingError, epoch_timing
 from inssim_ros.core.prefetch import prefetch
-from inssim_ros.core.scenario import ScenarioError, load_scenario
-from inssim_ros.core.sensors import SampleStream
+from inssim_ros.core.sample_stream import SampleStream
+from inssim_ros.core.scenario.fields import read_yaml_file
+from inssim_ros.core.scenario.scenario import ScenarioError, load_scenario
+from inssim_ros.core.sensors.gnss import GnssTimingError, epoch_timing
 from inssim_ros.paths import default_scenario
 from inssim_ros.process import ExitStatus, received_signal, signal_name, signal_status, working
 from inssim_ros.ros.diagnostics import DIAGNOSTICS_TOPIC, Health, diagnostic_array

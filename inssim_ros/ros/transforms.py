@@ -15,8 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from inssim_ros.core.attitude import quat_from_dcm_array
-from inssim_ros.core.sensors import SampleStream
+from inssim_ros.core.nav.attitude import quat_from_dcm_array
+from inssim_ros.core.sample_stream import SampleStream
 from inssim_ros.ros.cdr import Layout, set_stamps, split_rows
 from inssim_ros.ros.frames import frd_rotation_to_flu, frd_to_flu
 

@@ -16,7 +16,7 @@ states                unit       meaning
 ====================  =========  ===========================================================
 
 The navigation state is propagated by the project's own mechanization (SPEC section 3,
-:func:`~inssim_ros.core.mechanization.mechanization_step`) with the increments compensated by the estimated
+:func:`~inssim_ros.core.nav.mechanization.mechanization_step`) with the increments compensated by the estimated
 sensor errors, ``(dtheta - b_g dt) / (1 + s_g)`` (the inverse of the measurement model of SPEC section 6).
 The covariance follows the first-order error model of the NED mechanization (Shin 2005, chapter 2;
 Groves 2013, section 14.2) with ``Phi = I + F dt`` per IMU interval. The sensor errors are first-order
@@ -33,8 +33,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from inssim_ros.core._jit import jit
-from inssim_ros.core.attitude import cross, dcm_from_quat, quat_from_rotvec, quat_mul, quat_renormalize
-from inssim_ros.core.earth import (
+from inssim_ros.core.nav.attitude import cross, dcm_from_quat, quat_from_rotvec, quat_mul, quat_renormalize
+from inssim_ros.core.nav.earth import (
     DEFAULT_GRAVITY,
     EARTH_RATE_RADPS,
     ECCENTRICITY_SQ,
@@ -45,7 +45,7 @@ from inssim_ros.core.earth import (
     quat_ne_from_geodetic,
     radii_of_curvature,
 )
-from inssim_ros.core.mechanization import GRAVITY_START, NavSolution, NavState, make_state, mechanization_step
+from inssim_ros.core.nav.mechanization import GRAVITY_START, NavSolution, NavState, make_state, mechanization_step
 
 STATE_COUNT = 21
 POSITION, VELOCITY, ATTITUDE = slice(0, 3), slice(3, 6), slice(6, 9)
@@ -560,7 +560,7 @@ def _noise_of(bias: np.ndarray, turn_on_sigma: np.ndarray, walk: np.ndarray, gm_
 
 
 def sensor_noise(model) -> SensorNoise:
-    """The filter's view of one triad's :class:`~inssim_ros.core.imu_errors.SensorErrorModel` (its white noise,
+    """The filter's view of one triad's :class:`~inssim_ros.core.sensors.imu_errors.SensorErrorModel` (its white noise,
     bias and scale factor; cross-coupling, g-sensitivity, quantization and vibration are not modelled)."""
     bias_sigma, bias_density, bias_time = _noise_of(model.bias, model.bias_turn_on_sigma, model.bias_random_walk,
                                                     model.bias_gm.sigma, model.bias_gm.correlation_time_s)

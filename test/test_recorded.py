@@ -1,13 +1,13 @@
-"""The truth source of a scenario, and a recorded truth replayed (inssim_ros.core.sources)."""
+"""The truth source of a scenario, and a recorded truth replayed (inssim_ros.core.truth.recorded)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from inssim_ros.core.scenario import parse_scenario_text
-from inssim_ros.core.sensors import SampleStream
-from inssim_ros.core.sources import RecordedTruth, open_truth_stream
+from inssim_ros.core.sample_stream import SampleStream
+from inssim_ros.core.scenario.scenario import parse_scenario_text
+from inssim_ros.core.truth.recorded import RecordedTruth, open_truth_stream
 
 SCENARIO = """\
 initial: {lat_deg: 30.5, lon_deg: 114.3, h_m: 20.0, speed_mps: 5.0, roll_deg: 0.0, pitch_deg: 0.0, yaw_deg: 10.0}

@@ -18,8 +18,9 @@ from typing import Any
 
 import numpy as np
 
-from inssim_ros.core.fields import Fields, describe, matrix3, number, vector3
-from inssim_ros.core.gnss import (
+from inssim_ros.core.scenario.fields import Fields, ScenarioError, describe, matrix3, number, vector3
+from inssim_ros.core.scenario.limits import Bound, violation
+from inssim_ros.core.sensors.gnss import (
     GNSS_GRADES,
     FixStatus,
     GnssGrade,
@@ -27,7 +28,7 @@ from inssim_ros.core.gnss import (
     OutageOutput,
     OutagePattern,
 )
-from inssim_ros.core.imu_errors import (
+from inssim_ros.core.sensors.imu_errors import (
     BiasInstabilityConvention,
     GaussMarkov,
     ImuErrorModel,
@@ -37,8 +38,6 @@ from inssim_ros.core.imu_errors import (
     VibrationMode,
     sigma_from_bias_instability,
 )
-from inssim_ros.core.limits import Bound, violation
-from inssim_ros.core.scenario_error import ScenarioError
 
 STANDARD_GRAVITY_MPS2 = 9.80665
 _DEG = math.pi / 180.0

@@ -2,7 +2,7 @@
 
 The state is a flat float64 array (layout below) so the compiled step can
 update it in place; :class:`Mechanizer` wraps it for Python callers. Its tail holds the
-gravity model the state is integrated in (:class:`~inssim_ros.core.earth.GravityModel`), so every
+gravity model the state is integrated in (:class:`~inssim_ros.core.nav.earth.GravityModel`), so every
 consumer of a state (truth, inverse, reference filter) uses the one model it was made with.
 The same :func:`mechanization_step` integrates the true IMU in the truth
 generator and closes the loop in the tests. It reads as SPEC section 3: :func:`velocity_update` (with the
@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from inssim_ros.core._jit import jit
-from inssim_ros.core.attitude import (
+from inssim_ros.core.nav.attitude import (
     add,
     cross,
     dcm_from_quat,
@@ -33,7 +33,7 @@ from inssim_ros.core.attitude import (
     rotvec_from_quat,
     scale,
 )
-from inssim_ros.core.earth import (
+from inssim_ros.core.nav.earth import (
     DEFAULT_GRAVITY,
     EARTH_RATE_RADPS,
     GRAVITY_MODEL_SIZE,

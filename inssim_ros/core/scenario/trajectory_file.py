@@ -24,11 +24,10 @@ from pathlib import Path
 
 import numpy as np
 
-from inssim_ros.core.attitude import euler_from_quat_array, quat_from_euler_array
-from inssim_ros.core.earth import radii_of_curvature
-from inssim_ros.core.fields import os_error_text
-from inssim_ros.core.limits import LIMITS, Bound, violation
-from inssim_ros.core.scenario_error import ScenarioError
+from inssim_ros.core.nav.attitude import euler_from_quat_array, quat_from_euler_array
+from inssim_ros.core.nav.earth import radii_of_curvature
+from inssim_ros.core.scenario.fields import ScenarioError, os_error_text
+from inssim_ros.core.scenario.limits import LIMITS, Bound, violation
 
 SECONDS_PER_WEEK = 604800.0
 MIN_ROWS = 4  # the velocity spline's not-a-knot ends need four knots

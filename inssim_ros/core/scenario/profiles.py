@@ -35,6 +35,16 @@ import numpy as np
 from inssim_ros.core._jit import jit
 
 
+class Oscillation(IntEnum):
+    """What a kinematic oscillation row moves: an Euler angle, the speed (surge) or the height (heave)."""
+
+    ROLL = 0
+    PITCH = 1
+    YAW = 2
+    SURGE = 3
+    HEAVE = 4  # displacement along n-frame down
+
+
 class Channel(IntEnum):
     """The four motion channels, in table column order."""
 
@@ -525,6 +535,6 @@ def _find_jumps(table: ProfileTable, segments: list[Segment]) -> list[JoinReport
 
 def _body_rates(roll: np.ndarray, pitch: np.ndarray, roll_rate: np.ndarray, pitch_rate: np.ndarray,
                 yaw_rate: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """:func:`~inssim_ros.core.attitude.euler_rates_to_body_rate` on arrays: ``w_nb^b`` components."""
+    """:func:`~inssim_ros.core.nav.attitude.euler_rates_to_body_rate` on arrays: ``w_nb^b`` components."""
     sr, cr, sp, cp = np.sin(roll), np.cos(roll), np.sin(pitch), np.cos(pitch)
     return roll_rate - yaw_rate * sp, pitch_rate * cr + yaw_rate * sr * cp, -pitch_rate * sr + yaw_rate * cr * cp

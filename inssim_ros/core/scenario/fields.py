@@ -16,8 +16,17 @@ from typing import Any
 import numpy as np
 import yaml
 
-from inssim_ros.core.limits import LIMITS, Bound
-from inssim_ros.core.scenario_error import ScenarioError
+from inssim_ros.core.scenario.limits import LIMITS, Bound
+
+
+class ScenarioError(ValueError):
+    """Input that cannot be used: ``source`` (file), ``field`` (path or row inside it), ``message``."""
+
+    def __init__(self, source: str, field: str, message: str) -> None:
+        super().__init__(f"{source}: {field}: {message}" if field else f"{source}: {message}")
+        self.source = source
+        self.field = field
+        self.message = message
 
 
 def os_error_text(exc: BaseException) -> str:

@@ -7,7 +7,7 @@ Every segment is either a thesis row ``[type, duration_s, p3, p4]``
 (:data:`THESIS_ROWS`) or a named form ``{name: {duration_s: ..., key: ...}}``
 (:data:`SEGMENT_FORMS`); a thesis row is translated to its named form and
 parsed by the same code. Every key that carries a unit says it in its suffix
-(:data:`inssim_ros.core.fields.UNIT_SUFFIXES`).
+(:data:`inssim_ros.core.scenario.fields.UNIT_SUFFIXES`).
 
 Any problem raises :class:`ScenarioError`, naming the file and the field.
 """
@@ -24,25 +24,31 @@ from enum import Enum
 from pathlib import Path
 from typing import Any
 
-from inssim_ros.core.earth import (
+from inssim_ros.core.nav.earth import (
     DEFAULT_GRAVITY,
     GRAVITY_MODELS,
     GravityChoice,
     GravityModel,
     series_gravity,
 )
-from inssim_ros.core.fields import Fields, describe, number, parse_yaml_text, read_text_file, si_key
-from inssim_ros.core.gnss import GnssModel, GnssTimingError, epoch_timing
-from inssim_ros.core.imu_errors import ImuErrorModel, Sensor, VibrationMode
-from inssim_ros.core.limits import LIMITS, Bound, violation
-from inssim_ros.core.oscillation import Oscillation
-from inssim_ros.core.profiles import (
+from inssim_ros.core.scenario.fields import (
+    Fields,
+    ScenarioError,
+    describe,
+    number,
+    parse_yaml_text,
+    read_text_file,
+    si_key,
+)
+from inssim_ros.core.scenario.limits import LIMITS, Bound, violation
+from inssim_ros.core.scenario.profiles import (
     Ballistic,
     ChangeTo,
     Channel,
     Constant,
     Extreme,
     Linear,
+    Oscillation,
     ProfileError,
     ProfileTable,
     Segment,
@@ -52,9 +58,10 @@ from inssim_ros.core.profiles import (
     Trapezoid,
     build_profile_table,
 )
-from inssim_ros.core.scenario_error import ScenarioError
-from inssim_ros.core.sensor_config import parse_gnss, parse_imu, parse_seed
-from inssim_ros.core.trajectory_file import TrajectoryData, TrajectoryFormat, read_trajectory
+from inssim_ros.core.scenario.sensor_config import parse_gnss, parse_imu, parse_seed
+from inssim_ros.core.scenario.trajectory_file import TrajectoryData, TrajectoryFormat, read_trajectory
+from inssim_ros.core.sensors.gnss import GnssModel, GnssTimingError, epoch_timing
+from inssim_ros.core.sensors.imu_errors import ImuErrorModel, Sensor, VibrationMode
 
 DEFAULT_RAMP_FRACTION = 0.25
 RAMP_FRACTION_KEY = "ramp_fraction"
@@ -454,7 +461,7 @@ def _parse_truth(fields: Fields) -> TruthMethod:
 
 
 def _parse_earth(fields: Fields) -> GravityModel:
-    """``earth: {gravity, custom_gravity}``: one of :data:`~inssim_ros.core.earth.GRAVITY_MODELS`, or ``custom``
+    """``earth: {gravity, custom_gravity}``: one of :data:`~inssim_ros.core.nav.earth.GRAVITY_MODELS`, or ``custom``
     with the series form's coefficients (SI: m/s^2, per s^2 for the height terms, per m s^2 for h^2)."""
     fields.check_keys((), (GRAVITY_KEY, CUSTOM_GRAVITY_KEY))
     choice = fields.choice(GRAVITY_KEY, {c.value: c for c in GravityChoice}, GravityChoice.SERIES.value)

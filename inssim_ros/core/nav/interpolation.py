@@ -18,7 +18,7 @@ import math
 import numpy as np
 
 from inssim_ros.core._jit import jit
-from inssim_ros.core.attitude import add, cross, quat_conj, quat_from_rotvec, quat_mul, rotvec_from_quat, scale
+from inssim_ros.core.nav.attitude import add, cross, quat_conj, quat_from_rotvec, quat_mul, rotvec_from_quat, scale
 
 
 @jit

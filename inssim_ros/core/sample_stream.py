@@ -14,13 +14,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from inssim_ros.core.attitude import dcm_from_euler_array
-from inssim_ros.core.gnss import GnssChunk, GnssGenerator, epoch_timing, run_notes
-from inssim_ros.core.imu_errors import Sensor, SensorErrorGenerator, SensorOutput
+from inssim_ros.core.nav.attitude import dcm_from_euler_array
 from inssim_ros.core.prefetch import prefetch
-from inssim_ros.core.scenario import Scenario
-from inssim_ros.core.sources import RecordedTruth, open_truth_stream
-from inssim_ros.core.truth import DEFAULT_CHUNK_SIZE, EpochStream, TruthChunk
+from inssim_ros.core.scenario.scenario import Scenario
+from inssim_ros.core.sensors.gnss import GnssChunk, GnssGenerator, epoch_timing, run_notes
+from inssim_ros.core.sensors.imu_errors import Sensor, SensorErrorGenerator, SensorOutput
+from inssim_ros.core.truth.motion import DEFAULT_CHUNK_SIZE, EpochStream, TruthChunk
+from inssim_ros.core.truth.recorded import RecordedTruth, open_truth_stream
 
 
 @dataclass(frozen=True)

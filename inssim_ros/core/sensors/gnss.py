@@ -22,15 +22,15 @@ from enum import Enum, IntEnum
 
 import numpy as np
 
-from inssim_ros.core.attitude import dcm_from_quat_array
-from inssim_ros.core.earth import (
+from inssim_ros.core.nav.attitude import dcm_from_quat_array
+from inssim_ros.core.nav.earth import (
     ecef_to_geodetic,
     geodetic_to_ecef,
     radii_of_curvature,
     rotation_rates_n_array,
 )
-from inssim_ros.core.imu_errors import GaussMarkov, NoiseSource, noise_generator
-from inssim_ros.core.mechanization import NavSolution
+from inssim_ros.core.nav.mechanization import NavSolution
+from inssim_ros.core.sensors.imu_errors import GaussMarkov, NoiseSource, noise_generator
 
 
 class GnssTimingError(ValueError):

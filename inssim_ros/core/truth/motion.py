@@ -33,7 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from inssim_ros.core._jit import jit, jit_inline
-from inssim_ros.core.attitude import (
+from inssim_ros.core.nav.attitude import (
     add,
     cross,
     dcm_and_body_rate_from_euler,
@@ -41,7 +41,7 @@ from inssim_ros.core.attitude import (
     dcm_transpose_rotate,
     quat_from_euler,
 )
-from inssim_ros.core.earth import (
+from inssim_ros.core.nav.earth import (
     earth_rate_n,
     gravity_of_model,
     quat_ne_from_geodetic,
@@ -49,8 +49,7 @@ from inssim_ros.core.earth import (
     sin_cos_lat_from_quat_ne,
     transport_rate_n,
 )
-from inssim_ros.core.limits import Bound, violation
-from inssim_ros.core.mechanization import (
+from inssim_ros.core.nav.mechanization import (
     Mechanizer,
     NavSolution,
     NavState,
@@ -62,9 +61,9 @@ from inssim_ros.core.mechanization import (
     solution_from_arrays,
     store_state,
 )
-from inssim_ros.core.oscillation import Oscillation
-from inssim_ros.core.profiles import motion_at
-from inssim_ros.core.scenario import Scenario, TruthMethod
+from inssim_ros.core.scenario.limits import Bound, violation
+from inssim_ros.core.scenario.profiles import Oscillation, motion_at
+from inssim_ros.core.scenario.scenario import Scenario, TruthMethod
 
 DEFAULT_CHUNK_SIZE = 4096
 MAX_QUADRATURE_PANEL_S = 0.01

@@ -8,15 +8,15 @@ from dataclasses import fields
 
 import numpy as np
 
-from inssim_ros.core.inverse import TrajectoryTruthStream
-from inssim_ros.core.scenario import Scenario
-from inssim_ros.core.truth import DEFAULT_CHUNK_SIZE, TruthChunk, TruthStream
+from inssim_ros.core.scenario.scenario import Scenario
+from inssim_ros.core.truth.inverse import TrajectoryTruthStream
+from inssim_ros.core.truth.motion import DEFAULT_CHUNK_SIZE, TruthChunk, TruthStream
 
 TruthSource = TruthStream | TrajectoryTruthStream
 
 
 def open_truth_stream(scenario: Scenario, *, imu_rate_hz: float | None = None) -> TruthSource:
-    """The stream for ``scenario``; both kinds yield the same :class:`~inssim_ros.core.truth.TruthChunk`."""
+    """The stream for ``scenario``; both kinds yield the same :class:`~inssim_ros.core.truth.motion.TruthChunk`."""
     if scenario.trajectory is not None:
         return TrajectoryTruthStream(scenario, imu_rate_hz=imu_rate_hz)
     return TruthStream(scenario, imu_rate_hz=imu_rate_hz)

@@ -14,8 +14,8 @@ from __future__ import annotations
 import numpy as np
 
 from inssim_ros.core._jit import jit
-from inssim_ros.core.interpolation import AttitudeSpline, CubicSpline
-from inssim_ros.core.mechanization import (
+from inssim_ros.core.nav.interpolation import AttitudeSpline, CubicSpline
+from inssim_ros.core.nav.mechanization import (
     NavState,
     inverse_increments,
     make_state,
@@ -23,9 +23,9 @@ from inssim_ros.core.mechanization import (
     set_previous_terms,
     store_state,
 )
-from inssim_ros.core.scenario import Scenario
-from inssim_ros.core.trajectory_file import TrajectoryData, position_steps_ned
-from inssim_ros.core.truth import EpochStream
+from inssim_ros.core.scenario.scenario import Scenario
+from inssim_ros.core.scenario.trajectory_file import TrajectoryData, position_steps_ned
+from inssim_ros.core.truth.motion import EpochStream
 
 PRIMING_ITERATIONS = 4  # the fixed point for the first step's "previous" increments contracts by |dtheta| / 12
 EPOCH_MATCH_TOLERANCE_S = 1e-9  # a file row this close to an IMU epoch is taken as that epoch's sample
@@ -61,7 +61,7 @@ class TrajectoryTruthStream(EpochStream):
 
     Epochs are ``t_k = k / imu_rate_hz`` from the file's first row. When every epoch is a row of the
     file the rows are used as they are; otherwise velocity and attitude are interpolated
-    (:mod:`inssim_ros.core.interpolation`).
+    (:mod:`inssim_ros.core.nav.interpolation`).
     """
 
     def __init__(self, scenario: Scenario, *, imu_rate_hz: float | None = None) -> None:

@@ -1,0 +1,1 @@
+"""The reference GNSS/INS filter (an error-state EKF over the mechanization)."""

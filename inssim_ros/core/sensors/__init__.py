@@ -1,0 +1,1 @@
+"""Sensor error models: the IMU (noise, bias, scale factor, ...) and the GNSS receiver."""
