@@ -261,7 +261,7 @@ def main() -> None:
     figure("pipeline_stim300_gnss10hz_throughput", samples / best_of(REPEATS, consume_pipeline), "samples/s")
 
     chunks = list(stream.chunks(chunk_size=samples))
-    dtheta, dvel = chunks[0].dtheta_b, chunks[0].dvel_b
+    dtheta, dvel = chunks[0].dtheta_v, chunks[0].dvel_v
     Mechanizer(stream.initial, imu_interval_s=stream.imu_interval_s).run(dtheta[:10], dvel[:10])  # warm-up
     seconds = best_of(REPEATS, lambda: Mechanizer(stream.initial, imu_interval_s=stream.imu_interval_s)
                       .run(dtheta, dvel))

@@ -48,8 +48,8 @@ def test_export_writes_the_truth_and_true_imu_exactly(minimal, tmp_path):
     np.testing.assert_array_equal(truth[1:, 4:7], chunk.nav.velocity_n)
     np.testing.assert_array_equal(truth[1:, 7:], np.degrees(euler_from_quat_array(chunk.nav.quat_nb)))
     np.testing.assert_array_equal(imu[:, 0], chunk.time_s)
-    np.testing.assert_array_equal(imu[:, 1:4], chunk.dtheta_b)
-    np.testing.assert_array_equal(imu[:, 4:7], chunk.dvel_b)
+    np.testing.assert_array_equal(imu[:, 1:4], chunk.dtheta_v)
+    np.testing.assert_array_equal(imu[:, 4:7], chunk.dvel_v)
 
 
 def test_export_prints_a_summary(minimal, tmp_path):

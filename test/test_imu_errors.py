@@ -322,6 +322,6 @@ def test_mounting_rotates_the_increments():
     imu = {"mounting_deg": [0.0, 0.0, 90.0]}
     motion = [{"speed_change": {"duration_s": 10, "delta_speed_mps": 5}}]
     (mounted,) = SampleStream(scenario(motion, imu=imu)).chunks(chunk_size=2000)
-    assert np.allclose(mounted.dvel_true_b[:, 0], mounted.truth.dvel_b[:, 1], rtol=0, atol=1e-15)
-    assert np.allclose(mounted.dvel_true_b[:, 1], -mounted.truth.dvel_b[:, 0], rtol=0, atol=1e-15)
+    assert np.allclose(mounted.dvel_true_b[:, 0], mounted.truth.dvel_v[:, 1], rtol=0, atol=1e-15)
+    assert np.allclose(mounted.dvel_true_b[:, 1], -mounted.truth.dvel_v[:, 0], rtol=0, atol=1e-15)
     assert np.max(-mounted.dvel_true_b[:, 1]) > 0.5 * 5.0 / 10.0 / 200.0

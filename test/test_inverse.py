@@ -144,7 +144,7 @@ def test_a_10_hz_closed_form_path_is_followed_within_its_derived_bound(tmp_path)
     stream = TrajectoryTruthStream(trajectory_scenario(path))
     assert stream.interpolated
     chunk = run_whole(stream)
-    nav = stream.mechanizer().run(chunk.dtheta_b, chunk.dvel_b)
+    nav = stream.mechanizer().run(chunk.dtheta_v, chunk.dvel_v)
     spline_term = 5 / 384 * h**4 * (A * W**5 + B * W2**5) * duration
     trapezoid_term = dt**2 / 12 * (A * W**3 + B * W2**3) * duration
     bound = spline_term + trapezoid_term
@@ -181,9 +181,9 @@ def test_chunking_does_not_change_a_bit_and_the_mechanizer_reproduces_the_truth(
     whole = run_whole(stream)
     for chunk_size in (1, 333):
         parts = list(stream.chunks(chunk_size=chunk_size))
-        np.testing.assert_array_equal(np.concatenate([p.dtheta_b for p in parts]), whole.dtheta_b)
+        np.testing.assert_array_equal(np.concatenate([p.dtheta_v for p in parts]), whole.dtheta_v)
         np.testing.assert_array_equal(np.concatenate([p.nav.quat_nb for p in parts]), whole.nav.quat_nb)
-    nav = stream.mechanizer().run(whole.dtheta_b, whole.dvel_b)
+    nav = stream.mechanizer().run(whole.dtheta_v, whole.dvel_v)
     for name in ("lat_rad", "lon_rad", "height_m", "velocity_n", "quat_nb"):
         np.testing.assert_array_equal(getattr(nav, name), getattr(whole.nav, name))
 
@@ -227,7 +227,7 @@ def test_the_gins_layout_gives_the_same_truth(tmp_path):
     a = run_whole(open_truth_stream(trajectory_scenario(csv_path)))
     b = run_whole(open_truth_stream(trajectory_scenario(gins_path, fmt="gins")))
     tolerance = 2 * 15.0**2 / 750.0 * np.spacing(sow.max())
-    np.testing.assert_allclose(b.dvel_b, a.dvel_b, rtol=0, atol=tolerance)
+    np.testing.assert_allclose(b.dvel_v, a.dvel_v, rtol=0, atol=tolerance)
     np.testing.assert_allclose(b.nav.velocity_n, a.nav.velocity_n, rtol=0, atol=tolerance)
 
 
@@ -256,7 +256,7 @@ def test_shipped_trajectories_run_and_are_what_the_script_writes(tmp_path):
 
         stream = open_truth_stream(load_scenario(REPO / "config" / "trajectories" / f"{name}.yaml"))
         chunk = run_whole(stream)
-        assert np.isfinite(chunk.dvel_b).all() and stream.notes() == []
+        assert np.isfinite(chunk.dvel_v).all() and stream.notes() == []
 
 
 def test_rows_between_imu_epochs_are_not_dropped_silently(tmp_path):
@@ -280,5 +280,5 @@ def test_a_trajectory_file_is_inverted_in_the_selected_gravity(tmp_path):
                                                    "trajectory": {"file": str(path)}},
                                                   source=str(tmp_path / "scenario.yaml")))
     chunk = run_whole(stream)
-    assert np.mean(chunk.dvel_b[:, 2]) * 100 == pytest.approx(-tr8350_gravity(lat, height), rel=1e-12)
+    assert np.mean(chunk.dvel_v[:, 2]) * 100 == pytest.approx(-tr8350_gravity(lat, height), rel=1e-12)
     assert np.abs(chunk.nav.height_m - height).max() < 1e-9

@@ -81,7 +81,7 @@ def test_truth_is_the_forward_mechanization_of_the_true_increments():
     stream = TruthStream(scenario([[1, 5, 0, 0], [3, 10, 15, 0], [7, 8, 0, -120], [9, 10, 10, 12],
                                    {"pitch_change": {"duration_s": 4, "angle_deg": 6}}]))
     chunk = run_whole(stream)
-    nav = stream.mechanizer().run(chunk.dtheta_b, chunk.dvel_b)
+    nav = stream.mechanizer().run(chunk.dtheta_v, chunk.dvel_v)
     for name in ("lat_rad", "lon_rad", "height_m", "velocity_n", "quat_nb"):
         np.testing.assert_array_equal(getattr(nav, name), getattr(chunk.nav, name), err_msg=name)
 

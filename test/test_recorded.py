@@ -22,7 +22,7 @@ motion:
 def _arrays(chunks) -> list[np.ndarray]:
     out = []
     for chunk in chunks:
-        out += [chunk.truth.epoch, chunk.truth.time_s, chunk.truth.dtheta_b, chunk.gyro.measured, chunk.accel.measured,
+        out += [chunk.truth.epoch, chunk.truth.time_s, chunk.truth.dtheta_v, chunk.gyro.measured, chunk.accel.measured,
                 chunk.truth.nav.lat_rad, chunk.truth.nav.quat_nb, chunk.gnss.lat_rad, chunk.gnss.velocity_n]
     return out
 
@@ -42,4 +42,4 @@ def test_a_recorded_truth_replays_the_same_stream_bit_for_bit():
     assert recorded.nbytes == 1200 * 8 * (1 + 1 + 3 + 3 + 3 + 3 + 4)  # epoch, t, dtheta, dvel, lat/lon/h, v, q
     (first, *_) = recorded.chunks(chunk_size=300)
     with pytest.raises(ValueError, match="read-only"):
-        first.dvel_b[0, 0] = 1.0
+        first.dvel_v[0, 0] = 1.0

@@ -32,7 +32,7 @@ def test_scenario_runs_to_the_end(name):
     chunk = run_whole(stream)
     assert len(chunk) == stream.last_epoch
     assert stream.unsampled_tail_s == 0.0
-    for array in (chunk.dtheta_b, chunk.dvel_b, chunk.nav.velocity_n, chunk.nav.quat_nb, chunk.nav.height_m):
+    for array in (chunk.dtheta_v, chunk.dvel_v, chunk.nav.velocity_n, chunk.nav.quat_nb, chunk.nav.height_m):
         assert np.isfinite(array).all()
     expected_jumps = 1 if name == "projectile" else 0
     assert len(stream.scenario.profile.joins) == expected_jumps
@@ -62,7 +62,7 @@ def test_projectile_is_in_free_fall_after_the_rail():
     stream = TruthStream(load_scenario(SCENARIOS / "projectile.yaml"))
     chunk = run_whole(stream)
     in_flight = chunk.time_s > 2.5 + 0.01
-    specific_force = chunk.dvel_b[in_flight] * stream.imu_rate_hz
+    specific_force = chunk.dvel_v[in_flight] * stream.imu_rate_hz
     climb = chunk.nav.height_m[in_flight].max() - chunk.nav.height_m[in_flight].min()
     speed = 100.0
     bound = 2 * SPEC_OMEGA_IE * speed + 3.1e-6 * climb + speed**2 / SPEC_A
@@ -81,7 +81,7 @@ def test_aircraft_turn_is_coordinated():
     roll = euler_from_quat_array(chunk.nav.quat_nb)[:, 0]
     turning = np.abs(np.degrees(roll) - 25.0) < 1e-9
     assert turning.sum() > 30 * stream.imu_rate_hz
-    lateral = chunk.dvel_b[turning, 1] * stream.imu_rate_hz
+    lateral = chunk.dvel_v[turning, 1] * stream.imu_rate_hz
     bound = 2 * SPEC_OMEGA_IE * 120.0 + 120.0**2 / SPEC_A + 5e-4 * 9.8 * math.tan(math.radians(25.0))
     assert np.abs(lateral).max() < bound
 
@@ -100,4 +100,4 @@ def test_ship_sways_as_configured():
     first_minute = chunk.time_s <= 60.0
     assert np.max(np.abs(chunk.nav.height_m[first_minute])) == pytest.approx(0.6, rel=1e-3)
     roll_rate_amplitude = math.radians(4.0) * 2 * math.pi / 9.0
-    assert np.max(np.abs(chunk.dtheta_b[:, 0])) * stream.imu_rate_hz == pytest.approx(roll_rate_amplitude, abs=3.1e-4)
+    assert np.max(np.abs(chunk.dtheta_v[:, 0])) * stream.imu_rate_hz == pytest.approx(roll_rate_amplitude, abs=3.1e-4)

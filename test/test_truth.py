@@ -45,9 +45,9 @@ def test_static_imu_reads_earth_rate_and_normal_gravity(lat_deg, euler_deg):
     mat_nb = rotation_zyx(*np.radians(euler_deg))
     w_ie_n = SPEC_OMEGA_IE * np.array([math.cos(lat), 0.0, -math.sin(lat)])
     g_n = np.array([0.0, 0.0, spec_gravity(lat, 350.0)])
-    np.testing.assert_allclose(chunk.dtheta_b / DT, np.tile(mat_nb.T @ w_ie_n, (len(chunk), 1)), rtol=0,
+    np.testing.assert_allclose(chunk.dtheta_v / DT, np.tile(mat_nb.T @ w_ie_n, (len(chunk), 1)), rtol=0,
                                atol=1e-12 * SPEC_OMEGA_IE)
-    np.testing.assert_allclose(chunk.dvel_b / DT, np.tile(-mat_nb.T @ g_n, (len(chunk), 1)), rtol=0,
+    np.testing.assert_allclose(chunk.dvel_v / DT, np.tile(-mat_nb.T @ g_n, (len(chunk), 1)), rtol=0,
                                atol=1e-12 * g_n[2])
 
 
@@ -61,7 +61,7 @@ def test_static_imu_reads_the_selected_gravity_model(gravity, lat_deg, h_m):
     chunk = run_whole(stream)
     mat_nb = rotation_zyx(0.0, math.radians(4.0), math.radians(30.0))
     g_n = np.array([0.0, 0.0, INDEPENDENT_GRAVITY[gravity](math.radians(lat_deg), h_m)])
-    np.testing.assert_allclose(chunk.dvel_b / DT, np.tile(-mat_nb.T @ g_n, (len(chunk), 1)), rtol=0,
+    np.testing.assert_allclose(chunk.dvel_v / DT, np.tile(-mat_nb.T @ g_n, (len(chunk), 1)), rtol=0,
                                atol=1e-12 * g_n[2])
     assert np.abs(chunk.nav.height_m - h_m).max() < 1e-6 and np.abs(chunk.nav.velocity_n).max() < 1e-7
 
@@ -75,10 +75,10 @@ def test_custom_gravity_is_the_series_with_the_users_coefficients():
     custom = run_whole(TruthStream(scenario([[1, 2, 0, 0]], h_m=800.0, earth={
         "gravity": "custom", "custom_gravity": coefficients})))
     named = run_whole(TruthStream(scenario([[1, 2, 0, 0]], h_m=800.0, earth={"gravity": "kf_gins"})))
-    assert np.array_equal(custom.dvel_b, named.dvel_b)
+    assert np.array_equal(custom.dvel_v, named.dvel_v)
     flat = run_whole(TruthStream(scenario([[1, 2, 0, 0]], h_m=800.0, earth={"gravity": "custom", "custom_gravity": {
         "equator_mps2": 9.8, "sin2": 0.0, "sin4": 0.0, "height_per_s2": 0.0}})))
-    np.testing.assert_allclose(flat.dvel_b[:, 2] / DT, -9.8, rtol=1e-12)
+    np.testing.assert_allclose(flat.dvel_v[:, 2] / DT, -9.8, rtol=1e-12)
 
 
 def test_static_truth_does_not_move():
@@ -163,9 +163,9 @@ def test_circle_gives_centripetal_acceleration_and_its_yaw_rate():
     gravity = spec_gravity(math.radians(30.5), 20.0)
     earth_force_bound = (2 * SPEC_OMEGA_IE + speed / SPEC_A) * speed + 1e-9
     earth_rate_bound = SPEC_OMEGA_IE + speed / SPEC_A
-    np.testing.assert_allclose(chunk.dvel_b / DT, np.tile([0.0, speed * omega, -gravity], (len(chunk), 1)), rtol=0,
+    np.testing.assert_allclose(chunk.dvel_v / DT, np.tile([0.0, speed * omega, -gravity], (len(chunk), 1)), rtol=0,
                                atol=earth_force_bound)
-    np.testing.assert_allclose(chunk.dtheta_b / DT, np.tile([0.0, 0.0, omega], (len(chunk), 1)), rtol=0,
+    np.testing.assert_allclose(chunk.dtheta_v / DT, np.tile([0.0, 0.0, omega], (len(chunk), 1)), rtol=0,
                                atol=earth_rate_bound)
 
 
@@ -205,12 +205,12 @@ def test_increments_are_interval_integrals_not_point_samples():
     t_end = chunk.time_s
     t_start = t_end - 1.0 / rate_hz
     yaw_change = np.array([yaw(b) - yaw(a) for a, b in zip(t_start, t_end, strict=True)])
-    np.testing.assert_allclose(chunk.dtheta_b[:, 2], yaw_change - SPEC_OMEGA_IE * math.sin(lat) / rate_hz, rtol=0,
+    np.testing.assert_allclose(chunk.dtheta_v[:, 2], yaw_change - SPEC_OMEGA_IE * math.sin(lat) / rate_hz, rtol=0,
                                atol=1e-14)
     horizontal = SPEC_OMEGA_IE * math.cos(lat) * np.array(
         [[quad(lambda t: math.cos(yaw(t)), a, b, epsabs=1e-16)[0],
           quad(lambda t: -math.sin(yaw(t)), a, b, epsabs=1e-16)[0]] for a, b in zip(t_start, t_end, strict=True)])
-    np.testing.assert_allclose(chunk.dtheta_b[:, :2], horizontal, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(chunk.dtheta_v[:, :2], horizontal, rtol=0, atol=1e-14)
     point_sample_error = np.abs(amplitude * np.sin(omega * t_end) / rate_hz - yaw_change).max()
     assert point_sample_error > 1e-3
 
@@ -222,7 +222,7 @@ def test_chunk_size_does_not_change_a_bit():
     for chunk_size in (1, 7, 4096):
         parts = list(stream.chunks(chunk_size=chunk_size))
         assert max(len(p) for p in parts) <= chunk_size
-        for name in ("dtheta_b", "dvel_b"):
+        for name in ("dtheta_v", "dvel_v"):
             np.testing.assert_array_equal(np.concatenate([getattr(p, name) for p in parts]), getattr(whole, name))
         for name in ("lat_rad", "lon_rad", "height_m", "velocity_n", "quat_nb"):
             np.testing.assert_array_equal(np.concatenate([getattr(p.nav, name) for p in parts]),
@@ -243,7 +243,7 @@ SMOOTH_JOINS = [
 def join_steps(stream: TruthStream) -> list[tuple[float, float, float]]:
     """At every segment join: (largest sample-to-sample change of f and w there, same in the +-0.5 s around)."""
     chunk = run_whole(stream)
-    signal = np.column_stack([chunk.dvel_b, chunk.dtheta_b]) / DT
+    signal = np.column_stack([chunk.dvel_v, chunk.dtheta_v]) / DT
     steps = np.linalg.norm(np.diff(signal[:, :3], axis=0), axis=1), np.linalg.norm(np.diff(signal[:, 3:], axis=0),
                                                                                    axis=1)
     result = []
@@ -412,4 +412,4 @@ def test_exact_truth_does_not_depend_on_the_chunk_size():
         parts = list(stream.chunks(chunk_size=size))
         assert np.array_equal(np.concatenate([p.nav.lat_rad for p in parts]), whole.nav.lat_rad)
         assert np.array_equal(np.concatenate([p.nav.height_m for p in parts]), whole.nav.height_m)
-        assert np.array_equal(np.concatenate([p.dvel_b for p in parts]), whole.dvel_b)
+        assert np.array_equal(np.concatenate([p.dvel_v for p in parts]), whole.dvel_v)

@@ -98,14 +98,14 @@ class SampleStream:
         rotate = not np.array_equal(self.mat_vb, np.eye(3))
         truths = self.truth.chunks(chunk_size=chunk_size)
         for truth in prefetch(truths) if self.prefetch_truth else truths:
-            dtheta_b = truth.dtheta_b @ self.mat_vb.T if rotate else truth.dtheta_b
-            dvel_b = truth.dvel_b @ self.mat_vb.T if rotate else truth.dvel_b
+            dtheta_b = truth.dtheta_v @ self.mat_vb.T if rotate else truth.dtheta_v
+            dvel_b = truth.dvel_v @ self.mat_vb.T if rotate else truth.dvel_v
             yield SampleChunk(
                 truth=truth, dtheta_true_b=dtheta_b, dvel_true_b=dvel_b,
                 gyro=gyro.apply(truth.epoch, dtheta_b, dvel_b),
                 accel=accel.apply(truth.epoch, dvel_b, dvel_b),
-                gnss=None if gnss is None else gnss.process(truth.epoch, truth.nav, truth.dtheta_b,
-                                                            self.truth.angular_rate_b),
+                gnss=None if gnss is None else gnss.process(truth.epoch, truth.nav, truth.dtheta_v,
+                                                            self.truth.angular_rate_v),
             )
 
     def turn_on_states(self) -> dict[str, np.ndarray]:

@@ -31,8 +31,8 @@ from geometry_msgs.msg import TwistWithCovarianceStamped
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import Imu, NavSatFix, NavSatStatus
 
-from inssim_ros.core.nav.attitude import dcm_from_quat_array, quat_from_dcm_array
-from inssim_ros.core.nav.earth import geodetic_to_enu, rotation_rates_n_array
+from inssim_ros.core.nav.attitude import quat_from_dcm_array
+from inssim_ros.core.nav.earth import geodetic_to_enu
 from inssim_ros.core.sample_stream import SampleChunk, SampleStream
 from inssim_ros.core.sensors.gnss import FixStatus
 from inssim_ros.ros.cdr import ENCAPSULATION_LE, Layout, raw_rows, set_stamps, split_raw
@@ -307,18 +307,12 @@ class MessageFactory:
     def _odometry_block(self, chunk: SampleChunk, rows: np.ndarray, stamps: np.ndarray) -> np.ndarray:
         truth = chunk.truth
         nav = truth.nav
-        lat, height = nav.lat_rad[rows], nav.height_m[rows]
         block = self._layouts[Topic.TRUTH].block(rows.shape[0])
         set_stamps(block, stamps)
         block["pose"][:, :3], block["pose"][:, 3:] = self._truth_pose(chunk, rows)
-        quat = nav.quat_nb[rows]
-        mat_nv = dcm_from_quat_array(quat)
-        velocity_n = nav.velocity_n[rows]
-        block["twist"][:, :3] = frd_to_flu(np.einsum("nji,nj->ni", mat_nv, velocity_n))
-        rate_iv = self.stream.truth.angular_rate_b(truth.epoch[rows], nav.rows(rows), truth.dtheta_b[rows])
-        w_ie, w_en = rotation_rates_n_array(lat, height, velocity_n)
-        rate_nv = rate_iv - np.einsum("nji,nj->ni", mat_nv, w_ie + w_en)
-        block["twist"][:, 3:] = frd_to_flu(rate_nv)
+        velocity_v, rate_nv_v = self.stream.truth.twist_v(truth.epoch[rows], nav.rows(rows), truth.dtheta_v[rows])
+        block["twist"][:, :3] = frd_to_flu(velocity_v)
+        block["twist"][:, 3:] = frd_to_flu(rate_nv_v)
         return block
 
 

@@ -443,7 +443,7 @@ def build_profile_table(
     ``gravity_mps2`` is the uniform gravity ballistic segments fly in.
     Raises :class:`ProfileError` for a segment that cannot be realized.
     """
-    integrals = [speed_mps, roll_rad, pitch_rad, yaw_rad]
+    integrals = [speed_mps, roll_rad, pitch_rad, yaw_rad]  # each channel's integral, by Channel, at a segment start
     boundaries: list[float] = []
     rows: list[tuple[list[int], list[float], list[float], list[tuple[float, ...]]]] = []
     segment_starts: list[float] = []
@@ -474,8 +474,9 @@ def build_profile_table(
             last = run.pieces[-1]
             _, integrals[channel] = piece_value.py_func(int(last.kind), run.bases[-1], np.array(last.coef),
                                                 segment.duration_s - last.start_s)
-        if abs(integrals[Channel.PITCH_RATE]) > _PITCH_LIMIT_RAD:
-            raise ProfileError(segment.label, f"pitch reaches {math.degrees(integrals[Channel.PITCH_RATE]):.6g} deg "
+        pitch_at_end_rad = integrals[Channel.PITCH_RATE]  # the pitch-rate channel integrates to the pitch
+        if abs(pitch_at_end_rad) > _PITCH_LIMIT_RAD:
+            raise ProfileError(segment.label, f"pitch reaches {math.degrees(pitch_at_end_rad):.6g} deg "
                                               "at the segment end; it must stay within +-90 deg (ZYX Euler angles)")
         t0 += segment.duration_s
     boundaries.append(t0)

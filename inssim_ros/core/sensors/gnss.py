@@ -237,10 +237,10 @@ class GnssGenerator:
         self._history: tuple[NavSolution, np.ndarray] | None = None
         self._history_first_epoch = 1
 
-    def process(self, epochs: np.ndarray, nav: NavSolution, dtheta_b: np.ndarray, rate_source) -> GnssChunk:
-        """The GNSS epochs among ``epochs`` (truth ``nav`` and true increments ``dtheta_b``, vehicle frame);
-        ``rate_source(epochs, nav, dtheta_b)`` gives ``w_ib^b`` there."""
-        nav_all, dtheta_all, first = self._with_history(epochs, nav, dtheta_b)
+    def process(self, epochs: np.ndarray, nav: NavSolution, dtheta_v: np.ndarray, rate_source) -> GnssChunk:
+        """The GNSS epochs among ``epochs`` (truth ``nav`` and true increments ``dtheta_v``, vehicle frame);
+        ``rate_source(epochs, nav, dtheta_v)`` gives ``w_iv^v`` there."""
+        nav_all, dtheta_all, first = self._with_history(epochs, nav, dtheta_v)
         output = epochs[epochs % self.epoch_step == 0]
         source = output - self.delay_epochs
         valid = source >= 1
@@ -297,16 +297,16 @@ class GnssGenerator:
         return out
 
     def _with_history(self, epochs: np.ndarray, nav: NavSolution,
-                      dtheta_b: np.ndarray) -> tuple[NavSolution, np.ndarray, int]:
+                      dtheta_v: np.ndarray) -> tuple[NavSolution, np.ndarray, int]:
         """This block's truth preceded by the last ``delay_epochs`` epochs of the previous blocks."""
         if self.delay_epochs == 0:
-            return nav, dtheta_b, int(epochs[0])
+            return nav, dtheta_v, int(epochs[0])
         if self._history is None:
-            combined, dtheta, first = nav, dtheta_b, int(epochs[0])
+            combined, dtheta, first = nav, dtheta_v, int(epochs[0])
         else:
             history, history_dtheta = self._history
             combined = history.then(nav)
-            dtheta = np.concatenate([history_dtheta, dtheta_b])
+            dtheta = np.concatenate([history_dtheta, dtheta_v])
             first = self._history_first_epoch
         keep = min(self.delay_epochs, len(combined))
         self._history = (combined.rows(slice(-keep, None)), dtheta[-keep:])

@@ -37,6 +37,7 @@ from inssim_ros.core.nav.attitude import (
     add,
     cross,
     dcm_and_body_rate_from_euler,
+    dcm_from_quat_array,
     dcm_rotate,
     dcm_transpose_rotate,
     quat_from_euler,
@@ -46,6 +47,7 @@ from inssim_ros.core.nav.earth import (
     gravity_of_model,
     quat_ne_from_geodetic,
     radii_of_curvature,
+    rotation_rates_n_array,
     sin_cos_lat_from_quat_ne,
     transport_rate_n,
 )
@@ -80,15 +82,17 @@ EPOCH_COUNT_SLACK = 1e-9
 class TruthChunk:
     """Epochs ``k`` (``k >= 1``) of the truth stream.
 
-    ``nav`` holds the reference state at ``t_k``; ``dtheta_b``/``dvel_b`` ``(n, 3)``
-    are the true increments (rad, m/s) over ``(t_{k-1}, t_k]`` in the IMU frame (FRD).
+    ``nav`` holds the vehicle's reference state at ``t_k`` (its ``quat_nb`` is the attitude of the vehicle
+    frame v, the body the truth mechanizes); ``dtheta_v``/``dvel_v`` ``(n, 3)`` are the true increments (rad,
+    m/s) over ``(t_{k-1}, t_k]`` in the vehicle frame v (FRD). The IMU frame b is v turned by the IMU's
+    mounting, which the sample stream applies (:class:`~inssim_ros.core.sample_stream.SampleStream`).
     """
 
     epoch: np.ndarray  # (n,) int64
     time_s: np.ndarray  # (n,)
     nav: NavSolution
-    dtheta_b: np.ndarray
-    dvel_b: np.ndarray
+    dtheta_v: np.ndarray
+    dvel_v: np.ndarray
 
     def __len__(self) -> int:
         return self.epoch.shape[0]
@@ -487,14 +491,24 @@ class EpochStream(ABC):
 
     @abstractmethod
     def _fill(self, state: np.ndarray, carried: object, epochs: np.ndarray, lat_lon_h: np.ndarray,
-              velocity_n: np.ndarray, quat_nb: np.ndarray, dtheta_b: np.ndarray, dvel_b: np.ndarray) -> None:
+              velocity_n: np.ndarray, quat_nb: np.ndarray, dtheta_v: np.ndarray, dvel_v: np.ndarray) -> None:
         """Advance ``state`` over ``epochs`` (consecutive), writing one row per epoch."""
 
-    def angular_rate_b(self, epochs: np.ndarray, nav: NavSolution, dtheta_b: np.ndarray) -> np.ndarray:
-        """``w_ib^b`` ``(n, 3)`` at ``epochs`` (truth ``nav``, increments ``dtheta_b`` of the intervals ending
+    def angular_rate_v(self, epochs: np.ndarray, nav: NavSolution, dtheta_v: np.ndarray) -> np.ndarray:
+        """``w_iv^v`` ``(n, 3)`` at ``epochs`` (truth ``nav``, increments ``dtheta_v`` of the intervals ending
         there). Here the mean rate of the interval ending at each epoch, off by ``|dw/dt| dt / 2``; streams
         that know the motion in closed form give it exactly."""
-        return dtheta_b * self.imu_rate_hz
+        return dtheta_v * self.imu_rate_hz
+
+    def twist_v(self, epochs: np.ndarray, nav: NavSolution, dtheta_v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The vehicle's twist in its own frame at ``epochs``: velocity ``C_n^v v^n`` and the angular rate
+        relative to the navigation frame, ``w_nv^v = w_iv^v - C_n^v (w_ie^n + w_en^n)`` (SPEC section 3), each
+        ``(n, 3)`` (m/s, rad/s; FRD)."""
+        mat_nv = dcm_from_quat_array(nav.quat_nb)
+        velocity_v = np.einsum("nji,nj->ni", mat_nv, nav.velocity_n)
+        w_ie_n, w_en_n = rotation_rates_n_array(nav.lat_rad, nav.height_m, nav.velocity_n)
+        rate_nv_v = self.angular_rate_v(epochs, nav, dtheta_v) - np.einsum("nji,nj->ni", mat_nv, w_ie_n + w_en_n)
+        return velocity_v, rate_nv_v
 
     def mechanizer(self) -> Mechanizer:
         """A :class:`Mechanizer` in the stream's state at t = 0 (including the motion just before it):
@@ -517,8 +531,8 @@ class EpochStream(ABC):
             dtheta_b, dvel_b = np.empty((n, 3)), np.empty((n, 3))
             self._fill(state, carried, epochs, lat_lon_h, velocity_n, quat_nb, dtheta_b, dvel_b)
             yield TruthChunk(epoch=epochs, time_s=epochs / self.imu_rate_hz,
-                             nav=solution_from_arrays(lat_lon_h, velocity_n, quat_nb), dtheta_b=dtheta_b,
-                             dvel_b=dvel_b)
+                             nav=solution_from_arrays(lat_lon_h, velocity_n, quat_nb), dtheta_v=dtheta_b,
+                             dvel_v=dvel_b)
             first += n
 
 
@@ -552,8 +566,8 @@ class TruthStream(EpochStream):
             quat_nb=np.array(quat_from_euler(roll, pitch, yaw)),
         )
 
-    def angular_rate_b(self, epochs: np.ndarray, nav: NavSolution, dtheta_b: np.ndarray) -> np.ndarray:
-        """Exact ``w_ib^b`` ``(n, 3)`` at ``epochs`` from the motion and the truth ``nav`` there."""
+    def angular_rate_v(self, epochs: np.ndarray, nav: NavSolution, dtheta_v: np.ndarray) -> np.ndarray:
+        """Exact ``w_iv^v`` ``(n, 3)`` at ``epochs`` from the motion and the truth ``nav`` there."""
         times = epochs / self.imu_rate_hz
         pieces = np.searchsorted(self._tables[0], times, side="right") - 1
         out = np.empty((times.shape[0], 3))

@@ -24,14 +24,14 @@ def open_truth_stream(scenario: Scenario, *, imu_rate_hz: float | None = None) -
 
 def _arrays(chunk: TruthChunk) -> list[np.ndarray]:
     nav = chunk.nav
-    return [chunk.epoch, chunk.time_s, chunk.dtheta_b, chunk.dvel_b,
+    return [chunk.epoch, chunk.time_s, chunk.dtheta_v, chunk.dvel_v,
             *(getattr(nav, f.name) for f in fields(nav))]
 
 
 class RecordedTruth:
     """A truth stream whose chunks are kept after the first whole pass and replayed after (the same arrays,
     made read-only from the first pass on, so no consumer can change what the next one gets); everything
-    else is the wrapped stream's (``initial``, ``last_epoch``, ``angular_rate_b``, ...)."""
+    else is the wrapped stream's (``initial``, ``last_epoch``, ``angular_rate_v``, ...)."""
 
     def __init__(self, stream: TruthSource) -> None:
         self._stream = stream
