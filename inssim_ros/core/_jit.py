@@ -1,13 +1,12 @@
 """How the core compiles its sequential kernels (numba, cached on disk).
 
-The machine code is cached (next to the modules, or in numba's user-wide cache
-directory when the package is installed read-only, or in ``NUMBA_CACHE_DIR``),
-so a new process loads the kernels instead of compiling them again.
-
-numba keys each cache entry on the source of the kernel's own file only, but
-kernels here inline kernels from other core modules: an edit to
-``mechanization.py`` would leave a stale ``truth.py`` kernel in the cache. So
-the kernels' caches are stamped with a digest of every core module instead.
+The machine code is cached with numba's own ``cache=True``, so a new process loads the kernels instead of
+compiling them again. numba keys each cache entry on the kernel's own source file only, but kernels here
+inline kernels from other core modules: an edit to ``nav/mechanization.py`` would leave a stale
+``truth/motion.py`` kernel in the cache. So every version of the core gets its own cache folder, named by a
+digest of all core modules (:func:`cache_directory`), and numba is pointed at it through its documented
+``config.CACHE_DIR`` (what ``NUMBA_CACHE_DIR`` sets; the environment itself is left alone, so child processes
+choose their own folder). Only public numba API is used.
 
 ``error_model='numpy'`` turns division by zero into inf/nan instead of an
 exception check in every division of the hot loops; the kernels never divide
@@ -26,6 +25,7 @@ from __future__ import annotations
 
 import functools
 import hashlib
+import os
 import sys
 import threading
 from collections.abc import Callable
@@ -49,33 +49,21 @@ def core_source_digest() -> bytes:
     return digest.digest()
 
 
-@functools.cache
-def _function_cache_class() -> type:
-    """numba's on-disk function cache, stamped with :func:`core_source_digest` (numba imported here)."""
-    from numba.core import caching
+CACHE_FOLDER_PREFIX = "inssim_ros-"
 
-    class WholeCoreStamp:
-        """Cache-locator mixin: entries are valid only for the exact core sources they were built from."""
 
-        def get_source_stamp(self) -> bytes:
-            return core_source_digest()
-
-    class UserProvidedLocator(WholeCoreStamp, caching.UserProvidedCacheLocator):
-        pass
-
-    class InTreeLocator(WholeCoreStamp, caching.InTreeCacheLocator):
-        pass
-
-    class UserWideLocator(WholeCoreStamp, caching.UserWideCacheLocator):
-        pass
-
-    class CoreCacheImpl(caching.CompileResultCacheImpl):
-        _locator_classes = (UserProvidedLocator, InTreeLocator, UserWideLocator)
-
-    class CoreFunctionCache(caching.FunctionCache):
-        _impl_class = CoreCacheImpl
-
-    return CoreFunctionCache
+def cache_directory() -> Path:
+    """The cache folder of this version of the core: ``inssim_ros-<digest>`` under ``NUMBA_CACHE_DIR`` when it
+    is set, else in ``core/__pycache__`` when that is writable (a source checkout), else under the user's cache
+    directory (``$XDG_CACHE_HOME`` or ``~/.cache``, ``inssim_ros/``: an installation read-only to its user)."""
+    name = CACHE_FOLDER_PREFIX + core_source_digest().hex()[:20]
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        return Path(os.environ["NUMBA_CACHE_DIR"]) / name
+    in_tree = _CORE_DIR / "__pycache__"
+    if os.access(in_tree if in_tree.exists() else _CORE_DIR, os.W_OK):
+        return in_tree / name
+    user_cache = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    return user_cache / "inssim_ros" / name
 
 
 def _dispatcher(func: Callable, *, inline: bool) -> Any:
@@ -83,9 +71,7 @@ def _dispatcher(func: Callable, *, inline: bool) -> Any:
 
     if inline:
         return numba.njit(nogil=True, error_model="numpy", inline="always")(func)
-    dispatcher = numba.njit(nogil=True, error_model="numpy")(func)
-    dispatcher._cache = _function_cache_class()(dispatcher.py_func)  # what enable_caching() does, with our stamp
-    return dispatcher
+    return numba.njit(nogil=True, error_model="numpy", cache=True)(func)
 
 
 class _Kernel:
@@ -114,6 +100,9 @@ def _load_all() -> None:
     with _load_lock:
         if _loaded:
             return
+        import numba
+
+        numba.config.CACHE_DIR = str(cache_directory())  # read when each dispatcher's cache is made, just below
         for kernel in _pending:
             kernel.dispatcher = _dispatcher(kernel.py_func, inline=kernel.inline)
         for name, module in list(sys.modules.items()):
