@@ -28,7 +28,7 @@ import itertools
 import math
 from dataclasses import dataclass, field
 from enum import IntEnum
-from typing import Protocol
+from typing import NamedTuple, Protocol
 
 import numpy as np
 
@@ -97,14 +97,23 @@ def piece_value(kind, base, coef, tau):
     return -gravity * vz / speed, base + speed - math.sqrt(vx * vx + vz0 * vz0)
 
 
+class ProfileKernelTables(NamedTuple):
+    """The profile as the compiled kernels read it (:meth:`ProfileTable.kernel_tables`); per piece and channel."""
+
+    boundaries_s: np.ndarray  # (pieces + 1,) piece start times; the last boundary is open (+inf)
+    kinds: np.ndarray  # (pieces, CHANNEL_COUNT) PieceKind
+    origins_s: np.ndarray  # (pieces, CHANNEL_COUNT) time the piece's formula counts from
+    bases: np.ndarray  # (pieces, CHANNEL_COUNT) the channel's integral at the origin
+    coefficients: np.ndarray  # (pieces, CHANNEL_COUNT, COEFFICIENT_COUNT)
+
+
 @jit
-def motion_at(tables, piece, t):
-    """Motion at time ``t`` in table piece ``piece``.
+def motion_at(profile, piece, t):
+    """Motion at time ``t`` in table piece ``piece`` of ``profile`` (:class:`ProfileKernelTables`).
 
     Returns ``(accel, speed, roll, pitch, yaw, roll_rate, pitch_rate, yaw_rate)`` in SI units.
-    ``tables`` is :meth:`ProfileTable.kernel_tables`.
     """
-    kinds, origins, bases, coefs = tables[1], tables[2], tables[3], tables[4]
+    kinds, origins, bases, coefs = profile.kinds, profile.origins_s, profile.bases, profile.coefficients
     accel, speed = piece_value(kinds[piece, 0], bases[piece, 0], coefs[piece, 0], t - origins[piece, 0])
     roll_rate, roll = piece_value(kinds[piece, 1], bases[piece, 1], coefs[piece, 1], t - origins[piece, 1])
     pitch_rate, pitch = piece_value(kinds[piece, 2], bases[piece, 2], coefs[piece, 2], t - origins[piece, 2])
@@ -352,11 +361,12 @@ class ProfileTable:
         """Total duration of the motion."""
         return float(self.boundaries_s[-1])
 
-    def kernel_tables(self) -> tuple[np.ndarray, ...]:
+    def kernel_tables(self) -> ProfileKernelTables:
         """The arrays the compiled kernels take; the last boundary is open (+inf)."""
         boundaries = self.boundaries_s.copy()
         boundaries[-1] = np.inf
-        return (boundaries, self.kind, self.origin_s, self.base, self.coef)
+        return ProfileKernelTables(boundaries_s=boundaries, kinds=self.kind, origins_s=self.origin_s, bases=self.base,
+                                   coefficients=self.coef)
 
     def motion_rows(self, pieces: np.ndarray, times: np.ndarray) -> tuple[np.ndarray, ...]:
         """:func:`motion_at` on arrays (numpy, no compiled kernel): ``(accel, speed, roll, pitch, yaw, roll_rate,

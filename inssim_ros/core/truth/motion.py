@@ -29,6 +29,7 @@ import math
 from abc import ABC, abstractmethod
 from collections.abc import Iterator
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -64,7 +65,7 @@ from inssim_ros.core.nav.mechanization import (
     store_state,
 )
 from inssim_ros.core.scenario.limits import Bound, violation
-from inssim_ros.core.scenario.profiles import Oscillation, motion_at
+from inssim_ros.core.scenario.profiles import Oscillation, ProfileKernelTables, motion_at
 from inssim_ros.core.scenario.scenario import Scenario, TruthMethod
 
 DEFAULT_CHUNK_SIZE = 4096
@@ -98,9 +99,7 @@ class TruthChunk:
         return self.epoch.shape[0]
 
 
-# The truth kernels' tables: the profile's five (ProfileTable.kernel_tables), the oscillations (tables[5]) and the
-# gravity model (tables[6], GravityModel.array; the same the mechanization state carries).
-# Kinematic oscillation rows (tables[5] rows 1..; row 0 holds the quadrature panel length in its first column):
+# Kinematic oscillation rows (TruthTables.oscillations):
 OSCILLATION_COLUMNS = 4  # target, amplitude (rad, m/s or m), omega (rad/s), phase (rad)
 # Panel length times the fastest oscillation's angular frequency: the 3-point rule's relative error on a
 # sinusoid is then (h w)^6 / 2016000 < 1e-14.
@@ -111,14 +110,35 @@ _PITCH = int(Oscillation.PITCH)
 _SURGE = int(Oscillation.SURGE)
 
 
+class TruthTables(NamedTuple):
+    """What the truth kernels read of a scenario."""
+
+    profile: ProfileKernelTables  # the motion segments (ProfileTable.kernel_tables)
+    oscillations: np.ndarray  # (m, OSCILLATION_COLUMNS) sway and kinematic vibration rows
+    gravity: np.ndarray  # the gravity model (GravityModel.array; the same the mechanization state carries)
+    max_panel_s: float  # the longest Gauss-Legendre panel of the interval integrals
+
+
+class Reference(NamedTuple):
+    """What the quadrature of an interval needs of the state at its start (the position along the interval is
+    advanced from it)."""
+
+    time_s: float
+    sin_lat: float
+    cos_lat: float
+    height_m: float
+    velocity_n: tuple[float, float, float]
+    meridian_m: float  # meridian radius of curvature M
+
+
 @jit_inline
 def oscillation_at(tables, t):
-    """The kinematic oscillations (rows 1.. of ``tables[5]``) at ``t``: Euler-angle offsets and their rates,
+    """The kinematic oscillations (``tables.oscillations``) at ``t``: Euler-angle offsets and their rates,
     surge (speed, acceleration) and heave (n-frame down velocity, acceleration)."""
     d_roll = d_pitch = d_yaw = d_roll_rate = d_pitch_rate = d_yaw_rate = 0.0
     d_speed = d_accel = heave_velocity = heave_accel = 0.0
-    rows = tables[5]
-    for row in range(1, rows.shape[0]):
+    rows = tables.oscillations
+    for row in range(rows.shape[0]):
         target = int(rows[row, 0])
         amplitude, omega, phase = rows[row, 1], rows[row, 2], rows[row, 3]
         value = amplitude * math.sin(omega * t + phase)
@@ -147,12 +167,12 @@ def body_and_path(tables, piece, t):
     """The body attitude and rate (path attitude + angle oscillations) and the path's velocity and acceleration
     in n: ``(C_b^n, w_nb^b, v^n, dv^n/dt)``. The vehicle moves along the x axis of the *path* frame (the
     segments' attitude); sway and kinematic vibration turn the body about it without steering the path."""
-    accel, speed, roll, pitch, yaw, roll_rate, pitch_rate, yaw_rate = motion_at(tables, piece, t)
+    accel, speed, roll, pitch, yaw, roll_rate, pitch_rate, yaw_rate = motion_at(tables.profile, piece, t)
     mat_path, w_path = dcm_and_body_rate_from_euler(roll, pitch, yaw, roll_rate, pitch_rate, yaw_rate)
     heave_velocity = 0.0
     heave_accel = 0.0
     mat_nb, w_nb_b = mat_path, w_path
-    if tables[5].shape[0] > 1:
+    if tables.oscillations.shape[0] > 0:
         (d_roll, d_pitch, d_yaw, d_roll_rate, d_pitch_rate, d_yaw_rate, d_speed, d_accel, heave_velocity,
          heave_accel) = oscillation_at(tables, t)
         speed += d_speed
@@ -171,30 +191,31 @@ def initial_motion(tables):
     """``(v^n, roll, pitch, yaw)`` of the body at t = 0 (a cached kernel: calling the inlined helpers from Python
     would compile them in every process)."""
     velocity_n = body_and_path(tables, 0, 0.0)[2]
-    motion = motion_at(tables, 0, 0.0)
+    motion = motion_at(tables.profile, 0, 0.0)
     offsets = oscillation_at(tables, 0.0)
     return velocity_n, motion[2] + offsets[0], motion[3] + offsets[1], motion[4] + offsets[2]
 
 
 @jit
-def _rates_at(tables, piece, t, t_ref, sin_lat_ref, cos_lat_ref, height_ref, velocity_ref, meridian_ref):
-    """True ``(w_ib^b, f^b, v^n)`` at time ``t``; position advanced from the reference epoch ``t_ref``."""
+def _rates_at(tables, piece, t, reference):
+    """True ``(w_ib^b, f^b, v^n)`` at time ``t``; position advanced from the :class:`Reference` state."""
     mat_nb, w_nb_b, velocity_n, accel_n = body_and_path(tables, piece, t)
 
-    # Position at t by the trapezoid rule from t_ref (its error is far below what it feeds: g, w_ie, w_en).
-    elapsed = t - t_ref
-    dlat = 0.5 * (velocity_ref[0] + velocity_n[0]) * elapsed / (meridian_ref + height_ref)
+    # Position at t by the trapezoid rule from the reference (its error is far below what it feeds: g, w_ie, w_en).
+    elapsed = t - reference.time_s
+    velocity_ref, height_ref = reference.velocity_n, reference.height_m
+    dlat = 0.5 * (velocity_ref[0] + velocity_n[0]) * elapsed / (reference.meridian_m + height_ref)
     height = height_ref - 0.5 * (velocity_ref[2] + velocity_n[2]) * elapsed
     cos_dlat = 1.0 - 0.5 * dlat * dlat  # |dlat| < 1e-6 rad: exact to rounding
-    sin_lat = sin_lat_ref * cos_dlat + cos_lat_ref * dlat
-    cos_lat = cos_lat_ref * cos_dlat - sin_lat_ref * dlat
+    sin_lat = reference.sin_lat * cos_dlat + reference.cos_lat * dlat
+    cos_lat = reference.cos_lat * cos_dlat - reference.sin_lat * dlat
 
     meridian, prime_vertical = radii_of_curvature(sin_lat)
     w_ie = earth_rate_n(sin_lat, cos_lat)
     w_en = transport_rate_n(velocity_n, sin_lat, cos_lat, meridian, prime_vertical, height)
     w_ib_b = add(w_nb_b, dcm_transpose_rotate(mat_nb, add(w_ie, w_en)))
     coriolis = cross((2.0 * w_ie[0] + w_en[0], 2.0 * w_ie[1] + w_en[1], 2.0 * w_ie[2] + w_en[2]), velocity_n)
-    gravity = gravity_of_model(tables[6], sin_lat, height)
+    gravity = gravity_of_model(tables.gravity, sin_lat, height)
     # f^b = C_n^b (dv^n/dt + (2 w_ie + w_en) x v - g^n)
     f_b = dcm_transpose_rotate(mat_nb, (accel_n[0] + coriolis[0], accel_n[1] + coriolis[1],
                                         accel_n[2] + coriolis[2] - gravity))
@@ -226,14 +247,13 @@ def _profile_velocities(tables, pieces, times, out):
 
 
 @jit
-def _gauss_panel(tables, piece, mid, half, t_ref, sin_lat_ref, cos_lat_ref, height_ref, velocity_ref, meridian_ref):
+def _gauss_panel(tables, piece, mid, half, reference):
     """3-point Gauss-Legendre integrals of ``w_ib^b`` and ``f^b`` over ``[mid - half, mid + half]``."""
     dtheta = (0.0, 0.0, 0.0)
     dvel = (0.0, 0.0, 0.0)
     for offset, weight in ((-_GAUSS_NODE, _GAUSS_WEIGHT_OUTER), (0.0, _GAUSS_WEIGHT_CENTER),
                            (_GAUSS_NODE, _GAUSS_WEIGHT_OUTER)):
-        w, f, _ = _rates_at(tables, piece, mid + offset * half, t_ref, sin_lat_ref, cos_lat_ref, height_ref,
-                            velocity_ref, meridian_ref)
+        w, f, _ = _rates_at(tables, piece, mid + offset * half, reference)
         scale_ = weight * half
         dtheta = (dtheta[0] + w[0] * scale_, dtheta[1] + w[1] * scale_, dtheta[2] + w[2] * scale_)
         dvel = (dvel[0] + f[0] * scale_, dvel[1] + f[1] * scale_, dvel[2] + f[2] * scale_)
@@ -241,34 +261,31 @@ def _gauss_panel(tables, piece, mid, half, t_ref, sin_lat_ref, cos_lat_ref, heig
 
 
 @jit
-def _integrate_smooth(tables, piece, t_start, length, t_ref, sin_lat_ref, cos_lat_ref, height_ref, velocity_ref,
-                      meridian_ref):
+def _integrate_smooth(tables, piece, t_start, length, reference):
     """Integrals of ``w_ib^b`` and ``f^b`` over ``[t_start, t_start + length]`` inside one piece, in equal
-    Gauss-Legendre panels no longer than ``tables[5][0, 0]`` (:data:`MAX_QUADRATURE_PANEL_S`, shorter with fast
+    Gauss-Legendre panels no longer than ``tables.max_panel_s`` (:data:`MAX_QUADRATURE_PANEL_S`, shorter with fast
     kinematic oscillations)."""
-    max_panel = tables[5][0, 0]
+    max_panel = tables.max_panel_s
     if length <= max_panel:
-        return _gauss_panel(tables, piece, t_start + 0.5 * length, 0.5 * length, t_ref, sin_lat_ref, cos_lat_ref,
-                            height_ref, velocity_ref, meridian_ref)
+        return _gauss_panel(tables, piece, t_start + 0.5 * length, 0.5 * length, reference)
     panels = math.ceil(length / max_panel)
     half = 0.5 * length / panels
     dtheta = (0.0, 0.0, 0.0)
     dvel = (0.0, 0.0, 0.0)
     for panel in range(panels):
-        d_theta, d_vel = _gauss_panel(tables, piece, t_start + (2 * panel + 1) * half, half, t_ref, sin_lat_ref,
-                                      cos_lat_ref, height_ref, velocity_ref, meridian_ref)
+        d_theta, d_vel = _gauss_panel(tables, piece, t_start + (2 * panel + 1) * half, half, reference)
         dtheta = add(dtheta, d_theta)
         dvel = add(dvel, d_vel)
     return dtheta, dvel
 
 
 @jit
-def _reference(state):
-    """What the quadrature needs of the state at the interval start: sin/cos(lat), h, v^n, M."""
+def _reference(state, time_s):
+    """The :class:`Reference` of ``state`` at ``time_s`` (an interval's start)."""
     q_ne, height, velocity = current_position_velocity(state)
     sin_lat, cos_lat = sin_cos_lat_from_quat_ne(q_ne)
     meridian, _ = radii_of_curvature(sin_lat)
-    return sin_lat, cos_lat, height, velocity, meridian
+    return Reference(time_s, sin_lat, cos_lat, height, velocity, meridian)
 
 
 @jit
@@ -295,8 +312,8 @@ def _increments(tables, piece, t_a, dt, state):
     The stretches between profile pieces come from :func:`_sub_interval`: their lengths add up to ``dt`` itself,
     not to a difference of absolute times (whose rounding, eps * t, would reach 1e-8 of the increments in a day).
     """
-    boundaries = tables[0]
-    sin_lat, cos_lat, height, velocity, meridian = _reference(state)
+    boundaries = tables.profile.boundaries_s
+    reference = _reference(state, t_a)
     piece = _piece_at(boundaries, piece, t_a)
     dtheta = (0.0, 0.0, 0.0)
     dvel = (0.0, 0.0, 0.0)
@@ -304,8 +321,7 @@ def _increments(tables, piece, t_a, dt, state):
     consumed = 0.0
     while True:
         length, last = _sub_interval(boundaries, piece, t_a, dt, start, consumed)
-        d_theta, d_vel = _integrate_smooth(tables, piece, start, length, t_a, sin_lat, cos_lat, height, velocity,
-                                           meridian)
+        d_theta, d_vel = _integrate_smooth(tables, piece, start, length, reference)
         dtheta = add(dtheta, d_theta)
         dvel = add(dvel, d_vel)
         if last:
@@ -320,9 +336,9 @@ def _increments(tables, piece, t_a, dt, state):
 def _prime_state(tables, state, rate_hz):
     """Fill the state's "previous" terms with the motion over ``(-dt, 0]`` (the first piece continued back)."""
     dt = 1.0 / rate_hz
-    sin_lat, cos_lat, height, velocity, meridian = _reference(state)
-    dtheta, dvel = _integrate_smooth(tables, 0, -dt, dt, 0.0, sin_lat, cos_lat, height, velocity, meridian)
-    _, _, velocity_before = _rates_at(tables, 0, -dt, 0.0, sin_lat, cos_lat, height, velocity, meridian)
+    reference = _reference(state, 0.0)
+    dtheta, dvel = _integrate_smooth(tables, 0, -dt, dt, reference)
+    _, _, velocity_before = _rates_at(tables, 0, -dt, reference)
     set_previous_terms(state, velocity_before, dtheta, dvel)
 
 
@@ -345,9 +361,9 @@ def _generate_block(tables, state, cursor, first_epoch, rate_hz, lat_lon_h, velo
 @jit
 def body_attitude_at(tables, piece, t):
     """``q_b^n`` of the body at ``t`` from the profile itself (path angles plus angle oscillations)."""
-    motion = motion_at(tables, piece, t)
+    motion = motion_at(tables.profile, piece, t)
     roll, pitch, yaw = motion[2], motion[3], motion[4]
-    if tables[5].shape[0] > 1:
+    if tables.oscillations.shape[0] > 0:
         offsets = oscillation_at(tables, t)
         roll, pitch, yaw = roll + offsets[0], pitch + offsets[1], yaw + offsets[2]
     return quat_from_euler(roll, pitch, yaw)
@@ -371,9 +387,9 @@ def _position_rates(tables, piece, s, t_a, lat_a, height_a, velocity_a, lat_rate
 @jit
 def _position_change(tables, piece, t_a, dt, lat_a, height_a, velocity_a):
     """``(dlat, dlon, dh)`` over ``(t_a, t_a + dt]``: 3-point Gauss-Legendre on the increments' panels (split at
-    the profile's pieces, no longer than ``tables[5][0, 0]``), exact to rounding for these smooth integrands."""
-    boundaries = tables[0]
-    max_panel = tables[5][0, 0]
+    the profile's pieces, no longer than ``tables.max_panel_s``), exact to rounding for these smooth integrands."""
+    boundaries = tables.profile.boundaries_s
+    max_panel = tables.max_panel_s
     meridian_a, _ = radii_of_curvature(math.sin(lat_a))
     lat_rate_a = velocity_a[0] / (meridian_a + height_a)
     piece = _piece_at(boundaries, piece, t_a)
@@ -554,9 +570,8 @@ class TruthStream(EpochStream):
         fastest = float(np.max(np.abs(oscillations[:, 2]), initial=0.0))
         max_panel = MAX_QUADRATURE_PANEL_S if fastest == 0.0 else min(MAX_QUADRATURE_PANEL_S,
                                                                        MAX_PANEL_PHASE_RAD / fastest)
-        header = np.array([[max_panel, 0.0, 0.0, 0.0]])
-        self._tables = (*scenario.profile.kernel_tables(), np.concatenate([header, oscillations]),
-                        scenario.gravity.array)
+        self._tables = TruthTables(profile=scenario.profile.kernel_tables(), oscillations=oscillations,
+                                   gravity=scenario.gravity.array, max_panel_s=max_panel)
         velocity_n, roll, pitch, yaw = initial_motion(self._tables)
         self.initial = NavState(
             lat_rad=scenario.initial.lat_rad,
@@ -569,7 +584,7 @@ class TruthStream(EpochStream):
     def angular_rate_v(self, epochs: np.ndarray, nav: NavSolution, dtheta_v: np.ndarray) -> np.ndarray:
         """Exact ``w_iv^v`` ``(n, 3)`` at ``epochs`` from the motion and the truth ``nav`` there."""
         times = epochs / self.imu_rate_hz
-        pieces = np.searchsorted(self._tables[0], times, side="right") - 1
+        pieces = np.searchsorted(self._tables.profile.boundaries_s, times, side="right") - 1
         out = np.empty((times.shape[0], 3))
         _angular_rates(self._tables, pieces.astype(np.int64), times, nav.lat_rad, nav.height_m,
                        np.ascontiguousarray(nav.velocity_n), out)
@@ -579,7 +594,8 @@ class TruthStream(EpochStream):
         """The motion's own NED velocity ``(n, 3)`` at ``times_s`` (within the scenario), from the closed-form
         profile (what ``truth.method: exact`` integrates into position)."""
         times = np.ascontiguousarray(times_s, dtype=np.float64)
-        pieces = np.clip(np.searchsorted(self._tables[0], times, side="right") - 1, 0, len(self._tables[0]) - 2)
+        boundaries = self._tables.profile.boundaries_s
+        pieces = np.clip(np.searchsorted(boundaries, times, side="right") - 1, 0, len(boundaries) - 2)
         out = np.empty((times.shape[0], 3))
         _profile_velocities(self._tables, pieces.astype(np.int64), times, out)
         return out
