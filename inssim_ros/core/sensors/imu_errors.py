@@ -30,6 +30,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, replace
 from enum import Enum, IntEnum
+from typing import NamedTuple
 
 import numpy as np
 
@@ -202,30 +203,64 @@ class ImuErrorModel:
         return replace(self, **{sensor.value: model})
 
 
+class TriadCoefficients(NamedTuple):
+    """One triad's error model as the measurement kernel reads it, per step of ``dt`` (SPEC section 5)."""
+
+    dt_s: float
+    bias: np.ndarray  # (3,) fixed + turn-on bias (rad/s or m/s^2)
+    walk_std: np.ndarray  # (3,) bias random-walk step sigma
+    bias_gm_phi: np.ndarray  # (3,) Gauss-Markov bias: transition
+    bias_gm_drive: np.ndarray  # (3,) and driving-noise sigma per step
+    white_std: np.ndarray  # (3,) white-noise sigma of one increment
+    scale_factor: np.ndarray  # (3,) fixed + turn-on scale factor
+    scale_gm_phi: np.ndarray  # (3,) Gauss-Markov scale factor: transition
+    scale_gm_drive: np.ndarray  # (3,) and driving-noise sigma per step
+    cross_coupling: np.ndarray  # (3, 3) off-diagonal cross-coupling
+    g_sensitivity: np.ndarray  # (3, 3) gyro g-sensitivity (zero for the accelerometer)
+    quantum: float  # quantization step of an increment (0: none)
+    limit: float  # largest increment the range allows
+
+
+class TriadDraws(NamedTuple):
+    """Standard normal draws ``(n, 3)`` of one block, one array per noise source."""
+
+    white: np.ndarray
+    walk: np.ndarray
+    bias_gm: np.ndarray
+    scale_gm: np.ndarray
+
+
+# The triad's running state, (12,): its four parts' offsets.
+_WALK, _BIAS_GM, _SCALE_GM, _REMAINDER = 0, 3, 6, 9
+TRIAD_STATE_SIZE = 12
+
+
 @jit
-def _apply_sensor(true_inc, other_inc, dt, bias_const, walk_std, gm_phi, gm_drive, white_std, sf_const, sf_phi,
-                  sf_drive, coupling, g_sens, quantum, limit, state, w_white, w_walk, w_gm, w_sf, measured,
-                  bias_out, sf_out):
-    """The measurement model over one block; ``state`` = [walk(3), bias GM(3), scale GM(3), remainder(3)]."""
+def _apply_sensor(model, true_inc, other_inc, draws, state, measured, bias_out, sf_out):
+    """The measurement model (:class:`TriadCoefficients` ``model``) over one block of true increments, with the
+    block's :class:`TriadDraws`; ``state`` = [walk(3), bias GM(3), scale GM(3), quantization remainder(3)]."""
+    quantum, limit = model.quantum, model.limit
     for k in range(true_inc.shape[0]):
         for i in range(3):
-            state[i] += walk_std[i] * w_walk[k, i]
-            state[3 + i] = gm_phi[i] * state[3 + i] + gm_drive[i] * w_gm[k, i]
-            state[6 + i] = sf_phi[i] * state[6 + i] + sf_drive[i] * w_sf[k, i]
-            bias = bias_const[i] + state[i] + state[3 + i]
-            scale_factor = sf_const[i] + state[6 + i]
+            state[_WALK + i] += model.walk_std[i] * draws.walk[k, i]
+            state[_BIAS_GM + i] = (model.bias_gm_phi[i] * state[_BIAS_GM + i]
+                                   + model.bias_gm_drive[i] * draws.bias_gm[k, i])
+            state[_SCALE_GM + i] = (model.scale_gm_phi[i] * state[_SCALE_GM + i]
+                                    + model.scale_gm_drive[i] * draws.scale_gm[k, i])
+            bias = model.bias[i] + state[_WALK + i] + state[_BIAS_GM + i]
+            scale_factor = model.scale_factor[i] + state[_SCALE_GM + i]
             x = true_inc[k, i]
-            y = x + scale_factor * x + bias * dt + white_std[i] * w_white[k, i]
+            y = x + scale_factor * x + bias * model.dt_s + model.white_std[i] * draws.white[k, i]
             for j in range(3):
-                y += coupling[i, j] * true_inc[k, j] + g_sens[i, j] * other_inc[k, j]
+                y += model.cross_coupling[i, j] * true_inc[k, j] + model.g_sensitivity[i, j] * other_inc[k, j]
             if y > limit:
                 y = limit
             elif y < -limit:
                 y = -limit
             if quantum > 0.0:
-                total = y + state[9 + i]
+                total = y + state[_REMAINDER + i]
                 y = quantum * math.floor(total / quantum + 0.5)
-                state[9 + i] = total - y
+                state[_REMAINDER + i] = total - y
             measured[k, i] = y
             bias_out[k, i] = bias
             sf_out[k, i] = scale_factor
@@ -270,21 +305,22 @@ class SensorErrorGenerator:
         # Random constants, drawn once per run.
         self.turn_on_bias = model.bias_turn_on_sigma * turn_on_bias.standard_normal(3)
         self.turn_on_scale_factor = model.scale_factor_turn_on_sigma * turn_on_scale.standard_normal(3)
-        self._bias_const = model.bias + self.turn_on_bias
-        self._sf_const = model.scale_factor + self.turn_on_scale_factor
-        self._walk_std = model.bias_random_walk * math.sqrt(self.dt)
-        self._white_std = model.white_noise_density * math.sqrt(self.dt)
-        self._gm_phi, self._gm_drive = model.bias_gm.step_terms(self.dt)
-        self._sf_phi, self._sf_drive = model.scale_factor_gm.step_terms(self.dt)
-        self._coupling = np.array(model.cross_coupling, dtype=np.float64)
-        np.fill_diagonal(self._coupling, 0.0)
-        self._g_sens = np.ascontiguousarray(model.g_sensitivity, dtype=np.float64)
-        self._limit = model.range * self.dt
-        self._state = np.zeros(12)
+        coupling = np.array(model.cross_coupling, dtype=np.float64)
+        np.fill_diagonal(coupling, 0.0)
+        gm_phi, gm_drive = model.bias_gm.step_terms(self.dt)
+        sf_phi, sf_drive = model.scale_factor_gm.step_terms(self.dt)
+        self._coefficients = TriadCoefficients(
+            dt_s=self.dt, bias=model.bias + self.turn_on_bias, walk_std=model.bias_random_walk * math.sqrt(self.dt),
+            bias_gm_phi=gm_phi, bias_gm_drive=gm_drive, white_std=model.white_noise_density * math.sqrt(self.dt),
+            scale_factor=model.scale_factor + self.turn_on_scale_factor, scale_gm_phi=sf_phi, scale_gm_drive=sf_drive,
+            cross_coupling=coupling, g_sensitivity=np.ascontiguousarray(model.g_sensitivity, dtype=np.float64),
+            quantum=float(model.quantization), limit=float(model.range * self.dt))
+        self._state = np.zeros(TRIAD_STATE_SIZE)
         # Gauss-Markov terms start stationary (their first draws).
-        self._state[3:6] = model.bias_gm.sigma * bias_gm.standard_normal(3)
-        self._state[6:9] = model.scale_factor_gm.sigma * scale_gm.standard_normal(3)
-        self._draws = [(white, bool(np.any(self._white_std > 0))), (walk, bool(np.any(self._walk_std > 0))),
+        self._state[_BIAS_GM:_BIAS_GM + 3] = model.bias_gm.sigma * bias_gm.standard_normal(3)
+        self._state[_SCALE_GM:_SCALE_GM + 3] = model.scale_factor_gm.sigma * scale_gm.standard_normal(3)
+        self._draws = [(white, bool(np.any(self._coefficients.white_std > 0))),
+                       (walk, bool(np.any(self._coefficients.walk_std > 0))),
                        (bias_gm, model.bias_gm.enabled), (scale_gm, model.scale_factor_gm.enabled)]
 
     def apply(self, epochs: np.ndarray, true_inc: np.ndarray, other_inc: np.ndarray) -> SensorOutput:
@@ -296,8 +332,6 @@ class SensorErrorGenerator:
         if self.model.vibration:
             sensed = true_inc + vibration_increments(self.model.vibration, epochs, self.rate_hz)
         measured, bias, scale_factor = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
-        _apply_sensor(np.ascontiguousarray(sensed), np.ascontiguousarray(other_inc), self.dt, self._bias_const,
-                      self._walk_std, self._gm_phi, self._gm_drive, self._white_std, self._sf_const, self._sf_phi,
-                      self._sf_drive, self._coupling, self._g_sens, float(self.model.quantization), self._limit,
-                      self._state, *noise, measured, bias, scale_factor)
+        _apply_sensor(self._coefficients, np.ascontiguousarray(sensed), np.ascontiguousarray(other_inc),
+                      TriadDraws(*noise), self._state, measured, bias, scale_factor)
         return SensorOutput(measured=measured, bias=bias, scale_factor=scale_factor)
