@@ -20,10 +20,11 @@ and array functions (``*_array``) that apply a kernel to every row of an
 from __future__ import annotations
 
 import math
+from enum import IntEnum
 
 import numpy as np
 
-from inssim_ros.core._jit import jit
+from inssim_ros.core._jit import jit, jit_inline
 
 # |phi|^2 below which q(phi) uses its Taylor series (|phi| < 1e-4 rad): the first
 # omitted term is |phi|^6/46080 relative, far below double precision.
@@ -311,137 +312,117 @@ def euler_rates_to_body_rate(roll, pitch, roll_rate, pitch_rate, yaw_rate):
 
 
 # ----------------------------------------------------------------------------- array layer
-@jit
-def _rows_quat_from_euler(euler):
-    out = np.empty((euler.shape[0], 4))
-    for i in range(euler.shape[0]):
-        q = quat_from_euler(euler[i, 0], euler[i, 1], euler[i, 2])
-        for j in range(4):
-            out[i, j] = q[j]
-    return out
+class RowConversion(IntEnum):
+    """The array layer's row-wise conversions; :data:`ROW_SHAPES` gives each one's input and output shape."""
+
+    QUAT_FROM_EULER = 0
+    EULER_FROM_QUAT = 1
+    DCM_FROM_EULER = 2
+    EULER_FROM_DCM = 3
+    DCM_FROM_QUAT = 4
+    QUAT_FROM_DCM = 5
+    QUAT_FROM_ROTVEC = 6
+    ROTVEC_FROM_QUAT = 7
+
+
+ROW_SHAPES: dict[RowConversion, tuple[tuple[int, ...], tuple[int, ...]]] = {
+    RowConversion.QUAT_FROM_EULER: ((3,), (4,)),
+    RowConversion.EULER_FROM_QUAT: ((4,), (3,)),
+    RowConversion.DCM_FROM_EULER: ((3,), (3, 3)),
+    RowConversion.EULER_FROM_DCM: ((3, 3), (3,)),
+    RowConversion.DCM_FROM_QUAT: ((4,), (3, 3)),
+    RowConversion.QUAT_FROM_DCM: ((3, 3), (4,)),
+    RowConversion.QUAT_FROM_ROTVEC: ((3,), (4,)),
+    RowConversion.ROTVEC_FROM_QUAT: ((4,), (3,)),
+}
+_QUAT_FROM_EULER, _EULER_FROM_QUAT, _DCM_FROM_EULER, _EULER_FROM_DCM, _DCM_FROM_QUAT, _QUAT_FROM_DCM, \
+    _QUAT_FROM_ROTVEC, _ROTVEC_FROM_QUAT = (int(c) for c in RowConversion)
+
+
+@jit_inline
+def _store(row, values):
+    for j in range(len(values)):
+        row[j] = values[j]
 
 
 @jit
-def _rows_euler_from_quat(quat):
-    out = np.empty((quat.shape[0], 3))
-    for i in range(quat.shape[0]):
-        e = euler_from_quat((quat[i, 0], quat[i, 1], quat[i, 2], quat[i, 3]))
-        for j in range(3):
-            out[i, j] = e[j]
-    return out
+def _convert_rows(conversion, rows, out):
+    """``out[i]`` = the :class:`RowConversion` ``conversion`` of ``rows[i]`` (rows flattened to their widths).
+
+    One kernel for every conversion: numba caches neither closures nor kernels that take a kernel as an
+    argument, so a factory would compile in every process; the scalar function is chosen per row instead.
+    """
+    for i in range(rows.shape[0]):
+        r = rows[i]
+        if conversion == _QUAT_FROM_EULER:
+            _store(out[i], quat_from_euler(r[0], r[1], r[2]))
+        elif conversion == _EULER_FROM_QUAT:
+            _store(out[i], euler_from_quat((r[0], r[1], r[2], r[3])))
+        elif conversion == _DCM_FROM_EULER:
+            _store(out[i], dcm_from_euler(r[0], r[1], r[2]))
+        elif conversion == _EULER_FROM_DCM:
+            _store(out[i], euler_from_dcm((r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8])))
+        elif conversion == _DCM_FROM_QUAT:
+            _store(out[i], dcm_from_quat((r[0], r[1], r[2], r[3])))
+        elif conversion == _QUAT_FROM_DCM:
+            _store(out[i], quat_from_dcm((r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8])))
+        elif conversion == _QUAT_FROM_ROTVEC:
+            _store(out[i], quat_from_rotvec((r[0], r[1], r[2])))
+        else:
+            _store(out[i], rotvec_from_quat((r[0], r[1], r[2], r[3])))
 
 
-@jit
-def _rows_dcm_from_euler(euler):
-    out = np.empty((euler.shape[0], 9))
-    for i in range(euler.shape[0]):
-        c = dcm_from_euler(euler[i, 0], euler[i, 1], euler[i, 2])
-        for j in range(9):
-            out[i, j] = c[j]
-    return out
-
-
-@jit
-def _rows_euler_from_dcm(mat):
-    out = np.empty((mat.shape[0], 3))
-    for i in range(mat.shape[0]):
-        m = mat[i]
-        e = euler_from_dcm((m[0], m[1], m[2], m[3], m[4], m[5], m[6], m[7], m[8]))
-        for j in range(3):
-            out[i, j] = e[j]
-    return out
-
-
-@jit
-def _rows_dcm_from_quat(quat):
-    out = np.empty((quat.shape[0], 9))
-    for i in range(quat.shape[0]):
-        c = dcm_from_quat((quat[i, 0], quat[i, 1], quat[i, 2], quat[i, 3]))
-        for j in range(9):
-            out[i, j] = c[j]
-    return out
-
-
-@jit
-def _rows_quat_from_dcm(mat):
-    out = np.empty((mat.shape[0], 4))
-    for i in range(mat.shape[0]):
-        m = mat[i]
-        q = quat_from_dcm((m[0], m[1], m[2], m[3], m[4], m[5], m[6], m[7], m[8]))
-        for j in range(4):
-            out[i, j] = q[j]
-    return out
-
-
-@jit
-def _rows_quat_from_rotvec(rotvec):
-    out = np.empty((rotvec.shape[0], 4))
-    for i in range(rotvec.shape[0]):
-        q = quat_from_rotvec((rotvec[i, 0], rotvec[i, 1], rotvec[i, 2]))
-        for j in range(4):
-            out[i, j] = q[j]
-    return out
-
-
-@jit
-def _rows_rotvec_from_quat(quat):
-    out = np.empty((quat.shape[0], 3))
-    for i in range(quat.shape[0]):
-        r = rotvec_from_quat((quat[i, 0], quat[i, 1], quat[i, 2], quat[i, 3]))
-        for j in range(3):
-            out[i, j] = r[j]
-    return out
-
-
-def _apply_rows(kernel, values, in_shape: tuple[int, ...], out_shape: tuple[int, ...]) -> np.ndarray:
-    """Apply a row kernel to an ``(..., *in_shape)`` array, giving ``(..., *out_shape)``."""
+def convert_rows(conversion: RowConversion, values: np.ndarray) -> np.ndarray:
+    """Apply ``conversion`` to an ``(..., *in_shape)`` array, giving ``(..., *out_shape)`` (:data:`ROW_SHAPES`)."""
+    in_shape, out_shape = ROW_SHAPES[conversion]
     array = np.asarray(values, dtype=np.float64)
     lead = array.shape[: array.ndim - len(in_shape)]
     if array.shape[len(lead) :] != in_shape:
         raise ValueError(f"expected an array of shape (..., {', '.join(map(str, in_shape))}), got {array.shape}")
-    width = int(np.prod(in_shape))
-    rows = np.ascontiguousarray(array.reshape(-1, width))
-    return kernel(rows).reshape(lead + out_shape)
+    rows = np.ascontiguousarray(array.reshape(-1, math.prod(in_shape)))
+    out = np.empty((rows.shape[0], math.prod(out_shape)))
+    _convert_rows(int(conversion), rows, out)
+    return out.reshape(lead + out_shape)
 
 
 def quat_from_euler_array(euler_rad: np.ndarray) -> np.ndarray:
     """Quaternions ``(..., 4)`` of ZYX Euler angles ``(..., 3)`` [roll, pitch, yaw] in rad."""
-    return _apply_rows(_rows_quat_from_euler, euler_rad, (3,), (4,))
+    return convert_rows(RowConversion.QUAT_FROM_EULER, euler_rad)
 
 
 def euler_from_quat_array(quat: np.ndarray) -> np.ndarray:
     """ZYX Euler angles ``(..., 3)`` in rad of quaternions ``(..., 4)``."""
-    return _apply_rows(_rows_euler_from_quat, quat, (4,), (3,))
+    return convert_rows(RowConversion.EULER_FROM_QUAT, quat)
 
 
 def dcm_from_euler_array(euler_rad: np.ndarray) -> np.ndarray:
     """DCMs ``(..., 3, 3)`` of ZYX Euler angles ``(..., 3)`` in rad."""
-    return _apply_rows(_rows_dcm_from_euler, euler_rad, (3,), (3, 3))
+    return convert_rows(RowConversion.DCM_FROM_EULER, euler_rad)
 
 
 def euler_from_dcm_array(mat: np.ndarray) -> np.ndarray:
     """ZYX Euler angles ``(..., 3)`` in rad of DCMs ``(..., 3, 3)``."""
-    return _apply_rows(_rows_euler_from_dcm, mat, (3, 3), (3,))
+    return convert_rows(RowConversion.EULER_FROM_DCM, mat)
 
 
 def dcm_from_quat_array(quat: np.ndarray) -> np.ndarray:
     """DCMs ``(..., 3, 3)`` of quaternions ``(..., 4)``."""
-    return _apply_rows(_rows_dcm_from_quat, quat, (4,), (3, 3))
+    return convert_rows(RowConversion.DCM_FROM_QUAT, quat)
 
 
 def quat_from_dcm_array(mat: np.ndarray) -> np.ndarray:
     """Quaternions ``(..., 4)`` (q0 >= 0) of DCMs ``(..., 3, 3)``."""
-    return _apply_rows(_rows_quat_from_dcm, mat, (3, 3), (4,))
+    return convert_rows(RowConversion.QUAT_FROM_DCM, mat)
 
 
 def quat_from_rotvec_array(rotvec_rad: np.ndarray) -> np.ndarray:
     """Quaternions ``(..., 4)`` of rotation vectors ``(..., 3)`` in rad."""
-    return _apply_rows(_rows_quat_from_rotvec, rotvec_rad, (3,), (4,))
+    return convert_rows(RowConversion.QUAT_FROM_ROTVEC, rotvec_rad)
 
 
 def rotvec_from_quat_array(quat: np.ndarray) -> np.ndarray:
     """Rotation vectors ``(..., 3)`` in rad (angle in [0, pi]) of quaternions ``(..., 4)``."""
-    return _apply_rows(_rows_rotvec_from_quat, quat, (4,), (3,))
+    return convert_rows(RowConversion.ROTVEC_FROM_QUAT, quat)
 
 
 def wrap_angle_rad(angle_rad: np.ndarray) -> np.ndarray:
