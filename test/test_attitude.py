@@ -116,6 +116,17 @@ def test_quaternion_product_composes_rotations():
     np.testing.assert_allclose(attitude.dcm_from_quat_array(product), expected, atol=8 * EPS)
 
 
+def test_quaternion_products_of_arrays_compose_rotations_row_by_row():
+    """quat_mul_array broadcasts one quaternion against rows, and each row is the DCM product C(a) C(b_k)."""
+    qa = np.array(attitude.quat_from_euler(0.3, -0.2, 1.0))
+    eulers = np.array([[-1.1, 0.7, -2.0], [0.0, 0.0, 0.0], [2.5, -1.4, 3.1]])
+    products = attitude.quat_mul_array(qa, attitude.quat_from_euler_array(eulers))
+    assert products.shape == (3, 4)
+    for product, euler in zip(products, eulers, strict=True):
+        np.testing.assert_allclose(attitude.dcm_from_quat_array(product),
+                                   rotation_zyx(0.3, -0.2, 1.0) @ rotation_zyx(*euler), atol=8 * EPS)
+
+
 def test_body_rate_from_euler_rates_matches_the_derivative_of_the_dcm():
     """E(roll, pitch) [rates] equals the skew part of C^T dC/dt, by central differences of the DCM."""
     angles = np.array([0.4, -0.7, 2.0])

@@ -11,6 +11,8 @@ import math
 
 import numpy as np
 
+from inssim_ros.core.nav.attitude import dcm_from_quat_array, quat_mul_array
+
 # q_NED^ENU: C = [[0, 1, 0], [1, 0, 0], [0, 0, -1]], a half turn about (x + y) / sqrt(2).
 QUAT_ENU_FROM_NED = np.array([0.0, math.sqrt(0.5), math.sqrt(0.5), 0.0])
 # q_FLU^FRD: C = diag(1, -1, -1), a half turn about x.
@@ -47,20 +49,10 @@ def frd_covariance_to_flu(covariance_frd: np.ndarray) -> np.ndarray:
     return _MAT_FLU_FRD @ np.asarray(covariance_frd, dtype=np.float64) @ _MAT_FLU_FRD
 
 
-def quat_mul_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Hamilton product of ``[w, x, y, z]`` quaternions, row by row (broadcasting)."""
-    aw, ax, ay, az = np.moveaxis(np.asarray(a), -1, 0)
-    bw, bx, by, bz = np.moveaxis(np.asarray(b), -1, 0)
-    return np.stack([aw * bw - ax * bx - ay * by - az * bz,
-                     aw * bx + ax * bw + ay * bz - az * by,
-                     aw * by - ax * bz + ay * bw + az * bx,
-                     aw * bz + ax * by - ay * bx + az * bw], axis=-1)
-
-
 def quat_nb_to_ros(quat_nb: np.ndarray) -> np.ndarray:
     """Attitude ``q_b^n`` (FRD in NED, ``[w, x, y, z]``) to ``q_FLU^ENU`` as ROS ``[x, y, z, w]``:
     ``q_NED^ENU * q_b^n * q_FLU^FRD``, sign chosen with ``w >= 0``."""
-    q = quat_mul_rows(quat_mul_rows(QUAT_ENU_FROM_NED, quat_nb), QUAT_FRD_FROM_FLU)
+    q = quat_mul_array(quat_mul_array(QUAT_ENU_FROM_NED, quat_nb), QUAT_FRD_FROM_FLU)
     q = np.where(q[..., :1] < 0.0, -q, q)
     return np.concatenate([q[..., 1:], q[..., :1]], axis=-1)
 
@@ -69,10 +61,7 @@ def mat_nb_from_ros(quat_ros: np.ndarray) -> np.ndarray:
     """The inverse of :func:`quat_nb_to_ros`: ``C_b^n`` ``(..., 3, 3)`` of ROS ``[x, y, z, w]`` orientations
     (``C_ENU^NED C_FLU^ENU C_FRD^FLU``; both flips are their own inverses)."""
     q = np.asarray(quat_ros, dtype=np.float64)
-    w, x, y, z = q[..., 3], q[..., 0], q[..., 1], q[..., 2]
-    mat = np.stack([np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-                    np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-                    np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1)], -2)
+    mat = dcm_from_quat_array(np.concatenate([q[..., 3:], q[..., :3]], axis=-1))
     return _MAT_ENU_NED @ mat @ _MAT_FLU_FRD
 
 

@@ -31,7 +31,7 @@ from geometry_msgs.msg import TwistWithCovarianceStamped
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import Imu, NavSatFix, NavSatStatus
 
-from inssim_ros.core.nav.attitude import quat_from_dcm_array
+from inssim_ros.core.nav.attitude import quat_from_dcm_array, quat_mul_array
 from inssim_ros.core.nav.earth import geodetic_to_enu
 from inssim_ros.core.sample_stream import SampleChunk, SampleStream
 from inssim_ros.core.sensors.gnss import FixStatus
@@ -41,7 +41,6 @@ from inssim_ros.ros.frames import (
     frd_to_flu,
     ned_to_enu,
     ned_variances_to_enu,
-    quat_mul_rows,
     quat_nb_to_ros,
 )
 from inssim_ros.ros.transforms import pose_tf_block
@@ -266,7 +265,7 @@ class MessageFactory:
         block["linear_acceleration_covariance"] = self._accel_covariance
         block["orientation_covariance"] = self._orientation_covariance
         if self.publish_orientation:
-            block["orientation"] = quat_nb_to_ros(quat_mul_rows(chunk.truth.nav.quat_nb, self._quat_bv))
+            block["orientation"] = quat_nb_to_ros(quat_mul_array(chunk.truth.nav.quat_nb, self._quat_bv))
         else:
             block["orientation"] = _NO_ORIENTATION
         return block

@@ -385,6 +385,22 @@ def convert_rows(conversion: RowConversion, values: np.ndarray) -> np.ndarray:
     return out.reshape(lead + out_shape)
 
 
+@jit
+def _quat_mul_rows(a, b, out):
+    for i in range(out.shape[0]):
+        _store(out[i], quat_mul((a[i, 0], a[i, 1], a[i, 2], a[i, 3]), (b[i, 0], b[i, 1], b[i, 2], b[i, 3])))
+
+
+def quat_mul_array(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton products ``a * b`` of ``(..., 4)`` quaternions, row by row (broadcasting): :func:`quat_mul`."""
+    a, b = np.broadcast_arrays(np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64))
+    if a.shape[-1:] != (4,):
+        raise ValueError(f"expected arrays of shape (..., 4), got {a.shape}")
+    out = np.empty((math.prod(a.shape[:-1]), 4))
+    _quat_mul_rows(np.ascontiguousarray(a.reshape(-1, 4)), np.ascontiguousarray(b.reshape(-1, 4)), out)
+    return out.reshape(a.shape)
+
+
 def quat_from_euler_array(euler_rad: np.ndarray) -> np.ndarray:
     """Quaternions ``(..., 4)`` of ZYX Euler angles ``(..., 3)`` [roll, pitch, yaw] in rad."""
     return convert_rows(RowConversion.QUAT_FROM_EULER, euler_rad)
