@@ -177,7 +177,7 @@ def test_rotation_rate_arrays_are_the_kernels_row_by_row():
     lat, height, velocity = rng.uniform(-1.4, 1.4, 20), rng.uniform(-100, 9000, 20), rng.normal(0, 50, (20, 3))
     w_ie, w_en = rotation_rates_n_array(lat, height, velocity)
     for row in range(20):
-        s, c = np.sin(lat[row]), np.cos(lat[row])
+        s, c = math.sin(lat[row]), math.cos(lat[row])
         meridian, prime = radii_of_curvature(s)
         assert tuple(w_ie[row]) == earth_rate_n(s, c)
         assert tuple(w_en[row]) == transport_rate_n(tuple(velocity[row]), s, c, meridian, prime, height[row])

@@ -237,16 +237,27 @@ def ecef_to_geodetic(position_e) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return lat, np.arctan2(y, x), height
 
 
+@jit
+def _rotation_rate_rows(lat_rad, height_m, velocity_n, w_ie, w_en):
+    for row in range(lat_rad.shape[0]):
+        sin_lat, cos_lat = math.sin(lat_rad[row]), math.cos(lat_rad[row])
+        meridian, prime_vertical = radii_of_curvature(sin_lat)
+        velocity = (velocity_n[row, 0], velocity_n[row, 1], velocity_n[row, 2])
+        earth = earth_rate_n(sin_lat, cos_lat)
+        transport = transport_rate_n(velocity, sin_lat, cos_lat, meridian, prime_vertical, height_m[row])
+        for i in range(3):
+            w_ie[row, i] = earth[i]
+            w_en[row, i] = transport[i]
+
+
 def rotation_rates_n_array(lat_rad: np.ndarray, height_m: np.ndarray,
                            velocity_n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``(w_ie^n, w_en^n)`` ``(n, 3)`` for arrays of states: :func:`earth_rate_n` and :func:`transport_rate_n`
     row by row."""
-    sin_lat, cos_lat = np.sin(lat_rad), np.cos(lat_rad)
-    meridian, prime_vertical = radii_of_curvature(sin_lat)
-    w_ie = np.column_stack([EARTH_RATE_RADPS * cos_lat, np.zeros_like(sin_lat), -EARTH_RATE_RADPS * sin_lat])
-    rn_h = prime_vertical + height_m
-    w_en = np.column_stack([velocity_n[:, 1] / rn_h, -velocity_n[:, 0] / (meridian + height_m),
-                            -velocity_n[:, 1] * (sin_lat / cos_lat) / rn_h])
+    lat = np.ascontiguousarray(lat_rad, dtype=np.float64)
+    w_ie, w_en = np.empty((lat.shape[0], 3)), np.empty((lat.shape[0], 3))
+    _rotation_rate_rows(lat, np.ascontiguousarray(height_m, dtype=np.float64),
+                        np.ascontiguousarray(velocity_n, dtype=np.float64), w_ie, w_en)
     return w_ie, w_en
 
 
