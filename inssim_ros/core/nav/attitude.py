@@ -393,12 +393,14 @@ def _quat_mul_rows(a, b, out):
 
 def quat_mul_array(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Hamilton products ``a * b`` of ``(..., 4)`` quaternions, row by row (broadcasting): :func:`quat_mul`."""
-    a, b = np.broadcast_arrays(np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64))
-    if a.shape[-1:] != (4,):
-        raise ValueError(f"expected arrays of shape (..., 4), got {a.shape}")
-    out = np.empty((math.prod(a.shape[:-1]), 4))
-    _quat_mul_rows(np.ascontiguousarray(a.reshape(-1, 4)), np.ascontiguousarray(b.reshape(-1, 4)), out)
-    return out.reshape(a.shape)
+    a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+    shape = np.broadcast_shapes(a.shape, b.shape)
+    if shape[-1:] != (4,):
+        raise ValueError(f"expected arrays of shape (..., 4), got {a.shape} and {b.shape}")
+    rows_a, rows_b = (np.array(np.broadcast_to(q, shape).reshape(-1, 4)) for q in (a, b))  # own, writable copies
+    out = np.empty_like(rows_a)
+    _quat_mul_rows(rows_a, rows_b, out)
+    return out.reshape(shape)
 
 
 def quat_from_euler_array(euler_rad: np.ndarray) -> np.ndarray:
