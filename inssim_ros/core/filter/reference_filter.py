@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from inssim_ros.core._jit import jit
+from inssim_ros.core._jit import jit, jit_inline
 from inssim_ros.core.nav.attitude import cross, dcm_from_quat, quat_from_rotvec, quat_mul, quat_renormalize
 from inssim_ros.core.nav.earth import (
     DEFAULT_GRAVITY,
@@ -249,34 +249,29 @@ def _invert_small(a, m):
     return work[:, m:]
 
 
+@jit_inline
+def _product(a, b, rows, columns, inner):
+    """``a[:rows, :inner] @ b[:inner, :columns]``, each sum in index order (small matrices of the update)."""
+    out = np.zeros((rows, columns))
+    for i in range(rows):
+        for j in range(columns):
+            s = 0.0
+            for k in range(inner):
+                s += a[i, k] * b[k, j]
+            out[i, j] = s
+    return out
+
+
 @jit
 def _update(cov, dx, h, dz, r_diag, m):
     """One EKF update with the first ``m`` rows of ``h`` (6, 21), innovation ``dz``, diagonal ``R``; Joseph
     form ``(I - K H) P (I - K H)^T + K R K^T``."""
     n = cov.shape[0]
-    ph = np.zeros((n, m))  # P H^T
-    for i in range(n):
-        for a in range(m):
-            s = 0.0
-            for k in range(n):
-                s += cov[i, k] * h[a, k]
-            ph[i, a] = s
-    innovation_cov = np.zeros((m, m))
+    ph = _product(cov, h.T, n, m, n)  # P H^T
+    innovation_cov = _product(h, ph, m, m, n)
     for a in range(m):
-        for b in range(m):
-            s = 0.0
-            for k in range(n):
-                s += h[a, k] * ph[k, b]
-            innovation_cov[a, b] = s
         innovation_cov[a, a] += r_diag[a]
-    inverse = _invert_small(innovation_cov, m)
-    gain = np.zeros((n, m))
-    for i in range(n):
-        for b in range(m):
-            s = 0.0
-            for a in range(m):
-                s += ph[i, a] * inverse[a, b]
-            gain[i, b] = s
+    gain = _product(ph, _invert_small(innovation_cov, m), n, m, m)
     for i in range(n):
         s = 0.0
         for a in range(m):
