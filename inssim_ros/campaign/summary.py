@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from inssim_ros.campaign.plan import Campaign, value_text
+from inssim_ros.outputs.html import html_page, png_image
 
 FIGURES = ("in_outages.horizontal_rms_m", "in_outages.vertical_rms_m", "all.horizontal_rms_m", "all.vertical_rms_m")
 BOX_METRIC_CHOICES = ("in_outages.horizontal_rms_m", "all.horizontal_rms_m")
@@ -149,21 +150,19 @@ def page(campaign: Campaign, rows: list[dict[str, Any]]) -> str:
     drift = _drift_plot(cells)
     if drift is not None:
         plots.append(drift)
-    images = "".join(f"<h3>{html.escape(title)}</h3><img alt='{html.escape(title)}' src='data:image/png;base64,"
-                     f"{data}'>" for title, data in plots)
+    images = "".join(f"<h3>{html.escape(title)}</h3>{png_image(data, alt=title)}" for title, data in plots)
     failed = [row for row in rows if row.get("error") is not None]
     failures = "".join(f"<tr><td>{html.escape(r['run_key'])}</td><td>{html.escape(str(r['error']))}</td></tr>"
                        for r in failed)
     failure_table = (f"<h2>Failed runs ({len(failed)})</h2><table><tr><th>run</th><th>error</th></tr>{failures}"
                      "</table>") if failed else ""
-    return ("<!DOCTYPE html><html><head><meta charset='utf-8'>"
-            f"<title>inssim campaign {html.escape(campaign.name)}</title><style>body{{font-family:sans-serif;"
-            "max-width:1400px;margin:auto}td,th{padding:2px 8px;text-align:left;font-size:13px}"
-            "table{border-collapse:collapse}tr:nth-child(even){background:#f4f4f4}</style></head><body>"
-            f"<h1>Campaign {html.escape(campaign.name)}</h1><p>{html.escape(campaign.source)}: {len(rows)} of "
-            f"{len(campaign.runs)} runs finished ({len(failed)} failed), {html.escape(campaign.filter.describe())}; "
-            "statistics over each cell's seeds (median, 95th percentile, mean, sample std), RMS in metres over the "
-            "epochs inside GNSS outages and over all epochs; max drift: the largest horizontal error in any "
-            "outage of any run of the cell.</p><h2>Per cell</h2><table><tr>"
-            + "".join(f"<th>{html.escape(h)}</th>" for h in head) + "</tr>" + "".join(body) + "</table>"
-            f"<h2>Plots</h2>{images}{failure_table}</body></html>")
+    return html_page(
+        f"inssim campaign {campaign.name}",
+        f"<h1>Campaign {html.escape(campaign.name)}</h1><p>{html.escape(campaign.source)}: {len(rows)} of "
+        f"{len(campaign.runs)} runs finished ({len(failed)} failed), {html.escape(campaign.filter.describe())}; "
+        "statistics over each cell's seeds (median, 95th percentile, mean, sample std), RMS in metres over the "
+        "epochs inside GNSS outages and over all epochs; max drift: the largest horizontal error in any "
+        "outage of any run of the cell.</p><h2>Per cell</h2><table><tr>"
+        + "".join(f"<th>{html.escape(h)}</th>" for h in head) + "</tr>" + "".join(body) + "</table>"
+        f"<h2>Plots</h2>{images}{failure_table}",
+        style="td,th{font-size:13px}table{border-collapse:collapse}tr:nth-child(even){background:#f4f4f4}")

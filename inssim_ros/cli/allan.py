@@ -33,13 +33,13 @@ from inssim_ros.analysis.allan import (
     overlapping_allan_variance,
 )
 from inssim_ros.analysis.static import longest, steady_stretches_from_increments, still_stretches_from_truth
-from inssim_ros.cli.common import ArgumentParser, ExitStatus, finite_float, parse_arguments, report
-from inssim_ros.cli.progress import ProgressLine
+from inssim_ros.cli.common import ArgumentParser, ExitStatus, finite_float, parse_arguments, report, write_guarded
+from inssim_ros.cli.progress import ProgressLine, add_quiet_argument
 from inssim_ros.core.run_record import recorded_convention
 from inssim_ros.core.scenario.fields import ScenarioError, os_error_text, read_yaml_file
 from inssim_ros.core.sensors.imu_errors import BiasInstabilityConvention
 from inssim_ros.outputs.csv_files import IMU_COLUMNS, RUN_YAML, TRUTH_COLUMNS, TRUTH_CSV
-from inssim_ros.process import Interrupted, check_signal, signal_name, signal_status, working
+from inssim_ros.process import check_signal
 from inssim_ros.scratch import Scratch, sweep_stale
 
 PROGRAM = "inssim_allan"
@@ -286,8 +286,7 @@ def build_parser() -> ArgumentParser:
     parser.add_argument("--start-s", type=finite_float, metavar="S", help="use samples after this time (default: "
                         "the longest static stretch, found from truth.csv beside FILE or from the data)")
     parser.add_argument("--end-s", type=finite_float, metavar="S", help="use samples up to this time")
-    parser.add_argument("--quiet", action="store_true", help="no progress line (it is shown only on a terminal, "
-                        "after 2 s)")
+    add_quiet_argument(parser)
     return parser
 
 
@@ -333,19 +332,15 @@ def main(argv: list[str] | None = None) -> int:
         print(line)
     for note in sweep_stale(output.parent if str(output.parent) else Path(".")):
         report(PROGRAM, "note", note)
-    with working():
-        try:
-            with Scratch(output, directory=False) as scratch:
-                plot(result, run, scratch.path, f"{args.file.name}, {time_s.shape[0]} samples at "
-                     f"{1.0 / interval:g} Hz")
-                check_signal()
-                scratch.commit()
-        except Interrupted as exc:
-            report(PROGRAM, f"interrupted by {signal_name(exc.signum)}", "nothing was written")
-            return signal_status(exc.signum)
-        except OSError as exc:
-            report(PROGRAM, "error", f"cannot write {output}: {exc.strerror or exc}")
-            return ExitStatus.RUNTIME_ERROR
+    def written() -> None:
+        with Scratch(output, directory=False) as scratch:
+            plot(result, run, scratch.path, f"{args.file.name}, {time_s.shape[0]} samples at {1.0 / interval:g} Hz")
+            check_signal()
+            scratch.commit()
+
+    status, _ = write_guarded(PROGRAM, output, written, folder=False)
+    if status is not None:
+        return status
     print(f"wrote: {output}")
     return ExitStatus.OK
 

@@ -18,7 +18,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from inssim_ros.cli.budget import OutputKind, estimate, refusal
+from inssim_ros.cli.budget import OutputKind, add_allow_large_argument, estimate, refusal
 from inssim_ros.cli.common import (
     ArgumentParser,
     ExitStatus,
@@ -30,7 +30,7 @@ from inssim_ros.cli.common import (
     start_time_argument,
 )
 from inssim_ros.cli.export import open_stream, print_notes, warm_up
-from inssim_ros.cli.progress import ProgressLine
+from inssim_ros.cli.progress import ProgressLine, add_quiet_argument
 from inssim_ros.core.scenario.gps_time import DEFAULT_START_TIME, parse_start_time_ns
 from inssim_ros.core.scenario.scenario import ScenarioError, load_scenario
 from inssim_ros.process import received_signal, signal_name, signal_status, working
@@ -55,10 +55,8 @@ def build_parser() -> ArgumentParser:
                         metavar="T", help=f"stamp of t = 0 (default {DEFAULT_START_TIME})")
     parser.add_argument("--duration-s", type=positive_float, metavar="S", help="stop after S seconds of the scenario")
     parser.add_argument("--force", action="store_true", help="replace OUT if it is a bag")
-    parser.add_argument("--allow-large", action="store_true", help="run even if the bag is estimated over the "
-                        "budget (4 GB or 15 min)")
-    parser.add_argument("--quiet", action="store_true", help="no progress line (it is shown only on a terminal, "
-                        "after 2 s)")
+    add_allow_large_argument(parser, output="the bag")
+    add_quiet_argument(parser)
     return parser
 
 

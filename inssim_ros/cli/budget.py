@@ -8,6 +8,7 @@ passes ``--allow-large``; a run that cannot fit on the target's disk is refused 
 
 from __future__ import annotations
 
+import argparse
 import shutil
 from dataclasses import dataclass
 from enum import Enum
@@ -93,6 +94,12 @@ def _free_bytes(target: Path) -> float | None:
             except OSError:
                 return None
     return None
+
+
+def add_allow_large_argument(parser: argparse.ArgumentParser, *, output: str) -> None:
+    """The programs' ``--allow-large``: run beyond the budget (``output`` names what is estimated)."""
+    parser.add_argument("--allow-large", action="store_true", help=f"run even if {output} is estimated over the "
+                        f"budget ({_size(BUDGET_BYTES)} or {duration_text(BUDGET_S)})")
 
 
 def refusal(cost: Estimate, target: Path, *, allow_large: bool) -> str | None:

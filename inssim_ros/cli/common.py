@@ -104,20 +104,31 @@ def prepare_output(program: str, output: Path) -> None:
         report(program, "note", note)
 
 
-def write_folder(program: str, output: Path, write: Callable[[Path], T]) -> tuple[int | None, T | None]:
-    """Write the folder ``output`` as a scratch folder (``write(folder)``) renamed into place once complete,
-    with signals recorded meanwhile (:mod:`inssim_ros.process`): ``(None, what write returned)``; or, after one
-    line on stderr, ``(exit status, None)`` when interrupted (nothing written) or when writing failed."""
+def write_guarded(program: str, output: Path, write: Callable[[], T], *, folder: bool) -> tuple[int | None, T | None]:
+    """Run ``write`` with signals recorded meanwhile (:mod:`inssim_ros.process`): ``(None, what it returned)``;
+    or, after one line on stderr, ``(exit status, None)`` when interrupted (``write`` leaves nothing behind then)
+    or when writing failed (naming the folder ``output``, or the file that failed)."""
     with working():
         try:
-            with Scratch(output, directory=True) as scratch:
-                result = write(scratch.path)
-                check_signal()
-                scratch.commit()
+            return None, write()
         except Interrupted as exc:
-            report(program, f"interrupted by {signal_name(exc.signum)}", f"nothing was written to {output}")
+            report(program, f"interrupted by {signal_name(exc.signum)}",
+                   f"nothing was written to {output}" if folder else "nothing was written")
             return signal_status(exc.signum), None
         except OSError as exc:
-            report(program, "error", f"cannot write to {output}: {exc.strerror or exc}")
+            target = f"to {output}" if folder else str(exc.filename or output)
+            report(program, "error", f"cannot write {target}: {exc.strerror or exc}")
             return ExitStatus.RUNTIME_ERROR, None
-    return None, result
+
+
+def write_folder(program: str, output: Path, write: Callable[[Path], T]) -> tuple[int | None, T | None]:
+    """Write the folder ``output`` as a scratch folder (``write(folder)``) renamed into place once complete
+    (:func:`write_guarded`)."""
+    def written() -> T:
+        with Scratch(output, directory=True) as scratch:
+            result = write(scratch.path)
+            check_signal()
+            scratch.commit()
+        return result
+
+    return write_guarded(program, output, written, folder=True)

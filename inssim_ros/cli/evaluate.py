@@ -35,6 +35,7 @@ from inssim_ros.analysis.evaluation_files import load_truth_export, read_estimat
 from inssim_ros.analysis.report_data import ReportInputError
 from inssim_ros.cli.common import ArgumentParser, ExitStatus, prepare_output, report, write_folder
 from inssim_ros.outputs.csv_files import write_rows
+from inssim_ros.outputs.html import html_page, png_image
 from inssim_ros.scratch import OutputExistsError, check_target
 
 PROGRAM = "inssim_evaluate"
@@ -195,16 +196,13 @@ def page(truth: Truth, estimate_source: str, figures_: dict, images: dict[str, s
               f"<th>vertical max (m)</th><th>vertical at end (m)</th></tr>{drift_rows}</table>"
               ) if drift_rows else "<p>No GNSS outage inside the estimate's span.</p>"
     percentiles = ", ".join(f"{k}: {_cell(v)} m" for k, v in figures_["horizontal_percentiles_m"].items())
-    body = "".join(f"<img id='{name}' alt='{name}' src='data:image/png;base64,{image}'>"
-                   for name, image in images.items())
-    return ("<!DOCTYPE html><html><head><meta charset='utf-8'><title>inssim evaluation</title><style>"
-            "body{font-family:sans-serif;max-width:1400px;margin:auto}img{max-width:100%}"
-            "td,th{padding:2px 8px;text-align:left}</style></head><body><h1>inssim evaluation</h1>"
-            f"<p>truth: {html.escape(truth.source)}<br>estimate: {html.escape(estimate_source)} (point: "
-            f"{html.escape(figures_['point'])}; {figures_['epochs']} epochs evaluated, "
-            f"{figures_['epochs_outside_truth']} outside the truth's span)</p>"
-            f"<h2>Navigation error (RMS, thesis tables 4-11..4-13)</h2><table id='rms'>{head}{rows}</table>"
-            f"<p>Horizontal error percentiles: {percentiles}</p>{nees}{drifts}{body}</body></html>")
+    body = "".join(png_image(image, alt=name, element_id=name) for name, image in images.items())
+    return html_page("inssim evaluation", "<h1>inssim evaluation</h1>"
+                     f"<p>truth: {html.escape(truth.source)}<br>estimate: {html.escape(estimate_source)} (point: "
+                     f"{html.escape(figures_['point'])}; {figures_['epochs']} epochs evaluated, "
+                     f"{figures_['epochs_outside_truth']} outside the truth's span)</p>"
+                     f"<h2>Navigation error (RMS, thesis tables 4-11..4-13)</h2><table id='rms'>{head}{rows}</table>"
+                     f"<p>Horizontal error percentiles: {percentiles}</p>{nees}{drifts}{body}")
 
 
 def build_parser() -> ArgumentParser:

@@ -24,7 +24,7 @@ from pathlib import Path
 
 import yaml
 
-from inssim_ros.cli.budget import OutputKind, estimate, refusal
+from inssim_ros.cli.budget import OutputKind, add_allow_large_argument, estimate, refusal
 from inssim_ros.cli.common import (
     ArgumentParser,
     ExitStatus,
@@ -36,7 +36,7 @@ from inssim_ros.cli.common import (
     start_time_argument,
     write_folder,
 )
-from inssim_ros.cli.progress import ProgressLine
+from inssim_ros.cli.progress import ProgressLine, add_quiet_argument
 from inssim_ros.core.run_record import run_description
 from inssim_ros.core.sample_stream import SampleChunk, SampleStream
 from inssim_ros.core.scenario.gps_time import DEFAULT_START_TIME, gps_week_and_start_sow, parse_start_time_ns
@@ -106,10 +106,8 @@ def build_parser() -> ArgumentParser:
                         metavar="T", help=f"UTC of t = 0 for the GPS week/seconds of the gins files, seconds since "
                         f"1970 or ISO 8601 (default {DEFAULT_START_TIME})")
     parser.add_argument("--force", action="store_true", help="replace DIR if it is an earlier export")
-    parser.add_argument("--allow-large", action="store_true", help="run even if the output is estimated over the "
-                        "budget (4 GB or 15 min)")
-    parser.add_argument("--quiet", action="store_true", help="no progress line (it is shown only on a terminal, "
-                        "after 2 s)")
+    add_allow_large_argument(parser, output="the output")
+    add_quiet_argument(parser)
     return parser
 
 

@@ -9,6 +9,7 @@ Shown only when stderr is a terminal, the program was not given ``--quiet``, and
 
 from __future__ import annotations
 
+import argparse
 import os
 import sys
 import time
@@ -18,6 +19,12 @@ from typing import TextIO
 SHOW_AFTER_S = 2.0
 REFRESH_S = 0.2
 AFTER_ENV = "INSSIM_PROGRESS_AFTER_S"
+
+
+def add_quiet_argument(parser: argparse.ArgumentParser) -> None:
+    """The programs' ``--quiet``: no progress line."""
+    parser.add_argument("--quiet", action="store_true",
+                        help=f"no progress line (it is shown only on a terminal, after {SHOW_AFTER_S:g} s)")
 
 
 def show_after_s() -> float:

@@ -30,9 +30,10 @@ from inssim_ros.analysis.report_data import (
     ReportInputError,
     load_export,
 )
-from inssim_ros.cli.common import ArgumentParser, ExitStatus, report
-from inssim_ros.cli.progress import ProgressLine
-from inssim_ros.process import Interrupted, check_signal, signal_name, signal_status, working
+from inssim_ros.cli.common import ArgumentParser, ExitStatus, report, write_guarded
+from inssim_ros.cli.progress import ProgressLine, add_quiet_argument
+from inssim_ros.outputs.html import html_page, png_image
+from inssim_ros.process import check_signal
 from inssim_ros.scratch import OutputExistsError, Scratch, sweep_stale
 
 PROGRAM = "inssim_report"
@@ -176,13 +177,10 @@ def page(data: ReportData, images: dict[str, str]) -> str:
                            + "</tr>" for name, values in statistics.items()) + "</table>")
     titles = {"trajectory": "Trajectory", "motion": "Motion and IMU", "gnss_error": "GNSS error",
               "allan": "Allan deviation"}
-    body = "".join(f"<h2>{titles[name]}</h2><img id='{name}' alt='{name}' src='data:image/png;base64,{image}'>"
+    body = "".join(f"<h2>{titles[name]}</h2>{png_image(image, alt=name, element_id=name)}"
                    for name, image in images.items())
-    return (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>inssim report: {html.escape(data.source)}"
-            "</title><style>body{font-family:sans-serif;max-width:1400px;margin:auto}img{max-width:100%}"
-            "td,th{padding:2px 8px;text-align:left}</style></head><body>"
-            f"<h1>inssim report</h1><p>{html.escape(data.source)}</p><table id='summary'>{rows}</table>{stats}"
-            f"{body}</body></html>")
+    return html_page(f"inssim report: {data.source}", f"<h1>inssim report</h1><p>{html.escape(data.source)}</p>"
+                     f"<table id='summary'>{rows}</table>{stats}{body}")
 
 
 def build_parser() -> ArgumentParser:
@@ -192,8 +190,7 @@ def build_parser() -> ArgumentParser:
     parser.add_argument("input", type=Path, help="inssim_export folder or inssim_bag directory")
     parser.add_argument("-o", "--output", type=Path, required=True, metavar="HTML", help="the page to write")
     parser.add_argument("--png-dir", type=Path, metavar="DIR", help="also write each figure as DIR/NAME.png")
-    parser.add_argument("--quiet", action="store_true", help="no progress line (it is shown only on a terminal, "
-                        "after 2 s)")
+    add_quiet_argument(parser)
     return parser
 
 
@@ -237,15 +234,10 @@ def main(argv: list[str] | None = None) -> int:
     for folder in {args.output.parent, *(() if args.png_dir is None else (args.png_dir,))}:
         for note in sweep_stale(folder if str(folder) else Path(".")):
             report(PROGRAM, "note", note)
-    with working():
-        try:
-            write_outputs(args.output, args.png_dir, text, images)
-        except Interrupted as exc:
-            report(PROGRAM, f"interrupted by {signal_name(exc.signum)}", "nothing was written")
-            return signal_status(exc.signum)
-        except OSError as exc:
-            report(PROGRAM, "error", f"cannot write {exc.filename or args.output}: {exc.strerror or exc}")
-            return ExitStatus.RUNTIME_ERROR
+    status, _ = write_guarded(PROGRAM, args.output, lambda: write_outputs(args.output, args.png_dir, text, images),
+                              folder=False)
+    if status is not None:
+        return status
     print(f"wrote {args.output} ({len(images)} figures: {', '.join(images)})")
     return ExitStatus.OK
 

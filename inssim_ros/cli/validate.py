@@ -20,6 +20,7 @@ from pathlib import Path
 
 from inssim_ros.analysis.evaluation import json_safe, metrics
 from inssim_ros.cli.common import ArgumentParser, ExitStatus, prepare_output, report, write_folder
+from inssim_ros.outputs.html import html_page
 from inssim_ros.process import check_signal
 from inssim_ros.scratch import OutputExistsError, check_target
 
@@ -89,14 +90,14 @@ def page(scenario_path: Path, results: dict[str, dict]) -> str:
             f"<p>Normalized error (error / 1-sigma, RMS): {html.escape(normalized)}</p>"
             "<table><tr><th>outage start (s)</th><th>duration (s)</th><th>horizontal max (m)</th>"
             f"<th>horizontal at end (m)</th><th>vertical max (m)</th></tr>{drifts}</table>")
-    return ("<!DOCTYPE html><html><head><meta charset='utf-8'><title>inssim validation</title><style>"
-            "body{font-family:sans-serif;max-width:1200px;margin:auto}td,th{padding:2px 8px;text-align:left}"
-            "</style></head><body><h1>inssim validation: thesis section 4.5</h1>"
-            f"<p>Scenario: {html.escape(str(scenario_path))}. Reference filter (21-state error-state EKF), GNSS "
-            "position and velocity updates, RMS over the epochs inside the 60 s GNSS outages (the thesis' tables) "
-            "and over all epochs. The thesis' drive and filter are its own, so its figures are a scale, not a "
-            "target: ERR_1 and ERR_2 are its simulated data (from a trajectory file and from trajectory parameters), "
-            f"ERR_REAL the real IMU.</p>{''.join(sections)}</body></html>")
+    return html_page(
+        "inssim validation",
+        "<h1>inssim validation: thesis section 4.5</h1>"
+        f"<p>Scenario: {html.escape(str(scenario_path))}. Reference filter (21-state error-state EKF), GNSS "
+        "position and velocity updates, RMS over the epochs inside the 60 s GNSS outages (the thesis' tables) "
+        "and over all epochs. The thesis' drive and filter are its own, so its figures are a scale, not a "
+        "target: ERR_1 and ERR_2 are its simulated data (from a trajectory file and from trajectory parameters), "
+        f"ERR_REAL the real IMU.</p>{''.join(sections)}")
 
 
 def build_parser() -> ArgumentParser:
