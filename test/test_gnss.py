@@ -11,7 +11,7 @@ from conftest import SPEC_A, SPEC_F, scenario
 from scipy.stats import chi2
 
 from inssim_ros.core.sample_stream import SampleStream
-from inssim_ros.core.scenario.scenario import ScenarioError
+from inssim_ros.core.scenario.fields import ScenarioError
 from inssim_ros.core.sensors.gnss import FixStatus
 
 QUIET = {"position_noise_m": 0.0, "velocity_noise_mps": 0.0}

@@ -8,9 +8,9 @@ import re
 import pytest
 from conftest import REPO, scenario
 
+from inssim_ros.core.scenario.fields import ScenarioError
 from inssim_ros.core.scenario.limits import LIMITS, Bound, violation
 from inssim_ros.core.scenario.profiles import Extreme
-from inssim_ros.core.scenario.scenario import ScenarioError
 
 
 def test_the_documented_table_is_the_table_the_checks_read():

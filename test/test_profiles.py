@@ -9,6 +9,7 @@ import pytest
 from conftest import EPS, scenario
 from scipy.integrate import quad
 
+from inssim_ros.core.scenario.fields import ScenarioError
 from inssim_ros.core.scenario.profiles import (
     Ballistic,
     Channel,
@@ -21,7 +22,6 @@ from inssim_ros.core.scenario.profiles import (
     Trapezoid,
     piece_value,
 )
-from inssim_ros.core.scenario.scenario import ScenarioError
 
 START = SegmentStart(speed_mps=20.0, roll_rad=0.0, pitch_rad=math.radians(30.0), yaw_rad=0.0, gravity_mps2=9.8)
 

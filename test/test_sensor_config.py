@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from inssim_ros.core.scenario.scenario import ScenarioError
+from inssim_ros.core.scenario.fields import ScenarioError
 from inssim_ros.core.scenario.sensor_config import IMU_PRESETS, ImuGrade, parse_gnss, parse_imu
 from inssim_ros.core.sensors.gnss import GNSS_GRADES, FixStatus, GnssGrade
 from inssim_ros.core.sensors.imu_errors import GM_ADEV_PEAK_RATIO, VibrationMode

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from conftest import EPS
 
-from inssim_ros.core.scenario.scenario import ScenarioError
+from inssim_ros.core.scenario.fields import ScenarioError
 from inssim_ros.core.scenario.trajectory_file import CSV_COLUMNS, SECONDS_PER_WEEK, TrajectoryFormat, read_trajectory
 
 HEADER = ",".join(CSV_COLUMNS)

@@ -31,8 +31,9 @@ from inssim_ros.cli.common import (
 )
 from inssim_ros.cli.export import open_stream, print_notes, warm_up
 from inssim_ros.cli.progress import ProgressLine, add_quiet_argument
+from inssim_ros.core.scenario.fields import ScenarioError
 from inssim_ros.core.scenario.gps_time import DEFAULT_START_TIME, parse_start_time_ns
-from inssim_ros.core.scenario.scenario import ScenarioError, load_scenario
+from inssim_ros.core.scenario.scenario import load_scenario
 from inssim_ros.process import received_signal, signal_name, signal_status, working
 from inssim_ros.ros.bag import BAG_METADATA, BAG_NAME, BagStorage, ChunkCompression, write_bag
 from inssim_ros.scratch import OutputExistsError, Scratch, check_target

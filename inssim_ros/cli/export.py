@@ -39,9 +39,10 @@ from inssim_ros.cli.common import (
 from inssim_ros.cli.progress import ProgressLine, add_quiet_argument
 from inssim_ros.core.run_record import run_description
 from inssim_ros.core.sample_stream import SampleChunk, SampleStream
+from inssim_ros.core.scenario.fields import ScenarioError
 from inssim_ros.core.scenario.gps_time import DEFAULT_START_TIME, gps_week_and_start_sow, parse_start_time_ns
 from inssim_ros.core.scenario.limits import Bound, violation
-from inssim_ros.core.scenario.scenario import Scenario, ScenarioError, load_scenario
+from inssim_ros.core.scenario.scenario import Scenario, load_scenario
 from inssim_ros.core.sensors.gnss import GnssTimingError
 from inssim_ros.core.summary import TrajectorySummary
 from inssim_ros.outputs.csv_files import (

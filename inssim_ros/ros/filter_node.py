@@ -49,7 +49,8 @@ from inssim_ros.core.nav.attitude import (
     quat_from_euler_array,
 )
 from inssim_ros.core.nav.earth import geodetic_to_ecef, geodetic_to_enu
-from inssim_ros.core.scenario.scenario import ScenarioError, load_scenario
+from inssim_ros.core.scenario.fields import ScenarioError
+from inssim_ros.core.scenario.scenario import load_scenario
 from inssim_ros.core.sensors.gnss import epoch_timing
 from inssim_ros.core.truth.motion import TruthStream
 from inssim_ros.paths import default_scenario

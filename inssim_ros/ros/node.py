@@ -41,8 +41,8 @@ from rosgraph_msgs.msg import Clock
 
 from inssim_ros.core.prefetch import prefetch
 from inssim_ros.core.sample_stream import SampleStream
-from inssim_ros.core.scenario.fields import read_yaml_file
-from inssim_ros.core.scenario.scenario import ScenarioError, load_scenario
+from inssim_ros.core.scenario.fields import ScenarioError, read_yaml_file
+from inssim_ros.core.scenario.scenario import load_scenario
 from inssim_ros.core.sensors.gnss import GnssTimingError, epoch_timing
 from inssim_ros.paths import default_scenario
 from inssim_ros.process import ExitStatus, received_signal, signal_name, signal_status, working
