@@ -129,7 +129,7 @@ class TrajectoryTruthStream(EpochStream):
         _prime(state, tuple(velocity[1]), tuple(quat[1]), self.imu_interval_s, PRIMING_ITERATIONS)
         return state, None
 
-    def _fill(self, state, carried, epochs, lat_lon_h, velocity_n, quat_nb, dtheta_b, dvel_b) -> None:
+    def _fill(self, state, carried, epochs, lat_lon_h, velocity_n, quat_nb, dtheta_v, dvel_v) -> None:
         velocity_targets, quat_targets = self.targets(epochs)
         _inverse_block(state, np.ascontiguousarray(velocity_targets), np.ascontiguousarray(quat_targets),
-                       self.imu_interval_s, lat_lon_h, velocity_n, quat_nb, dtheta_b, dvel_b)
+                       self.imu_interval_s, lat_lon_h, velocity_n, quat_nb, dtheta_v, dvel_v)

@@ -544,11 +544,11 @@ class EpochStream(ABC):
             epochs = np.arange(first, min(first + chunk_size, self.last_epoch + 1), dtype=np.int64)
             n = epochs.shape[0]
             lat_lon_h, velocity_n, quat_nb = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 4))
-            dtheta_b, dvel_b = np.empty((n, 3)), np.empty((n, 3))
-            self._fill(state, carried, epochs, lat_lon_h, velocity_n, quat_nb, dtheta_b, dvel_b)
+            dtheta_v, dvel_v = np.empty((n, 3)), np.empty((n, 3))
+            self._fill(state, carried, epochs, lat_lon_h, velocity_n, quat_nb, dtheta_v, dvel_v)
             yield TruthChunk(epoch=epochs, time_s=epochs / self.imu_rate_hz,
-                             nav=solution_from_arrays(lat_lon_h, velocity_n, quat_nb), dtheta_v=dtheta_b,
-                             dvel_v=dvel_b)
+                             nav=solution_from_arrays(lat_lon_h, velocity_n, quat_nb), dtheta_v=dtheta_v,
+                             dvel_v=dvel_v)
             first += n
 
 
@@ -610,11 +610,11 @@ class TruthStream(EpochStream):
         position = np.array([self.initial.lat_rad, self.initial.lon_rad, self.initial.height_m, 0.0, 0.0, 0.0])
         return state, (np.zeros(1, dtype=np.int64), position)  # the profile piece the pass is in; exact position
 
-    def _fill(self, state, carried, epochs, lat_lon_h, velocity_n, quat_nb, dtheta_b, dvel_b) -> None:
+    def _fill(self, state, carried, epochs, lat_lon_h, velocity_n, quat_nb, dtheta_v, dvel_v) -> None:
         cursor, position = carried
         if self.scenario.truth_method is TruthMethod.EXACT:
             _generate_exact_block(self._tables, state, position, cursor, int(epochs[0]), self.imu_rate_hz, lat_lon_h,
-                                  velocity_n, quat_nb, dtheta_b, dvel_b)
+                                  velocity_n, quat_nb, dtheta_v, dvel_v)
         else:
             _generate_block(self._tables, state, cursor, int(epochs[0]), self.imu_rate_hz, lat_lon_h, velocity_n,
-                            quat_nb, dtheta_b, dvel_b)
+                            quat_nb, dtheta_v, dvel_v)
