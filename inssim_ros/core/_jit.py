@@ -6,7 +6,8 @@ inline kernels from other core modules: an edit to ``nav/mechanization.py`` woul
 ``truth/motion.py`` kernel in the cache. So every version of the core gets its own cache folder, named by a
 digest of all core modules (:func:`cache_directory`), and numba is pointed at it through its documented
 ``config.CACHE_DIR`` (what ``NUMBA_CACHE_DIR`` sets; the environment itself is left alone, so child processes
-choose their own folder). Only public numba API is used.
+choose their own folder). Only public numba API is used. ``config.CACHE_DIR`` is numba's setting for the
+whole process: another library's ``cache=True`` kernels in the same process are cached in that folder too.
 
 ``error_model='numpy'`` turns division by zero into inf/nan instead of an
 exception check in every division of the hot loops; the kernels never divide
