@@ -62,3 +62,14 @@ def test_ros_orientation_back_to_the_attitude_matrix():
         mat_nb = rotation_zyx(*np.radians([roll, pitch, yaw]))
         quat_nb = Rotation.from_matrix(mat_nb).as_quat(scalar_first=True)
         assert np.allclose(mat_nb_from_ros(quat_nb_to_ros(quat_nb)), mat_nb, rtol=0, atol=1e-15)
+
+
+def test_a_quaternion_off_unit_length_gives_an_orthonormal_attitude():
+    """A filter's orientation a little off unit length (float32, rounding) still gives a rotation matrix, the one
+    of the normalized quaternion."""
+    mat_nb = rotation_zyx(*np.radians([10.0, -20.0, 30.0]))
+    quat_ros = quat_nb_to_ros(Rotation.from_matrix(mat_nb).as_quat(scalar_first=True))
+    for scale in (1.0 + 3e-7, 1.0 - 3e-7, 2.0):
+        mat = mat_nb_from_ros(quat_ros * scale)
+        np.testing.assert_allclose(mat @ mat.T, np.eye(3), rtol=0, atol=1e-15)
+        np.testing.assert_allclose(mat, mat_nb, rtol=0, atol=1e-15)

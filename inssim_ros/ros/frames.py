@@ -59,8 +59,10 @@ def quat_nb_to_ros(quat_nb: np.ndarray) -> np.ndarray:
 
 def mat_nb_from_ros(quat_ros: np.ndarray) -> np.ndarray:
     """The inverse of :func:`quat_nb_to_ros`: ``C_b^n`` ``(..., 3, 3)`` of ROS ``[x, y, z, w]`` orientations
-    (``C_ENU^NED C_FLU^ENU C_FRD^FLU``; both flips are their own inverses)."""
+    (``C_ENU^NED C_FLU^ENU C_FRD^FLU``; both flips are their own inverses). Each orientation is normalized
+    first: a filter's quaternion may be a float32 or a rounded unit, and the DCM formula assumes unit length."""
     q = np.asarray(quat_ros, dtype=np.float64)
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
     mat = dcm_from_quat_array(np.concatenate([q[..., 3:], q[..., :3]], axis=-1))
     return _MAT_ENU_NED @ mat @ _MAT_FLU_FRD
 
