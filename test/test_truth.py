@@ -169,6 +169,20 @@ def test_circle_gives_centripetal_acceleration_and_its_yaw_rate():
                                atol=earth_rate_bound)
 
 
+def test_the_truth_twist_is_the_body_velocity_and_the_rate_relative_to_the_navigation_frame():
+    """Level circle at v, w (exact truth): twist_v gives C_n^v v^n = [v, 0, 0] and w_nv^v = [0, 0, w], the IMU's
+    w_iv^v less the Earth and transport rates (7e-5 and 2e-6 rad/s here: a sign or frame slip would show at once)."""
+    speed, omega = 15.0, math.radians(8.0)
+    stream = TruthStream(scenario([{"yaw_rate": {"duration_s": 30, "rate_dps": 8.0}}], speed_mps=speed, yaw_deg=40.0,
+                                  truth={"method": "exact"}))
+    chunk = run_whole(stream)
+    velocity_v, rate_nv_v = stream.twist_v(chunk.epoch, chunk.nav, chunk.dtheta_v)
+    np.testing.assert_allclose(velocity_v, np.tile([speed, 0.0, 0.0], (len(chunk), 1)), rtol=0, atol=1e-10)
+    np.testing.assert_allclose(rate_nv_v, np.tile([0.0, 0.0, omega], (len(chunk), 1)), rtol=0, atol=1e-15)
+    sensed = stream.angular_rate_v(chunk.epoch, chunk.nav, chunk.dtheta_v)
+    assert np.abs(sensed - rate_nv_v).max() > 1e-5  # the Earth's rate is in what the IMU senses, not in the twist
+
+
 @pytest.mark.parametrize(("angle_deg", "ramp_fraction"), [(90.0, 0.25), (-45.0, 0.1), (180.0, 0.5), (720.0, 0.3)])
 def test_type7_turn_turns_by_exactly_its_angle(angle_deg, ramp_fraction):
     """A type-7 turn changes the mechanized yaw by its angle and leaves roll and pitch alone.
