@@ -319,19 +319,21 @@ class SensorErrorGenerator:
         # Gauss-Markov terms start stationary (their first draws).
         self._state[_BIAS_GM:_BIAS_GM + 3] = model.bias_gm.sigma * bias_gm.standard_normal(3)
         self._state[_SCALE_GM:_SCALE_GM + 3] = model.scale_factor_gm.sigma * scale_gm.standard_normal(3)
-        self._draws = [(white, bool(np.any(self._coefficients.white_std > 0))),
-                       (walk, bool(np.any(self._coefficients.walk_std > 0))),
-                       (bias_gm, model.bias_gm.enabled), (scale_gm, model.scale_factor_gm.enabled)]
+        # Each TriadDraws field's generator, and whether it is drawn at all (a zero term's draws are zeros).
+        self._sources: dict[str, tuple[np.random.Generator, bool]] = {
+            "white": (white, bool(np.any(self._coefficients.white_std > 0))),
+            "walk": (walk, bool(np.any(self._coefficients.walk_std > 0))),
+            "bias_gm": (bias_gm, model.bias_gm.enabled), "scale_gm": (scale_gm, model.scale_factor_gm.enabled)}
 
     def apply(self, epochs: np.ndarray, true_inc: np.ndarray, other_inc: np.ndarray) -> SensorOutput:
         """Measured increments for the intervals ending at ``epochs`` (consecutive, continuing the last block)."""
         n = epochs.shape[0]
-        noise = [generator.standard_normal((n, 3)) if enabled else np.zeros((n, 3))
-                 for generator, enabled in self._draws]
+        draws = TriadDraws(**{name: generator.standard_normal((n, 3)) if enabled else np.zeros((n, 3))
+                              for name, (generator, enabled) in self._sources.items()})
         sensed = true_inc
         if self.model.vibration:
             sensed = true_inc + vibration_increments(self.model.vibration, epochs, self.rate_hz)
         measured, bias, scale_factor = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
         _apply_sensor(self._coefficients, np.ascontiguousarray(sensed), np.ascontiguousarray(other_inc),
-                      TriadDraws(*noise), self._state, measured, bias, scale_factor)
+                      draws, self._state, measured, bias, scale_factor)
         return SensorOutput(measured=measured, bias=bias, scale_factor=scale_factor)
