@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import atexit
 import contextlib
+import functools
 import importlib
 import json
 import os
@@ -35,6 +36,7 @@ PRELOADED = ("inssim_ros.process", "inssim_ros.cli.common", "inssim_ros.cli.expo
              "inssim_ros.cli.allan", "inssim_ros.cli.evaluate", "inssim_ros.cli.filter", "inssim_ros.cli.campaign")
 
 
+@functools.cache
 def entry_point(program: str) -> str:
     """``module:function`` of an installed console script of this package."""
     (found,) = [e for e in entry_points(group="console_scripts", name=program) if e.value.startswith("inssim_ros.")]
