@@ -28,7 +28,8 @@ setup(
     description="GNSS/INS simulator with exact strapdown truth, sensor errors, ROS 2 topics and rosbag2 output.",
     license="Apache-2.0",
     # inssim_campaign's engine and table format: pip only (no rosdep key of Jazzy on noble; docs/campaigns.md)
-    extras_require={"test": ["pytest"], "campaign": ["dask[distributed]", "pyarrow"]},
+    # the magnetometer's IGRF model: pip only (no rosdep key)
+    extras_require={"test": ["pytest"], "campaign": ["dask[distributed]", "pyarrow"], "magnetometer": ["ppigrf"]},
     entry_points={
         "console_scripts": [
             # Through inssim_ros.process: signals are handled before the program's heavy imports.

@@ -2,9 +2,10 @@
 
 :class:`SampleStream` wraps a scenario's truth stream; each :class:`SampleChunk` holds the truth
 (IMU point, vehicle frame v), the true and measured increments in the IMU frame b
-(``x_b = C_v^b x_v``, from the mounting angles) with the realized error states, and the GNSS epochs
-that fall in the chunk. The CSV export, the live node and the bag writer all iterate this one stream;
-for a given seed it is bit-identical whatever the chunk size.
+(``x_b = C_v^b x_v``, from the mounting angles) with the realized error states, and the epochs of the GNSS
+receiver (with its heading) and of the aiding sensors (odometer, barometer, magnetometer) that fall in the
+chunk. The CSV export, the live node and the bag writer all iterate this one stream; for a given seed it is
+bit-identical whatever the chunk size.
 """
 
 from __future__ import annotations
@@ -17,15 +18,22 @@ import numpy as np
 from inssim_ros.core.nav.attitude import dcm_from_euler_array
 from inssim_ros.core.prefetch import prefetch
 from inssim_ros.core.scenario.scenario import Scenario
+from inssim_ros.core.sensors.barometer import BarometerChunk, BarometerGenerator
 from inssim_ros.core.sensors.gnss import GnssChunk, GnssGenerator, epoch_timing, run_notes
 from inssim_ros.core.sensors.imu_errors import Sensor, SensorErrorGenerator, SensorOutput
+from inssim_ros.core.sensors.magnetometer import MagnetometerChunk, MagnetometerGenerator
+from inssim_ros.core.sensors.odometer import OdometerChunk, OdometerGenerator
+from inssim_ros.core.sensors.sampling import epoch_step
 from inssim_ros.core.truth.motion import DEFAULT_CHUNK_SIZE, EpochStream, TruthChunk
 from inssim_ros.core.truth.recorded import RecordedTruth, open_truth_stream
+
+AIDING_SENSORS = ("odometer", "barometer", "magnetometer")  # Scenario attributes, SampleChunk fields
 
 
 @dataclass(frozen=True)
 class SampleChunk:
-    """One block of epochs: truth, true and measured IMU increments ``(n, 3)`` in b, GNSS epochs."""
+    """One block of epochs: truth, true and measured IMU increments ``(n, 3)`` in b, GNSS and aiding epochs (None:
+    the sensor is not configured)."""
 
     truth: TruthChunk
     dtheta_true_b: np.ndarray
@@ -33,6 +41,9 @@ class SampleChunk:
     gyro: SensorOutput
     accel: SensorOutput
     gnss: GnssChunk | None
+    odometer: OdometerChunk | None = None
+    barometer: BarometerChunk | None = None
+    magnetometer: MagnetometerChunk | None = None
 
     def __len__(self) -> int:
         return len(self.truth)
@@ -71,6 +82,10 @@ class SampleStream:
         if self.gnss_model is not None:  # GnssTimingError unless the GNSS epochs fall on this IMU's epochs
             epoch_timing(self.gnss_model, self.truth.imu_rate_hz,
                          duration_s=self.truth.last_epoch / self.truth.imu_rate_hz)
+        for name in AIDING_SENSORS:  # SensorTimingError unless each samples on this IMU's epochs
+            model = getattr(scenario, name)
+            if model is not None:
+                epoch_step(model.rate_hz, self.truth.imu_rate_hz, field=f"{name}.rate_hz")
 
     def notes(self) -> list[str]:
         """What the user should know about this run: the truth's notes (joins, unsampled time) and the GNSS's
@@ -95,6 +110,13 @@ class SampleStream:
         gnss = None
         if self.gnss_model is not None:
             gnss = GnssGenerator(self.gnss_model, seed=self.seed, imu_rate_hz=rate, mat_vb=self.mat_vb)
+        scenario = self.scenario
+        odometer = None if scenario.odometer is None else OdometerGenerator(scenario.odometer, seed=self.seed,
+                                                                            imu_rate_hz=rate)
+        barometer = None if scenario.barometer is None else BarometerGenerator(scenario.barometer, seed=self.seed,
+                                                                               imu_rate_hz=rate)
+        magnetometer = None if scenario.magnetometer is None else MagnetometerGenerator(
+            scenario.magnetometer, seed=self.seed, imu_rate_hz=rate, mat_vb=self.mat_vb)
         rotate = not np.array_equal(self.mat_vb, np.eye(3))
         truths = self.truth.chunks(chunk_size=chunk_size)
         for truth in prefetch(truths) if self.prefetch_truth else truths:
@@ -106,6 +128,10 @@ class SampleStream:
                 accel=accel.apply(truth.epoch, dvel_b, dvel_b),
                 gnss=None if gnss is None else gnss.process(truth.epoch, truth.nav, truth.dtheta_v,
                                                             self.truth.angular_rate_v),
+                odometer=None if odometer is None else odometer.process(
+                    truth.epoch, truth.nav, self.truth.angular_rate_v(truth.epoch, truth.nav, truth.dtheta_v)),
+                barometer=None if barometer is None else barometer.process(truth.epoch, truth.nav),
+                magnetometer=None if magnetometer is None else magnetometer.process(truth.epoch, truth.nav),
             )
 
     def turn_on_states(self) -> dict[str, np.ndarray]:

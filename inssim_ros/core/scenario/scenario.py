@@ -31,6 +31,7 @@ from inssim_ros.core.nav.earth import (
     GravityModel,
     series_gravity,
 )
+from inssim_ros.core.scenario.aiding_config import parse_barometer, parse_magnetometer, parse_odometer
 from inssim_ros.core.scenario.fields import (
     Fields,
     ScenarioError,
@@ -60,8 +61,12 @@ from inssim_ros.core.scenario.profiles import (
 )
 from inssim_ros.core.scenario.sensor_config import parse_gnss, parse_imu, parse_seed
 from inssim_ros.core.scenario.trajectory_file import TrajectoryData, TrajectoryFormat, read_trajectory
+from inssim_ros.core.sensors.barometer import BarometerModel
 from inssim_ros.core.sensors.gnss import GnssModel, GnssTimingError, epoch_timing
 from inssim_ros.core.sensors.imu_errors import ImuErrorModel, Sensor, VibrationMode
+from inssim_ros.core.sensors.magnetometer import MagnetometerModel
+from inssim_ros.core.sensors.odometer import OdometerModel
+from inssim_ros.core.sensors.sampling import SensorTimingError, epoch_step
 
 DEFAULT_RAMP_FRACTION = 0.25
 RAMP_FRACTION_KEY = "ramp_fraction"
@@ -150,7 +155,10 @@ MOTION_KEYS = ("initial", "motion")
 TRAJECTORY_KEY = "trajectory"
 EARTH_KEY = "earth"
 TRUTH_KEY = "truth"
-TOP_LEVEL_OPTIONAL = ("name", "description", "seed", "gnss", EARTH_KEY, TRUTH_KEY)
+# The aiding sensors' top-level blocks and their parsers (core.scenario.aiding_config).
+AIDING_PARSERS = {"odometer": parse_odometer, "barometer": parse_barometer, "magnetometer": parse_magnetometer}
+TOP_LEVEL_OPTIONAL = ("name", "description", "seed", "gnss", "odometer", "barometer", "magnetometer", EARTH_KEY,
+                      TRUTH_KEY)
 SWAY_KEY = "sway"
 MOTION_OPTIONAL = (RAMP_FRACTION_KEY, SWAY_KEY)
 DEFAULT_SEED = 0
@@ -211,6 +219,9 @@ class Scenario:
     trajectory: TrajectoryData | None = field(default=None, repr=False)
     imu_errors: ImuErrorModel = field(default_factory=ImuErrorModel)
     gnss: GnssModel | None = None
+    odometer: OdometerModel | None = None
+    barometer: BarometerModel | None = None
+    magnetometer: MagnetometerModel | None = None
     seed: int = DEFAULT_SEED
     # Kinematic oscillations (sway, kinematic vibration): rows (target, amplitude, omega_radps, phase_rad).
     oscillations: tuple[tuple[float, float, float, float], ...] = ()
@@ -264,6 +275,7 @@ def parse_scenario(data: Any, *, source: str = "<scenario>") -> Scenario:
     imu_rate_hz, imu_errors = parse_imu(source, data["imu"])
     sensors = {"imu_errors": imu_errors, "seed": parse_seed(source, data.get("seed", DEFAULT_SEED)),
                "gnss": parse_gnss(source, data["gnss"]) if "gnss" in data else None,
+               **{key: parser(source, data[key]) for key, parser in AIDING_PARSERS.items() if key in data},
                "gravity": _parse_earth(Fields(source, EARTH_KEY, data[EARTH_KEY])) if EARTH_KEY in data
                else DEFAULT_GRAVITY}
     oscillations = _kinematic_vibration(source, imu_errors)
@@ -276,6 +288,7 @@ def parse_scenario(data: Any, *, source: str = "<scenario>") -> Scenario:
                                 "truth is the forward mechanization of its inverse (SPEC section 5)")
         trajectory = _parse_trajectory(Fields(source, TRAJECTORY_KEY, data[TRAJECTORY_KEY]))
         _check_gnss_timing(source, sensors["gnss"], imu_rate_hz, trajectory.duration_s)
+        _check_aiding_rates(source, sensors, imu_rate_hz)
         return Scenario(source=source, name=name, imu_rate_hz=imu_rate_hz, trajectory=trajectory, document=document,
                         **sensors)
     if SWAY_KEY in data:
@@ -305,6 +318,7 @@ def parse_scenario(data: Any, *, source: str = "<scenario>") -> Scenario:
         raise ScenarioError(source, exc.label, exc.message) from None
     _check_envelope(source, initial, segments, profile, oscillations)
     _check_gnss_timing(source, sensors["gnss"], imu_rate_hz, profile.duration_s)
+    _check_aiding_rates(source, sensors, imu_rate_hz)
     truth_method = _parse_truth(Fields(source, TRUTH_KEY, data[TRUTH_KEY])) if TRUTH_KEY in data else \
         TruthMethod.MECHANIZED
     return Scenario(source=source, name=name, imu_rate_hz=imu_rate_hz, initial=initial, segments=tuple(segments),
@@ -321,6 +335,17 @@ def _check_gnss_timing(source: str, gnss: GnssModel | None, imu_rate_hz: float, 
         epoch_timing(gnss, imu_rate_hz, duration_s=math.floor(duration_s * imu_rate_hz * (1 + 1e-9)) / imu_rate_hz)
     except GnssTimingError as exc:
         raise ScenarioError(source, exc.field, str(exc)) from None
+
+
+def _check_aiding_rates(source: str, sensors: Mapping[str, Any], imu_rate_hz: float) -> None:
+    """Every aiding sensor samples on the scenario's IMU epochs (checked again by the sample stream)."""
+    for key in AIDING_PARSERS:
+        model = sensors.get(key)
+        if model is not None:
+            try:
+                epoch_step(model.rate_hz, imu_rate_hz, field=f"{key}.rate_hz")
+            except SensorTimingError as exc:
+                raise ScenarioError(source, exc.field, str(exc)) from None
 
 
 def _segment_count(source: str, path: str, motion: Any, active: set[int], memo: dict[int, int]) -> int:

@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from inssim_ros.core.scenario.aiding_config import parse_fix_states, parse_heading
 from inssim_ros.core.scenario.fields import Fields, ScenarioError, describe, matrix3, number, vector3
 from inssim_ros.core.scenario.limits import Bound, violation
 from inssim_ros.core.sensors.gnss import (
@@ -337,7 +338,10 @@ def vector_of_three(source: str, path: str, value: Any) -> np.ndarray:
 
 # ----------------------------------------------------------------------------- GNSS
 GNSS_OPTIONAL = ("grade", "rate_hz", "lever_arm_m", "position_noise_m", "velocity_noise_mps", "position_gm",
-                 "velocity_gm", "outages", "outage_pattern", "during_outage", "latency_s", "fix_status")
+                 "velocity_gm", "outages", "outage_pattern", "during_outage", "latency_s", "fix_status", "heading",
+                 "fix_states")
+# What a fix-state chain sets per state, so the receiver-wide keys would be ignored next to it.
+PER_STATE_KEYS = ("grade", "position_noise_m", "velocity_noise_mps", "position_gm", "velocity_gm", "fix_status")
 GNSS_MAX_RATE_HZ = 20.0
 GNSS_MIN_RATE_HZ = 1.0
 FIX_STATUS_NAMES = {"fix": FixStatus.FIX, "sbas_fix": FixStatus.SBAS_FIX, "gbas_fix": FixStatus.GBAS_FIX}
@@ -393,6 +397,15 @@ def parse_gnss(source: str, data: Any) -> GnssModel:
         _refuse_implausible(source, fields.sub("latency_s"), Bound.GNSS_LATENCY, changes["latency_s"])
     if "fix_status" in fields.data:
         changes["status"] = fields.choice("fix_status", FIX_STATUS_NAMES, "fix")
+    if "heading" in fields.data:
+        changes["heading"] = parse_heading(source, fields.sub("heading"), fields.data["heading"])
+    if "fix_states" in fields.data:
+        for key in PER_STATE_KEYS:
+            if key in fields.data:
+                raise ScenarioError(source, fields.sub(key), "fix_states sets the noise and status of each state; "
+                                    f"give {key} inside the states instead")
+        changes["fix_chain"] = parse_fix_states(source, fields.sub("fix_states"), fields.data["fix_states"])
+        changes["grade"] = "fix_states"
     return replace(model, **changes)
 
 

@@ -11,7 +11,11 @@ At every GNSS epoch (every ``imu_rate_hz / rate_hz``-th IMU epoch, from ``t = 1 
 - outages (listed intervals and/or a periodic pattern): the epoch reports no fix (NaN values,
   status ``NO_FIX``) or is left out, as configured; the error processes keep running through them;
 - latency: the fix output at ``t`` is the antenna state at ``t - latency_s`` (a receiver whose
-  solution arrives late and is stamped on arrival).
+  solution arrives late and is stamped on arrival);
+- fix states (:mod:`~inssim_ros.core.sensors.fix_states`): with a chain or a script of solution types, each epoch's
+  errors, 1-sigma and status are those of its state (``none``: no fix, as in an outage); without one, the
+  receiver is one state with the figures above;
+- dual-antenna heading (:mod:`~inssim_ros.core.sensors.gnss_heading`): at the epochs with a fix.
 """
 
 from __future__ import annotations
@@ -30,15 +34,14 @@ from inssim_ros.core.nav.earth import (
     rotation_rates_n_array,
 )
 from inssim_ros.core.nav.mechanization import NavSolution
+from inssim_ros.core.sensors.fix_states import FIX_STATE_CODES, FixState, FixStateChain, FixStateModel, FixStateProcess
+from inssim_ros.core.sensors.gnss_heading import HeadingChunk, HeadingGenerator, HeadingModel
 from inssim_ros.core.sensors.imu_errors import GaussMarkov, NoiseSource, noise_generator
+from inssim_ros.core.sensors.sampling import GaussMarkovSequence, SensorTimingError
 
 
-class GnssTimingError(ValueError):
+class GnssTimingError(SensorTimingError):
     """A GNSS rate or latency that does not fall on IMU epochs; ``field`` is the scenario key at fault."""
-
-    def __init__(self, field: str, message: str) -> None:
-        super().__init__(message)
-        self.field = field
 
 
 class FixStatus(IntEnum):
@@ -73,6 +76,11 @@ GNSS_GRADES: dict[GnssGrade, GradeFigures] = {
     GnssGrade.MID: GradeFigures(0.3, 0.5, FixStatus.SBAS_FIX),
     GnssGrade.LOW: GradeFigures(3.0, 5.0, FixStatus.FIX),
 }
+
+
+# The solution type a receiver of one fixed status reports (no fix-state chain): its GGA quality code.
+STATUS_FIX_STATES = {FixStatus.GBAS_FIX: FixState.RTK_FIXED, FixStatus.SBAS_FIX: FixState.DGNSS,
+                     FixStatus.FIX: FixState.SINGLE}
 
 
 class OutageOutput(Enum):
@@ -112,6 +120,15 @@ class GnssModel:
     outage_output: OutageOutput = OutageOutput.NO_FIX
     latency_s: float = 0.0
     status: FixStatus = FixStatus.SBAS_FIX
+    fix_chain: FixStateChain | None = None  # solution types over time (None: always the one above)
+    heading: HeadingModel | None = None  # a second antenna's baseline (None: no heading output)
+
+    def chain(self) -> FixStateChain:
+        """The fix states of the receiver: its chain, or the one state of the figures above."""
+        if self.fix_chain is not None:
+            return self.fix_chain
+        return FixStateChain((FixStateModel(STATUS_FIX_STATES[self.status], self.position_sigma_m,
+                                            self.velocity_sigma_mps, self.position_gm, self.velocity_gm),))
 
     @property
     def position_std_m(self) -> np.ndarray:
@@ -150,6 +167,8 @@ class GnssChunk:
     status: np.ndarray
     velocity_v: np.ndarray
     velocity_covariance_v: np.ndarray
+    fix_state: np.ndarray  # (m,) the GGA quality code of each epoch's solution (0: none)
+    heading: HeadingChunk | None = None
 
     def __len__(self) -> int:
         return self.epoch.shape[0]
@@ -227,12 +246,20 @@ class GnssGenerator:
         # The truth is of the vehicle frame v; the lever arm is given in b: l^v = C_b^v l^b.
         self._lever_v = model.lever_arm_b_m if mat_vb is None else mat_vb.T @ model.lever_arm_b_m
         dt = 1.0 / model.rate_hz
-        self._white = (noise_generator(seed, NoiseSource.GNSS_POSITION_WHITE),
-                       noise_generator(seed, NoiseSource.GNSS_VELOCITY_WHITE))
-        gm_generators = (noise_generator(seed, NoiseSource.GNSS_POSITION_GM),
-                         noise_generator(seed, NoiseSource.GNSS_VELOCITY_GM))
-        self._gm = [(generator, process, *process.step_terms(dt), process.sigma * generator.standard_normal(3))
-                    for generator, process in zip(gm_generators, (model.position_gm, model.velocity_gm), strict=True)]
+        self.chain = model.chain()
+        # Per state (the first with the receiver's original generators): white and Gauss-Markov position, velocity.
+        self._noise = []
+        for index, state in enumerate(self.chain.states):
+            instance = () if index == 0 else (index,)
+            self._noise.append((
+                noise_generator(seed, NoiseSource.GNSS_POSITION_WHITE, *instance),
+                noise_generator(seed, NoiseSource.GNSS_VELOCITY_WHITE, *instance),
+                GaussMarkovSequence(state.position_gm, dt, noise_generator(seed, NoiseSource.GNSS_POSITION_GM,
+                                                                           *instance), (3,)),
+                GaussMarkovSequence(state.velocity_gm, dt, noise_generator(seed, NoiseSource.GNSS_VELOCITY_GM,
+                                                                           *instance), (3,))))
+        self.states = FixStateProcess(self.chain, noise_generator(seed, NoiseSource.GNSS_FIX_STATE_CHAIN))
+        self._heading = None if model.heading is None else HeadingGenerator(model.heading, seed=seed)
         # Truth and increments of the last delay_epochs epochs (for the latency).
         self._history: tuple[NavSolution, np.ndarray] | None = None
         self._history_first_epoch = 1
@@ -252,49 +279,52 @@ class GnssGenerator:
         lat, lon, height = antenna_position(truth, mat_nb, self._lever_v)
         velocity = antenna_velocity(truth, mat_nb, rate_source(source, truth, dtheta_all[rows]),
                                     self._lever_v)
-        position_error = self.model.position_sigma_m * self._white[0].standard_normal((m, 3))
-        velocity_error = self.model.velocity_sigma_mps * self._white[1].standard_normal((m, 3))
-        position_error += self._advance_gm(0, m)
-        velocity_error += self._advance_gm(1, m)
+        time_s = output / self.imu_rate_hz
+        state = self.states.states_at(time_s)
+        position_error, velocity_error = np.zeros((m, 3)), np.zeros((m, 3))
+        position_std, velocity_std = np.empty((m, 3)), np.empty((m, 3))
+        for index, (model, (white_position, white_velocity, gm_position, gm_velocity)) in enumerate(
+                zip(self.chain.states, self._noise, strict=True)):
+            mine = state == index
+            drawn_position = model.position_sigma_m * white_position.standard_normal((m, 3)) + gm_position.advance(m)
+            drawn_velocity = model.velocity_sigma_mps * white_velocity.standard_normal((m, 3)) + gm_velocity.advance(m)
+            position_error[mine], velocity_error[mine] = drawn_position[mine], drawn_velocity[mine]
+            position_std[mine], velocity_std[mine] = model.position_std_m, model.velocity_std_mps
         meridian, prime_vertical = radii_of_curvature(np.sin(lat))
         lat, lon, height = (lat + position_error[:, 0] / (meridian + height),
                             lon + position_error[:, 1] / ((prime_vertical + height) * np.cos(lat)),
                             height - position_error[:, 2])
         velocity = velocity + velocity_error
-        time_s = output / self.imu_rate_hz
-        status = np.full(m, int(self.model.status), dtype=np.int8)
+        codes = [FIX_STATE_CODES[s.state] for s in self.chain.states]
+        if self.model.fix_chain is None:
+            status = np.full(m, int(self.model.status), dtype=np.int8)
+        else:
+            status = np.array([c.status for c in codes], dtype=np.int8)[state]
+        fix_state = np.array([c.gga_quality for c in codes], dtype=np.int8)[state]
         # The vehicle-frame velocity and covariance at the measured epoch (the attitude of the source epoch).
         velocity_v = np.einsum("nji,nj->ni", mat_nb, velocity)
-        covariance_v = np.einsum("nji,j,njk->nik", mat_nb, self.model.velocity_std_mps**2, mat_nb)
-        outage = self.model.in_outage(time_s)
+        covariance_v = np.einsum("nji,nj,njk->nik", mat_nb, velocity_std**2, mat_nb)
+        no_fix = self.model.in_outage(time_s) | ~np.array([s.has_fix for s in self.chain.states])[state]
+        heading = None if self._heading is None else self._heading.process(mat_nb, ~no_fix)
         if self.model.outage_output is OutageOutput.SILENT:
-            keep = ~outage
-            output, time_s, lat, lon, height, velocity, status, velocity_v, covariance_v = (
-                a[keep] for a in (output, time_s, lat, lon, height, velocity, status, velocity_v, covariance_v))
+            keep = ~no_fix
+            output, time_s, lat, lon, height, velocity, status, velocity_v, covariance_v, fix_state = (
+                a[keep] for a in (output, time_s, lat, lon, height, velocity, status, velocity_v, covariance_v,
+                                  fix_state))
+            position_std, velocity_std = position_std[keep], velocity_std[keep]
+            if heading is not None:
+                heading = HeadingChunk(heading.heading_rad[keep], heading.pitch_rad[keep])
         else:
-            status[outage] = FixStatus.NO_FIX
+            status[no_fix] = FixStatus.NO_FIX
+            fix_state[no_fix] = FIX_STATE_CODES[FixState.NONE].gga_quality
             for values in (lat, lon, height):
-                values[outage] = math.nan
-            velocity[outage] = math.nan
-            velocity_v[outage] = math.nan
-        count = output.shape[0]
+                values[no_fix] = math.nan
+            velocity[no_fix] = math.nan
+            velocity_v[no_fix] = math.nan
         return GnssChunk(epoch=output, time_s=time_s, lat_rad=lat, lon_rad=lon, height_m=height,
-                         velocity_n=velocity, position_std_m=np.tile(self.model.position_std_m, (count, 1)),
-                         velocity_std_mps=np.tile(self.model.velocity_std_mps, (count, 1)), status=status,
-                         velocity_v=velocity_v, velocity_covariance_v=covariance_v)
-
-    def _advance_gm(self, which: int, count: int) -> np.ndarray:
-        """``count`` steps of one Gauss-Markov error (position or velocity), ``(count, 3)``."""
-        generator, process, phi, drive, state = self._gm[which]
-        out = np.zeros((count, 3))
-        if not process.enabled:
-            return out
-        noise = generator.standard_normal((count, 3))
-        for row in range(count):
-            state = phi * state + drive * noise[row]
-            out[row] = state
-        self._gm[which] = (generator, process, phi, drive, state)
-        return out
+                         velocity_n=velocity, position_std_m=position_std, velocity_std_mps=velocity_std,
+                         status=status, velocity_v=velocity_v, velocity_covariance_v=covariance_v,
+                         fix_state=fix_state, heading=heading)
 
     def _with_history(self, epochs: np.ndarray, nav: NavSolution,
                       dtheta_v: np.ndarray) -> tuple[NavSolution, np.ndarray, int]:

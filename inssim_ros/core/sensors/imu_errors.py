@@ -109,11 +109,21 @@ class NoiseSource(IntEnum):
     GNSS_VELOCITY_WHITE = 21
     GNSS_POSITION_GM = 22
     GNSS_VELOCITY_GM = 23
+    GNSS_HEADING_WHITE = 24
+    GNSS_PITCH_WHITE = 25
+    GNSS_FIX_STATE_CHAIN = 26
+    ODOMETER_WHITE = 30
+    ODOMETER_SCALE_FACTOR = 31
+    BAROMETER_WHITE = 40
+    BAROMETER_DRIFT = 41
+    BAROMETER_TURN_ON_BIAS = 42
+    MAGNETOMETER_WHITE = 50
 
 
-def noise_generator(seed: int, source: NoiseSource) -> np.random.Generator:
-    """The generator of one noise source for a run's seed."""
-    return np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed, spawn_key=(int(source),))))
+def noise_generator(seed: int, source: NoiseSource, *instance: int) -> np.random.Generator:
+    """The generator of one noise source for a run's seed (``instance``: which of several, e.g. a GNSS fix state's;
+    none for the first, so a source's first instance keeps the generator it always had)."""
+    return np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed, spawn_key=(int(source), *instance))))
 
 
 _ZERO3 = np.zeros(3)
