@@ -240,7 +240,7 @@ def test_export_writes_the_sensor_files_of_the_stream(tmp_path):
     np.testing.assert_array_equal(errors[:, 1:4], chunk.gyro.bias)
     np.testing.assert_array_equal(errors[:, 10:13], chunk.accel.scale_factor)
     header, gnss = read_csv(out / "gnss.csv")
-    assert tuple(header) == GNSS_COLUMNS and gnss.shape == (450, 14)
+    assert tuple(header) == GNSS_COLUMNS and gnss.shape == (450, 15)
     np.testing.assert_array_equal(gnss[:, 1], np.degrees(chunk.gnss.lat_rad))
     np.testing.assert_array_equal(gnss[:, 4:7], chunk.gnss.velocity_n)
     outage = (gnss[:, 0] >= 30) & (gnss[:, 0] < 40)
@@ -460,3 +460,50 @@ def test_the_scenario_embedded_in_run_yaml_runs_the_same_run_again(tmp_path):
     for name in ("truth.csv", "imu.csv", "imu_true.csv", "errors.csv", "gnss.csv"):
         assert (tmp_path / "first" / name).read_bytes() == (tmp_path / "second" / name).read_bytes(), name
     assert yaml.safe_load((tmp_path / "second" / "run.yaml").read_text())["scenario"] == run["scenario"]
+
+
+AIDING_SCENARIO = """\
+initial: {lat_deg: 30.5, lon_deg: 114.3, h_m: 20.0, speed_mps: 10.0, roll_deg: 0.0, pitch_deg: 0.0, yaw_deg: 30.0}
+imu: {rate_hz: 100, grade: stim300}
+motion:
+  - {uniform: {duration_s: 5}}
+  - {turn: {duration_s: 10, angle_deg: 90}}
+odometer: {rate_hz: 50, lever_arm_m: [-1.0, 0.8, 0.3], noise_mps: 0.0}
+gnss: {rate_hz: 5, heading: {baseline_m: [1.5, 0.0, 0.0], std_deg: 0.0}}
+barometer: {grade: mems}
+magnetometer: {grade: mems}
+"""
+
+
+@pytest.mark.parametrize("table_format", ["csv", "parquet"])
+def test_export_writes_the_aiding_sensors_exactly(tmp_path, table_format):
+    """The issue's minimal odometer and heading blocks, a barometer and a magnetometer: odometer.csv (t_s,
+    speed_mps, ...), gnss_heading.csv (t_s, heading_deg, ...), barometer.csv and magnetometer.csv (and the same as
+    Parquet) hold the stream's values bit for bit, and gnss.csv the fix state."""
+    from inssim_ros.core.sample_stream import SampleStream
+    from inssim_ros.outputs.csv_files import AIDING_TABLES
+
+    path = tmp_path / "aiding.yaml"
+    path.write_text(AIDING_SCENARIO)
+    out = tmp_path / "out"
+    result = run_program("inssim_export", path, "-o", out, "--format", table_format)
+    assert result.returncode == 0, result.stderr
+    stream = SampleStream(load_scenario(path))
+    (chunk,) = stream.chunks(chunk_size=stream.truth.last_epoch)
+    expected = {"odometer": [chunk.odometer.time_s, chunk.odometer.speed_mps],
+                "gnss_heading": [chunk.gnss.time_s, np.degrees(chunk.gnss.heading.heading_rad)],
+                "barometer": [chunk.barometer.time_s, chunk.barometer.pressure_pa, chunk.barometer.height_m],
+                "magnetometer": [chunk.magnetometer.time_s, *chunk.magnetometer.field_b.T]}
+    for entry in AIDING_TABLES:
+        if table_format == "csv":
+            header, values = read_csv(out / f"{entry.stem}.csv")
+        else:
+            import pyarrow.parquet as pq
+
+            table = pq.read_table(out / f"{entry.stem}.parquet")
+            header, values = table.column_names, np.column_stack([c.to_numpy() for c in table.columns])
+        assert tuple(header) == entry.columns
+        for column, array in enumerate(expected[entry.stem]):
+            np.testing.assert_array_equal(values[:, column], array)
+    assert entry.columns[:2] == ("t_s", "mag_x_t")
+    assert np.allclose(expected["gnss_heading"][1][:5], 30.0, atol=1e-12)  # heading = yaw on the straight

@@ -5,7 +5,8 @@
 
 The scenario gives motion segments or a trajectory file; either way the same files come out
 (:mod:`inssim_ros.outputs.csv_files`): ``truth.csv``, ``imu_true.csv``, ``imu.csv``, ``errors.csv``,
-``gnss.csv`` (when the scenario has a receiver) and ``run.yaml`` (seed, grades, resolved error terms);
+``gnss.csv`` (when the scenario has a receiver), the aiding sensors' ``gnss_heading.csv``, ``odometer.csv``,
+``barometer.csv``, ``magnetometer.csv`` (when configured) and ``run.yaml`` (seed, grades, resolved error terms);
 with ``--format parquet`` the same tables as ``.parquet`` files (run.yaml's text in each file's metadata
 under ``inssim_ros.run``), with ``--format gins`` the text layout of :mod:`inssim_ros.outputs.gins_files`.
 On a terminal, a run longer than 2 s shows a progress line on stderr (:mod:`inssim_ros.cli.progress`).
@@ -57,6 +58,7 @@ from inssim_ros.outputs.csv_files import (
     RUN_YAML,
     TRUTH,
     TRUTH_COLUMNS,
+    AidingTables,
     SensorTables,
     TruthTables,
 )
@@ -169,7 +171,8 @@ def write_export(stream: SampleStream, folder: Path, formats: set[ExportFormat],
             imu, errors = table(IMU, IMU_COLUMNS), table(ERRORS, ERRORS_COLUMNS)
             gnss = None if stream.gnss_model is None else table(GNSS, GNSS_COLUMNS, GNSS_INTEGER_COLUMNS)
             sensors = SensorTables(imu, errors, gnss)
-            writers += [truth.add_chunk, sensors.add]
+            aiding = AidingTables(stream, table)
+            writers += [truth.add_chunk, sensors.add, aiding.add]
         if ExportFormat.GINS in formats:
             def text(name: str, columns: tuple[str, ...]) -> TextTable:
                 return files.text_table(name, columns, separator=" ", header=False)

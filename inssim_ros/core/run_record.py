@@ -8,8 +8,13 @@ importing the file outputs. ``docs/design.md`` (The run record) lists what it ho
 from __future__ import annotations
 
 from inssim_ros.core.sample_stream import SampleStream
+from inssim_ros.core.sensors.barometer import barometer_summary
+from inssim_ros.core.sensors.fix_states import FixStateChain
 from inssim_ros.core.sensors.gnss import GnssModel
+from inssim_ros.core.sensors.gnss_heading import heading_summary
 from inssim_ros.core.sensors.imu_errors import BiasInstabilityConvention, SensorErrorModel
+from inssim_ros.core.sensors.magnetometer import magnetometer_summary
+from inssim_ros.core.sensors.odometer import odometer_summary
 
 CONVENTION_KEY = "imu_bias_instability_convention"
 # run.yaml's key for each array term of a triad -> the SensorErrorModel attribute (a dotted path into its
@@ -64,7 +69,23 @@ def _gnss_summary(gnss: GnssModel) -> dict:
                                                         "first_start_s": pattern.first_start_s},
         "outage_output": gnss.outage_output.value,
         "fix_status": int(gnss.status),
+        "fix_states": None if gnss.fix_chain is None else _chain_summary(gnss.fix_chain),
+        "heading": None if gnss.heading is None else heading_summary(gnss.heading),
     }
+
+
+def _chain_summary(chain: FixStateChain) -> dict:
+    """The fix states (SI), the first being the initial one, and the script if there is one."""
+    return {"states": [{"state": s.state.value, "position_white_sigma_m": s.position_sigma_m.tolist(),
+                        "velocity_white_sigma_mps": s.velocity_sigma_mps.tolist(),
+                        "position_gm_sigma_m": s.position_gm.sigma.tolist(),
+                        "position_gm_correlation_time_s": s.position_gm.correlation_time_s.tolist(),
+                        "velocity_gm_sigma_mps": s.velocity_gm.sigma.tolist(),
+                        "velocity_gm_correlation_time_s": s.velocity_gm.correlation_time_s.tolist(),
+                        "mean_dwell_s": s.mean_dwell_s, "status": s.codes.status, "gga_quality": s.codes.gga_quality,
+                        "next": {state.value: weight for state, weight in s.next_weights}} for s in chain.states],
+            "schedule": [{"start_s": start, "state": chain.states[index].state.value}
+                         for start, index in chain.schedule]}
 
 
 def run_description(stream: SampleStream) -> dict:
@@ -99,6 +120,9 @@ def run_description(stream: SampleStream) -> dict:
         "gnss_position_std_m": None if gnss is None else gnss.position_std_m.tolist(),
         "gnss_velocity_std_mps": None if gnss is None else gnss.velocity_std_mps.tolist(),
         "gnss": None if gnss is None else _gnss_summary(gnss),
+        "odometer": None if scenario.odometer is None else odometer_summary(scenario.odometer),
+        "barometer": None if scenario.barometer is None else barometer_summary(scenario.barometer),
+        "magnetometer": None if scenario.magnetometer is None else magnetometer_summary(scenario.magnetometer),
         "turn_on": {key: value.tolist() for key, value in stream.turn_on_states().items()},
         "scenario": {**scenario.document, "seed": stream.seed},  # as written, with the seed the run used
     }

@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Protocol, TextIO
 
 import numpy as np
 
 from inssim_ros.core.nav.attitude import euler_from_quat_array
 from inssim_ros.core.nav.mechanization import NavSolution, NavState
-from inssim_ros.core.sample_stream import SampleChunk
+from inssim_ros.core.sample_stream import SampleChunk, SampleStream
 from inssim_ros.core.sensors.gnss import GnssChunk
 from inssim_ros.core.truth.motion import TruthChunk
 from inssim_ros.outputs.tables import default_text_backend, format_text
@@ -62,8 +65,8 @@ ERRORS = "errors"
 IMU_CSV = "imu.csv"
 GNSS_CSV = "gnss.csv"
 GNSS_COLUMNS = ("t_s", "lat_deg", "lon_deg", "h_m", "vn_mps", "ve_mps", "vd_mps", "std_n_m", "std_e_m", "std_d_m",
-                "std_vn_mps", "std_ve_mps", "std_vd_mps", "status")
-GNSS_INTEGER_COLUMNS = ("status",)
+                "std_vn_mps", "std_ve_mps", "std_vd_mps", "status", "fix_state")
+GNSS_INTEGER_COLUMNS = ("status", "fix_state")  # NavSatStatus status; fix_state: GGA quality (core.sensors.fix_states)
 ERRORS_CSV = "errors.csv"
 ERRORS_COLUMNS = ("t_s", *(f"gyro_bias_{axis}_rad_s" for axis in "xyz"), *(f"accel_bias_{axis}_mps2" for axis in "xyz"),
                   *(f"gyro_scale_factor_{axis}" for axis in "xyz"), *(f"accel_scale_factor_{axis}" for axis in "xyz"))
@@ -89,9 +92,83 @@ class TruthTables:
 
 
 def gnss_columns(gnss: GnssChunk) -> list[np.ndarray]:
-    """Columns in :data:`GNSS_COLUMNS` order (the status as integers)."""
+    """Columns in :data:`GNSS_COLUMNS` order (the status and fix state as integers)."""
     return [gnss.time_s, np.degrees(gnss.lat_rad), np.degrees(gnss.lon_rad), gnss.height_m, gnss.velocity_n,
-            gnss.position_std_m, gnss.velocity_std_mps, gnss.status.astype(np.int64)]
+            gnss.position_std_m, gnss.velocity_std_mps, gnss.status.astype(np.int64), gnss.fix_state.astype(np.int64)]
+
+
+@dataclass(frozen=True)
+class AidingTable:
+    """One aiding sensor's table: its name, columns, and the columns of a chunk (None: not in this chunk)."""
+
+    stem: str
+    columns: tuple[str, ...]
+    rows: Callable[[SampleStream, SampleChunk], list[np.ndarray] | None]
+    configured: Callable[[SampleStream], bool]
+
+
+def _heading_rows(stream: SampleStream, chunk: SampleChunk) -> list[np.ndarray] | None:
+    gnss = chunk.gnss
+    if gnss is None or gnss.heading is None:
+        return None
+    model = stream.gnss_model.heading
+    count = len(gnss)
+    return [gnss.time_s, np.degrees(gnss.heading.heading_rad), np.degrees(gnss.heading.pitch_rad),
+            np.full(count, math.degrees(model.heading_std_rad)), np.full(count, math.degrees(model.pitch_std_rad))]
+
+
+def _odometer_rows(stream: SampleStream, chunk: SampleChunk) -> list[np.ndarray] | None:
+    odometer = chunk.odometer
+    if odometer is None:
+        return None
+    std = math.sqrt(stream.scenario.odometer.speed_variance())
+    return [odometer.time_s, odometer.speed_mps, np.full(len(odometer), std), odometer.true_speed_mps]
+
+
+def _barometer_rows(stream: SampleStream, chunk: SampleChunk) -> list[np.ndarray] | None:
+    baro = chunk.barometer
+    if baro is None:
+        return None
+    return [baro.time_s, baro.pressure_pa, baro.height_m, np.full(len(baro), stream.scenario.barometer.pressure_std_pa),
+            baro.true_pressure_pa]
+
+
+def _magnetometer_rows(stream: SampleStream, chunk: SampleChunk) -> list[np.ndarray] | None:
+    mag = chunk.magnetometer
+    if mag is None:
+        return None
+    return [mag.time_s, mag.field_b, np.tile(stream.scenario.magnetometer.noise_t, (len(mag), 1)), mag.true_field_b]
+
+
+# The aiding sensors' tables (beside gnss.csv): measured values, their reported 1-sigma, then the truth behind them
+# (true_*: for the report and the evaluation, not for a filter). Heading: clockwise from north, like yaw.
+AIDING_TABLES = (
+    AidingTable("gnss_heading", ("t_s", "heading_deg", "pitch_deg", "std_heading_deg", "std_pitch_deg"),
+                _heading_rows, lambda stream: stream.gnss_model is not None and stream.gnss_model.heading is not None),
+    AidingTable("odometer", ("t_s", "speed_mps", "std_mps", "true_speed_mps"), _odometer_rows,
+                lambda stream: stream.scenario.odometer is not None),
+    AidingTable("barometer", ("t_s", "pressure_pa", "height_m", "std_pa", "true_pressure_pa"), _barometer_rows,
+                lambda stream: stream.scenario.barometer is not None),
+    AidingTable("magnetometer", ("t_s", *(f"mag_{axis}_t" for axis in "xyz"), *(f"std_{axis}_t" for axis in "xyz"),
+                                 *(f"true_mag_{axis}_t" for axis in "xyz")), _magnetometer_rows,
+                lambda stream: stream.scenario.magnetometer is not None),
+)
+
+
+class AidingTables:
+    """The tables of the aiding sensors a stream has (:data:`AIDING_TABLES`)."""
+
+    def __init__(self, stream: SampleStream, open_table: Callable[[str, tuple[str, ...]], Table]) -> None:
+        self.stream = stream
+        self.tables = [(entry, open_table(entry.stem, entry.columns)) for entry in AIDING_TABLES
+                       if entry.configured(stream)]
+
+    def add(self, chunk: SampleChunk) -> None:
+        """Append one chunk of the stream."""
+        for entry, table in self.tables:
+            columns = entry.rows(self.stream, chunk)
+            if columns is not None and len(columns[0]):
+                table.add(*columns)
 
 
 class SensorTables:
