@@ -329,7 +329,8 @@ def expected_tables(stream) -> dict[str, np.ndarray]:
         "errors": np.column_stack([time_s, chunk.gyro.bias, chunk.accel.bias, chunk.gyro.scale_factor,
                                    chunk.accel.scale_factor]),
         "gnss": np.column_stack([gnss.time_s, np.degrees(gnss.lat_rad), np.degrees(gnss.lon_rad), gnss.height_m,
-                                 gnss.velocity_n, gnss.position_std_m, gnss.velocity_std_mps, gnss.status]),
+                                 gnss.velocity_n, gnss.position_std_m, gnss.velocity_std_mps, gnss.status,
+                                 gnss.fix_state]),
     }
 
 

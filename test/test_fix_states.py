@@ -29,8 +29,8 @@ def whole_run(fix_states: dict, duration_s: float, *, rate_hz: float = 10.0, gns
 
 
 def test_dwell_times_and_occupancies_are_the_chain_s():
-    """The chain above for 20,000 s read at 10 Hz: each state's mean dwell time (from the chain's jumps) within 4 standard
-    errors mean / sqrt(visits) of its configured value; the jump frequencies from rtk_fixed within 4 binomial
+    """The chain above for 20,000 s read at 10 Hz: each state's mean dwell time (from the chain's jumps) within 4
+    standard errors mean / sqrt(visits) of its configured value; the jump frequencies from rtk_fixed within 4 binomial
     standard errors of 3:1; each state's share of the GNSS epochs within 4 batch-means standard errors (40
     batches) of the stationary distribution pi Q = 0."""
     stream, chunk = whole_run(CHAIN, 20_000.0, gnss_rate_hz=10.0)

@@ -121,9 +121,11 @@ MODULE_KEYS = {"numpy": ("python3-numpy", "numpy"), "yaml": ("python3-yaml", "py
 # them; setup.py does (install_requires or the named extra). dask/distributed: inssim_campaign's engine (extra
 # "campaign", docs/campaigns.md); polars: text files at library speed (without it, the same text from Python's
 # formatter, with a note) and the report's reading of export tables (without it, numpy's); pyarrow: Parquet
-# exports and campaign results (without it, --format parquet is refused).
+# exports and campaign results (without it, --format parquet is refused); ppigrf: the magnetometer's IGRF
+# coefficients (extra "magnetometer"; without it, a magnetometer block is refused with the pip command).
 OPTIONAL_MODULES = {"dask": (("campaign",), "dask[distributed]"), "distributed": (("campaign",), "dask[distributed]"),
-                    "pyarrow": (("campaign", "outputs"), "pyarrow"), "polars": (("outputs", "analysis"), "polars")}
+                    "pyarrow": (("campaign", "outputs"), "pyarrow"), "polars": (("outputs", "analysis"), "polars"),
+                    "ppigrf": (("sensors",), "ppigrf")}
 ROS_PACKAGES = frozenset({"rclpy", "rcl_interfaces", "rosgraph_msgs", "builtin_interfaces", "std_msgs",
                           "sensor_msgs", "nav_msgs", "geometry_msgs", "diagnostic_msgs", "tf2_msgs"})
 

@@ -20,7 +20,7 @@ from test_ros_node import SCENARIO, read_csv
 from inssim_ros.core.sample_stream import SampleStream
 from inssim_ros.core.scenario.scenario import load_scenario
 from inssim_ros.ros.bag import PARTIAL_KEY, ChunkCompression, chunk_compressor, write_bag
-from inssim_ros.ros.messages import MESSAGE_TYPES, Topic
+from inssim_ros.ros.messages import DEFAULT_TOPICS, MESSAGE_TYPES, Topic
 
 START = "1700000000"
 START_NS = 1_700_000_000 * 1_000_000_000
@@ -288,3 +288,45 @@ def test_compression_of_a_sqlite3_bag_is_refused(tmp_path):
     result = run_program("inssim_bag", scenario, "-o", tmp_path / "out", "--storage", "sqlite3", "--compression", "lz4")
     assert result.returncode == 2 and "compresses MCAP chunks" in result.stderr.strip().splitlines()[-1]
     assert "Traceback" not in result.stderr and not (tmp_path / "out").exists()
+
+
+def test_the_aiding_sensors_topics_are_read_alike_by_three_readers(tmp_path):
+    """Heading, wheel odometer, barometer and magnetometer in an MCAP bag: rosbags, mcap-ros2 and rclpy read the
+    same counts, stamps (= log times) and values, each payload is rosbags' own serialization, and the block writer
+    gives the per-message writer's bytes."""
+    from test_ros_live import AIDED
+
+    scenario = tmp_path / "aided.yaml"
+    scenario.write_text(AIDED)
+    stream = SampleStream(load_scenario(scenario))
+    files = {}
+    for per_message in (False, True):
+        bag = tmp_path / str(per_message) / "bag"
+        bag.parent.mkdir()
+        write_bag(stream, bag, start_ns=START_NS, per_message=per_message)
+        files[per_message] = (bag / "bag.mcap").read_bytes()
+    assert files[False] == files[True]
+    bag = tmp_path / "False" / "bag"
+    raw = read_raw(bag)
+    expected = {"/gnss/heading": 20, "/odom/wheel": 250, "/barometer/pressure": 100, "/imu/mag": 125}
+    assert {topic: len(raw[topic]) for topic in expected} == expected
+    typestore = get_typestore(Stores.ROS2_JAZZY)
+    classes = {f"/{name}": MESSAGE_TYPES[topic] for topic, name in DEFAULT_TOPICS.items()}
+    with bag.joinpath("bag.mcap").open("rb") as handle:
+        decoded = {}
+        for _, channel, message, value in make_reader(handle, decoder_factories=[DecoderFactory()]) \
+                .iter_decoded_messages():
+            decoded.setdefault(channel.topic, []).append((message.log_time, value))
+    for topic in expected:
+        msgtype = f"{classes[topic].__module__.split('.')[0]}/msg/{classes[topic].__name__}"
+        for (log_time, payload), (mcap_time, mcap_value) in zip(raw[topic], decoded[topic], strict=True):
+            ours = deserialize_message(payload, classes[topic])
+            theirs = typestore.deserialize_cdr(payload, msgtype)
+            assert typestore.serialize_cdr(theirs, msgtype) == payload
+            assert log_time == mcap_time == ours.header.stamp.sec * 10**9 + ours.header.stamp.nanosec
+            assert mcap_value.header.frame_id == ours.header.frame_id == theirs.header.frame_id
+    pressures = [deserialize_message(p, classes["/barometer/pressure"]).fluid_pressure for _, p in
+                 raw["/barometer/pressure"]]
+    assert pressures == [v.fluid_pressure for _, v in decoded["/barometer/pressure"]]
+    chunks = list(stream.chunks())
+    assert pressures == np.concatenate([c.barometer.pressure_pa for c in chunks]).tolist()

@@ -12,7 +12,10 @@ import subprocess
 import numpy as np
 import pytest
 from conftest import rotation_zyx, run_program
+from geometry_msgs.msg import TwistWithCovarianceStamped  # noqa: F401  (rclpy's message modules, after the path)
+from nav_msgs.msg import Odometry
 from ros_support import TOPICS, Collector, ros_environment, stamp_ns
+from sensor_msgs.msg import FluidPressure, Imu, MagneticField
 from test_ros_node import C_FRD_FLU, SCENARIO, read_csv, run_node
 
 from inssim_ros.ros.api import node_command
@@ -244,3 +247,64 @@ def test_the_filter_harness_example_finishes_both_ways(tmp_path):
         samples, change, truth = (float(result.stdout.split()[i]) for i in (0, 6, 9))
         assert samples == 8000 and truth == 90.0, result.stdout
         assert abs(change - truth - earth_deg) < 0.005, result.stdout
+
+
+AIDED = """\
+seed: 4
+initial: {lat_deg: 30.5, lon_deg: 114.3, h_m: 20.0, speed_mps: 8.0, roll_deg: 0.0, pitch_deg: 0.0, yaw_deg: 30.0}
+imu: {rate_hz: 100, grade: stim300}
+gnss: {rate_hz: 5, outages: [{start_s: 2, end_s: 3}], heading: {baseline_m: [0.3, 1.2, 0.0], std_deg: 0.1}}
+odometer: {rate_hz: 50, lever_arm_m: [-1.0, 0.8, 0.3], grade: wheel_speed}
+barometer: {rate_hz: 20, grade: mems}
+magnetometer: {rate_hz: 25, grade: mems, hard_iron_ut: [1, 2, 3]}
+motion:
+  - {turn: {duration_s: 5, angle_deg: 45}}
+"""
+AIDED_TOPICS = {"imu": ("/imu/data_raw", Imu), "heading": ("/gnss/heading", Imu), "wheel": ("/odom/wheel", Odometry),
+                "pressure": ("/barometer/pressure", FluidPressure), "mag": ("/imu/mag", MagneticField),
+                }
+
+
+def test_the_aiding_sensors_are_published_as_their_files_say(tmp_path):
+    """Heading, wheel odometer, barometer and magnetometer over DDS from another process: every sample of
+    gnss_heading.csv (with a fix), odometer.csv, barometer.csv and magnetometer.csv arrives once on its stamp,
+    heading as the baseline frame's yaw (pi/2 - heading) with the configured variance and unknown rates, the
+    wheel speed as twist.linear.x of wheel_link in odom, pressure in Pa, the field in FLU tesla; /tf_static
+    places wheel_link at the contact point and gnss_heading_link along the baseline."""
+    from tf2_msgs.msg import TFMessage
+
+    topics = {**AIDED_TOPICS, "tf_static": ("/tf_static", TFMessage)}
+    collector = run_node(tmp_path, {"realtime_factor": 0.0, "start_time": START_NS * 1e-9}, AIDED, topics=topics)
+    collector.close()
+    assert run_program("inssim_export", tmp_path / "scenario.yaml", "-o", tmp_path / "export").returncode == 0
+    export = tmp_path / "export"
+    heading, wheel = read_csv(export / "gnss_heading.csv"), read_csv(export / "odometer.csv")
+    pressure, mag = read_csv(export / "barometer.csv"), read_csv(export / "magnetometer.csv")
+    received = {name: [m for _, m in collector.received[name]] for name in topics}
+
+    def stamps(name):
+        return [stamp_ns(m) for m in received[name]]
+
+    fixed = heading[~np.isnan(heading[:, 1])]
+    assert len(fixed) == 20 and len(heading) == 25
+    for name, rows in (("heading", fixed), ("wheel", wheel), ("pressure", pressure), ("mag", mag)):
+        assert stamps(name) == [START_NS + round(t * 1e9) for t in rows[:, 0]], name
+    for message, row in zip(received["heading"], fixed, strict=True):
+        q = message.orientation
+        yaw = math.atan2(2 * (q.w * q.z + q.x * q.y), 1 - 2 * (q.y**2 + q.z**2))
+        assert abs(math.remainder(math.pi / 2 - yaw - math.radians(row[1]), 2 * math.pi)) < 1e-12
+        assert message.header.frame_id == "gnss_heading_link"
+        assert message.orientation_covariance[8] == pytest.approx(math.radians(0.1) ** 2, rel=1e-12)
+        assert message.angular_velocity_covariance[0] == -1 and message.linear_acceleration_covariance[0] == -1
+    for message, row in zip(received["wheel"], wheel, strict=True):
+        assert (message.header.frame_id, message.child_frame_id) == ("odom", "wheel_link")
+        assert message.twist.twist.linear.x == row[1]
+        assert message.twist.covariance[0] == pytest.approx(row[2] ** 2, rel=1e-12)
+    assert [m.fluid_pressure for m in received["pressure"]] == pressure[:, 1].tolist()
+    field = np.array([[m.magnetic_field.x, m.magnetic_field.y, m.magnetic_field.z] for m in received["mag"]])
+    assert np.array_equal(field, mag[:, 1:4] * [1, -1, -1]) and received["mag"][0].header.frame_id == "imu_link"
+    transforms = {t.child_frame_id: t.transform for t in received["tf_static"][0].transforms}
+    wheel_link = transforms["wheel_link"].translation
+    assert [wheel_link.x, wheel_link.y, wheel_link.z] == [-1.0, -0.8, -0.3]
+    rotation = transforms["gnss_heading_link"].rotation  # yaw -atan2(1.2, 0.3) in FLU
+    assert math.atan2(2 * rotation.w * rotation.z, 1 - 2 * rotation.z**2) == pytest.approx(-math.atan2(1.2, 0.3))

@@ -49,14 +49,12 @@ from inssim_ros.core.run_record import run_description
 from inssim_ros.core.sample_stream import SampleStream
 from inssim_ros.core.truth.motion import last_epoch_of
 from inssim_ros.ros.mcap_blocks import MessageBlock, TopicMessages, interleave
-from inssim_ros.ros.messages import MessageFactory, Topic
+from inssim_ros.ros.messages import DEFAULT_TOPICS, MESSAGE_TYPES, MessageFactory, Topic, scenario_topics
 from inssim_ros.ros.transforms import TF_MESSAGE_TYPE, TF_STATIC_TOPIC, static_transforms, tf_message_payload
 
-BAG_TOPICS = {Topic.IMU: "/imu/data_raw", Topic.GNSS_FIX: "/gnss/fix", Topic.GNSS_VELOCITY: "/gnss/vel",
-              Topic.TRUTH: "/ground_truth/odom"}
-BAG_TYPES = {Topic.IMU: "sensor_msgs/msg/Imu", Topic.GNSS_FIX: "sensor_msgs/msg/NavSatFix",
-             Topic.GNSS_VELOCITY: "geometry_msgs/msg/TwistWithCovarianceStamped",
-             Topic.TRUTH: "nav_msgs/msg/Odometry"}
+BAG_TOPICS = {Topic.IMU: "/imu/data_raw", **{topic: f"/{name}" for topic, name in DEFAULT_TOPICS.items()}}
+BAG_TYPES = {topic: f"{message.__module__.split('.')[0]}/msg/{message.__name__}"
+             for topic, message in MESSAGE_TYPES.items()}
 # The bag directory's name while it is written: the storage file is named after it (inssim_0.mcap), and the
 # metadata records that name, so a fixed one keeps the bytes independent of where the bag ends up.
 BAG_NAME = "inssim_0"
@@ -314,16 +312,13 @@ def write_bag(stream: SampleStream, bag_dir: Path, *, storage: BagStorage = BagS
     with JazzyWriter(bag_dir, version=9, storage_plugin=STORAGE_PLUGINS[storage],
                      chunk_compression=compression) as writer:
         connections = {}
-        for topic, name in BAG_TOPICS.items():
-            if topic in (Topic.GNSS_FIX, Topic.GNSS_VELOCITY) and stream.gnss_model is None:
-                continue
-            connections[topic] = writer.add_connection(name, BAG_TYPES[topic], typestore=typestore,
+        for topic in scenario_topics(stream.scenario):
+            connections[topic] = writer.add_connection(BAG_TOPICS[topic], BAG_TYPES[topic], typestore=typestore,
                                                        offered_qos_profiles=[offered_qos()])
         tf = writer.add_connection(TF_STATIC_TOPIC, TF_MESSAGE_TYPE, typestore=typestore,
                                    offered_qos_profiles=[offered_qos(transient_local=True, depth=1)])
         frames = factory.frames
-        writer.write(tf, start_ns, tf_message_payload(static_transforms(stream, base=frames.base, imu=frames.imu,
-                                                                        gnss=frames.gnss), start_ns))
+        writer.write(tf, start_ns, tf_message_payload(static_transforms(stream, frames), start_ns))
         if storage is BagStorage.MCAP and not per_message:
             _write_blocks(stream, factory, writer, connections, report, last_epoch, stop, progress)
         else:
@@ -356,7 +351,7 @@ def _block_written(report: BagReport, last: tuple[int, int] | None, last_epoch: 
 
 def _write_blocks(stream, factory, writer, connections, report, last_epoch, stop, progress) -> None:
     """Chunk by chunk of the stream, each as one block of message records in publishing order."""
-    order = [topic for topic in (Topic.IMU, Topic.GNSS_FIX, Topic.GNSS_VELOCITY, Topic.TRUTH) if topic in connections]
+    order = list(connections)  # publishing order (scenario_topics)
     for chunk in stream.chunks():
         blocks = factory.blocks(chunk)
         kept = int(np.searchsorted(blocks.epochs, last_epoch, side="right"))

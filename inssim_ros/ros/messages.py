@@ -17,6 +17,16 @@ GNSS epochs, then the truth Odometry on truth epochs), each with its topic key a
   its covariance rotated there; angular part not measured (variance 1e6 on its diagonal).
 - ``Odometry``: pose of the IMU point in ``map`` (ENU tangent plane at the initial position, exact through
   ECEF) with the vehicle attitude, twist in ``base_link`` (FLU), covariance zero (truth).
+- Wheel odometer, ``nav_msgs/Odometry`` as ros2_control's diff_drive_controller publishes it (header ``odom``,
+  twist in the child frame): child ``wheel_link`` (the measured wheel's contact point, placed by ``/tf_static``),
+  ``twist.linear.x`` the measured speed with its variance; the rest of the twist and the pose are not measured
+  (zero, variance 1e6: a filter fuses only the forward speed, or adds its own non-holonomic constraint).
+- Dual-antenna heading, ``sensor_msgs/Imu`` with orientation only, as GNSS drivers publish it for
+  robot_localization: frame ``gnss_heading_link`` (x along the baseline, placed by ``/tf_static``), orientation =
+  that frame's in ENU from the measured heading and pitch with roll 0 (roll variance 1e6, pitch and yaw variances
+  from the configured 1-sigma), angular velocity and acceleration unknown (covariance[0] = -1); only with a fix.
+- Barometer, ``sensor_msgs/FluidPressure`` (frame ``base_link``, the IMU point): Pa, variance the white noise and
+  drift's. Magnetometer, ``sensor_msgs/MagneticField`` (frame ``imu_link``, FLU), tesla, diagonal covariance.
 """
 
 from __future__ import annotations
@@ -29,11 +39,12 @@ from fractions import Fraction
 import numpy as np
 from geometry_msgs.msg import TwistWithCovarianceStamped
 from nav_msgs.msg import Odometry
-from sensor_msgs.msg import Imu, NavSatFix, NavSatStatus
+from sensor_msgs.msg import FluidPressure, Imu, MagneticField, NavSatFix, NavSatStatus
 
-from inssim_ros.core.nav.attitude import quat_from_dcm_array, quat_mul_array
+from inssim_ros.core.nav.attitude import quat_from_dcm_array, quat_from_euler_array, quat_mul_array
 from inssim_ros.core.nav.earth import geodetic_to_enu
 from inssim_ros.core.sample_stream import SampleChunk, SampleStream
+from inssim_ros.core.scenario.scenario import Scenario
 from inssim_ros.core.sensors.gnss import FixStatus
 from inssim_ros.ros.cdr import ENCAPSULATION_LE, Layout, raw_rows, set_stamps, split_raw
 from inssim_ros.ros.frames import (
@@ -47,6 +58,7 @@ from inssim_ros.ros.transforms import pose_tf_block
 
 NANOSECONDS = 1_000_000_000
 _NO_ORIENTATION = [0.0, 0.0, 0.0, 1.0]
+_UNKNOWN_COVARIANCE = np.array([-1.0] + [0.0] * 8)  # REP-145: the quantity is not given
 UNMEASURED_VARIANCE = 1e6
 
 
@@ -56,15 +68,37 @@ class Topic(Enum):
     IMU = "imu"
     GNSS_FIX = "gnss_fix"
     GNSS_VELOCITY = "gnss_velocity"
+    GNSS_HEADING = "gnss_heading"
+    ODOMETER = "odometer"
+    BAROMETER = "barometer"
+    MAGNETOMETER = "magnetometer"
     TRUTH = "truth"
     TF = "tf"  # the truth's map -> base_link on /tf (tf2_msgs/TFMessage), when asked for
 
 
 MESSAGE_TYPES = {Topic.IMU: Imu, Topic.GNSS_FIX: NavSatFix, Topic.GNSS_VELOCITY: TwistWithCovarianceStamped,
-                 Topic.TRUTH: Odometry}
+                 Topic.GNSS_HEADING: Imu, Topic.ODOMETER: Odometry, Topic.BAROMETER: FluidPressure,
+                 Topic.MAGNETOMETER: MagneticField, Topic.TRUTH: Odometry}
 # Default topic names, declared once (the node, the filter node and the Python API take them from here). The IMU
-# topic follows the imu_tools convention: data_raw without orientation, data with it.
-DEFAULT_TOPICS = {Topic.GNSS_FIX: "gnss/fix", Topic.GNSS_VELOCITY: "gnss/vel", Topic.TRUTH: "ground_truth/odom"}
+# topic follows the imu_tools convention: data_raw without orientation, data with it (and imu/mag).
+DEFAULT_TOPICS = {Topic.GNSS_FIX: "gnss/fix", Topic.GNSS_VELOCITY: "gnss/vel", Topic.GNSS_HEADING: "gnss/heading",
+                  Topic.ODOMETER: "odom/wheel", Topic.BAROMETER: "barometer/pressure", Topic.MAGNETOMETER: "imu/mag",
+                  Topic.TRUTH: "ground_truth/odom"}
+# Per epoch, the messages go out in this order (the IMU first, the truth last).
+PUBLISHING_ORDER = (Topic.IMU, Topic.GNSS_FIX, Topic.GNSS_VELOCITY, Topic.GNSS_HEADING, Topic.ODOMETER,
+                    Topic.BAROMETER, Topic.MAGNETOMETER, Topic.TRUTH, Topic.TF)
+AIDING_TOPICS = {Topic.GNSS_HEADING, Topic.ODOMETER, Topic.BAROMETER, Topic.MAGNETOMETER}
+# The aiding sensors sampling at their own rate (Topic.value: the Scenario attribute and the SampleChunk field).
+AIDING_RATE_TOPICS = (Topic.ODOMETER, Topic.BAROMETER, Topic.MAGNETOMETER)
+
+
+def scenario_topics(scenario: Scenario) -> list[Topic]:
+    """The data topics a scenario has messages on (in :data:`PUBLISHING_ORDER`; the truth's /tf aside)."""
+    gnss = scenario.gnss
+    present = {Topic.IMU: True, Topic.GNSS_FIX: gnss is not None, Topic.GNSS_VELOCITY: gnss is not None,
+               Topic.GNSS_HEADING: gnss is not None and gnss.heading is not None, Topic.TRUTH: True,
+               **{topic: getattr(scenario, topic.value) is not None for topic in AIDING_RATE_TOPICS}}
+    return [topic for topic in PUBLISHING_ORDER if present.get(topic, False)]
 IMU_TOPIC_RAW, IMU_TOPIC_ORIENTED = "imu/data_raw", "imu/data"
 
 
@@ -84,6 +118,9 @@ class FrameIds:
     map: str = "map"
     base: str = "base_link"
     enu: str = "enu"
+    odom: str = "odom"
+    wheel: str = "wheel_link"
+    heading: str = "gnss_heading_link"
 
     def velocity(self, convention: VelocityFrame) -> str:
         """The frame id of the GNSS velocity in ``convention``."""
@@ -144,6 +181,7 @@ class ChunkPayloads:
     gnss: dict[int, tuple[bytes, bytes | None]]  # (fix, velocity; None without a fix)
     truth: dict[int, bytes]
     tf: dict[int, bytes]
+    aiding: dict[Topic, dict[int, bytes]]  # the aiding sensors' messages (AIDING_TOPICS) by row
 
 
 def truth_step(imu_rate_hz: float, truth_rate_hz: float) -> int:
@@ -199,10 +237,14 @@ class MessageFactory:
         initial = stream.truth.initial
         self._origin = (initial.lat_rad, initial.lon_rad, initial.height_m)
         gnss = stream.gnss_model
-        if gnss is not None:
-            self._fix_covariance = _diagonal(ned_variances_to_enu(gnss.position_std_m**2))
-            velocity = ned_variances_to_enu(gnss.velocity_std_mps**2).tolist()
-            self._velocity_covariance = _diagonal([*velocity, *[UNMEASURED_VARIANCE] * 3])
+        scenario = stream.scenario
+        if gnss is not None and gnss.heading is not None:
+            self._heading_covariance = _diagonal([UNMEASURED_VARIANCE, gnss.heading.pitch_std_rad**2,
+                                                  gnss.heading.heading_std_rad**2])
+        if scenario.odometer is not None:
+            self._wheel_twist_covariance = _diagonal([scenario.odometer.speed_variance(), *[UNMEASURED_VARIANCE] * 5])
+        if scenario.magnetometer is not None:
+            self._field_covariance = _diagonal(scenario.magnetometer.noise_t**2)  # FRD and FLU variances alike
 
     def blocks(self, chunk: SampleChunk) -> ChunkBlocks:
         """The serialized messages of ``chunk`` as byte blocks (one row of bytes per message), by topic."""
@@ -215,6 +257,17 @@ class MessageFactory:
             fixes, velocities, known = self._gnss_blocks(chunk, stamps[rows])
             topics[Topic.GNSS_FIX] = TopicBlock(rows, raw_rows(fixes))
             topics[Topic.GNSS_VELOCITY] = TopicBlock(rows[known], raw_rows(velocities)[known])  # only with a fix
+            if chunk.gnss.heading is not None:
+                heading_rows = np.flatnonzero(~np.isnan(chunk.gnss.heading.heading_rad))
+                topics[Topic.GNSS_HEADING] = TopicBlock(rows[heading_rows], raw_rows(
+                    self._heading_block(chunk, heading_rows, stamps[rows[heading_rows]])))
+        makers = {Topic.ODOMETER: self._wheel_block, Topic.BAROMETER: self._pressure_block,
+                  Topic.MAGNETOMETER: self._field_block}
+        for topic in AIDING_RATE_TOPICS:
+            samples = getattr(chunk, topic.value)
+            if samples is not None and len(samples):
+                sensor_rows = samples.epoch - first
+                topics[topic] = TopicBlock(sensor_rows, raw_rows(makers[topic](samples, stamps[sensor_rows])))
         truth_rows = np.flatnonzero(epochs % self.truth_step == 0)
         topics[Topic.TRUTH] = TopicBlock(truth_rows, raw_rows(self._odometry_block(chunk, truth_rows,
                                                                                  stamps[truth_rows])))
@@ -237,7 +290,7 @@ class MessageFactory:
         gnss = {row: (fix, velocities.get(row)) for row, fix in by_row(Topic.GNSS_FIX).items()}
         return ChunkPayloads(epochs=blocks.epochs.tolist(), stamps_ns=blocks.stamps_ns.tolist(),
                              imu=split_raw(blocks.topics[Topic.IMU].raw), gnss=gnss, truth=by_row(Topic.TRUTH),
-                             tf=by_row(Topic.TF))
+                             tf=by_row(Topic.TF), aiding={topic: by_row(topic) for topic in AIDING_TOPICS})
 
     def epochs(self, chunk: SampleChunk) -> Iterator[EpochMessages]:
         """The serialized messages of every epoch of ``chunk``, in publishing order."""
@@ -249,6 +302,9 @@ class MessageFactory:
                 messages.append((Topic.GNSS_FIX, fix))
                 if velocity is not None:
                     messages.append((Topic.GNSS_VELOCITY, velocity))
+            for topic in (Topic.GNSS_HEADING, Topic.ODOMETER, Topic.BAROMETER, Topic.MAGNETOMETER):
+                if row in block.aiding[topic]:
+                    messages.append((topic, block.aiding[topic][row]))
             if row in block.truth:
                 messages.append((Topic.TRUTH, block.truth[row]))
             if row in block.tf:
@@ -280,20 +336,58 @@ class MessageFactory:
         fix["service"] = NavSatStatus.SERVICE_GPS
         fix["position"] = np.column_stack([np.degrees(gnss.lat_rad), np.degrees(gnss.lon_rad), gnss.height_m])
         known = gnss.status != FixStatus.NO_FIX
-        fix["position_covariance"][known] = self._fix_covariance
+        # Each epoch's own 1-sigma (that of its fix state).
+        fix["position_covariance"][:, ::4][known] = ned_variances_to_enu(gnss.position_std_m[known] ** 2)
         fix["position_covariance_type"] = np.where(known, NavSatFix.COVARIANCE_TYPE_DIAGONAL_KNOWN,
                                                    NavSatFix.COVARIANCE_TYPE_UNKNOWN)
         velocity = self._layouts[Topic.GNSS_VELOCITY].block(count)
         set_stamps(velocity, stamps)
+        covariance = np.zeros((count, 6, 6))
+        covariance[:, 3:, 3:] = np.eye(3) * UNMEASURED_VARIANCE
         if self.velocity_frame is VelocityFrame.ENU:
             velocity["twist"][:, :3] = ned_to_enu(gnss.velocity_n)
-            velocity["covariance"] = self._velocity_covariance
+            covariance[:, :3, :3] = np.einsum("ni,ij->nij", ned_variances_to_enu(gnss.velocity_std_mps**2), np.eye(3))
         else:
             velocity["twist"][:, :3] = frd_to_flu(gnss.velocity_v)
-            covariance = np.tile(self._velocity_covariance.reshape(6, 6), (count, 1, 1))
             covariance[:, :3, :3] = frd_covariance_to_flu(gnss.velocity_covariance_v)
-            velocity["covariance"] = covariance.reshape(count, 36)
+        velocity["covariance"] = covariance.reshape(count, 36)
         return fix, velocity, known
+
+    def _heading_block(self, chunk: SampleChunk, rows: np.ndarray, stamps: np.ndarray) -> np.ndarray:
+        """Orientation-only Imu messages of the baseline frame (x along the baseline), roll 0."""
+        heading = chunk.gnss.heading
+        block = self._layouts[Topic.GNSS_HEADING].block(rows.shape[0])
+        set_stamps(block, stamps)
+        euler = np.column_stack([np.zeros(rows.shape[0]), heading.pitch_rad[rows], heading.heading_rad[rows]])
+        block["orientation"] = quat_nb_to_ros(quat_from_euler_array(euler))
+        block["orientation_covariance"] = self._heading_covariance
+        block["angular_velocity_covariance"] = _UNKNOWN_COVARIANCE
+        block["linear_acceleration_covariance"] = _UNKNOWN_COVARIANCE
+        return block
+
+    def _wheel_block(self, odometer, stamps: np.ndarray) -> np.ndarray:
+        """Odometry messages with the forward speed of the wheel's contact point (FLU: x forward as in FRD)."""
+        block = self._layouts[Topic.ODOMETER].block(len(odometer))
+        set_stamps(block, stamps)
+        block["pose"][:, 6] = 1.0  # the identity orientation, not measured
+        block["pose_covariance"] = _diagonal([UNMEASURED_VARIANCE] * 6)
+        block["twist"][:, 0] = odometer.speed_mps
+        block["twist_covariance"] = self._wheel_twist_covariance
+        return block
+
+    def _pressure_block(self, barometer, stamps: np.ndarray) -> np.ndarray:
+        block = self._layouts[Topic.BAROMETER].block(len(barometer))
+        set_stamps(block, stamps)
+        block["fluid_pressure"] = barometer.pressure_pa
+        block["variance"] = self.stream.scenario.barometer.pressure_std_pa**2
+        return block
+
+    def _field_block(self, magnetometer, stamps: np.ndarray) -> np.ndarray:
+        block = self._layouts[Topic.MAGNETOMETER].block(len(magnetometer))
+        set_stamps(block, stamps)
+        block["magnetic_field"] = frd_to_flu(magnetometer.field_b)
+        block["magnetic_field_covariance"] = self._field_covariance
+        return block
 
     def _truth_pose(self, chunk: SampleChunk, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The truth's position in map (ENU at the start, exact through ECEF) and orientation (ROS order)."""
@@ -320,16 +414,27 @@ def message_layouts(frames: FrameIds, velocity_frame: VelocityFrame = VelocityFr
     def header(frame_id: str) -> Layout:
         return Layout().stamp().string(frame_id)
 
+    def imu(frame_id: str) -> Layout:
+        return (header(frame_id).field("orientation", "<f8", 4).field("orientation_covariance", "<f8", 9)
+                .field("angular_velocity", "<f8", 3).field("angular_velocity_covariance", "<f8", 9)
+                .field("linear_acceleration", "<f8", 3).field("linear_acceleration_covariance", "<f8", 9))
+
+    def odometry(frame_id: str, child_frame_id: str) -> Layout:
+        return (header(frame_id).string(child_frame_id).field("pose", "<f8", 7).field("pose_covariance", "<f8", 36)
+                .field("twist", "<f8", 6).field("twist_covariance", "<f8", 36))
+
     return {
-        Topic.IMU: header(frames.imu).field("orientation", "<f8", 4).field("orientation_covariance", "<f8", 9)
-        .field("angular_velocity", "<f8", 3).field("angular_velocity_covariance", "<f8", 9)
-        .field("linear_acceleration", "<f8", 3).field("linear_acceleration_covariance", "<f8", 9),
+        Topic.IMU: imu(frames.imu),
+        Topic.GNSS_HEADING: imu(frames.heading),
+        Topic.ODOMETER: odometry(frames.odom, frames.wheel),
+        Topic.BAROMETER: header(frames.base).field("fluid_pressure", "<f8").field("variance", "<f8"),
+        Topic.MAGNETOMETER: header(frames.imu).field("magnetic_field", "<f8", 3)
+        .field("magnetic_field_covariance", "<f8", 9),
         Topic.GNSS_FIX: header(frames.gnss).field("status", "<i1").field("service", "<u2")
         .field("position", "<f8", 3).field("position_covariance", "<f8", 9).field("position_covariance_type", "<u1"),
         Topic.GNSS_VELOCITY: header(frames.velocity(velocity_frame)).field("twist", "<f8", 6)
         .field("covariance", "<f8", 36),
-        Topic.TRUTH: header(frames.map).string(frames.base).field("pose", "<f8", 7).field("pose_covariance", "<f8", 36)
-        .field("twist", "<f8", 6).field("twist_covariance", "<f8", 36),
+        Topic.TRUTH: odometry(frames.map, frames.base),
     }
 
 

@@ -43,11 +43,13 @@ from inssim_ros.core.prefetch import prefetch
 from inssim_ros.core.sample_stream import SampleStream
 from inssim_ros.core.scenario.fields import ScenarioError, read_yaml_file
 from inssim_ros.core.scenario.scenario import load_scenario
-from inssim_ros.core.sensors.gnss import GnssTimingError, epoch_timing
+from inssim_ros.core.sensors.gnss import epoch_timing
+from inssim_ros.core.sensors.sampling import SensorTimingError, epoch_step
 from inssim_ros.paths import default_scenario
 from inssim_ros.process import ExitStatus, received_signal, signal_name, signal_status, working
 from inssim_ros.ros.diagnostics import DIAGNOSTICS_TOPIC, Health, diagnostic_array
 from inssim_ros.ros.messages import (
+    AIDING_RATE_TOPICS,
     DEFAULT_TOPICS,
     IMU_TOPIC_ORIENTED,
     IMU_TOPIC_RAW,
@@ -58,6 +60,7 @@ from inssim_ros.ros.messages import (
     Topic,
     VelocityFrame,
     clock_payload,
+    scenario_topics,
     truth_step,
 )
 from inssim_ros.ros.pacing import (
@@ -83,7 +86,9 @@ GIL_SWITCH_INTERVAL_S = 0.0001  # so the publishing thread gets the interpreter 
 READY_LINE = "publishing"
 
 TOPIC_PARAMETERS = {Topic.IMU: "imu_topic", Topic.GNSS_FIX: "gnss_fix_topic",
-                    Topic.GNSS_VELOCITY: "gnss_velocity_topic", Topic.TRUTH: "truth_topic"}
+                    Topic.GNSS_VELOCITY: "gnss_velocity_topic", Topic.GNSS_HEADING: "gnss_heading_topic",
+                    Topic.ODOMETER: "odometer_topic", Topic.BAROMETER: "barometer_topic",
+                    Topic.MAGNETOMETER: "magnetometer_topic", Topic.TRUTH: "truth_topic"}
 
 
 class ConfigurationError(Exception):
@@ -129,6 +134,12 @@ PARAMETERS: dict[str, ParameterSpec] = {
     "gnss_velocity_topic": ParameterSpec(DEFAULT_TOPICS[Topic.GNSS_VELOCITY], "GNSS velocity topic (only with a fix)"),
     "gnss_velocity_frame": ParameterSpec(VelocityFrame.ENU.value, "GNSS velocity frame: enu (ENU components, frame "
                                          "id enu_frame) or body (the antenna velocity in base_frame, FLU)"),
+    "gnss_heading_topic": ParameterSpec(DEFAULT_TOPICS[Topic.GNSS_HEADING], "dual-antenna heading (Imu, orientation "
+                                        "only; only with a fix and a gnss.heading block)"),
+    "odometer_topic": ParameterSpec(DEFAULT_TOPICS[Topic.ODOMETER], "wheel odometer Odometry (with an odometer block)"),
+    "barometer_topic": ParameterSpec(DEFAULT_TOPICS[Topic.BAROMETER], "FluidPressure (with a barometer block)"),
+    "magnetometer_topic": ParameterSpec(DEFAULT_TOPICS[Topic.MAGNETOMETER],
+                                        "MagneticField (with a magnetometer block)"),
     "truth_topic": ParameterSpec(DEFAULT_TOPICS[Topic.TRUTH], "ground-truth Odometry topic"),
     "publish_tf": ParameterSpec(False, "publish the truth's map -> base_link on /tf (base_link -> imu_link, gnss_link "
                                 "are always on /tf_static)"),
@@ -138,11 +149,15 @@ PARAMETERS: dict[str, ParameterSpec] = {
     "map_frame": ParameterSpec("map", "frame id of the truth pose"),
     "base_frame": ParameterSpec("base_link", "child frame id of the truth (the vehicle)"),
     "enu_frame": ParameterSpec("enu", "frame id of the ENU GNSS velocity (world-fixed axes, not rotated by filters)"),
+    "odom_frame": ParameterSpec("odom", "frame id of the wheel odometer's Odometry"),
+    "wheel_frame": ParameterSpec("wheel_link", "child frame id of the wheel odometer (the contact point)"),
+    "heading_frame": ParameterSpec("gnss_heading_link", "frame id of the heading (x along the antenna baseline)"),
 }
 _TYPE_NAMES = {bool: "true or false", int: "an integer", float: "a double (with a decimal point)", str: "a string"}
 BUILT_IN_PARAMETERS = ("use_sim_time", "start_type_description_service")
 QOS_OVERRIDE_PREFIX = "qos_overrides."
-FRAME_PARAMETERS = ("imu_frame", "gnss_frame", "map_frame", "base_frame", "enu_frame")
+FRAME_PARAMETERS = ("imu_frame", "gnss_frame", "map_frame", "base_frame", "enu_frame", "odom_frame", "wheel_frame",
+                    "heading_frame")
 # Progress messages that are themselves a stamp (serialized, they begin with a builtin_interfaces/Time).
 STAMP_TYPES = ("std_msgs/msg/Header", "builtin_interfaces/msg/Time", "rosgraph_msgs/msg/Clock")
 PARAMETERS_KEY = "ros__parameters"
@@ -236,9 +251,9 @@ class SimulatorNode(Node):
                                      parameter="truth_rate_hz") from None
         self.scenario_path = scenario_path
         imu_topic = values["imu_topic"] or (IMU_TOPIC_ORIENTED if values["publish_orientation"] else IMU_TOPIC_RAW)
-        self.topic_names = {Topic.IMU: imu_topic, **{t: values[TOPIC_PARAMETERS[t]] for t in DEFAULT_TOPICS}}
-        if scenario.gnss is None:
-            del self.topic_names[Topic.GNSS_FIX], self.topic_names[Topic.GNSS_VELOCITY]
+        present = set(scenario_topics(scenario))
+        self.topic_names = {Topic.IMU: imu_topic, **{t: values[TOPIC_PARAMETERS[t]] for t in DEFAULT_TOPICS
+                                                    if t in present}}
         self.pace_topic = str(values["pace_topic"])
         truth_rate = float(values["truth_rate_hz"])
         self.tf_rate_hz = (float(values["tf_rate_hz"]) or truth_rate) if values["publish_tf"] else None
@@ -269,7 +284,7 @@ class SimulatorNode(Node):
         # Everything checked: now the stream (the first use of the compiled kernels).
         try:
             self.stream = SampleStream(scenario, seed=None if values["seed"] < 0 else int(values["seed"]))
-        except GnssTimingError as exc:
+        except SensorTimingError as exc:
             raise ConfigurationError(f"{scenario_path}: {exc.field}: {exc}", parameter="scenario") from None
         except ValueError as exc:
             raise ConfigurationError(f"{scenario_path}: {exc}", parameter="scenario") from None
@@ -277,7 +292,8 @@ class SimulatorNode(Node):
                               "publish_orientation": bool(values["publish_orientation"]),
                               "frames": FrameIds(imu=values["imu_frame"], gnss=values["gnss_frame"],
                                                  map=values["map_frame"], base=values["base_frame"],
-                                                 enu=values["enu_frame"]),
+                                                 enu=values["enu_frame"], odom=values["odom_frame"],
+                                                 wheel=values["wheel_frame"], heading=values["heading_frame"]),
                               "velocity_frame": self.velocity_frame}
         self.clock_publisher = self.create_publisher(Clock, "/clock", 10) if self.publish_clock else None
         # tf2's static broadcaster QoS: reliable, transient local, keep last 1 (late listeners get it).
@@ -479,7 +495,7 @@ class SimulatorNode(Node):
             self._start_ns = wall_ns if self.start_time_s < 0 else round(self.start_time_s * 1e9)
             frames = self._factory_args["frames"]
             self.tf_static_publisher.publish(tf_message_payload(
-                static_transforms(self.stream, base=frames.base, imu=frames.imu, gnss=frames.gnss), self._start_ns))
+                static_transforms(self.stream, frames), self._start_ns))
             wall, cpu = time.monotonic(), time.process_time()
             try:
                 self._publish_all()
@@ -559,11 +575,19 @@ def _window_plan(scenario, ack_window: int, truth_rate_hz: float, tf_rate_hz: fl
     regular = {Topic.IMU: 1, Topic.TRUTH: truth_step(scenario.imu_rate_hz, truth_rate_hz)}
     if tf_rate_hz is not None:
         regular[Topic.TF] = truth_step(scenario.imu_rate_hz, tf_rate_hz)
+    for topic in AIDING_RATE_TOPICS:
+        model = getattr(scenario, topic.value)
+        if model is not None:
+            regular[topic] = epoch_step(model.rate_hz, scenario.imu_rate_hz, field=f"{topic.value}.rate_hz")
     irregular = {}
     if scenario.gnss is not None:
         gnss_step, _ = epoch_timing(scenario.gnss, scenario.imu_rate_hz)
         irregular = {Topic.GNSS_FIX: gnss_step, Topic.GNSS_VELOCITY: gnss_step}
+        if scenario.gnss.heading is not None:
+            irregular[Topic.GNSS_HEADING] = gnss_step  # only with a fix
     return plan_windows(ack_window, regular, irregular)
+
+
 
 
 def _check_frame_id(parameter: str, frame_id: str) -> None:

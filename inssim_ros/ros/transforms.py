@@ -1,7 +1,9 @@
 """The transforms the node and the bag give tf2 (REP-105 frames, FLU), serialized as ``tf2_msgs/TFMessage``.
 
 - static (``/tf_static``, transient local): ``base_link -> imu_link``, the IMU mounting (``C_b^v`` turned into
-  FLU), and ``base_link -> gnss_link``, the lever arm ``C_b^v l^b`` in FLU;
+  FLU), and ``base_link -> gnss_link``, the lever arm ``C_b^v l^b`` in FLU; with a heading, ``base_link ->
+  gnss_heading_link`` at the primary antenna, its x axis along the baseline (the frame the heading's orientation
+  is of); with an odometer, ``base_link -> wheel_link`` at the wheel's contact point (axes of base_link);
 - dynamic (``/tf``, with ``publish_tf``): ``map -> base_link``, the truth's pose (the odometry's pose).
 
 TFMessage is a sequence of ``geometry_msgs/TransformStamped``; the payloads are laid out with
@@ -11,14 +13,19 @@ serializations).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from inssim_ros.core.nav.attitude import quat_from_dcm_array
+from inssim_ros.core.nav.attitude import dcm_from_euler_array, quat_from_dcm_array
 from inssim_ros.core.sample_stream import SampleStream
 from inssim_ros.ros.cdr import Layout, set_stamps, split_rows
 from inssim_ros.ros.frames import frd_rotation_to_flu, frd_to_flu
+
+if TYPE_CHECKING:
+    from inssim_ros.ros.messages import FrameIds
 
 TF_TOPIC = "/tf"
 TF_STATIC_TOPIC = "/tf_static"
@@ -35,14 +42,29 @@ class Transform:
     rotation_xyzw: tuple[float, float, float, float]
 
 
-def static_transforms(stream: SampleStream, *, base: str, imu: str, gnss: str) -> list[Transform]:
-    """``base -> imu`` (the mounting) and, with a receiver, ``base -> gnss`` (the lever arm)."""
+def _frd_rotation(mat_frd: np.ndarray) -> tuple[float, float, float, float]:
+    """The ROS ``[x, y, z, w]`` of a rotation between FRD frames (``C_child^parent``), once turned into FLU."""
+    w, x, y, z = (float(v) for v in quat_from_dcm_array(frd_rotation_to_flu(mat_frd)))
+    return x, y, z, w
+
+
+def static_transforms(stream: SampleStream, frames: FrameIds) -> list[Transform]:
+    """The static transforms of the module docstring that the stream's sensors need."""
     mat_vb = stream.mat_vb  # C_v^b
-    w, x, y, z = (float(v) for v in quat_from_dcm_array(frd_rotation_to_flu(mat_vb.T)))  # imu_link in base_link
-    out = [Transform(base, imu, (0.0, 0.0, 0.0), (x, y, z, w))]
-    if stream.gnss_model is not None:
-        lever_flu = frd_to_flu(mat_vb.T @ stream.gnss_model.lever_arm_b_m)  # l^v = C_b^v l^b
-        out.append(Transform(base, gnss, tuple(float(v) for v in lever_flu), (0.0, 0.0, 0.0, 1.0)))
+    out = [Transform(frames.base, frames.imu, (0.0, 0.0, 0.0), _frd_rotation(mat_vb.T))]  # imu_link in base_link
+    gnss = stream.gnss_model
+    if gnss is not None:
+        lever_flu = tuple(float(v) for v in frd_to_flu(mat_vb.T @ gnss.lever_arm_b_m))  # l^v = C_b^v l^b
+        out.append(Transform(frames.base, frames.gnss, lever_flu, (0.0, 0.0, 0.0, 1.0)))
+        if gnss.heading is not None:
+            baseline = gnss.heading.baseline_v_m
+            euler = np.array([0.0, math.atan2(-baseline[2], math.hypot(baseline[0], baseline[1])),
+                              gnss.heading.mounting_yaw_rad])
+            out.append(Transform(frames.base, frames.heading, lever_flu, _frd_rotation(dcm_from_euler_array(euler))))
+    odometer = stream.scenario.odometer
+    if odometer is not None:
+        contact = tuple(float(v) for v in frd_to_flu(odometer.lever_arm_v_m))
+        out.append(Transform(frames.base, frames.wheel, contact, (0.0, 0.0, 0.0, 1.0)))
     return out
 
 

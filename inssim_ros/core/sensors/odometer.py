@@ -57,8 +57,9 @@ class OdometerModel:
 # Datasheet figures of each class (keys as in the scenario block: fractions in ppm).
 ODOMETER_PRESETS: dict[OdometerGrade, dict[str, float]] = {
     OdometerGrade.IDEAL: {},
-    # Tyre radius known to ~0.3 % (pressure, wear, load); ~48 teeth per revolution of a 2 m tyre.
-    OdometerGrade.WHEEL_SPEED: {"scale_factor_turn_on_sigma_ppm": 3000.0, "noise_mps": 0.02, "pulses_per_m": 24.0},
+    # Tyre radius known to ~0.3 % (pressure, wear, load). The ECU times the teeth's edges (48 per revolution) and
+    # sends a speed, not counts, so no pulse quantization: 24 pulses per metre counted at 50 Hz would be 2 m/s steps.
+    OdometerGrade.WHEEL_SPEED: {"scale_factor_turn_on_sigma_ppm": 3000.0, "noise_mps": 0.02},
     # A 1024-line quadrature encoder (4096 counts per revolution) on a 0.2 m wheel; radius to ~0.1 %.
     OdometerGrade.ENCODER: {"scale_factor_turn_on_sigma_ppm": 1000.0, "noise_mps": 0.005, "pulses_per_m": 6500.0},
 }
