@@ -12,7 +12,7 @@ import pytest
 from conftest import run_program
 
 from inssim_ros.analysis.evaluation import metrics, normalized_error_rms
-from inssim_ros.analysis.filter_run import run_closed_loop
+from inssim_ros.analysis.filter_run import AidingChoice, run_closed_loop
 from inssim_ros.core.sample_stream import SampleStream
 from inssim_ros.core.scenario.scenario import parse_scenario
 from inssim_ros.core.scenario.sensor_config import parse_gnss, parse_imu
@@ -285,3 +285,68 @@ def test_a_filter_started_from_run_yaml_alone_has_the_configured_initial_covaria
     accel_scale = np.sqrt(30.0**2 + np.array([40.0, 50.0, 60.0]) ** 2) * ppm
     np.testing.assert_allclose(first[31:43], np.concatenate([gyro_bias, accel_bias, gyro_scale, accel_scale]),
                                rtol=1e-12)
+
+
+AIDED_EXTRA = """\
+odometer: {rate_hz: 50, lever_arm_m: [-1.2, 0.8, 0.4]}
+"""
+
+
+def aided_drive(*, imu: str = "", gnss_extra: str = "", heading: bool = True):
+    """The short drive with a noise-free odometer and (optionally) a noise-free 1.2 m heading baseline."""
+    import yaml
+
+    data = yaml.safe_load(SHORT_DRIVE.format(imu=imu, gnss="high", gnss_extra=gnss_extra) + AIDED_EXTRA)
+    if heading:
+        data["gnss"]["heading"] = {"baseline_m": [0.4, 1.1, -0.1]}
+    return parse_scenario(data, source="test")
+
+
+def test_ideal_data_with_odometer_nhc_and_heading_give_back_the_truth():
+    """Ideal IMU mounted [180, 0, 90] deg, noise-free GNSS with 60 s outages, odometer (lever arm [-1.2, 0.8,
+    0.4] m), NHC and heading: position within 1 mm RMS and attitude within 1e-5 deg RMS (every update's
+    prediction, lever-arm rotation and mounting included, is the truth's)."""
+    scenario = aided_drive(imu=", mounting_deg: [180, 0, 90]", gnss_extra=NOISE_FREE + OUTAGES)
+    loop = run_closed_loop(SampleStream(scenario), aiding=AidingChoice(odometer=True, nhc=True, heading=True))
+    figures = metrics(loop.evaluation)["all"]
+    assert figures["horizontal_rms_m"] <= 1e-3 and figures["vertical_rms_m"] <= 1e-3
+    assert max(figures["roll_rms_deg"], figures["pitch_rms_deg"], figures["yaw_rms_deg"]) <= 1e-5
+
+
+def test_vehicle_updates_correct_velocity_and_heading_errors():
+    """No GNSS at all, ideal IMU: started 0.3 m/s off in each NED axis and 0.5 deg off in yaw (and told so by its
+    initial sigmas), the filter with the odometer + NHC brings the velocity error below 1 cm/s within 60 s, and
+    with the heading the yaw error below 0.01 deg; without them neither error shrinks (the Jacobians' signs)."""
+    from inssim_ros.analysis.filter_run import initial_imu_state, settings_for, vehicle_measurements, with_aiding
+    from inssim_ros.core.filter.reference_filter import Measurements, ReferenceFilter
+    from inssim_ros.core.nav.attitude import euler_from_quat_array, quat_from_euler_array
+    from inssim_ros.core.nav.mechanization import NavState
+
+    stream = SampleStream(aided_drive(gnss_extra=NOISE_FREE))
+    chunks = [c for c in stream.chunks() if c.truth.time_s[-1] <= 110.0]
+    start = initial_imu_state(stream.truth.initial, stream.imu_errors.mounting_rad)
+    euler = euler_from_quat_array(start.quat_nb) + np.array([0.0, 0.0, math.radians(0.5)])
+    wrong = NavState(lat_rad=start.lat_rad, lon_rad=start.lon_rad, height_m=start.height_m,
+                     velocity_n=start.velocity_n + 0.3, quat_nb=quat_from_euler_array(euler))
+    errors = {}
+    for choice in (AidingChoice(), AidingChoice(odometer=True, nhc=True, nhc_std_mps=0.01),
+                   AidingChoice(odometer=True, nhc=True, heading=True, nhc_std_mps=0.01)):
+        settings = with_aiding(settings_for(stream.imu_errors, None, use_velocity=False), stream, choice)
+        settings = replace(settings, initial_velocity_std_mps=np.full(3, 0.5),
+                           initial_attitude_std_rad=np.full(3, math.radians(1.0)))
+        engine = ReferenceFilter(wrong, settings, imu_interval_s=1.0 / stream.imu_rate_hz)
+        for chunk in chunks:
+            epochs = chunk.truth.epoch
+            known = ~np.isnan(chunk.gnss.heading.heading_rad)
+            headings = Measurements(np.searchsorted(epochs, chunk.gnss.epoch[known]),
+                                    chunk.gnss.heading.heading_rad[known])
+            output = engine.run(chunk.gyro.measured, chunk.accel.measured,
+                                vehicle=vehicle_measurements(epochs, chunk, settings, stream.imu_rate_hz),
+                                headings=headings)
+        truth = chunks[-1].truth.nav
+        yaw_error = euler_from_quat_array(output.nav.quat_nb[-1]) - euler_from_quat_array(truth.quat_nb[-1])
+        errors[(choice.odometer, choice.heading)] = (np.max(np.abs(output.nav.velocity_n[-1] - truth.velocity_n[-1])),
+                                                     abs(math.degrees(yaw_error[2])))
+    assert errors[(False, False)][0] > 0.2 and errors[(False, False)][1] > 0.4
+    assert errors[(True, False)][0] < 0.01
+    assert errors[(True, True)][0] < 0.01 and errors[(True, True)][1] < 0.01, errors

@@ -15,7 +15,10 @@ from inssim_ros.core.filter.reference_filter import (
     FilterOutput,
     FilterSettings,
     GnssFixes,
+    HeadingAiding,
+    Measurements,
     ReferenceFilter,
+    VehicleAiding,
     sensor_noise,
 )
 from inssim_ros.core.nav.attitude import (
@@ -39,6 +42,61 @@ def settings_for(model: ImuErrorModel, lever_arm_b_m: np.ndarray | None, *, use_
     lever = np.zeros(3) if lever_arm_b_m is None else np.asarray(lever_arm_b_m, dtype=np.float64)
     return FilterSettings(gyro=sensor_noise(model.gyro), accel=sensor_noise(model.accel), lever_arm_b_m=lever,
                           use_velocity=use_velocity, gravity=gravity)
+
+
+NHC_RATE_HZ = 10.0  # how often the constraint is applied when there is no odometer to pace it
+DEFAULT_NHC_STD_MPS = 0.1  # lateral and vertical velocity of a car on a road: some cm/s of tyre slip and bounce
+
+
+@dataclass(frozen=True)
+class AidingChoice:
+    """Which vehicle aiding the reference filter uses (each only where the run has the sensor)."""
+
+    odometer: bool = False
+    nhc: bool = False
+    heading: bool = False
+    nhc_std_mps: float = DEFAULT_NHC_STD_MPS
+
+
+def with_aiding(settings: FilterSettings, stream: SampleStream, choice: AidingChoice) -> FilterSettings:
+    """``settings`` with the odometer, NHC and heading updates ``choice`` asks for, from the run's models (the
+    odometer's speed 1-sigma at least 1 mm/s; the mounting turns the vehicle-frame lever arm and baseline into b)."""
+    from dataclasses import replace
+
+    mat_bv = dcm_from_euler_array(stream.imu_errors.mounting_rad)  # C_b^v
+    odometer = stream.scenario.odometer if choice.odometer else None
+    vehicle = None
+    if odometer is not None or choice.nhc:
+        vehicle = VehicleAiding(mat_bv=mat_bv,
+                                lever_arm_b_m=np.zeros(3) if odometer is None else mat_bv.T @ odometer.lever_arm_v_m,
+                                speed_std_mps=0.0 if odometer is None else float(np.sqrt(odometer.speed_variance())),
+                                use_odometer=odometer is not None,
+                                nhc_std_mps=choice.nhc_std_mps if choice.nhc else 0.0)
+    gnss = stream.gnss_model
+    heading = None
+    if choice.heading and gnss is not None and gnss.heading is not None:
+        heading = HeadingAiding(baseline_b_m=mat_bv.T @ gnss.heading.baseline_v_m,
+                                heading_std_rad=gnss.heading.heading_std_rad)
+    return replace(settings, vehicle=vehicle, heading=heading)
+
+
+def vehicle_measurements(epochs: np.ndarray, chunk, settings: FilterSettings, imu_rate_hz: float) -> Measurements:
+    """The chunk's odometer epochs (their speeds), or with the constraint alone every ``NHC_RATE_HZ`` epoch."""
+    if settings.vehicle is None:
+        return Measurements.none()
+    if settings.vehicle.use_odometer and chunk.odometer is not None:
+        return Measurements(np.searchsorted(epochs, chunk.odometer.epoch), chunk.odometer.speed_mps)
+    step = max(1, round(imu_rate_hz / NHC_RATE_HZ))
+    rows = np.flatnonzero(epochs % step == 0)
+    return Measurements(rows, np.full(rows.shape, np.nan))
+
+
+def heading_measurements(epochs: np.ndarray, gnss) -> Measurements:
+    """The chunk's headings (those with a fix)."""
+    if gnss is None or gnss.heading is None:
+        return Measurements.none()
+    known = ~np.isnan(gnss.heading.heading_rad)
+    return Measurements(np.searchsorted(epochs, gnss.epoch[known]), gnss.heading.heading_rad[known])
 
 
 def initial_imu_state(vehicle: NavState, mounting_rad: np.ndarray) -> NavState:
@@ -162,13 +220,16 @@ class ClosedLoop:
 
 
 def run_closed_loop(stream: SampleStream, *, use_velocity: bool = True,
-                    settings: FilterSettings | None = None,
+                    settings: FilterSettings | None = None, aiding: AidingChoice | None = None,
                     progress: Callable[[float], None] | None = None) -> ClosedLoop:
-    """scenario -> sample stream -> reference filter -> evaluation, in memory."""
+    """scenario -> sample stream -> reference filter -> evaluation, in memory (``aiding``: the vehicle updates to
+    add to the settings)."""
     model = stream.imu_errors
     gnss_model = stream.gnss_model
     lever_b = None if gnss_model is None else gnss_model.lever_arm_b_m
     settings = settings or settings_for(model, lever_b, use_velocity=use_velocity, gravity=stream.scenario.gravity)
+    if aiding is not None:
+        settings = with_aiding(settings, stream, aiding)
     start = stream.truth.initial
     state = initial_imu_state(start, model.mounting_rad)
     engine = ReferenceFilter(state, settings, imu_interval_s=1.0 / stream.imu_rate_hz)
@@ -179,7 +240,9 @@ def run_closed_loop(stream: SampleStream, *, use_velocity: bool = True,
     total = stream.truth.last_epoch
     for chunk in stream.chunks():
         epochs = chunk.truth.epoch
-        output = engine.run(chunk.gyro.measured, chunk.accel.measured, fixes_in_chunk(epochs, chunk.gnss))
+        output = engine.run(chunk.gyro.measured, chunk.accel.measured, fixes_in_chunk(epochs, chunk.gnss),
+                            vehicle=vehicle_measurements(epochs, chunk, settings, stream.imu_rate_hz),
+                            headings=heading_measurements(epochs, chunk.gnss))
         tracks.append(estimate_track(chunk.truth.time_s, output, model.mounting_rad))
         recorder.add(chunk)
         true_errors.append(np.column_stack([chunk.gyro.bias, chunk.accel.bias, chunk.gyro.scale_factor,

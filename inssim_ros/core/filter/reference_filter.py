@@ -23,6 +23,20 @@ Groves 2013, section 14.2) with ``Phi = I + F dt`` per IMU interval. The sensor 
 Gauss-Markov states with correlation time ``T`` (``F = -1/T``; ``T = inf``: random constant plus random walk).
 A GNSS fix updates the antenna position (lever arm ``l^b``); its velocity, if used, the antenna velocity
 ``v + C_b^n (w_ib^b x l^b) - w_ie^n x C_b^n l^b``. After every update the error state is fed back and reset.
+
+Vehicle aiding (options, :class:`VehicleAiding`, :class:`HeadingAiding`):
+
+- wheel odometer: the forward (vehicle x) component of the contact point's velocity,
+  ``C_b^v [C_n^b v^n + (w_ib^b - C_n^b w_ie^n) x l^b]`` (``l^b = C_v^b l^v``), against the measured speed;
+- non-holonomic constraint (NHC): the lateral and vertical components of the vehicle point's velocity in the
+  vehicle frame, ``C_b^v C_n^b v^n``, are zero (a wheeled vehicle does not slide sideways or jump), with the
+  constraint's own 1-sigma; applied at the odometer's epochs;
+- dual-antenna heading: the azimuth ``atan2(b_E, b_N)`` of the baseline ``b^n = C_b^n b^b`` against the measured
+  heading (innovation wrapped to (-pi, pi]).
+
+Their Jacobians for ``dx`` (estimate minus truth): velocity ``C_b^v C_n^b``; attitude ``-C_b^v C_n^b [v^n x]``
+(``C_n^b,est = C_n^b (I + [phi x])``); gyro bias ``-C_b^v [l^b x]`` and scale ``-C_b^v [l^b x] diag(w)``; heading
+``g^T [b^n x]`` with ``g = [-b_E, b_N, 0] / (b_N^2 + b_E^2)``.
 """
 
 from __future__ import annotations
@@ -55,6 +69,8 @@ _P, _V, _A, _BG, _BA, _SG, _SA = 0, 3, 6, 9, 12, 15, 18
 SENSOR_ERROR_COUNT = 12
 MIN_GNSS_STD_M = 1e-3  # a receiver reporting 0 (noise-free data) is taken at 1 mm, so the update stays defined
 MIN_GNSS_VELOCITY_STD_MPS = 1e-3
+MIN_SPEED_STD_MPS = 1e-3  # noise-free odometer data is taken at 1 mm/s, as a noise-free fix at 1 mm
+MIN_HEADING_STD_RAD = 1e-5
 
 
 def _f_pattern() -> tuple[np.ndarray, np.ndarray]:
@@ -88,6 +104,26 @@ class SensorNoise:
 
 
 @dataclass(frozen=True)
+class VehicleAiding:
+    """The wheel odometer and the non-holonomic constraint: the IMU mounting ``C_b^v``, the contact point ``l^b``
+    (m), the speed's 1-sigma (m/s; used when ``use_odometer``), the constraint's (m/s; 0: no constraint)."""
+
+    mat_bv: np.ndarray = field(default_factory=lambda: np.eye(3))
+    lever_arm_b_m: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    speed_std_mps: float = 0.05
+    use_odometer: bool = True
+    nhc_std_mps: float = 0.1
+
+
+@dataclass(frozen=True)
+class HeadingAiding:
+    """The dual-antenna heading: the baseline ``b^b`` (m, IMU frame) and the heading's 1-sigma (rad)."""
+
+    baseline_b_m: np.ndarray
+    heading_std_rad: float
+
+
+@dataclass(frozen=True)
 class FilterSettings:
     """Everything the filter is configured with (SI); the initial 1-sigma of the navigation states are
     ``initial_position_std_m`` (NED), ``initial_velocity_std_mps``, ``initial_attitude_std_rad`` (about n)."""
@@ -100,6 +136,8 @@ class FilterSettings:
     initial_velocity_std_mps: np.ndarray = field(default_factory=lambda: np.full(3, 1e-4))
     initial_attitude_std_rad: np.ndarray = field(default_factory=lambda: np.full(3, math.radians(1e-4)))
     gravity: GravityModel = DEFAULT_GRAVITY  # the filter's normal gravity (the run's, for the reference filter)
+    vehicle: VehicleAiding | None = None  # odometer and NHC updates (None: none)
+    heading: HeadingAiding | None = None  # dual-antenna heading updates (None: none)
 
     def initial_covariance(self) -> np.ndarray:
         """``P0`` (21, 21), diagonal."""
@@ -390,6 +428,88 @@ def _gnss_update(nav, errors, cov, dx, h, dz, r_diag, rate_b, lever_b, fix_e, fi
 
 
 @jit
+def _vehicle_update(nav, errors, cov, dx, h, dz, r_diag, rate_b, mat_bv, lever_b, speed, speed_std, nhc_std):
+    """The odometer's speed (unless ``speed`` is NaN) and the NHC (unless ``nhc_std`` is 0), then feedback (module
+    docstring)."""
+    lat, lon = geodetic_from_quat_ne((nav[0], nav[1], nav[2], nav[3]))
+    mat_nb = dcm_from_quat((nav[11], nav[12], nav[13], nav[14]))
+    v_n = (nav[5], nav[6], nav[7])
+    w_ie = (EARTH_RATE_RADPS * math.cos(lat), 0.0, -EARTH_RATE_RADPS * math.sin(lat))
+    v_b = np.zeros(3)
+    w_eb = np.zeros(3)
+    for i in range(3):
+        v_b[i] = mat_nb[i] * v_n[0] + mat_nb[3 + i] * v_n[1] + mat_nb[6 + i] * v_n[2]
+        w_eb[i] = rate_b[i] - (mat_nb[i] * w_ie[0] + mat_nb[3 + i] * w_ie[1] + mat_nb[6 + i] * w_ie[2])
+    w_x_l = cross((w_eb[0], w_eb[1], w_eb[2]), lever_b)
+    skew_v = np.zeros((3, 3))
+    _skew_into(skew_v, 0, 0, v_n)
+    skew_l = np.zeros((3, 3))
+    _skew_into(skew_l, 0, 0, lever_b)
+    # Rows of the vehicle-frame velocity: (C_b^v C_n^b) and its products, for each vehicle axis a.
+    h[:, :] = 0.0
+    m = 0
+    first_axis = 0 if not math.isnan(speed) else 1
+    last_axis = 3 if nhc_std > 0.0 else 1
+    for axis in range(first_axis, last_axis):
+        c_row = np.zeros(3)  # row a of C_b^v C_n^b
+        for j in range(3):
+            for k in range(3):
+                c_row[j] += mat_bv[axis, k] * mat_nb[3 * j + k]
+        predicted = 0.0
+        for k in range(3):
+            predicted += mat_bv[axis, k] * (v_b[k] + (w_x_l[k] if axis == 0 else 0.0))
+        for j in range(3):
+            h[m, _V + j] = c_row[j]
+            s = 0.0
+            for k in range(3):
+                s -= c_row[k] * skew_v[k, j]
+            h[m, _A + j] = s
+        if axis == 0:  # the lever-arm term: gyro bias and scale
+            for j in range(3):
+                s = 0.0
+                for k in range(3):
+                    s -= mat_bv[0, k] * skew_l[k, j]
+                h[m, _BG + j] = s
+                h[m, _SG + j] = s * rate_b[j]
+            dz[m] = predicted - speed
+            r_diag[m] = max(speed_std, MIN_SPEED_STD_MPS) ** 2
+        else:
+            dz[m] = predicted
+            r_diag[m] = nhc_std**2
+        m += 1
+    if m == 0:
+        return
+    for i in range(dx.shape[0]):
+        dx[i] = 0.0
+    _update(cov, dx, h, dz, r_diag, m)
+    _feedback(nav, errors, dx, lat, lon)
+
+
+@jit
+def _heading_update(nav, errors, cov, dx, h, dz, r_diag, baseline_b, heading, heading_std):
+    """The baseline's azimuth against a measured heading, then feedback (module docstring)."""
+    lat, lon = geodetic_from_quat_ne((nav[0], nav[1], nav[2], nav[3]))
+    mat_nb = dcm_from_quat((nav[11], nav[12], nav[13], nav[14]))
+    b_n = (mat_nb[0] * baseline_b[0] + mat_nb[1] * baseline_b[1] + mat_nb[2] * baseline_b[2],
+           mat_nb[3] * baseline_b[0] + mat_nb[4] * baseline_b[1] + mat_nb[5] * baseline_b[2],
+           mat_nb[6] * baseline_b[0] + mat_nb[7] * baseline_b[1] + mat_nb[8] * baseline_b[2])
+    horizontal = b_n[0] * b_n[0] + b_n[1] * b_n[1]
+    gradient = (-b_n[1] / horizontal, b_n[0] / horizontal, 0.0)
+    skew_b = np.zeros((3, 3))
+    _skew_into(skew_b, 0, 0, b_n)
+    h[:, :] = 0.0
+    for j in range(3):
+        h[0, _A + j] = gradient[0] * skew_b[0, j] + gradient[1] * skew_b[1, j] + gradient[2] * skew_b[2, j]
+    difference = math.atan2(b_n[1], b_n[0]) - heading
+    dz[0] = math.atan2(math.sin(difference), math.cos(difference))
+    r_diag[0] = max(heading_std, MIN_HEADING_STD_RAD) ** 2
+    for i in range(dx.shape[0]):
+        dx[i] = 0.0
+    _update(cov, dx, h, dz, r_diag, 1)
+    _feedback(nav, errors, dx, lat, lon)
+
+
+@jit
 def _feedback(nav, errors, dx, lat, lon):
     """Apply the estimated error state to the navigation state and the sensor-error estimates."""
     sin_lat = math.sin(lat)
@@ -414,10 +534,14 @@ def _feedback(nav, errors, dx, lat, lon):
 @jit
 def _filter_block(nav, errors, cov, f, fp, work, h, dx, dz, r_diag, pattern_rows, pattern_cols, decay_rates,
                   variances, estimate_decay, lever_b, use_velocity, dt, dtheta, dvel, update_rows, fix_e, fix_std,
-                  fix_velocity, fix_velocity_std, out_lat_lon_h, out_velocity, out_quat, out_std, out_attitude_cov,
-                  out_errors):
-    """Filter ``n`` IMU intervals; ``update_rows`` (sorted) are the rows after which a fix is used."""
+                  fix_velocity, fix_velocity_std, vehicle_rows, vehicle_speed, mat_bv, odometer_lever_b, speed_std,
+                  nhc_std, heading_rows, heading_values, baseline_b, heading_std, out_lat_lon_h, out_velocity, out_quat,
+                  out_std, out_attitude_cov, out_errors):
+    """Filter ``n`` IMU intervals; ``update_rows``, ``vehicle_rows`` and ``heading_rows`` (each sorted) are the rows
+    after which a fix, an odometer speed (NaN: the constraint alone) and a heading are used, in that order."""
     next_update = 0
+    next_vehicle = 0
+    next_heading = 0
     for k in range(dtheta.shape[0]):
         dtheta_c = ((dtheta[k, 0] - errors[0] * dt) / (1.0 + errors[6]),
                     (dtheta[k, 1] - errors[1] * dt) / (1.0 + errors[7]),
@@ -439,6 +563,13 @@ def _filter_block(nav, errors, cov, f, fp, work, h, dx, dz, r_diag, pattern_rows
             _gnss_update(nav, errors, cov, dx, h, dz, r_diag, rate_b, lever_b, fix_e[next_update],
                          fix_std[next_update], fix_velocity[next_update], fix_velocity_std[next_update], use_velocity)
             next_update += 1
+        while next_vehicle < vehicle_rows.shape[0] and vehicle_rows[next_vehicle] == k:
+            _vehicle_update(nav, errors, cov, dx, h, dz, r_diag, rate_b, mat_bv, odometer_lever_b,
+                            vehicle_speed[next_vehicle], speed_std, nhc_std)
+            next_vehicle += 1
+        while next_heading < heading_rows.shape[0] and heading_rows[next_heading] == k:
+            _heading_update(nav, errors, cov, dx, h, dz, r_diag, baseline_b, heading_values[next_heading], heading_std)
+            next_heading += 1
         lat, lon = geodetic_from_quat_ne((nav[0], nav[1], nav[2], nav[3]))
         out_lat_lon_h[k, 0] = lat
         out_lat_lon_h[k, 1] = lon
@@ -486,6 +617,26 @@ class GnssFixes:
                          np.zeros((0, 3)))
 
 
+@dataclass(frozen=True)
+class Measurements:
+    """Scalar measurements ``(m,)`` of one block: the IMU row after which each applies and its value (odometer
+    speed m/s, NaN for the constraint alone; or heading rad)."""
+
+    rows: np.ndarray
+    values: np.ndarray
+
+    @staticmethod
+    def none() -> Measurements:
+        """None."""
+        return Measurements(np.zeros(0, dtype=np.int64), np.zeros(0))
+
+    def sorted(self) -> tuple[np.ndarray, np.ndarray]:
+        """Rows and values in row order, contiguous (the kernel's arguments)."""
+        order = np.argsort(self.rows, kind="stable")
+        return (np.ascontiguousarray(self.rows[order], dtype=np.int64),
+                np.ascontiguousarray(self.values[order], dtype=np.float64))
+
+
 class ReferenceFilter:
     """The filter of the module docstring, run block by block (state kept between blocks).
 
@@ -514,9 +665,18 @@ class ReferenceFilter:
         self._decay_rates, self._variances, self._estimate_decay = settings.kernel_tables(self.dt)
         self._lever = np.ascontiguousarray(settings.lever_arm_b_m, dtype=np.float64)
 
-    def run(self, dtheta_b: np.ndarray, dvel_b: np.ndarray, fixes: GnssFixes | None = None) -> FilterOutput:
-        """Filter measured increments ``(n, 3)`` (rad, m/s, IMU frame) and the fixes that fall in the block."""
+    def run(self, dtheta_b: np.ndarray, dvel_b: np.ndarray, fixes: GnssFixes | None = None, *,
+            vehicle: Measurements | None = None, headings: Measurements | None = None) -> FilterOutput:
+        """Filter measured increments ``(n, 3)`` (rad, m/s, IMU frame) and the fixes, odometer epochs and headings
+        that fall in the block (the last two used only as the settings ask)."""
         fixes = GnssFixes.none() if fixes is None else fixes
+        aiding, heading = self.settings.vehicle, self.settings.heading
+        vehicle = Measurements.none() if vehicle is None or aiding is None else vehicle
+        if aiding is not None and not aiding.use_odometer:
+            vehicle = Measurements(vehicle.rows, np.full(vehicle.values.shape, math.nan))
+        headings = Measurements.none() if headings is None or heading is None else headings
+        aiding = aiding or VehicleAiding()
+        baseline = np.ones(3) if heading is None else np.ascontiguousarray(heading.baseline_b_m, dtype=np.float64)
         dtheta_b = np.ascontiguousarray(dtheta_b, dtype=np.float64)
         dvel_b = np.ascontiguousarray(dvel_b, dtype=np.float64)
         n = dtheta_b.shape[0]
@@ -529,7 +689,11 @@ class ReferenceFilter:
                       np.ascontiguousarray(fixes.rows[order], dtype=np.int64),
                       np.ascontiguousarray(fixes.position_e[order]), np.ascontiguousarray(fixes.position_std_m[order]),
                       np.ascontiguousarray(fixes.velocity_n[order]),
-                      np.ascontiguousarray(fixes.velocity_std_mps[order]), lat_lon_h, velocity, quat, std,
+                      np.ascontiguousarray(fixes.velocity_std_mps[order]), *vehicle.sorted(),
+                      np.ascontiguousarray(aiding.mat_bv, dtype=np.float64),
+                      np.ascontiguousarray(aiding.lever_arm_b_m, dtype=np.float64), float(aiding.speed_std_mps),
+                      float(aiding.nhc_std_mps), *headings.sorted(), baseline,
+                      0.0 if heading is None else float(heading.heading_std_rad), lat_lon_h, velocity, quat, std,
                       attitude_cov, errors)
         nav = NavSolution(lat_rad=lat_lon_h[:, 0], lon_rad=lat_lon_h[:, 1], height_m=lat_lon_h[:, 2],
                           velocity_n=velocity, quat_nb=quat)
