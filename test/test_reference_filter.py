@@ -350,3 +350,37 @@ def test_vehicle_updates_correct_velocity_and_heading_errors():
     assert errors[(False, False)][0] > 0.2 and errors[(False, False)][1] > 0.4
     assert errors[(True, False)][0] < 0.01
     assert errors[(True, True)][0] < 0.01 and errors[(True, True)][1] < 0.01, errors
+
+
+def test_the_program_with_vehicle_aiding_equals_the_closed_loop_in_memory(tmp_path):
+    """inssim_filter --odometer --nhc --heading on an export with a wheel_speed odometer and a 0.3 deg heading
+    gives the in-memory loop's estimate with the same aiding (to the fixes' rounding through gnss.csv's degrees)
+    and records the aiding in filter.yaml; on an export without an odometer, --odometer is refused naming what is
+    missing."""
+    import yaml
+
+    data = yaml.safe_load(SHORT_DRIVE.format(imu=", grade: stim300", gnss="mid", gnss_extra=OUTAGES))
+    data["odometer"] = {"grade": "wheel_speed", "lever_arm_m": [-1.2, 0.8, 0.4]}
+    data["gnss"]["heading"] = {"baseline_m": [1.2, 0.0, 0.0], "std_deg": 0.3}
+    scenario = tmp_path / "drive.yaml"
+    scenario.write_text(yaml.safe_dump(data))
+    export, filtered = tmp_path / "export", tmp_path / "filter"
+    assert run_program("inssim_export", scenario, "-o", export).returncode == 0
+    result = run_program("inssim_filter", export, "-o", filtered, "--odometer", "--nhc", "0.05", "--heading")
+    assert result.returncode == 0, result.stderr
+    choice = AidingChoice(odometer=True, nhc=True, heading=True, nhc_std_mps=0.05)
+    loop = run_closed_loop(SampleStream(parse_scenario(data, source="test")), aiding=choice)
+    estimate = np.loadtxt(filtered / "estimate.csv", delimiter=",", skiprows=1)
+    np.testing.assert_allclose(estimate[:, 1:3], np.degrees(np.column_stack([loop.estimate.lat_rad,
+                                                                             loop.estimate.lon_rad])), atol=1e-11)
+    np.testing.assert_allclose(estimate[:, 4:7], loop.estimate.velocity_n, atol=1e-8)
+    recorded = yaml.safe_load((filtered / "filter.yaml").read_text())
+    assert recorded["nhc_std_mps"] == 0.05 and recorded["heading"]["heading_std_rad"] == pytest.approx(
+        math.radians(0.3))
+    assert recorded["odometer"]["speed_std_mps"] == pytest.approx(0.02)
+    plain = tmp_path / "plain.yaml"
+    plain.write_text(SHORT_DRIVE.format(imu="", gnss="mid", gnss_extra=""))
+    assert run_program("inssim_export", plain, "-o", tmp_path / "plain").returncode == 0
+    refused = run_program("inssim_filter", tmp_path / "plain", "-o", tmp_path / "out", "--odometer")
+    assert refused.returncode == 2 and "--odometer needs" in refused.stderr and "odometer.csv" in refused.stderr
+    assert len(refused.stderr.strip().splitlines()) == 1

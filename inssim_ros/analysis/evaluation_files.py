@@ -26,7 +26,7 @@ from inssim_ros.analysis.report_data import ReportInputError, read_run_descripti
 from inssim_ros.core.nav.attitude import dcm_from_euler_array
 from inssim_ros.core.scenario.fields import os_error_text
 from inssim_ros.core.scenario.gps_time import SECONDS_PER_WEEK, gps_week_and_start_sow
-from inssim_ros.outputs.csv_files import GNSS_CSV, RUN_YAML, TRUTH_COLUMNS, TRUTH_CSV
+from inssim_ros.outputs.csv_files import GNSS_CSV, RUN_YAML, TRUTH_COLUMNS, TRUTH_CSV, gnss_table_width
 
 REQUIRED_COLUMNS = TRUTH_COLUMNS[:4]
 VELOCITY_COLUMNS = TRUTH_COLUMNS[4:7]
@@ -83,8 +83,9 @@ def load_truth_export(folder: Path) -> Truth:
     fix_time = np.zeros(0)
     if (folder / GNSS_CSV).is_file():
         gnss = _load(folder / GNSS_CSV, delimiter=",", skiprows=1)
-        if gnss.size and gnss.shape[1] != 14:
-            raise ReportInputError(f"{folder / GNSS_CSV}: expected 14 numbers per row, got {gnss.shape[1]}")
+        width = gnss_table_width(folder / GNSS_CSV)
+        if gnss.size and gnss.shape[1] != width:
+            raise ReportInputError(f"{folder / GNSS_CSV}: expected {width} numbers per row, got {gnss.shape[1]}")
         if gnss.size:
             fix_time = gnss[gnss[:, 13] != -1, 0]
     start_ns = run.get("start_time_unix_ns")

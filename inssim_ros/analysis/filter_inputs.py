@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from inssim_ros.analysis.report_data import ReportInputError, read_run_description
-from inssim_ros.core.filter.reference_filter import GnssFixes
+from inssim_ros.core.filter.reference_filter import GnssFixes, Measurements
 from inssim_ros.core.nav.attitude import quat_from_euler_array
 from inssim_ros.core.nav.earth import DEFAULT_GRAVITY, GravityModel, geodetic_to_ecef
 from inssim_ros.core.nav.mechanization import NavState
@@ -27,10 +27,13 @@ from inssim_ros.core.sensors.imu_errors import (
 )
 from inssim_ros.outputs.csv_files import (
     GNSS_CSV,
+    GNSS_HEADING_CSV,
     IMU_CSV,
+    ODOMETER_CSV,
     RUN_YAML,
     TRUTH_COLUMNS,
     TRUTH_CSV,
+    gnss_table_width,
 )
 from inssim_ros.outputs.gins_files import GNSS_TXT, IMU_TXT, TRUTH_NAV
 
@@ -120,6 +123,26 @@ class FilterInput:
     imu: np.ndarray
     fixes: GnssFixes
     notes: list[str] = field(default_factory=list)
+    odometer: Measurements | None = None  # odometer.csv's speeds on IMU rows (an export that has one)
+    headings: Measurements | None = None  # gnss_heading.csv's headings with a fix, on IMU rows
+
+
+def aiding_measurements(folder: Path, rate_hz: float) -> tuple[Measurements | None, Measurements | None]:
+    """odometer.csv's speeds and gnss_heading.csv's headings (rad, those with a fix), each on the IMU rows of its
+    epochs (None: the export has no such file)."""
+    out = []
+    for name, width, column, scale in ((ODOMETER_CSV, 4, 1, 1.0), (GNSS_HEADING_CSV, 5, 1, math.pi / 180.0)):
+        path = folder / name
+        if not path.is_file():
+            out.append(None)
+            continue
+        table = _table(path, width)
+        table = table[np.isfinite(table[:, column])]
+        epochs = np.rint(table[:, 0] * rate_hz).astype(np.int64)
+        if np.any(np.abs(table[:, 0] * rate_hz - epochs) > 1e-6) or np.any(epochs < 1):
+            raise ReportInputError(f"{path}: t_s: the samples must fall on IMU epochs after the start")
+        out.append(Measurements(rows=epochs - 1, values=table[:, column] * scale))
+    return out[0], out[1]
 
 
 def model_for(run: dict, source: str, scenario: Path | None) -> ImuErrorModel:
@@ -174,12 +197,15 @@ def export_input(folder: Path, scenario: Path | None) -> FilterInput:
         raise ReportInputError(f"{folder / TRUTH_CSV}: line 2: expected the finite truth at t_s = 0")
     imu = _table(folder / IMU_CSV, 7)
     _check_imu(folder / IMU_CSV, imu, rate_hz)
-    gnss = _table(folder / GNSS_CSV, 14) if (folder / GNSS_CSV).is_file() else np.zeros((0, 14))
+    path = folder / GNSS_CSV
+    gnss = _table(path, gnss_table_width(path))[:, :14] if path.is_file() else np.zeros((0, 14))
     fixed = gnss[gnss[:, 13] != FixStatus.NO_FIX]
     fixes = fixes_on_rows(folder / GNSS_CSV, fixed[:, 0], fixed[:, 1], fixed[:, 2], fixed[:, 3], fixed[:, 7:10],
                           fixed[:, 4:7], fixed[:, 10:13], rate_hz=rate_hz)
+    odometer, headings = aiding_measurements(folder, rate_hz)
     return FilterInput(source=str(folder), rate_hz=rate_hz, model=model_for(run, str(folder / RUN_YAML), scenario),
-                       run=run, initial_vehicle=_vehicle_state(first[0]), start_s=0.0, imu=imu, fixes=fixes)
+                       run=run, initial_vehicle=_vehicle_state(first[0]), start_s=0.0, imu=imu, fixes=fixes,
+                       odometer=odometer, headings=headings)
 
 
 def gins_input(folder: Path, scenario: Path | None) -> FilterInput:

@@ -58,26 +58,37 @@ class AidingChoice:
     nhc_std_mps: float = DEFAULT_NHC_STD_MPS
 
 
-def with_aiding(settings: FilterSettings, stream: SampleStream, choice: AidingChoice) -> FilterSettings:
-    """``settings`` with the odometer, NHC and heading updates ``choice`` asks for, from the run's models (the
-    odometer's speed 1-sigma at least 1 mm/s; the mounting turns the vehicle-frame lever arm and baseline into b)."""
+def aiding_settings(settings: FilterSettings, choice: AidingChoice, *, mounting_rad: np.ndarray,
+                    odometer: tuple[np.ndarray, float] | None, heading: tuple[np.ndarray, float] | None
+                    ) -> FilterSettings:
+    """``settings`` with the odometer, NHC and heading updates ``choice`` asks for: ``odometer`` its contact point
+    ``l^v`` (m) and speed 1-sigma (m/s), ``heading`` the baseline ``b^v`` (m) and its 1-sigma (rad), each None when
+    the run has no such sensor (then that update is off); the mounting turns both into the IMU frame b."""
     from dataclasses import replace
 
-    mat_bv = dcm_from_euler_array(stream.imu_errors.mounting_rad)  # C_b^v
-    odometer = stream.scenario.odometer if choice.odometer else None
+    mat_bv = dcm_from_euler_array(np.asarray(mounting_rad, dtype=np.float64))  # C_b^v
+    odometer = odometer if choice.odometer else None
     vehicle = None
     if odometer is not None or choice.nhc:
         vehicle = VehicleAiding(mat_bv=mat_bv,
-                                lever_arm_b_m=np.zeros(3) if odometer is None else mat_bv.T @ odometer.lever_arm_v_m,
-                                speed_std_mps=0.0 if odometer is None else float(np.sqrt(odometer.speed_variance())),
+                                lever_arm_b_m=np.zeros(3) if odometer is None else mat_bv.T @ odometer[0],
+                                speed_std_mps=0.0 if odometer is None else float(odometer[1]),
                                 use_odometer=odometer is not None,
                                 nhc_std_mps=choice.nhc_std_mps if choice.nhc else 0.0)
-    gnss = stream.gnss_model
-    heading = None
-    if choice.heading and gnss is not None and gnss.heading is not None:
-        heading = HeadingAiding(baseline_b_m=mat_bv.T @ gnss.heading.baseline_v_m,
-                                heading_std_rad=gnss.heading.heading_std_rad)
-    return replace(settings, vehicle=vehicle, heading=heading)
+    heading_aiding = None
+    if choice.heading and heading is not None:
+        heading_aiding = HeadingAiding(baseline_b_m=mat_bv.T @ heading[0], heading_std_rad=float(heading[1]))
+    return replace(settings, vehicle=vehicle, heading=heading_aiding)
+
+
+def with_aiding(settings: FilterSettings, stream: SampleStream, choice: AidingChoice) -> FilterSettings:
+    """:func:`aiding_settings` from a stream's models."""
+    odometer, gnss = stream.scenario.odometer, stream.gnss_model
+    return aiding_settings(
+        settings, choice, mounting_rad=stream.imu_errors.mounting_rad,
+        odometer=None if odometer is None else (odometer.lever_arm_v_m, np.sqrt(odometer.speed_variance())),
+        heading=None if gnss is None or gnss.heading is None else (gnss.heading.baseline_v_m,
+                                                                    gnss.heading.heading_std_rad))
 
 
 def vehicle_measurements(epochs: np.ndarray, chunk, settings: FilterSettings, imu_rate_hz: float) -> Measurements:

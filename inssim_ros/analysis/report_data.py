@@ -23,6 +23,7 @@ from inssim_ros.core.nav.earth import geodetic_to_enu
 from inssim_ros.core.nav.mechanization import NavSolution
 from inssim_ros.core.scenario.fields import ScenarioError, os_error_text, read_yaml_file
 from inssim_ros.core.sensors.gnss import antenna_position
+from inssim_ros.outputs.csv_files import gnss_table_width
 from inssim_ros.outputs.tables import polars_interrupts
 
 C_ENU_NED = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
@@ -348,7 +349,8 @@ def load_export(folder: Path) -> ReportData:
     lat, lon, height = np.radians(truth[:, 1]), np.radians(truth[:, 2]), truth[:, 3]
     position = geodetic_to_enu(lat, lon, height, origin_lat_rad=lat[0], origin_lon_rad=lon[0],
                                origin_height_m=height[0])
-    gnss = _read_table(folder / "gnss.csv", 14, min_rows=0) if (folder / "gnss.csv").is_file() else np.zeros((0, 14))
+    path = folder / "gnss.csv"
+    gnss = _read_table(path, gnss_table_width(path), min_rows=0)[:, :14] if path.is_file() else np.zeros((0, 14))
     builder = ReportBuilder(source=str(folder), run=run, truth_count=len(truth), imu_count=len(imu_true),
                             imu_label="true IMU", gnss_count=len(gnss))
     builder.add_truth(truth[:, 0], position, truth[:, 4:7] @ C_ENU_NED.T, truth[:, 7:10])

@@ -1,7 +1,7 @@
 """``inssim_filter``: the reference GNSS/INS filter on a run's files.
 
     inssim_filter INPUT -o OUT [--scenario FILE] [--no-velocity] [--initial-std P,V,A] [--initial-error-seed N]
-                  [--force]
+                  [--odometer] [--nhc [STD_MPS]] [--heading] [--force]
 
 INPUT is an ``inssim_export`` folder (csv format: imu.csv, gnss.csv, truth.csv, run.yaml; or the gins text
 layout: imu.txt, gnss.txt, truth.nav, run.yaml) or an ``inssim_bag`` bag. The filter
@@ -12,6 +12,11 @@ gravity come from ``run.yaml`` alone (every resolved term with its 1-sigma; the 
 record from an earlier version lacks); ``--scenario`` gives the IMU error model from the scenario file instead.
 OUT gets ``estimate.csv`` (truth.csv's columns, their 1-sigma, the estimated sensor errors and their 1-sigma)
 and ``filter.yaml`` (the settings it ran with).
+
+Vehicle aiding (an export folder in the csv format): ``--odometer`` fuses odometer.csv's speeds (contact point
+and 1-sigma from run.yaml), ``--nhc`` the non-holonomic constraint (lateral and vertical velocity zero, 1-sigma
+0.1 m/s unless given; at the odometer's epochs, or at 10 Hz without one), ``--heading`` gnss_heading.csv's
+headings (baseline and 1-sigma from run.yaml). An option whose data the input lacks is refused, not ignored.
 """
 
 from __future__ import annotations
@@ -27,6 +32,10 @@ import yaml
 from inssim_ros.analysis.evaluation_files import STD_COLUMNS
 from inssim_ros.analysis.filter_inputs import FilterInput, export_input, gins_input, gravity_from_run
 from inssim_ros.analysis.filter_run import (
+    DEFAULT_NHC_STD_MPS,
+    NHC_RATE_HZ,
+    AidingChoice,
+    aiding_settings,
     initial_imu_state,
     initial_output,
     perturbed_state,
@@ -39,6 +48,7 @@ from inssim_ros.core.filter.reference_filter import (
     FilterOutput,
     FilterSettings,
     GnssFixes,
+    Measurements,
     ReferenceFilter,
     SensorNoise,
 )
@@ -72,7 +82,15 @@ def describe_settings(settings: FilterSettings, mounting_rad: np.ndarray, start:
             "initial_attitude_std_rad": settings.initial_attitude_std_rad.tolist(),
             "gyro": triad(settings.gyro), "accel": triad(settings.accel),
             "lever_arm_b_m": settings.lever_arm_b_m.tolist(), "imu_mounting_rad": mounting_rad.tolist(),
-            "use_gnss_velocity": settings.use_velocity, "earth": settings.gravity.describe()}
+            "use_gnss_velocity": settings.use_velocity, "earth": settings.gravity.describe(),
+            "odometer": None if settings.vehicle is None or not settings.vehicle.use_odometer else {
+                "lever_arm_b_m": settings.vehicle.lever_arm_b_m.tolist(),
+                "speed_std_mps": settings.vehicle.speed_std_mps},
+            "nhc_std_mps": None if settings.vehicle is None or settings.vehicle.nhc_std_mps == 0.0 else
+            settings.vehicle.nhc_std_mps,
+            "heading": None if settings.heading is None else {
+                "baseline_b_m": settings.heading.baseline_b_m.tolist(),
+                "heading_std_rad": settings.heading.heading_std_rad}}
 
 
 def load_input(path: Path, scenario: Path | None) -> FilterInput:
@@ -105,6 +123,8 @@ def run_filter(data: FilterInput, settings: FilterSettings, write, *, initial: N
     engine = ReferenceFilter(initial, settings, imu_interval_s=1.0 / data.rate_hz)
     write(estimate_rows(np.full(1, data.start_s), initial_output(engine, initial), mounting))
     fixes = data.fixes
+    vehicle = _vehicle_rows(data, settings)
+    headings = data.headings if settings.heading is not None else None
     for start in range(0, len(data.imu), CHUNK_ROWS):
         check_signal()
         block = data.imu[start:start + CHUNK_ROWS]
@@ -112,8 +132,30 @@ def run_filter(data: FilterInput, settings: FilterSettings, write, *, initial: N
         chunk_fixes = GnssFixes(rows=fixes.rows[inside] - start, position_e=fixes.position_e[inside],
                                 position_std_m=fixes.position_std_m[inside], velocity_n=fixes.velocity_n[inside],
                                 velocity_std_mps=fixes.velocity_std_mps[inside])
-        write(estimate_rows(block[:, 0], engine.run(block[:, 1:4], block[:, 4:7], chunk_fixes), mounting))
+        output = engine.run(block[:, 1:4], block[:, 4:7], chunk_fixes, vehicle=_in_block(vehicle, start, len(block)),
+                            headings=_in_block(headings, start, len(block)))
+        write(estimate_rows(block[:, 0], output, mounting))
     return int(np.count_nonzero(fixes.rows < len(data.imu)))
+
+
+def _vehicle_rows(data: FilterInput, settings: FilterSettings) -> Measurements | None:
+    """Where the odometer / NHC updates go: the odometer's samples, or the constraint alone at NHC_RATE_HZ."""
+    aiding = settings.vehicle
+    if aiding is None:
+        return None
+    if aiding.use_odometer:
+        return data.odometer
+    step = max(1, round(data.rate_hz / NHC_RATE_HZ))
+    rows = np.arange(step - 1, len(data.imu), step)
+    return Measurements(rows, np.full(rows.shape, math.nan))
+
+
+def _in_block(measurements: Measurements | None, start: int, count: int) -> Measurements | None:
+    """The measurements after rows ``start .. start + count - 1``, their rows counted from ``start``."""
+    if measurements is None:
+        return None
+    inside = (measurements.rows >= start) & (measurements.rows < start + count)
+    return Measurements(measurements.rows[inside] - start, measurements.values[inside])
 
 
 def build_parser() -> ArgumentParser:
@@ -129,8 +171,46 @@ def build_parser() -> ArgumentParser:
                         help="initial 1-sigma: position m, velocity m/s, attitude deg (default 0.001,0.0001,0.0001)")
     parser.add_argument("--initial-error-seed", type=seed_argument, metavar="N",
                         help="start from the truth plus an error drawn with the initial sigmas (default: no error)")
+    parser.add_argument("--odometer", action="store_true", help="fuse odometer.csv's wheel speeds")
+    parser.add_argument("--nhc", nargs="?", const=DEFAULT_NHC_STD_MPS, type=positive_argument, metavar="STD_MPS",
+                        help=f"apply the non-holonomic constraint (1-sigma, default {DEFAULT_NHC_STD_MPS:g} m/s)")
+    parser.add_argument("--heading", action="store_true", help="fuse gnss_heading.csv's dual-antenna headings")
     parser.add_argument("--force", action="store_true", help="replace an existing OUT written by this program")
     return parser
+
+
+def positive_argument(text: str) -> float:
+    """A number > 0."""
+    import argparse
+
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value > 0.0):
+        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text!r}")
+    return value
+
+
+def aiding_for(data: FilterInput, args) -> tuple[AidingChoice, tuple | None, tuple | None]:
+    """The aiding the options ask for and the run's odometer and heading models (contact point, 1-sigma;
+    baseline, 1-sigma); ReportInputError if the input lacks what an option needs."""
+    choice = AidingChoice(odometer=args.odometer, nhc=args.nhc is not None, heading=args.heading,
+                          nhc_std_mps=args.nhc or DEFAULT_NHC_STD_MPS)
+    odometer = heading = None
+    if args.odometer:
+        recorded = data.run.get("odometer")
+        if data.odometer is None or not isinstance(recorded, dict):
+            raise ReportInputError(f"{data.source}: --odometer needs an inssim_export folder (csv) with "
+                                   "odometer.csv and the odometer in run.yaml (the scenario's odometer block)")
+        odometer = (np.asarray(recorded["lever_arm_v_m"], dtype=np.float64), float(recorded["speed_std_mps"]))
+    if args.heading:
+        recorded = (data.run.get("gnss") or {}).get("heading")
+        if data.headings is None or not isinstance(recorded, dict):
+            raise ReportInputError(f"{data.source}: --heading needs an inssim_export folder (csv) with "
+                                   "gnss_heading.csv and the heading in run.yaml (the scenario's gnss.heading block)")
+        heading = (np.asarray(recorded["baseline_v_m"], dtype=np.float64), float(recorded["heading_std_rad"]))
+    return choice, odometer, heading
 
 
 def initial_std_argument(text: str) -> tuple[float, float, float]:
@@ -165,6 +245,14 @@ def main(argv: list[str] | None = None) -> int:
         return ExitStatus.BAD_INPUT
     settings = settings_for(data.model, data.run.get("gnss_lever_arm_b_m"), use_velocity=not args.no_velocity,
                             gravity=gravity)
+    try:
+        choice, odometer, heading = aiding_for(data, args)
+    except (ReportInputError, KeyError, TypeError, ValueError) as exc:
+        report(PROGRAM, "error", str(exc) if isinstance(exc, ReportInputError) else
+               f"{data.source}: run.yaml: the odometer or heading record is incomplete ({exc})")
+        return ExitStatus.BAD_INPUT
+    settings = aiding_settings(settings, choice, mounting_rad=data.model.mounting_rad, odometer=odometer,
+                               heading=heading)
     if args.initial_std is not None:
         position, velocity, attitude = args.initial_std
         settings = replace(settings, initial_position_std_m=np.full(3, position),

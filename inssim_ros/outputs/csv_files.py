@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Protocol, TextIO
 
 import numpy as np
@@ -67,10 +68,21 @@ GNSS_CSV = "gnss.csv"
 GNSS_COLUMNS = ("t_s", "lat_deg", "lon_deg", "h_m", "vn_mps", "ve_mps", "vd_mps", "std_n_m", "std_e_m", "std_d_m",
                 "std_vn_mps", "std_ve_mps", "std_vd_mps", "status", "fix_state")
 GNSS_INTEGER_COLUMNS = ("status", "fix_state")  # NavSatStatus status; fix_state: GGA quality (core.sensors.fix_states)
+GNSS_COLUMNS_BEFORE_FIX_STATES = GNSS_COLUMNS[:-1]  # gnss.csv as exports before the fix states wrote it
 ERRORS_CSV = "errors.csv"
+ODOMETER_CSV = "odometer.csv"  # AIDING_TABLES' files
+GNSS_HEADING_CSV = "gnss_heading.csv"
 ERRORS_COLUMNS = ("t_s", *(f"gyro_bias_{axis}_rad_s" for axis in "xyz"), *(f"accel_bias_{axis}_mps2" for axis in "xyz"),
                   *(f"gyro_scale_factor_{axis}" for axis in "xyz"), *(f"accel_scale_factor_{axis}" for axis in "xyz"))
 RUN_YAML = "run.yaml"
+
+
+def gnss_table_width(path: Path) -> int:
+    """How many columns ``path`` (a gnss.csv) has: its header's, when it is this version's or the one before fix
+    states; else this version's (the reader then says what it found)."""
+    with path.open(encoding="utf-8", errors="replace") as handle:
+        header = tuple(handle.readline().strip().split(","))
+    return len(header) if header in (GNSS_COLUMNS, GNSS_COLUMNS_BEFORE_FIX_STATES) else len(GNSS_COLUMNS)
 
 
 class TruthTables:
