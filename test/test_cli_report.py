@@ -31,9 +31,9 @@ def figures_of(page: str) -> dict[str, bytes]:
             re.findall(r"<img id='(\w+)' alt='\w+' src='data:image/png;base64,([A-Za-z0-9+/=]+)'>", page)}
 
 
-def statistics_of(page: str) -> dict[str, list[float]]:
-    """The GNSS error table's exact values (data-value attributes)."""
-    table = page.split("<table id='gnss-error-stats'>")[1].split("</table>")[0]
+def statistics_of(page: str, table_id: str = "gnss-error-stats") -> dict[str, list[float]]:
+    """A statistics table's exact values (data-value attributes), by row."""
+    table = page.split(f"<table id='{table_id}'>")[1].split("</table>")[0]
     return {name: [float(v) for v in re.findall(r"data-value='([^']+)'", cells)] for name, cells in
             re.findall(r"<tr><th>(\w+)</th>(.*?)</tr>", table)}
 
@@ -151,3 +151,29 @@ def test_the_segment_joins_come_from_the_run_record_wherever_the_files_are(outpu
     moved = {"export": load_export(tmp_path / "export"), "bag": load_bag(tmp_path / "bag")}
     for name, data in moved.items():
         assert data.joins_s == (70.0, 80.0), name
+
+
+def test_the_aiding_sensors_are_reported_against_their_truth(tmp_path):
+    """An export with an odometer (0.05 m/s noise), a noise-free heading, a barometer (4 Pa bias) and a scripted
+    fix state: the page has the aiding figure, the odometer's RMS is that of odometer.csv's speed - true_speed,
+    the heading error is below 1e-9 deg, the barometer's mean error 4 Pa, and the fix-state shares the script's."""
+    data = yaml.safe_load(SCENARIO)
+    data["gnss"] = {"rate_hz": 5, "heading": {"baseline_m": [0.5, 1.0, 0.0]},
+                    "fix_states": {"rtk_fixed": {}, "single": {}, "schedule": [{"start_s": 0, "state": "rtk_fixed"},
+                                                                                {"start_s": 60, "state": "single"}]}}
+    data["odometer"] = {"noise_mps": 0.05}
+    data["barometer"] = {"bias_pa": 4.0}
+    scenario = tmp_path / "aided.yaml"
+    scenario.write_text(yaml.safe_dump(data))
+    assert run_program("inssim_export", scenario, "-o", tmp_path / "export").returncode == 0
+    result = run_program("inssim_report", tmp_path / "export", "-o", tmp_path / "report.html")
+    assert result.returncode == 0, result.stderr
+    page = (tmp_path / "report.html").read_text()
+    assert "aiding" in figures_of(page)
+    odometer = np.loadtxt(tmp_path / "export" / "odometer.csv", delimiter=",", skiprows=1)
+    assert statistics_of(page, "odometer-stats")["rms"][0] == pytest.approx(
+        np.sqrt(np.mean((odometer[:, 1] - odometer[:, 3]) ** 2)), rel=1e-12)
+    assert max(abs(v) for v in statistics_of(page, "gnss_heading-stats")["rms"]) < 1e-9
+    assert statistics_of(page, "barometer-stats")["mean"][0] == pytest.approx(4.0, abs=1e-6)
+    shares = statistics_of(page, "fix-states")
+    assert shares["rtk_fixed"][0] == pytest.approx(299 / 450) and shares["single"][0] == pytest.approx(151 / 450)

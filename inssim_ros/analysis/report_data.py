@@ -4,7 +4,9 @@ Everything is in the local ENU frame at the initial position (exact through ECEF
 the truth of the IMU point, the IMU increments, the GNSS fixes and the true antenna at their epochs
 (``r + C_b^n l`` exactly through ECEF, and ``v + C_b^n (w x l)`` with the mean rate of the interval ending
 there: the SPEC's ``w_ie x l`` term, below 1e-4 m/s, is left out of the plotted velocity error). Velocities
-are NED components turned into E, N, U (as the fixes' are).
+are NED components turned into E, N, U (as the fixes' are). An export's aiding sensors are shown against the
+truth beside them (their files' ``true_*`` columns; the heading against the baseline's angles from truth.csv's
+attitude) and the fix states from gnss.csv's ``fix_state``.
 """
 
 from __future__ import annotations
@@ -12,7 +14,7 @@ from __future__ import annotations
 import importlib.util
 import math
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -23,6 +25,7 @@ from inssim_ros.core.nav.earth import geodetic_to_enu
 from inssim_ros.core.nav.mechanization import NavSolution
 from inssim_ros.core.scenario.fields import ScenarioError, os_error_text, read_yaml_file
 from inssim_ros.core.sensors.gnss import antenna_position
+from inssim_ros.core.sensors.gnss_heading import baseline_angles
 from inssim_ros.outputs.csv_files import gnss_table_width
 from inssim_ros.outputs.tables import polars_interrupts
 
@@ -37,7 +40,34 @@ TARGET_POINTS = 4_000  # samples (or min/max bins) per plotted series: over 3 pe
 ALLAN_MIN_DURATION_S = 60.0
 
 
-@dataclass
+@dataclass(frozen=True)
+class AidingSeries:
+    """One aiding sensor's error against its truth (an export's ``true_*`` columns): every sample's statistics
+    per column (mean, standard deviation, RMS) and every k-th sample for plotting."""
+
+    name: str  # the file's stem: odometer, gnss_heading, barometer, magnetometer
+    label: str  # what the error is, with its unit
+    columns: tuple[str, ...]
+    statistics: dict[str, list[float]]
+    plot_time_s: np.ndarray  # (p,)
+    plot_error: np.ndarray  # (p, c)
+    reported_std: np.ndarray  # (c,) the file's 1-sigma column(s), first row
+
+    @staticmethod
+    def of(name: str, label: str, columns: tuple[str, ...], time_s: np.ndarray, error: np.ndarray,
+           std: np.ndarray) -> AidingSeries:
+        """Statistics over every finite row; at most TARGET_POINTS rows kept for plotting."""
+        error = error.reshape(len(error), -1)
+        finite = error[np.all(np.isfinite(error), axis=1)]
+        statistics = {"mean": finite.mean(axis=0).tolist(), "std": finite.std(axis=0, ddof=1).tolist(),
+                      "rms": np.sqrt(np.mean(finite**2, axis=0)).tolist()} if len(finite) > 1 else {}
+        stride = _stride(len(error), TARGET_POINTS)
+        return AidingSeries(name=name, label=label, columns=columns, statistics=statistics,
+                            plot_time_s=time_s[::stride], plot_error=error[::stride],
+                            reported_std=np.asarray(std, dtype=np.float64).reshape(-1)[:error.shape[1]])
+
+
+@dataclass(frozen=True)
 class ReportData:
     """One run as the report shows it, ENU about the initial position: series decimated for plotting, the GNSS
     fixes in full, the run's summary figures, and the measured IMU of the longest still stretch."""
@@ -70,6 +100,8 @@ class ReportData:
     static_increments: np.ndarray  # (m, 6) measured gyro and accel increments inside it
     imu_interval_s: float
     joins_s: tuple[float, ...] = ()
+    aiding: tuple[AidingSeries, ...] = ()  # an export's aiding sensors against their truth
+    fix_states: tuple[np.ndarray, np.ndarray] | None = None  # gnss.csv's times and GGA quality codes, if written
 
     @property
     def position_error_enu(self) -> np.ndarray:
@@ -364,7 +396,40 @@ def load_export(folder: Path) -> ReportData:
         builder.add_gnss(*_export_gnss(run, gnss, truth, rate_b, lat[0], lon[0], height[0]))
     static = builder.static_stretch()
     inside = np.zeros(len(imu), dtype=bool) if static is None else (imu[:, 0] > static[0]) & (imu[:, 0] <= static[1])
-    return builder.finish(static_increments=imu[inside, 1:7], imu_interval_s=1.0 / rate_hz)
+    data = builder.finish(static_increments=imu[inside, 1:7], imu_interval_s=1.0 / rate_hz)
+    fix_states = None
+    if path.is_file() and gnss_table_width(path) == 15:
+        table = _read_table(path, 15, min_rows=0)
+        fix_states = (table[:, 0], table[:, 14].astype(np.int64))
+    return replace(data, aiding=tuple(_export_aiding(folder, run, truth)), fix_states=fix_states)
+
+
+def _export_aiding(folder: Path, run: dict, truth: np.ndarray) -> list[AidingSeries]:
+    """The aiding sensors' files of an export, each against its truth."""
+    out = []
+    if (folder / "odometer.csv").is_file():
+        table = _read_table(folder / "odometer.csv", 4, min_rows=0)
+        out.append(AidingSeries.of("odometer", "speed - truth (m/s)", ("speed",), table[:, 0],
+                                   table[:, 1] - table[:, 3], table[:1, 2]))
+    if (folder / "gnss_heading.csv").is_file():
+        table = _read_table(folder / "gnss_heading.csv", 5, min_rows=0)
+        baseline = np.asarray(((run.get("gnss") or {}).get("heading") or {}).get("baseline_v_m", [1.0, 0, 0]))
+        rows = np.rint(table[:, 0] * run["imu_rate_hz"]).astype(np.int64)
+        mat_nv = dcm_from_euler_array(np.radians(truth[rows, 7:10]))
+        true_heading, true_pitch = baseline_angles(mat_nv, baseline)
+        error = np.column_stack([np.degrees(np.angle(np.exp(1j * (np.radians(table[:, 1]) - true_heading)))),
+                                 table[:, 2] - np.degrees(true_pitch)])
+        out.append(AidingSeries.of("gnss_heading", "baseline angle - truth (deg)", ("heading", "pitch"),
+                                   table[:, 0], error, table[:1, 3:5]))
+    if (folder / "barometer.csv").is_file():
+        table = _read_table(folder / "barometer.csv", 5, min_rows=0)
+        out.append(AidingSeries.of("barometer", "pressure - truth (Pa)", ("pressure",), table[:, 0],
+                                   table[:, 1] - table[:, 4], table[:1, 3]))
+    if (folder / "magnetometer.csv").is_file():
+        table = _read_table(folder / "magnetometer.csv", 10, min_rows=0)
+        out.append(AidingSeries.of("magnetometer", "field - truth (uT, IMU axes)", ("x", "y", "z"), table[:, 0],
+                                   (table[:, 1:4] - table[:, 7:10]) * 1e6, table[:1, 4:7] * 1e6))
+    return out
 
 
 def _export_gnss(run: dict, gnss: np.ndarray, truth: np.ndarray, rate_b: np.ndarray, lat0: float, lon0: float,

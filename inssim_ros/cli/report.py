@@ -32,6 +32,7 @@ from inssim_ros.analysis.report_data import (
 )
 from inssim_ros.cli.common import ArgumentParser, ExitStatus, report, write_guarded
 from inssim_ros.cli.progress import ProgressLine, add_quiet_argument
+from inssim_ros.core.sensors.fix_states import FIX_STATE_CODES
 from inssim_ros.outputs.html import html_page, png_image
 from inssim_ros.process import check_signal
 from inssim_ros.scratch import OutputExistsError, Scratch, sweep_stale
@@ -132,6 +133,9 @@ def figures(data: ReportData) -> dict[str, str]:
         axes[1, 1].set_xlabel("time (s)")
         out["gnss_error"] = png_base64(fig)
 
+    if data.aiding or data.fix_states is not None:
+        out["aiding"] = _aiding_figure(plt, data)
+
     stretch = data.static
     if stretch is not None and len(data.static_increments) >= 2:
         result = overlapping_allan_variance(data.static_increments, data.imu_interval_s)
@@ -153,6 +157,33 @@ def figures(data: ReportData) -> dict[str, str]:
     return out
 
 
+def _aiding_figure(plt, data: ReportData):
+    """One panel per aiding sensor (its error against the truth, the reported 1-sigma shaded), and the fix states."""
+    panels = len(data.aiding) + (data.fix_states is not None)
+    fig, axes = plt.subplots(panels, 1, figsize=(12, 2.6 * panels), sharex=True, constrained_layout=True,
+                             squeeze=False)
+    for ax, series in zip(axes[:, 0], data.aiding, strict=False):
+        for column, name in enumerate(series.columns):
+            ax.plot(series.plot_time_s, series.plot_error[:, column], ".", markersize=2, label=name)
+        sigma = float(np.max(series.reported_std)) if series.reported_std.size else 0.0
+        if sigma > 0.0:
+            ax.axhspan(-sigma, sigma, color="tab:orange", alpha=0.2, label="reported 1 sigma")
+        ax.set_title(f"{series.name}: {series.label}", fontsize=9)
+        ax.legend(fontsize=7, loc="upper right")
+    if data.fix_states is not None:
+        ax = axes[-1, 0]
+        time_s, codes = data.fix_states
+        ax.step(time_s, codes, where="post", color="k")
+        ax.set_yticks(list(FIX_STATE_NAMES), list(FIX_STATE_NAMES.values()))
+        ax.set_title("GNSS fix state (gnss.csv fix_state, GGA quality)", fontsize=9)
+    axes[-1, 0].set_xlabel("time (s)")
+    return png_base64(fig)
+
+
+# gnss.csv's fix_state (GGA quality) -> the state's name
+FIX_STATE_NAMES = {codes.gga_quality: state.value for state, codes in FIX_STATE_CODES.items()}
+
+
 def summary_rows(data: ReportData) -> list[tuple[str, str]]:
     """The table of the run."""
     run = data.run
@@ -165,18 +196,32 @@ def summary_rows(data: ReportData) -> list[tuple[str, str]]:
             ("scenario", f"{run.get('name')} (sha256 {str(run.get('scenario_sha256'))[:12]})")]
 
 
+def _statistics_table(title: str, table_id: str, columns, statistics: dict[str, list[float]]) -> str:
+    """A heading and a table: one row per statistic, one column each, the exact value in ``data-value``."""
+    return (f"<h2>{html.escape(title)}</h2><table id='{table_id}'><tr><th></th>"
+            + "".join(f"<th>{html.escape(c)}</th>" for c in columns) + "</tr>"
+            + "".join(f"<tr><th>{html.escape(name)}</th>" + "".join(f"<td data-value='{v!r}'>{v:.4g}</td>"
+                                                                   for v in values) + "</tr>"
+                      for name, values in statistics.items()) + "</table>")
+
+
 def page(data: ReportData, images: dict[str, str]) -> str:
     """The HTML page."""
     rows = "".join(f"<tr><th>{html.escape(k)}</th><td>{html.escape(v)}</td></tr>" for k, v in summary_rows(data))
     stats = ""
     if len(data.gnss_time_s):
-        statistics = data.gnss_statistics
-        stats = ("<h2>GNSS error against truth</h2><table id='gnss-error-stats'><tr><th></th>"
-                 + "".join(f"<th>{axis}</th>" for axis in ENU) + "</tr>"
-                 + "".join(f"<tr><th>{name}</th>" + "".join(f"<td data-value='{v!r}'>{v:.4g}</td>" for v in values)
-                           + "</tr>" for name, values in statistics.items()) + "</table>")
+        stats = _statistics_table("GNSS error against truth", "gnss-error-stats", ENU, data.gnss_statistics)
+    for series in data.aiding:
+        if series.statistics:
+            stats += _statistics_table(f"{series.name}: {series.label}", f"{series.name}-stats", series.columns,
+                                       series.statistics)
+    if data.fix_states is not None:
+        codes = data.fix_states[1]
+        shares = {name: [float(np.mean(codes == code))] for code, name in FIX_STATE_NAMES.items()
+                  if np.any(codes == code)}
+        stats += _statistics_table("GNSS fix states", "fix-states", ("share of epochs",), shares)
     titles = {"trajectory": "Trajectory", "motion": "Motion and IMU", "gnss_error": "GNSS error",
-              "allan": "Allan deviation"}
+              "aiding": "Aiding sensors", "allan": "Allan deviation"}
     body = "".join(f"<h2>{titles[name]}</h2>{png_image(image, alt=name, element_id=name)}"
                    for name, image in images.items())
     return html_page(f"inssim report: {data.source}", f"<h1>inssim report</h1><p>{html.escape(data.source)}</p>"
