@@ -222,3 +222,30 @@ def test_bad_arguments_and_an_existing_output_are_refused(export, tmp_path):
     result = run_program("inssim_evaluate", export, export / "truth.csv", "-o", out)
     assert result.returncode == 2 and "use --force" in result.stderr
     assert run_program("inssim_evaluate", export, export / "truth.csv", "-o", out, "--force").returncode == 0
+
+
+def test_epochs_are_grouped_by_the_fix_state_they_follow(tmp_path):
+    """A receiver scripted rtk_fixed until 30 s then single: metrics.json's by_fix_state has both states, each
+    with the epochs outside outages whose latest fix had that state (counted here from gnss.csv), and the
+    printed table has a row for each."""
+    schedule = (", fix_states: {rtk_fixed: {}, single: {}, schedule: [{start_s: 0, state: rtk_fixed}, "
+                "{start_s: 30, state: single}]}")
+    folder = tmp_path / "states"
+    folder.mkdir()
+    scenario = folder / "drive.yaml"
+    scenario.write_text(SCENARIO.replace("grade: mid, ", "").format(rate=100, gnss_extra=schedule))
+    export = folder / "drive"
+    assert run_program("inssim_export", scenario, "-o", export).returncode == 0
+    result, metrics, errors = _evaluate(export, export / "truth.csv", tmp_path / "out")
+    gnss = np.loadtxt(export / "gnss.csv", delimiter=",", skiprows=1)
+    fixed = gnss[gnss[:, 13] != -1]
+    time_s = errors[:, 0]
+    latest = np.searchsorted(fixed[:, 0], time_s + 1e-6, side="right") - 1
+    state = np.where(latest >= 0, fixed[np.maximum(latest, 0), 14], -1)
+    in_outage = errors[:, -1] == 1
+    groups = metrics["by_fix_state"]
+    assert set(groups) == {"rtk_fixed", "single"}
+    for name, code in (("rtk_fixed", 4), ("single", 1)):
+        assert groups[name]["epochs"] == np.count_nonzero((state == code) & ~in_outage) > 0
+        assert groups[name]["horizontal_rms_m"] == 0.0
+    assert "after rtk_fixed" in result.stdout and "after single" in result.stdout

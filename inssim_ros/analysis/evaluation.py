@@ -15,6 +15,8 @@ Conventions (docs/evaluation.md says the same for users):
   (a receiver's own "no fix" epochs and silent outages alike), and a leading or trailing stretch as long.
 - "Horizontal" is ``sqrt(dN^2 + dE^2)``, "vertical" ``dD`` (thesis tables 4-11..4-13); RMS over epochs.
 - The normalized error of an axis is error / estimated 1-sigma; its RMS is 1 for a consistent filter.
+- With fix states (an export's gnss.csv ``fix_state``), ``by_fix_state`` groups the epochs outside outages by
+  the state of the latest fix at or before them (what the filter last fused).
 """
 
 from __future__ import annotations
@@ -113,6 +115,7 @@ class Truth:
     gps_week: int
     gps_start_sow: float
     run: dict = field(default_factory=dict)
+    fix_state: np.ndarray | None = None  # (len(fix_time_s),) GGA quality of each fix, when the input records it
 
     @cached_property
     def _splines(self) -> tuple[CubicSpline, CubicSpline, AttitudeSpline]:
@@ -187,6 +190,7 @@ class Evaluation:
     outages: np.ndarray
     outside_span: int
     point: str
+    fix_state: np.ndarray | None = None  # (n,) GGA quality of the latest fix at or before each epoch (-1: none yet)
 
     @property
     def time_s(self) -> np.ndarray:
@@ -227,7 +231,16 @@ def evaluate(truth: Truth, estimate: Track, *, lever_arm_v_m: np.ndarray | None 
     return Evaluation(estimate=kept, position_error_n_m=position_error,
                       velocity_error_n_mps=kept.velocity_n - reference.velocity_n,
                       euler_error_rad=wrap_angle_rad(kept.euler_rad - reference.euler_rad), in_outage=in_outage,
-                      outages=outages, outside_span=int(np.count_nonzero(~inside)), point=point)
+                      outages=outages, outside_span=int(np.count_nonzero(~inside)), point=point,
+                      fix_state=_latest_fix_state(truth, kept.time_s))
+
+
+def _latest_fix_state(truth: Truth, time_s: np.ndarray) -> np.ndarray | None:
+    """The fix state of the latest fix at or before each time (-1 before the first); None without fix states."""
+    if truth.fix_state is None:
+        return None
+    latest = np.searchsorted(truth.fix_time_s, time_s + GRID_TOLERANCE_S, side="right") - 1
+    return np.where(latest >= 0, truth.fix_state[np.maximum(latest, 0)], -1)
 
 
 def _rms(values: np.ndarray) -> float | None:
@@ -301,7 +314,19 @@ def metrics(evaluation: Evaluation) -> dict:
                                      for q in HORIZONTAL_PERCENTILES},
         "normalized_error_rms": normalized_error_rms(evaluation),
         "outages": outage_drifts(evaluation),
+        "by_fix_state": fix_state_statistics(evaluation),
     }
+
+
+def fix_state_statistics(evaluation: Evaluation) -> dict[str, dict]:
+    """:func:`group_statistics` per fix state (module docstring), by the state's name; empty without fix states."""
+    from inssim_ros.core.sensors.fix_states import FIX_STATE_CODES
+
+    state = evaluation.fix_state
+    if state is None:
+        return {}
+    return {name.value: group_statistics(evaluation, (state == codes.gga_quality) & ~evaluation.in_outage)
+            for name, codes in FIX_STATE_CODES.items() if np.any(state == codes.gga_quality)}
 
 
 def json_safe(value: object) -> object:
@@ -317,11 +342,12 @@ def json_safe(value: object) -> object:
 
 def truth_from_rows(source: str, table: np.ndarray, *, run: dict, lever_arm_v_m: np.ndarray, fix_time_s: np.ndarray,
                     gnss_rate_hz: float | None, map_origin: tuple[float, float, float], start_time_unix_ns: int,
-                    gps_week: int, gps_start_sow: float) -> Truth:
+                    gps_week: int, gps_start_sow: float, fix_state: np.ndarray | None = None) -> Truth:
     """A :class:`Truth` from rows in truth.csv's column order (t_s, lat_deg, lon_deg, h_m, v NED, Euler deg)."""
     nav = NavSolution(lat_rad=np.radians(table[:, 1]), lon_rad=np.radians(table[:, 2]), height_m=table[:, 3].copy(),
                       velocity_n=np.ascontiguousarray(table[:, 4:7]),
                       quat_nb=quat_from_euler_array(np.radians(table[:, 7:10])))
     return Truth(source=source, time_s=np.ascontiguousarray(table[:, 0]), nav=nav, lever_arm_v_m=lever_arm_v_m,
                  fix_time_s=fix_time_s, gnss_rate_hz=gnss_rate_hz, map_origin=map_origin,
-                 start_time_unix_ns=start_time_unix_ns, gps_week=gps_week, gps_start_sow=gps_start_sow, run=run)
+                 start_time_unix_ns=start_time_unix_ns, gps_week=gps_week, gps_start_sow=gps_start_sow, run=run,
+                 fix_state=fix_state)

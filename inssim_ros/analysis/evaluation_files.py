@@ -26,7 +26,7 @@ from inssim_ros.analysis.report_data import ReportInputError, read_run_descripti
 from inssim_ros.core.nav.attitude import dcm_from_euler_array
 from inssim_ros.core.scenario.fields import os_error_text
 from inssim_ros.core.scenario.gps_time import SECONDS_PER_WEEK, gps_week_and_start_sow
-from inssim_ros.outputs.csv_files import GNSS_CSV, RUN_YAML, TRUTH_COLUMNS, TRUTH_CSV, gnss_table_width
+from inssim_ros.outputs.csv_files import GNSS_COLUMNS, GNSS_CSV, RUN_YAML, TRUTH_COLUMNS, TRUTH_CSV, gnss_table_width
 
 REQUIRED_COLUMNS = TRUTH_COLUMNS[:4]
 VELOCITY_COLUMNS = TRUTH_COLUMNS[4:7]
@@ -80,7 +80,7 @@ def load_truth_export(folder: Path) -> Truth:
     _finite_rows(folder / TRUTH_CSV, table, header_lines=1, columns=list(range(table.shape[1])))
     if np.any(np.diff(table[:, 0]) <= 0.0):
         raise ReportInputError(f"{folder / TRUTH_CSV}: t_s: the times do not increase")
-    fix_time = np.zeros(0)
+    fix_time, fix_state = np.zeros(0), None
     if (folder / GNSS_CSV).is_file():
         gnss = _load(folder / GNSS_CSV, delimiter=",", skiprows=1)
         width = gnss_table_width(folder / GNSS_CSV)
@@ -88,6 +88,8 @@ def load_truth_export(folder: Path) -> Truth:
             raise ReportInputError(f"{folder / GNSS_CSV}: expected {width} numbers per row, got {gnss.shape[1]}")
         if gnss.size:
             fix_time = gnss[gnss[:, 13] != -1, 0]
+            if width == len(GNSS_COLUMNS):
+                fix_state = gnss[gnss[:, 13] != -1, 14].astype(np.int64)
     start_ns = run.get("start_time_unix_ns")
     if isinstance(start_ns, bool) or not isinstance(start_ns, int):
         raise ReportInputError(f"{folder / RUN_YAML}: start_time_unix_ns: expected a whole number of ns")
@@ -97,6 +99,7 @@ def load_truth_export(folder: Path) -> Truth:
     origin = (float(np.radians(table[0, 1])), float(np.radians(table[0, 2])), float(table[0, 3]))
     rate = run.get("gnss_rate_hz")
     return truth_from_rows(str(folder), table, run=run, lever_arm_v_m=lever_arm_v(run), fix_time_s=fix_time,
+                           fix_state=fix_state,
                            gnss_rate_hz=None if rate is None else float(rate), map_origin=origin,
                            start_time_unix_ns=start_ns, gps_week=int(week), gps_start_sow=float(sow))
 

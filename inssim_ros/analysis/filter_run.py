@@ -193,13 +193,16 @@ class TruthRecorder:
                                  quat_nb=start.quat_nb[None, :])]
         self.times = [np.zeros(1)]
         self.fix_times: list[np.ndarray] = []
+        self.fix_states: list[np.ndarray] = []
 
     def add(self, chunk) -> None:
         """Record one :class:`~inssim_ros.core.sample_stream.SampleChunk`."""
         self.navs.append(chunk.truth.nav)
         self.times.append(chunk.truth.time_s)
         if chunk.gnss is not None and len(chunk.gnss):
-            self.fix_times.append(chunk.gnss.time_s[chunk.gnss.status != FixStatus.NO_FIX])
+            fixed = chunk.gnss.status != FixStatus.NO_FIX
+            self.fix_times.append(chunk.gnss.time_s[fixed])
+            self.fix_states.append(chunk.gnss.fix_state[fixed].astype(np.int64))
 
     def truth(self) -> Truth:
         """The truth of every chunk recorded."""
@@ -213,7 +216,8 @@ class TruthRecorder:
                      fix_time_s=np.concatenate(self.fix_times) if self.fix_times else np.zeros(0),
                      gnss_rate_hz=None if gnss_model is None else float(gnss_model.rate_hz),
                      map_origin=(start.lat_rad, start.lon_rad, start.height_m), start_time_unix_ns=start_ns,
-                     gps_week=week, gps_start_sow=sow)
+                     gps_week=week, gps_start_sow=sow,
+                     fix_state=np.concatenate(self.fix_states) if self.fix_states else None)
 
 
 @dataclass(frozen=True)

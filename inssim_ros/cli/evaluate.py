@@ -46,6 +46,12 @@ MAX_PLOTTED_POINTS = 20000
 GROUPS = (("all", "all epochs"), ("with_gnss", "with GNSS"), ("in_outages", "in GNSS outages"))
 
 
+def group_rows(figures_: dict) -> list[tuple[str, dict]]:
+    """The table's rows: :data:`GROUPS`, then one per GNSS fix state the run had (``by_fix_state``)."""
+    return [(title, figures_[key]) for key, title in GROUPS] + [
+        (f"after {name}", group) for name, group in figures_.get("by_fix_state", {}).items()]
+
+
 def point_argument(text: str) -> str:
     """``--point``: ``imu``, ``antenna`` or ``X,Y,Z`` (m, vehicle frame FRD)."""
     if text in ("imu", "antenna"):
@@ -165,8 +171,7 @@ def summary_lines(figures_: dict) -> list[str]:
     """The thesis-form table as text lines (what the program prints)."""
     lines = [f"{'':18s} {'horiz RMS m':>12s} {'vert RMS m':>12s} {'roll RMS deg':>13s} {'pitch RMS deg':>13s} "
              f"{'yaw RMS deg':>12s} {'epochs':>8s}"]
-    for key, title in GROUPS:
-        g = figures_[key]
+    for title, g in group_rows(figures_):
         lines.append(f"{title:18s} {_cell(g['horizontal_rms_m']):>12s} {_cell(g['vertical_rms_m']):>12s} "
                      f"{_cell(g['roll_rms_deg']):>13s} {_cell(g['pitch_rms_deg']):>13s} "
                      f"{_cell(g['yaw_rms_deg']):>12s} {g['epochs']:>8d}")
@@ -177,10 +182,10 @@ def page(truth: Truth, estimate_source: str, figures_: dict, images: dict[str, s
     """The HTML page."""
     head = ("<tr><th></th><th>horizontal RMS (m)</th><th>vertical RMS (m)</th><th>roll RMS (deg)</th>"
             "<th>pitch RMS (deg)</th><th>yaw RMS (deg)</th><th>epochs</th></tr>")
-    rows = "".join(f"<tr><th>{title}</th>" + "".join(
-        f"<td>{_cell(figures_[key][name])}</td>" for name in ("horizontal_rms_m", "vertical_rms_m", "roll_rms_deg",
-                                                             "pitch_rms_deg", "yaw_rms_deg"))
-        + f"<td>{figures_[key]['epochs']}</td></tr>" for key, title in GROUPS)
+    rows = "".join(f"<tr><th>{html.escape(title)}</th>" + "".join(
+        f"<td>{_cell(group[name])}</td>" for name in ("horizontal_rms_m", "vertical_rms_m", "roll_rms_deg",
+                                                     "pitch_rms_deg", "yaw_rms_deg"))
+        + f"<td>{group['epochs']}</td></tr>" for title, group in group_rows(figures_))
     normalized = figures_["normalized_error_rms"]
     nees = ("<h2>Normalized error (error / 1-sigma, RMS; 1 for a consistent filter)</h2><table id='normalized'>"
             + "<tr>" + "".join(f"<th>{html.escape(k)}</th>" for k in normalized) + "</tr><tr>"
