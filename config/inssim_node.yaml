@@ -19,6 +19,10 @@
     gnss_fix_topic: gnss/fix
     gnss_velocity_topic: gnss/vel
     gnss_velocity_frame: enu      # enu (ENU components, frame enu_frame) or body (antenna velocity in base_frame)
+    gnss_heading_topic: gnss/heading  # with a gnss.heading block: Imu, orientation only, only with a fix
+    odometer_topic: odom/wheel      # with an odometer block: Odometry (twist.linear.x of wheel_frame)
+    barometer_topic: barometer/pressure   # with a barometer block: FluidPressure (Pa)
+    magnetometer_topic: imu/mag     # with a magnetometer block: MagneticField (T, imu_frame)
     truth_topic: ground_truth/odom
     publish_tf: false             # the truth's map -> base_link on /tf (/tf_static is always published)
     tf_rate_hz: 0.0               # 0 = the truth rate
@@ -27,3 +31,6 @@
     map_frame: map
     base_frame: base_link
     enu_frame: enu
+    odom_frame: odom              # the wheel odometer's frame id
+    wheel_frame: wheel_link       # its child frame: the contact point (on /tf_static)
+    heading_frame: gnss_heading_link   # the heading's frame: x along the baseline (on /tf_static)

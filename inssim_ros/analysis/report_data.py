@@ -397,8 +397,8 @@ def load_export(folder: Path) -> ReportData:
     static = builder.static_stretch()
     inside = np.zeros(len(imu), dtype=bool) if static is None else (imu[:, 0] > static[0]) & (imu[:, 0] <= static[1])
     data = builder.finish(static_increments=imu[inside, 1:7], imu_interval_s=1.0 / rate_hz)
-    fix_states = None
-    if path.is_file() and gnss_table_width(path) == 15:
+    fix_states = None  # shown for a receiver with fix states (a one-state receiver's would be a flat line)
+    if path.is_file() and gnss_table_width(path) == 15 and (run.get("gnss") or {}).get("fix_states"):
         table = _read_table(path, 15, min_rows=0)
         fix_states = (table[:, 0], table[:, 14].astype(np.int64))
     return replace(data, aiding=tuple(_export_aiding(folder, run, truth)), fix_states=fix_states)
