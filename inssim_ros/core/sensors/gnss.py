@@ -283,13 +283,15 @@ class GnssGenerator:
         state = self.states.states_at(time_s)
         position_error, velocity_error = np.zeros((m, 3)), np.zeros((m, 3))
         position_std, velocity_std = np.empty((m, 3)), np.empty((m, 3))
-        for index, (model, (white_position, white_velocity, gm_position, gm_velocity)) in enumerate(
+        for index, (fix_model, (white_position, white_velocity, gm_position, gm_velocity)) in enumerate(
                 zip(self.chain.states, self._noise, strict=True)):
-            mine = state == index
-            drawn_position = model.position_sigma_m * white_position.standard_normal((m, 3)) + gm_position.advance(m)
-            drawn_velocity = model.velocity_sigma_mps * white_velocity.standard_normal((m, 3)) + gm_velocity.advance(m)
+            mine = state == index  # every state's errors are drawn and advanced; this state's rows take its own
+            drawn_position = (fix_model.position_sigma_m * white_position.standard_normal((m, 3))
+                              + gm_position.advance(m))
+            drawn_velocity = (fix_model.velocity_sigma_mps * white_velocity.standard_normal((m, 3))
+                              + gm_velocity.advance(m))
             position_error[mine], velocity_error[mine] = drawn_position[mine], drawn_velocity[mine]
-            position_std[mine], velocity_std[mine] = model.position_std_m, model.velocity_std_mps
+            position_std[mine], velocity_std[mine] = fix_model.position_std_m, fix_model.velocity_std_mps
         meridian, prime_vertical = radii_of_curvature(np.sin(lat))
         lat, lon, height = (lat + position_error[:, 0] / (meridian + height),
                             lon + position_error[:, 1] / ((prime_vertical + height) * np.cos(lat)),
