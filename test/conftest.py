@@ -32,6 +32,15 @@ motion:
 """
 
 
+def spec_transport_rate(lat: np.ndarray, height: np.ndarray, velocity_n: np.ndarray) -> np.ndarray:
+    """``w_en^n`` ``(n, 3)`` as written in SPEC section 2 (WGS84 radii of curvature)."""
+    e2 = SPEC_F * (2 - SPEC_F)
+    prime = SPEC_A / np.sqrt(1 - e2 * np.sin(lat) ** 2)
+    meridian = SPEC_A * (1 - e2) / (1 - e2 * np.sin(lat) ** 2) ** 1.5
+    return np.column_stack([velocity_n[:, 1] / (prime + height), -velocity_n[:, 0] / (meridian + height),
+                            -velocity_n[:, 1] * np.tan(lat) / (prime + height)])
+
+
 def spec_gravity(lat_rad: float, height_m: float) -> float:
     """Normal gravity as written in SPEC section 2."""
     s2 = np.sin(lat_rad) ** 2

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pymap3d
 import pytest
-from conftest import SPEC_A, SPEC_F, scenario
+from conftest import SPEC_A, SPEC_F, scenario, spec_transport_rate
 from scipy.stats import chi2
 
 from inssim_ros.core.sample_stream import SampleStream
@@ -62,11 +62,7 @@ def test_lever_arm_velocity_on_a_turn_is_the_closed_form():
     nav = chunk.truth.nav
     mat = mat_nb_from_quat(nav.quat_nb[rows])
     lat, height, velocity = nav.lat_rad[rows], nav.height_m[rows], nav.velocity_n[rows]
-    e2 = SPEC_F * (2 - SPEC_F)
-    prime = SPEC_A / np.sqrt(1 - e2 * np.sin(lat) ** 2)
-    meridian = SPEC_A * (1 - e2) / (1 - e2 * np.sin(lat) ** 2) ** 1.5
-    w_en = np.column_stack([velocity[:, 1] / (prime + height), -velocity[:, 0] / (meridian + height),
-                            -velocity[:, 1] * np.tan(lat) / (prime + height)])
+    w_en = spec_transport_rate(lat, height, velocity)
     body_term = np.cross(np.array([0.0, 0.0, omega]), lever)
     expected = velocity + mat @ body_term + np.cross(w_en, mat @ lever)
     assert np.max(np.abs(chunk.gnss.velocity_n - expected)) < 1e-12

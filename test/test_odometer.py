@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import SPEC_A, SPEC_F, scenario
+from conftest import scenario, spec_transport_rate
 from scipy.stats import chi2
 from test_gnss import mat_nb_from_quat
 
@@ -33,11 +33,7 @@ def test_noise_free_speed_is_the_contact_point_closed_form():
     nav = chunk.truth.nav
     mat = mat_nb_from_quat(nav.quat_nb[rows])
     lat, height, velocity = nav.lat_rad[rows], nav.height_m[rows], nav.velocity_n[rows]
-    e2 = SPEC_F * (2 - SPEC_F)
-    prime = SPEC_A / np.sqrt(1 - e2 * np.sin(lat) ** 2)
-    meridian = SPEC_A * (1 - e2) / (1 - e2 * np.sin(lat) ** 2) ** 1.5
-    w_en = np.column_stack([velocity[:, 1] / (prime + height), -velocity[:, 0] / (meridian + height),
-                            -velocity[:, 1] * np.tan(lat) / (prime + height)])
+    w_en = spec_transport_rate(lat, height, velocity)
     yaw_rate = np.where(chunk.odometer.time_s > 5.0, math.radians(10.0), 0.0)
     turning = chunk.odometer.time_s > 5.0 + 1e-9
     w_nv = np.column_stack([np.zeros_like(yaw_rate), np.zeros_like(yaw_rate), yaw_rate])

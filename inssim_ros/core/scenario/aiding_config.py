@@ -62,6 +62,20 @@ def _gauss_markov(source: str, path: str, data: Any, sigma_key: str, factor: flo
                        correlation_time_s=np.full(shape, fields.number("correlation_time_s", positive=True)))
 
 
+def gnss_error_terms(fields: Fields, *, white_keys: tuple[str, str]) -> dict[str, Any]:
+    """A receiver's (or a fix state's) error terms as :class:`~inssim_ros.core.sensors.gnss.GnssModel` /
+    ``FixStateModel`` fields: the white 1-sigma under ``white_keys`` (position m, velocity m/s; one number or one
+    per N/E/D axis) and ``position_gm: {sigma_m, correlation_time_s}``, ``velocity_gm: {sigma_mps, ...}``."""
+    source, changes = fields.source, {}
+    for key, target in zip(white_keys, ("position_sigma_m", "velocity_sigma_mps"), strict=True):
+        if key in fields.data:
+            changes[target] = vector3(source, fields.sub(key), fields.data[key], non_negative=True)
+    for key, sigma_key in (("position_gm", "sigma_m"), ("velocity_gm", "sigma_mps")):
+        if key in fields.data:
+            changes[key] = _gauss_markov(source, fields.sub(key), fields.data[key], sigma_key)
+    return changes
+
+
 # ----------------------------------------------------------------------------- odometer
 ODOMETER_KEYS = ("grade", "rate_hz", "lever_arm_m", "scale_factor_ppm", "scale_factor_turn_on_sigma_ppm", "noise_mps",
                  "pulses_per_m")
@@ -232,13 +246,7 @@ def _fix_state(source: str, path: str, state: FixState, data: Any, named: list[F
     fields.check_keys((), STATE_KEYS)
     position, velocity = FIX_STATE_FIGURES[state]
     model = FixStateModel(state=state, position_sigma_m=np.full(3, position), velocity_sigma_mps=np.full(3, velocity))
-    changes: dict[str, Any] = {}
-    for key, target in (("position_std_m", "position_sigma_m"), ("velocity_std_mps", "velocity_sigma_mps")):
-        if key in fields.data:
-            changes[target] = vector3(source, fields.sub(key), fields.data[key], non_negative=True)
-    for key, sigma_key in (("position_gm", "sigma_m"), ("velocity_gm", "sigma_mps")):
-        if key in fields.data:
-            changes[key] = _gauss_markov(source, fields.sub(key), fields.data[key], sigma_key)
+    changes: dict[str, Any] = gnss_error_terms(fields, white_keys=("position_std_m", "velocity_std_mps"))
     if "mean_dwell_s" in fields.data:
         if scripted:
             raise ScenarioError(source, fields.sub("mean_dwell_s"), "a schedule sets when the state changes; give "

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from inssim_ros.core.scenario.aiding_config import parse_fix_states, parse_heading
+from inssim_ros.core.scenario.aiding_config import gnss_error_terms, parse_fix_states, parse_heading
 from inssim_ros.core.scenario.fields import Fields, ScenarioError, describe, matrix3, number, vector3
 from inssim_ros.core.scenario.limits import Bound, violation
 from inssim_ros.core.sensors.gnss import (
@@ -347,13 +347,6 @@ GNSS_MIN_RATE_HZ = 1.0
 FIX_STATUS_NAMES = {"fix": FixStatus.FIX, "sbas_fix": FixStatus.SBAS_FIX, "gbas_fix": FixStatus.GBAS_FIX}
 
 
-def _gnss_gauss_markov(source: str, path: str, data: Any, sigma_key: str) -> GaussMarkov:
-    fields = Fields(source, path, data)
-    fields.check_keys((sigma_key, "correlation_time_s"))
-    return GaussMarkov(sigma=vector3(source, fields.sub(sigma_key), fields.data[sigma_key], non_negative=True),
-                       correlation_time_s=np.full(3, fields.number("correlation_time_s", positive=True)))
-
-
 def parse_gnss(source: str, data: Any) -> GnssModel:
     """The ``gnss`` block: a receiver model (grade figures, then explicit keys)."""
     fields = Fields(source, "gnss", data if data is not None else {})
@@ -373,12 +366,7 @@ def parse_gnss(source: str, data: Any) -> GnssModel:
         changes["lever_arm_b_m"] = vector_of_three(source, fields.sub("lever_arm_m"), fields.data["lever_arm_m"])
         _refuse_implausible(source, fields.sub("lever_arm_m"), Bound.LEVER_ARM,
                             float(np.linalg.norm(changes["lever_arm_b_m"])))
-    for key, target in (("position_noise_m", "position_sigma_m"), ("velocity_noise_mps", "velocity_sigma_mps")):
-        if key in fields.data:
-            changes[target] = vector3(source, fields.sub(key), fields.data[key], non_negative=True)
-    for key, sigma_key in (("position_gm", "sigma_m"), ("velocity_gm", "sigma_mps")):
-        if key in fields.data:
-            changes[key] = _gnss_gauss_markov(source, fields.sub(key), fields.data[key], sigma_key)
+    changes.update(gnss_error_terms(fields, white_keys=("position_noise_m", "velocity_noise_mps")))
     if "outages" in fields.data:
         changes["outages_s"] = _parse_outages(source, fields.sub("outages"), fields.data["outages"])
     if "outage_pattern" in fields.data:

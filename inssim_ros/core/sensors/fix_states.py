@@ -58,8 +58,23 @@ FIX_STATE_FIGURES: dict[FixState, tuple[float, float]] = {
 }
 
 
+class ReportedStd:
+    """The 1-sigma a receiver reports for errors ``position_sigma_m`` / ``velocity_sigma_mps`` (white) plus
+    ``position_gm`` / ``velocity_gm`` (Gauss-Markov), per N/E/D axis."""
+
+    @property
+    def position_std_m(self) -> np.ndarray:
+        """The reported 1-sigma per N/E/D axis: white and Gauss-Markov together."""
+        return np.sqrt(self.position_sigma_m**2 + self.position_gm.sigma**2)
+
+    @property
+    def velocity_std_mps(self) -> np.ndarray:
+        """The reported velocity 1-sigma per N/E/D axis."""
+        return np.sqrt(self.velocity_sigma_mps**2 + self.velocity_gm.sigma**2)
+
+
 @dataclass(frozen=True)
-class FixStateModel:
+class FixStateModel(ReportedStd):
     """One state: its white 1-sigma (N/E/D), Gauss-Markov errors, mean dwell time (s) and exit weights."""
 
     state: FixState
@@ -80,15 +95,6 @@ class FixStateModel:
         """Whether the receiver outputs a solution in this state."""
         return self.state is not FixState.NONE
 
-    @property
-    def position_std_m(self) -> np.ndarray:
-        """The reported 1-sigma per N/E/D axis: white and Gauss-Markov together."""
-        return np.sqrt(self.position_sigma_m**2 + self.position_gm.sigma**2)
-
-    @property
-    def velocity_std_mps(self) -> np.ndarray:
-        """The reported velocity 1-sigma per N/E/D axis."""
-        return np.sqrt(self.velocity_sigma_mps**2 + self.velocity_gm.sigma**2)
 
 
 @dataclass(frozen=True)

@@ -34,7 +34,14 @@ from inssim_ros.core.nav.earth import (
     rotation_rates_n_array,
 )
 from inssim_ros.core.nav.mechanization import NavSolution
-from inssim_ros.core.sensors.fix_states import FIX_STATE_CODES, FixState, FixStateChain, FixStateModel, FixStateProcess
+from inssim_ros.core.sensors.fix_states import (
+    FIX_STATE_CODES,
+    FixState,
+    FixStateChain,
+    FixStateModel,
+    FixStateProcess,
+    ReportedStd,
+)
 from inssim_ros.core.sensors.gnss_heading import HeadingChunk, HeadingGenerator, HeadingModel
 from inssim_ros.core.sensors.imu_errors import GaussMarkov, NoiseSource, noise_generator
 from inssim_ros.core.sensors.sampling import GaussMarkovSequence, SensorTimingError
@@ -105,7 +112,7 @@ class OutagePattern:
 
 
 @dataclass(frozen=True)
-class GnssModel:
+class GnssModel(ReportedStd):
     """A receiver: rate, lever arm ``l^b`` (FRD, m), errors per N/E/D axis, outages, latency."""
 
     grade: str = "mid"
@@ -129,16 +136,6 @@ class GnssModel:
             return self.fix_chain
         return FixStateChain((FixStateModel(STATUS_FIX_STATES[self.status], self.position_sigma_m,
                                             self.velocity_sigma_mps, self.position_gm, self.velocity_gm),))
-
-    @property
-    def position_std_m(self) -> np.ndarray:
-        """The reported 1-sigma per N/E/D axis: white and Gauss-Markov together."""
-        return np.sqrt(self.position_sigma_m**2 + self.position_gm.sigma**2)
-
-    @property
-    def velocity_std_mps(self) -> np.ndarray:
-        """The reported velocity 1-sigma per N/E/D axis."""
-        return np.sqrt(self.velocity_sigma_mps**2 + self.velocity_gm.sigma**2)
 
     def in_outage(self, time_s: np.ndarray) -> np.ndarray:
         """Whether each time falls in an outage (intervals: start included, end excluded)."""
