@@ -355,8 +355,8 @@ def test_vehicle_updates_correct_velocity_and_heading_errors():
 def test_the_program_with_vehicle_aiding_equals_the_closed_loop_in_memory(tmp_path):
     """inssim_filter --odometer --nhc --heading on an export with a wheel_speed odometer and a 0.3 deg heading
     gives the in-memory loop's estimate with the same aiding (to the fixes' rounding through gnss.csv's degrees)
-    and records the aiding in filter.yaml; on an export without an odometer, --odometer is refused naming what is
-    missing."""
+    and records the aiding in filter.yaml; the bag of the run gives the same estimate within two sigmas; on an
+    export without an odometer, --odometer is refused naming what is missing."""
     import yaml
 
     data = yaml.safe_load(SHORT_DRIVE.format(imu=", grade: stim300", gnss="mid", gnss_extra=OUTAGES))
@@ -378,6 +378,19 @@ def test_the_program_with_vehicle_aiding_equals_the_closed_loop_in_memory(tmp_pa
     assert recorded["nhc_std_mps"] == 0.05 and recorded["heading"]["heading_std_rad"] == pytest.approx(
         math.radians(0.3))
     assert recorded["odometer"]["speed_std_mps"] == pytest.approx(0.02)
+    # The bag of the same run (odom/wheel, gnss/heading): the same filter from the first IMU epoch, within two of
+    # its sigmas of the export's estimate (see test_every_input_layout_gives_the_same_estimate).
+    import pymap3d
+
+    bag = tmp_path / "bag"
+    assert run_program("inssim_bag", scenario, "-o", bag).returncode == 0
+    result = run_program("inssim_filter", bag, "-o", tmp_path / "from_bag", "--odometer", "--nhc", "0.05", "--heading")
+    assert result.returncode == 0, result.stderr
+    from_bag = np.loadtxt(tmp_path / "from_bag" / "estimate.csv", delimiter=",", skiprows=1)
+    csv = estimate[1:]
+    offset = np.column_stack(pymap3d.geodetic2ned(*from_bag[:, 1:4].T, *csv[:, 1:4].T))
+    assert np.all(np.abs(offset) < 2.0 * csv[:, 10:13])
+    assert np.all(np.abs(from_bag[:, 4:7] - csv[:, 4:7]) < 2.0 * csv[:, 13:16])
     plain = tmp_path / "plain.yaml"
     plain.write_text(SHORT_DRIVE.format(imu="", gnss="mid", gnss_extra=""))
     assert run_program("inssim_export", plain, "-o", tmp_path / "plain").returncode == 0

@@ -13,10 +13,11 @@ record from an earlier version lacks); ``--scenario`` gives the IMU error model 
 OUT gets ``estimate.csv`` (truth.csv's columns, their 1-sigma, the estimated sensor errors and their 1-sigma)
 and ``filter.yaml`` (the settings it ran with).
 
-Vehicle aiding (an export folder in the csv format): ``--odometer`` fuses odometer.csv's speeds (contact point
-and 1-sigma from run.yaml), ``--nhc`` the non-holonomic constraint (lateral and vertical velocity zero, 1-sigma
-0.1 m/s unless given; at the odometer's epochs, or at 10 Hz without one), ``--heading`` gnss_heading.csv's
-headings (baseline and 1-sigma from run.yaml). An option whose data the input lacks is refused, not ignored.
+Vehicle aiding (an export folder in the csv format, or a bag): ``--odometer`` fuses odometer.csv's speeds (a
+bag's ``odom/wheel``; contact point and 1-sigma from the run record), ``--nhc`` the non-holonomic constraint
+(lateral and vertical velocity zero, 1-sigma 0.1 m/s unless given; at the odometer's epochs, or at 10 Hz without
+one), ``--heading`` gnss_heading.csv's headings (a bag's ``gnss/heading``; baseline and 1-sigma from the run
+record). An option whose data the input lacks is refused, not ignored.
 """
 
 from __future__ import annotations
@@ -202,13 +203,13 @@ def aiding_for(data: FilterInput, args) -> tuple[AidingChoice, tuple | None, tup
         recorded = data.run.get("odometer")
         if data.odometer is None or not isinstance(recorded, dict):
             raise ReportInputError(f"{data.source}: --odometer needs an inssim_export folder (csv) with "
-                                   "odometer.csv and the odometer in run.yaml (the scenario's odometer block)")
+                                   "odometer.csv, or a bag with odom/wheel, from a scenario with an odometer block")
         odometer = (np.asarray(recorded["lever_arm_v_m"], dtype=np.float64), float(recorded["speed_std_mps"]))
     if args.heading:
         recorded = (data.run.get("gnss") or {}).get("heading")
         if data.headings is None or not isinstance(recorded, dict):
             raise ReportInputError(f"{data.source}: --heading needs an inssim_export folder (csv) with "
-                                   "gnss_heading.csv and the heading in run.yaml (the scenario's gnss.heading block)")
+                                   "gnss_heading.csv, or a bag with gnss/heading, from a scenario with gnss.heading")
         heading = (np.asarray(recorded["baseline_v_m"], dtype=np.float64), float(recorded["heading_std_rad"]))
     return choice, odometer, heading
 

@@ -4,7 +4,9 @@ The IMU messages become increments again (``dtheta = w dt``, ``dvel = f dt``, FL
 position and their ENU velocities (``gnss/vel`` in the ``enu`` convention; a body-frame velocity is left out,
 said in a note) become the updates, and the filter starts at the first ground-truth message (a bag holds no
 t = 0 row: the truth there is that of the first IMU epoch, without the previous interval's increments, so
-the first step's two-sample terms start from zero).
+the first step's two-sample terms start from zero). The wheel odometer's speeds (``odom/wheel``,
+``twist.linear.x``) and the dual-antenna headings (``gnss/heading``: the baseline frame's orientation, turned back
+into NED heading) are read too when the bag has them, for ``--odometer`` and ``--heading``.
 """
 
 from __future__ import annotations
@@ -15,6 +17,8 @@ import numpy as np
 
 from inssim_ros.analysis.filter_inputs import FilterInput, fixes_on_rows, model_for
 from inssim_ros.analysis.report_data import ReportInputError
+from inssim_ros.core.filter.reference_filter import Measurements
+from inssim_ros.core.nav.attitude import euler_from_dcm_array
 from inssim_ros.core.nav.mechanization import NavState
 from inssim_ros.ros.bag import BAG_TOPICS
 from inssim_ros.ros.estimates import (
@@ -25,6 +29,7 @@ from inssim_ros.ros.estimates import (
     read_topics,
     stamp_ns,
 )
+from inssim_ros.ros.frames import mat_nb_from_ros
 from inssim_ros.ros.messages import Topic
 
 NAV_SAT_STATUS_NO_FIX = -1
@@ -36,7 +41,8 @@ def bag_input(path: Path, scenario: Path | None) -> FilterInput:
     run = truth.run
     rate_hz = float(run["imu_rate_hz"])
     imu_topic, fix_topic, velocity_topic = (BAG_TOPICS[t] for t in (Topic.IMU, Topic.GNSS_FIX, Topic.GNSS_VELOCITY))
-    topics = read_topics(path, {imu_topic, fix_topic, velocity_topic})
+    wheel_topic, heading_topic = BAG_TOPICS[Topic.ODOMETER], BAG_TOPICS[Topic.GNSS_HEADING]
+    topics = read_topics(path, {imu_topic, fix_topic, velocity_topic, wheel_topic, heading_topic})
     imu_messages = topics.get(imu_topic, ("", []))[1]
     start_ns = truth.start_time_unix_ns
     first_s = float(truth.time_s[0])
@@ -74,5 +80,22 @@ def bag_input(path: Path, scenario: Path | None) -> FilterInput:
     nav = truth.nav
     initial = NavState(lat_rad=float(nav.lat_rad[0]), lon_rad=float(nav.lon_rad[0]), height_m=float(nav.height_m[0]),
                        velocity_n=nav.velocity_n[0].copy(), quat_nb=nav.quat_nb[0].copy())
+
+    def measurements(topic: str, value) -> Measurements | None:
+        """A topic's samples after the first epoch on their IMU rows (None: not in the bag)."""
+        if topic not in topics:
+            return None
+        messages = topics[topic][1]
+        times = np.array([(stamp_ns(m) - start_ns) * 1e-9 for m in messages])
+        kept = times > first_s + 0.5 * dt
+        values = np.array([value(m) for m, k in zip(messages, kept, strict=True) if k], dtype=np.float64)
+        return Measurements(np.rint(times[kept] * rate_hz).astype(np.int64) - first_epoch, values)
+
+    def heading(message) -> float:
+        q = message.orientation
+        return float(euler_from_dcm_array(mat_nb_from_ros(np.array([q.x, q.y, q.z, q.w])))[2])
+
     return FilterInput(source=str(path), rate_hz=rate_hz, model=model_for(run, str(path / "metadata.yaml"), scenario),
-                       run=run, initial_vehicle=initial, start_s=first_s, imu=imu, fixes=gnss_fixes, notes=notes)
+                       run=run, initial_vehicle=initial, start_s=first_s, imu=imu, fixes=gnss_fixes, notes=notes,
+                       odometer=measurements(wheel_topic, lambda m: m.twist.twist.linear.x),
+                       headings=measurements(heading_topic, heading))
