@@ -156,7 +156,8 @@ def test_the_segment_joins_come_from_the_run_record_wherever_the_files_are(outpu
 def test_the_aiding_sensors_are_reported_against_their_truth(tmp_path):
     """An export with an odometer (0.05 m/s noise), a noise-free heading, a barometer (4 Pa bias) and a scripted
     fix state: the page has the aiding figure, the odometer's RMS is that of odometer.csv's speed - true_speed,
-    the heading error is below 1e-9 deg, the barometer's mean error 4 Pa, and the fix-state shares the script's."""
+    the heading error is below 1e-9 deg, the barometer's mean error 4 Pa, and the fix-state shares the script's;
+    the report of the run's bag says which aiding topics it holds and that their errors need the export."""
     data = yaml.safe_load(SCENARIO)
     data["gnss"] = {"rate_hz": 5, "heading": {"baseline_m": [0.5, 1.0, 0.0]},
                     "fix_states": {"rtk_fixed": {}, "single": {}, "schedule": [{"start_s": 0, "state": "rtk_fixed"},
@@ -177,3 +178,8 @@ def test_the_aiding_sensors_are_reported_against_their_truth(tmp_path):
     assert statistics_of(page, "barometer-stats")["mean"][0] == pytest.approx(4.0, abs=1e-6)
     shares = statistics_of(page, "fix-states")
     assert shares["rtk_fixed"][0] == pytest.approx(299 / 450) and shares["single"][0] == pytest.approx(151 / 450)
+    assert run_program("inssim_bag", scenario, "-o", tmp_path / "bag").returncode == 0
+    result = run_program("inssim_report", tmp_path / "bag", "-o", tmp_path / "bag.html")
+    assert result.returncode == 0, result.stderr
+    note = (tmp_path / "bag.html").read_text().split("<p class='note'>")[1].split("</p>")[0]
+    assert "/odom/wheel (4500 messages)" in note and "/gnss/heading (450 messages)" in note and "export" in note

@@ -102,6 +102,7 @@ class ReportData:
     joins_s: tuple[float, ...] = ()
     aiding: tuple[AidingSeries, ...] = ()  # an export's aiding sensors against their truth
     fix_states: tuple[np.ndarray, np.ndarray] | None = None  # gnss.csv's times and GGA quality codes, if written
+    notes: tuple[str, ...] = ()  # what the page should say about the input (shown under the title)
 
     @property
     def position_error_enu(self) -> np.ndarray:

@@ -224,8 +224,9 @@ def page(data: ReportData, images: dict[str, str]) -> str:
               "aiding": "Aiding sensors", "allan": "Allan deviation"}
     body = "".join(f"<h2>{titles[name]}</h2>{png_image(image, alt=name, element_id=name)}"
                    for name, image in images.items())
+    notes = "".join(f"<p class='note'>{html.escape(note)}</p>" for note in data.notes)
     return html_page(f"inssim report: {data.source}", f"<h1>inssim report</h1><p>{html.escape(data.source)}</p>"
-                     f"<table id='summary'>{rows}</table>{stats}{body}")
+                     f"{notes}<table id='summary'>{rows}</table>{stats}{body}")
 
 
 def build_parser() -> ArgumentParser:

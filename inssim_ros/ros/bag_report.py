@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -27,7 +27,7 @@ from inssim_ros.core.nav.earth import geodetic_to_enu
 from inssim_ros.core.scenario.fields import ScenarioError, parse_yaml_text, read_yaml_file
 from inssim_ros.ros.bag import BAG_TOPICS, ORIGIN_KEY, RUN_KEY, zstd_module
 from inssim_ros.ros.frames import frd_to_flu, mat_nb_from_ros
-from inssim_ros.ros.messages import FrameIds, Topic, message_layouts
+from inssim_ros.ros.messages import AIDING_TOPICS, FrameIds, Topic, message_layouts
 from inssim_ros.ros.transforms import TF_STATIC_TOPIC
 
 
@@ -398,7 +398,14 @@ def load_bag(path: Path, *, progress: Callable[[int], None] | None = None) -> Re
                     parts.append(frd_to_flu(np.column_stack([imu["angular_velocity"], imu["linear_acceleration"]])
                                             .reshape(-1, 2, 3)).reshape(-1, 6)[inside] * interval_s)
             increments = np.concatenate(parts) if parts else np.zeros((0, 6))
-        return builder.finish(static_increments=increments, imu_interval_s=interval_s)
+        data = builder.finish(static_increments=increments, imu_interval_s=interval_s)
+        aiding = [f"{BAG_TOPICS[t]} ({counts[BAG_TOPICS[t]]} messages)" for t in sorted(AIDING_TOPICS, key=str)
+                  if counts.get(BAG_TOPICS[t])]
+        if aiding:  # said, not silently left out
+            data = replace(data, notes=(f"The bag holds {', '.join(aiding)}; their errors against the truth need "
+                                        "the truth behind them, which only an export has (its files' true_* "
+                                        "columns): inssim_report on the export of the same run shows them.",))
+        return data
     except ReportInputError:
         raise
     except (ValueError, IndexError) as exc:  # a bag whose topics do not fit together
