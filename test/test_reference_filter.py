@@ -357,9 +357,14 @@ def test_the_program_with_vehicle_aiding_equals_the_closed_loop_in_memory(tmp_pa
     gives the in-memory loop's estimate with the same aiding (to the fixes' rounding through gnss.csv's degrees)
     and records the aiding in filter.yaml; the bag of the run gives the same estimate within two sigmas; on an
     export without an odometer, --odometer is refused naming what is missing."""
+    import copy
+
     import yaml
 
-    data = yaml.safe_load(SHORT_DRIVE.format(imu=", grade: stim300", gnss="mid", gnss_extra=OUTAGES))
+    outages = ", outage_pattern: {period_s: 100, duration_s: 30, first_start_s: 60}"
+    data = yaml.safe_load(SHORT_DRIVE.format(imu=", grade: stim300", gnss="mid", gnss_extra=outages))
+    data["motion"] = data["motion"][:2] + data["motion"][2]["repeat"]["motion"][:8]  # 174 s, turns and a climb
+    plain_data = copy.deepcopy(data)
     data["odometer"] = {"grade": "wheel_speed", "lever_arm_m": [-1.2, 0.8, 0.4]}
     data["gnss"]["heading"] = {"baseline_m": [1.2, 0.0, 0.0], "std_deg": 0.3}
     scenario = tmp_path / "drive.yaml"
@@ -392,7 +397,7 @@ def test_the_program_with_vehicle_aiding_equals_the_closed_loop_in_memory(tmp_pa
     assert np.all(np.abs(offset) < 2.0 * csv[:, 10:13])
     assert np.all(np.abs(from_bag[:, 4:7] - csv[:, 4:7]) < 2.0 * csv[:, 13:16])
     plain = tmp_path / "plain.yaml"
-    plain.write_text(SHORT_DRIVE.format(imu="", gnss="mid", gnss_extra=""))
+    plain.write_text(yaml.safe_dump(plain_data))
     assert run_program("inssim_export", plain, "-o", tmp_path / "plain").returncode == 0
     refused = run_program("inssim_filter", tmp_path / "plain", "-o", tmp_path / "out", "--odometer")
     assert refused.returncode == 2 and "--odometer needs" in refused.stderr and "odometer.csv" in refused.stderr
