@@ -40,7 +40,8 @@ from inssim_ros.core.sample_stream import SampleStream
 from inssim_ros.core.scenario.fields import Fields, ScenarioError, describe, number, parse_yaml_text, read_text_file
 from inssim_ros.core.scenario.scenario import Scenario, parse_scenario
 from inssim_ros.core.scenario.sensor_config import parse_seed
-from inssim_ros.core.sensors.gnss import GnssTimingError, epoch_timing
+from inssim_ros.core.sensors.gnss import epoch_timing
+from inssim_ros.core.sensors.sampling import SensorTimingError
 from inssim_ros.core.truth.motion import last_epoch_of
 
 CAMPAIGN_KEYS = ("name", "scenario", "scenarios", "matrix", "seeds", "seed", "filter", "metrics", "keep")
@@ -361,7 +362,7 @@ def _cell_scenario(source: str, label: str, path: Path, base: Any, overrides: tu
     try:
         scenario = parse_scenario(data, source=str(path))
         _check_epochs(scenario)
-    except GnssTimingError as exc:
+    except SensorTimingError as exc:
         raise ScenarioError(source, "matrix" if overrides else "scenario",
                             f"{label}{where}: {exc.field}: {exc}") from None
     except ScenarioError as exc:

@@ -44,7 +44,7 @@ from inssim_ros.core.scenario.fields import ScenarioError
 from inssim_ros.core.scenario.gps_time import DEFAULT_START_TIME, gps_week_and_start_sow, parse_start_time_ns
 from inssim_ros.core.scenario.limits import Bound, violation
 from inssim_ros.core.scenario.scenario import Scenario, load_scenario
-from inssim_ros.core.sensors.gnss import GnssTimingError
+from inssim_ros.core.sensors.sampling import SensorTimingError
 from inssim_ros.core.summary import TrajectorySummary
 from inssim_ros.outputs.csv_files import (
     ERRORS,
@@ -118,7 +118,7 @@ def open_stream(scenario: Scenario, *, imu_rate_hz: float | None = None, seed: i
     """The sample stream of a loaded scenario; raises ScenarioError with the file and field named."""
     try:
         return SampleStream(scenario, seed=seed, imu_rate_hz=imu_rate_hz)
-    except GnssTimingError as exc:
+    except SensorTimingError as exc:
         raise ScenarioError(scenario.source, exc.field, str(exc)) from None
     except ValueError as exc:
         field = "imu.rate_hz" if imu_rate_hz is None else "--imu-rate-hz"
