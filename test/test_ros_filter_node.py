@@ -122,3 +122,40 @@ def test_in_process_the_simulator_node_records_and_evaluates(tmp_path):
     offline = run_closed_loop(SampleStream(load_scenario(scenario))).evaluation
     assert len(live.time_s) == len(offline.time_s) - 1 == simulator.stream.truth.last_epoch
     np.testing.assert_allclose(live.position_error_n_m, offline.position_error_n_m[1:], rtol=0, atol=1e-6)
+
+
+AIDED_SCENARIO = SCENARIO.replace("name: live-filter", "name: live-aided-filter").replace(
+    "outages: [{start_s: 30, end_s: 40}]}",
+    "outages: [{start_s: 30, end_s: 40}], heading: {baseline_m: [1.0, 0.3, 0.0], std_deg: 0.2}}\n"
+    "odometer: {grade: wheel_speed, rate_hz: 25, lever_arm_m: [-1.2, 0.8, 0.4]}")
+
+
+def test_the_live_aided_estimate_equals_the_offline_filters(tmp_path):
+    """use_odometer, nhc_std_mps 0.1 and use_heading: the node waits for odom/wheel and gnss/heading as for the
+    fixes, and its estimate is the offline loop's with the same aiding (positions within 1e-6 m, velocity 1e-8
+    m/s, attitude 1e-8 deg)."""
+    from inssim_ros.analysis.filter_run import AidingChoice
+
+    scenario = tmp_path / "scenario.yaml"
+    scenario.write_text(AIDED_SCENARIO)
+    env = ros_environment()
+    with SimulatorProcess(env=env, scenario=str(scenario), realtime_factor=0.0, wait_for_subscribers=1,
+                          ack_window=200, pace_topic="filter/progress", record={"filter/odom": Odometry}) as simulator:
+        with ReferenceFilterProcess(env=env, scenario=str(scenario), progress_topic="filter/progress",
+                                    wait_for_subscribers=1, use_odometer=True, nhc_std_mps=0.1,
+                                    use_heading=True) as node:
+            assert simulator.wait(timeout_s=300) == 0, simulator.stderr
+        assert node.process.returncode in (0, 130), node.stderr
+    aiding = AidingChoice(odometer=True, nhc=True, heading=True, nhc_std_mps=0.1)
+    offline = run_closed_loop(SampleStream(load_scenario(scenario)), aiding=aiding).evaluation
+    plain = run_closed_loop(SampleStream(load_scenario(scenario))).evaluation
+    assert f"{EPOCHS} IMU messages, {EPOCHS} estimates published" in node.output[-1]
+    # Compared where the recording has the truth too (it records from the moment it matched the simulator's topics).
+    live = simulator.evaluation("filter/odom")
+    rows = np.searchsorted(offline.time_s, live.time_s - 1e-9)
+    assert len(rows) > EPOCHS // 2 and np.allclose(offline.time_s[rows], live.time_s, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(live.position_error_n_m, offline.position_error_n_m[rows], rtol=0, atol=1e-6)
+    np.testing.assert_allclose(live.velocity_error_n_mps, offline.velocity_error_n_mps[rows], rtol=0, atol=1e-8)
+    np.testing.assert_allclose(np.degrees(live.euler_error_rad), np.degrees(offline.euler_error_rad[rows]), rtol=0,
+                               atol=1e-8)
+    assert np.max(np.abs(offline.velocity_error_n_mps - plain.velocity_error_n_mps)) > 1e-3  # the aiding acted

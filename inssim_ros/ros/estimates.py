@@ -55,6 +55,13 @@ def imu_increments(message, dt: float) -> tuple[np.ndarray, np.ndarray]:
     return frd_to_flu(_vector(message.angular_velocity)) * dt, frd_to_flu(_vector(message.linear_acceleration)) * dt
 
 
+def heading_from_orientation(message) -> float:
+    """The NED heading (rad, clockwise from north) of a dual-antenna heading's ``sensor_msgs/Imu`` orientation (the
+    baseline frame's, :mod:`inssim_ros.ros.messages`)."""
+    q = message.orientation
+    return float(euler_from_dcm_array(mat_nb_from_ros(np.array([q.x, q.y, q.z, q.w])))[2])
+
+
 def fix_position_std_n(message) -> np.ndarray:
     """A NavSatFix's position 1-sigma per NED axis (m), from its ENU covariance."""
     return np.sqrt(enu_covariance_to_ned(np.asarray(message.position_covariance).reshape(3, 3)).diagonal())

@@ -18,18 +18,17 @@ import numpy as np
 from inssim_ros.analysis.filter_inputs import FilterInput, fixes_on_rows, model_for
 from inssim_ros.analysis.report_data import ReportInputError
 from inssim_ros.core.filter.reference_filter import Measurements
-from inssim_ros.core.nav.attitude import euler_from_dcm_array
 from inssim_ros.core.nav.mechanization import NavState
 from inssim_ros.ros.bag import BAG_TOPICS
 from inssim_ros.ros.estimates import (
     enu_velocity_n,
     fix_position_std_n,
+    heading_from_orientation,
     imu_increments,
     load_truth_bag,
     read_topics,
     stamp_ns,
 )
-from inssim_ros.ros.frames import mat_nb_from_ros
 from inssim_ros.ros.messages import Topic
 
 NAV_SAT_STATUS_NO_FIX = -1
@@ -91,11 +90,7 @@ def bag_input(path: Path, scenario: Path | None) -> FilterInput:
         values = np.array([value(m) for m, k in zip(messages, kept, strict=True) if k], dtype=np.float64)
         return Measurements(np.rint(times[kept] * rate_hz).astype(np.int64) - first_epoch, values)
 
-    def heading(message) -> float:
-        q = message.orientation
-        return float(euler_from_dcm_array(mat_nb_from_ros(np.array([q.x, q.y, q.z, q.w])))[2])
-
     return FilterInput(source=str(path), rate_hz=rate_hz, model=model_for(run, str(path / "metadata.yaml"), scenario),
                        run=run, initial_vehicle=initial, start_s=first_s, imu=imu, fixes=gnss_fixes, notes=notes,
                        odometer=measurements(wheel_topic, lambda m: m.twist.twist.linear.x),
-                       headings=measurements(heading_topic, heading))
+                       headings=measurements(heading_topic, heading_from_orientation))

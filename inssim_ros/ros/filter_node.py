@@ -3,7 +3,8 @@
     inssim_filter_node [--ros-args -p scenario:=FILE ...]
 
 Subscribes ``imu/data_raw`` (sensor_msgs/Imu), ``gnss/fix`` (NavSatFix) and ``gnss/vel``
-(TwistWithCovarianceStamped, ENU components, or the antenna velocity in ``base_frame``) and publishes
+(TwistWithCovarianceStamped, ENU components, or the antenna velocity in ``base_frame``), with ``use_odometer``
+``odom/wheel`` (Odometry) and with ``use_heading`` ``gnss/heading`` (Imu, orientation only), and publishes
 ``filter/odom`` (nav_msgs/Odometry: the pose of the IMU point in the ENU ``map`` frame with its covariance,
 the velocity and rate in ``base_frame``, FLU) for every IMU epoch.
 
@@ -14,13 +15,16 @@ with ``wait_for_subscribers``). Its noise settings are the scenario's IMU model,
 Messages of one epoch on different topics may arrive in any order. An IMU epoch that is not a GNSS epoch (of
 the scenario's receiver) is filtered at once; a GNSS epoch waits for its fix (and velocity), or for a later
 fix, or for IMU messages :data:`FALLBACK_LAG_S` newer (a silent outage); a fix later than that is counted and
-not used. At shutdown every buffered epoch is filtered and published. With ``progress_topic`` it publishes
+not used. An odometer epoch waits for its speed and a GNSS epoch for its heading in the same way, when they are
+used; ``nhc_std_mps`` > 0 adds the non-holonomic constraint (at the odometer's epochs, or 10 Hz).
+At shutdown every buffered epoch is filtered and published. With ``progress_topic`` it publishes
 the stamp of the last epoch it filtered (a std_msgs/Header), for the simulator's ``pace_topic``: the
 simulator then runs exactly as fast as the filter. Both modes give the same estimates for the same data.
 """
 
 from __future__ import annotations
 
+import math
 import sys
 from collections import deque
 from pathlib import Path
@@ -40,8 +44,15 @@ from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import Imu, NavSatFix
 from std_msgs.msg import Header
 
-from inssim_ros.analysis.filter_run import initial_imu_state, settings_for, vehicle_euler
-from inssim_ros.core.filter.reference_filter import GnssFixes, ReferenceFilter
+from inssim_ros.analysis.filter_run import (
+    NHC_RATE_HZ,
+    AidingChoice,
+    aiding_settings,
+    initial_imu_state,
+    settings_for,
+    vehicle_euler,
+)
+from inssim_ros.core.filter.reference_filter import GnssFixes, Measurements, ReferenceFilter
 from inssim_ros.core.nav.attitude import (
     dcm_from_euler_array,
     dcm_from_quat_array,
@@ -52,10 +63,17 @@ from inssim_ros.core.nav.earth import geodetic_to_ecef, geodetic_to_enu
 from inssim_ros.core.scenario.fields import ScenarioError
 from inssim_ros.core.scenario.scenario import load_scenario
 from inssim_ros.core.sensors.gnss import epoch_timing
+from inssim_ros.core.sensors.sampling import epoch_step
 from inssim_ros.core.truth.motion import TruthStream
 from inssim_ros.paths import default_scenario
 from inssim_ros.process import ExitStatus, received_signal, signal_name, signal_status, working
-from inssim_ros.ros.estimates import enu_velocity_n, fix_position_std_n, imu_increments, stamp_ns
+from inssim_ros.ros.estimates import (
+    enu_velocity_n,
+    fix_position_std_n,
+    heading_from_orientation,
+    imu_increments,
+    stamp_ns,
+)
 from inssim_ros.ros.frames import enu_covariance_to_ned, frd_covariance_to_flu, frd_to_flu, quat_nb_to_ros
 from inssim_ros.ros.messages import DEFAULT_TOPICS, IMU_TOPIC_RAW, Topic
 from inssim_ros.ros.pacing import ACK_TIMEOUT_S
@@ -71,6 +89,11 @@ PARAMETERS = {
     "gnss_velocity_topic": (DEFAULT_TOPICS[Topic.GNSS_VELOCITY], "GNSS velocity topic"),
     "output_topic": ("filter/odom", "Odometry topic of the estimate"),
     "use_gnss_velocity": (True, "update with the GNSS velocity too"),
+    "use_odometer": (False, "update with the wheel odometer's speeds (the scenario's odometer block)"),
+    "nhc_std_mps": (0.0, "non-holonomic constraint's 1-sigma, m/s (0: no constraint)"),
+    "use_heading": (False, "update with the dual-antenna headings (the scenario's gnss.heading block)"),
+    "odometer_topic": (DEFAULT_TOPICS[Topic.ODOMETER], "wheel odometer topic (nav_msgs/Odometry)"),
+    "gnss_heading_topic": (DEFAULT_TOPICS[Topic.GNSS_HEADING], "dual-antenna heading topic (sensor_msgs/Imu)"),
     "map_frame": ("map", "frame id of the estimated pose (ENU at the scenario's initial position)"),
     "base_frame": ("base_link", "child frame id of the estimate (the vehicle)"),
     "qos_depth": (1000, "subscription queue depth (reliable)"),
@@ -103,8 +126,10 @@ class FilterNode(Node):
         self._mat_vb = dcm_from_euler_array(self.mounting)  # C_b^v
         self._last_euler = np.array(euler_from_quat_array(truth.initial.quat_nb[None, :])[0])
         lever = None if self.scenario.gnss is None else self.scenario.gnss.lever_arm_b_m
-        self.settings = settings_for(errors, lever, use_velocity=bool(values["use_gnss_velocity"]),
-                                     gravity=self.scenario.gravity)
+        self.settings = aiding_settings(
+            settings_for(errors, lever, use_velocity=bool(values["use_gnss_velocity"]), gravity=self.scenario.gravity),
+            self._aiding_choice(values), mounting_rad=self.mounting, odometer=self._odometer_model(values),
+            heading=self._heading_model(values))
         start = truth.initial
         self.origin = (start.lat_rad, start.lon_rad, start.height_m)
         self.filter = ReferenceFilter(initial_imu_state(start, self.mounting), self.settings, imu_interval_s=self.dt)
@@ -120,10 +145,23 @@ class FilterNode(Node):
         receiver = self.scenario.gnss
         self.gnss_step, self.gnss_delay = (0, 0) if receiver is None else epoch_timing(receiver, self.rate_hz)
         self.counts = {"imu": 0, "fixes_used": 0, "late_fixes": 0, "published": 0}
+        vehicle = self.settings.vehicle
+        self.use_speeds = vehicle is not None and vehicle.use_odometer
+        self.vehicle_step = 0 if vehicle is None else (
+            epoch_step(self.scenario.odometer.rate_hz, self.rate_hz, field="odometer.rate_hz") if self.use_speeds
+            else max(1, round(self.rate_hz / NHC_RATE_HZ)))
+        self.use_headings = self.settings.heading is not None
+        self._speeds: dict[int, float] = {}
+        self._headings: dict[int, float] = {}
+        self._speed_watermark_ns = self._heading_watermark_ns = -1
         qos = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=int(values["qos_depth"]),
                          reliability=QoSReliabilityPolicy.RELIABLE)
-        self._inputs = {Imu: (values["imu_topic"], self._on_imu), NavSatFix: (values["gnss_fix_topic"], self._on_fix),
-                        TwistWithCovarianceStamped: (values["gnss_velocity_topic"], self._on_velocity)}
+        self._inputs = [(Imu, values["imu_topic"], self._on_imu), (NavSatFix, values["gnss_fix_topic"], self._on_fix),
+                        (TwistWithCovarianceStamped, values["gnss_velocity_topic"], self._on_velocity)]
+        if self.use_speeds:
+            self._inputs.append((Odometry, values["odometer_topic"], self._on_speed))
+        if self.use_headings:
+            self._inputs.append((Imu, values["gnss_heading_topic"], self._on_heading))
         self._qos = qos
         self.wait_for_subscribers = int(values["wait_for_subscribers"])
         if self.wait_for_subscribers == 0:
@@ -137,8 +175,31 @@ class FilterNode(Node):
 
     def subscribe_inputs(self) -> None:
         """Subscribe to the IMU and GNSS topics (at once, or once ``wait_for_subscribers`` are there: :func:`main`)."""
-        for message_type, (topic, callback) in self._inputs.items():
+        for message_type, topic, callback in self._inputs:
             self.create_subscription(message_type, topic, callback, self._qos)
+
+    def _aiding_choice(self, values: dict) -> AidingChoice:
+        nhc_std = float(values["nhc_std_mps"])
+        if nhc_std < 0.0:
+            raise ValueError(f"nhc_std_mps must be >= 0, got {nhc_std:g}")
+        return AidingChoice(odometer=bool(values["use_odometer"]), nhc=nhc_std > 0.0,
+                            heading=bool(values["use_heading"]), nhc_std_mps=nhc_std or 1.0)
+
+    def _odometer_model(self, values: dict) -> tuple[np.ndarray, float] | None:
+        odometer = self.scenario.odometer
+        if not values["use_odometer"]:
+            return None
+        if odometer is None:
+            raise ScenarioError(str(self.scenario_path), "odometer", "use_odometer needs an odometer block")
+        return odometer.lever_arm_v_m, float(np.sqrt(odometer.speed_variance()))
+
+    def _heading_model(self, values: dict) -> tuple[np.ndarray, float] | None:
+        gnss = self.scenario.gnss
+        if not values["use_heading"]:
+            return None
+        if gnss is None or gnss.heading is None:
+            raise ScenarioError(str(self.scenario_path), "gnss.heading", "use_heading needs a gnss.heading block")
+        return gnss.heading.baseline_v_m, gnss.heading.heading_std_rad
 
     def describe(self) -> str:
         """The ready line."""
@@ -173,22 +234,61 @@ class FilterNode(Node):
             self._velocities[stamp] = message
         self.process()
 
+    def _on_speed(self, message: Odometry) -> None:
+        stamp = stamp_ns(message)
+        self._speed_watermark_ns = max(self._speed_watermark_ns, stamp)
+        if stamp > self.processed_ns:
+            self._speeds[stamp] = float(message.twist.twist.linear.x)
+        self.process()
+
+    def _on_heading(self, message: Imu) -> None:
+        stamp = stamp_ns(message)
+        self._heading_watermark_ns = max(self._heading_watermark_ns, stamp)
+        if stamp > self.processed_ns:
+            self._headings[stamp] = heading_from_orientation(message)
+        self.process()
+
+    def _epoch(self, stamp: int) -> int:
+        """The IMU epoch of a stamp (the first IMU message is epoch 1)."""
+        return round((stamp - self._first_imu_ns) * 1e-9 * self.rate_hz) + 1
+
     def _is_gnss_epoch(self, stamp: int) -> bool:
         if self.gnss_step == 0 or self._first_imu_ns is None:
             return False
-        epoch = round((stamp - self._first_imu_ns) * 1e-9 * self.rate_hz) + 1
+        epoch = self._epoch(stamp)
         return epoch >= self.gnss_step + self.gnss_delay and (epoch - self.gnss_delay) % self.gnss_step == 0
 
     def _ready(self, stamp: int) -> bool:
         """Whether everything of this epoch that will come has come (module docstring)."""
-        if not self._is_gnss_epoch(stamp) or self._latest_imu_ns - stamp >= self.fallback_ns:
+        if self._latest_imu_ns - stamp >= self.fallback_ns:
             return True
-        if stamp in self._no_fix:
+        if self.use_speeds and self._epoch(stamp) % self.vehicle_step == 0 and stamp not in self._speeds \
+                and self._speed_watermark_ns <= stamp:
+            return False
+        if not self._is_gnss_epoch(stamp) or stamp in self._no_fix:
             return True
         if stamp not in self._fixes:
             return self._fix_watermark_ns > stamp
+        if self.use_headings and stamp not in self._headings and self._heading_watermark_ns <= stamp:
+            return False
         return (not self.settings.use_velocity or stamp in self._velocities
                 or self._velocity_watermark_ns > stamp)
+
+    def _aiding_arrays(self, stamps: list[int]) -> tuple[Measurements | None, Measurements | None]:
+        """The vehicle updates (speeds, or the constraint alone) and headings of these epochs, by row."""
+        vehicle = None
+        if self.settings.vehicle is not None:
+            if self.use_speeds:
+                rows = [(row, self._speeds.pop(stamp)) for row, stamp in enumerate(stamps) if stamp in self._speeds]
+            else:
+                rows = [(row, math.nan) for row, stamp in enumerate(stamps)
+                        if self._epoch(stamp) % self.vehicle_step == 0]
+            vehicle = Measurements(np.array([r for r, _ in rows], dtype=np.int64), np.array([v for _, v in rows]))
+        headings = None
+        if self.use_headings:
+            rows = [(row, self._headings.pop(stamp)) for row, stamp in enumerate(stamps) if stamp in self._headings]
+            headings = Measurements(np.array([r for r, _ in rows], dtype=np.int64), np.array([v for _, v in rows]))
+        return vehicle, headings
 
     def _fix_arrays(self, stamps: list[int]) -> GnssFixes:
         rows, position, std, velocity, velocity_std = [], [], [], [], []
@@ -228,8 +328,13 @@ class FilterNode(Node):
             return
         stamps = [stamp for stamp, _, _ in ready]
         fixes = self._fix_arrays(stamps)
-        output = self.filter.run(np.array([r[1] for r in ready]), np.array([r[2] for r in ready]), fixes)
+        vehicle, headings = self._aiding_arrays(stamps)
+        output = self.filter.run(np.array([r[1] for r in ready]), np.array([r[2] for r in ready]), fixes,
+                                 vehicle=vehicle, headings=headings)
         self.processed_ns = stamps[-1]
+        for late in (self._speeds, self._headings):
+            for stamp in [s for s in late if s <= self.processed_ns]:
+                del late[stamp]
         for stamp in [s for s in self._fixes if s <= self.processed_ns]:
             del self._fixes[stamp]
             self.counts["late_fixes"] += 1
