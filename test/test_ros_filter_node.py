@@ -29,21 +29,26 @@ motion:
 EPOCHS = 3000  # 60 s at 50 Hz
 
 
-@pytest.fixture(scope="module")
-def live_run(tmp_path_factory):
-    """The simulator as fast as the filter node takes the data, the filter node, and a recording of its output."""
-    folder = tmp_path_factory.mktemp("filter_node")
-    scenario = folder / "scenario.yaml"
-    scenario.write_text(SCENARIO)
+def run_live(scenario, **filter_parameters):
+    """The simulator as fast as the filter node takes the data, the filter node (with ``filter_parameters``), and a
+    recording of its output."""
     env = ros_environment()
     with SimulatorProcess(env=env, scenario=str(scenario), realtime_factor=0.0, wait_for_subscribers=1,
                           ack_window=200, pace_topic="filter/progress", record={"filter/odom": Odometry}) as simulator:
         with ReferenceFilterProcess(env=env, scenario=str(scenario), progress_topic="filter/progress",
-                                    wait_for_subscribers=1) as node:  # the recorder has its output first
+                                    wait_for_subscribers=1, **filter_parameters) as node:  # the recorder's first
             assert simulator.wait(timeout_s=300) == 0, simulator.stderr
         assert node.process.returncode in (0, 130), node.stderr
-    offline = run_closed_loop(SampleStream(load_scenario(scenario)))
-    return simulator, node, offline
+    return simulator, node
+
+
+@pytest.fixture(scope="module")
+def live_run(tmp_path_factory):
+    """:func:`run_live` of the scenario above, and the offline loop of the same run."""
+    scenario = tmp_path_factory.mktemp("filter_node") / "scenario.yaml"
+    scenario.write_text(SCENARIO)
+    simulator, node = run_live(scenario)
+    return simulator, node, run_closed_loop(SampleStream(load_scenario(scenario)))
 
 
 def test_every_epoch_is_estimated_and_every_fix_used(live_run):
@@ -138,14 +143,7 @@ def test_the_live_aided_estimate_equals_the_offline_filters(tmp_path):
 
     scenario = tmp_path / "scenario.yaml"
     scenario.write_text(AIDED_SCENARIO)
-    env = ros_environment()
-    with SimulatorProcess(env=env, scenario=str(scenario), realtime_factor=0.0, wait_for_subscribers=1,
-                          ack_window=200, pace_topic="filter/progress", record={"filter/odom": Odometry}) as simulator:
-        with ReferenceFilterProcess(env=env, scenario=str(scenario), progress_topic="filter/progress",
-                                    wait_for_subscribers=1, use_odometer=True, nhc_std_mps=0.1,
-                                    use_heading=True) as node:
-            assert simulator.wait(timeout_s=300) == 0, simulator.stderr
-        assert node.process.returncode in (0, 130), node.stderr
+    simulator, node = run_live(scenario, use_odometer=True, nhc_std_mps=0.1, use_heading=True)
     aiding = AidingChoice(odometer=True, nhc=True, heading=True, nhc_std_mps=0.1)
     offline = run_closed_loop(SampleStream(load_scenario(scenario)), aiding=aiding).evaluation
     plain = run_closed_loop(SampleStream(load_scenario(scenario))).evaluation
