@@ -17,7 +17,7 @@ import numpy as np
 
 from inssim_ros.core.nav.attitude import dcm_from_euler_array
 from inssim_ros.core.prefetch import prefetch
-from inssim_ros.core.scenario.scenario import Scenario
+from inssim_ros.core.scenario.scenario import AIDING_PARSERS, Scenario
 from inssim_ros.core.sensors.barometer import BarometerChunk, BarometerGenerator
 from inssim_ros.core.sensors.gnss import GnssChunk, GnssGenerator, epoch_timing, run_notes
 from inssim_ros.core.sensors.imu_errors import Sensor, SensorErrorGenerator, SensorOutput
@@ -26,8 +26,6 @@ from inssim_ros.core.sensors.odometer import OdometerChunk, OdometerGenerator
 from inssim_ros.core.sensors.sampling import epoch_step
 from inssim_ros.core.truth.motion import DEFAULT_CHUNK_SIZE, EpochStream, TruthChunk
 from inssim_ros.core.truth.recorded import RecordedTruth, open_truth_stream
-
-AIDING_SENSORS = ("odometer", "barometer", "magnetometer")  # Scenario attributes, SampleChunk fields
 
 
 @dataclass(frozen=True)
@@ -82,7 +80,7 @@ class SampleStream:
         if self.gnss_model is not None:  # GnssTimingError unless the GNSS epochs fall on this IMU's epochs
             epoch_timing(self.gnss_model, self.truth.imu_rate_hz,
                          duration_s=self.truth.last_epoch / self.truth.imu_rate_hz)
-        for name in AIDING_SENSORS:  # SensorTimingError unless each samples on this IMU's epochs
+        for name in AIDING_PARSERS:  # SensorTimingError unless each samples on this IMU's epochs
             model = getattr(scenario, name)
             if model is not None:
                 epoch_step(model.rate_hz, self.truth.imu_rate_hz, field=f"{name}.rate_hz")
@@ -128,8 +126,8 @@ class SampleStream:
                 accel=accel.apply(truth.epoch, dvel_b, dvel_b),
                 gnss=None if gnss is None else gnss.process(truth.epoch, truth.nav, truth.dtheta_v,
                                                             self.truth.angular_rate_v),
-                odometer=None if odometer is None else odometer.process(
-                    truth.epoch, truth.nav, self.truth.angular_rate_v(truth.epoch, truth.nav, truth.dtheta_v)),
+                odometer=None if odometer is None else odometer.process(truth.epoch, truth.nav, truth.dtheta_v,
+                                                                        self.truth.angular_rate_v),
                 barometer=None if barometer is None else barometer.process(truth.epoch, truth.nav),
                 magnetometer=None if magnetometer is None else magnetometer.process(truth.epoch, truth.nav),
             )

@@ -102,18 +102,26 @@ class OdometerGenerator:
         self._last_speed = None  # true speed at the last epoch of the previous block
         self._pulses = 0
 
-    def process(self, epochs: np.ndarray, nav: NavSolution, rate_iv_v: np.ndarray) -> OdometerChunk:
-        """The odometer epochs among ``epochs`` (truth ``nav``, ``w_iv^v`` there)."""
-        speed = contact_point_velocity_v(nav, rate_iv_v, self.model.lever_arm_v_m)[:, 0]
+    def process(self, epochs: np.ndarray, nav: NavSolution, dtheta_v: np.ndarray, rate_source) -> OdometerChunk:
+        """The odometer epochs among ``epochs`` (truth ``nav`` and true increments ``dtheta_v``, vehicle frame);
+        ``rate_source(epochs, nav, dtheta_v)`` gives ``w_iv^v`` there. The speed is computed at the odometer's
+        epochs only, or at every epoch when pulses are counted (the distance integrates it)."""
         rows = sample_rows(epochs, self.step)
         m = rows.shape[0]
         noise = self.model.noise_mps * self._white.standard_normal(m)
         if self.model.pulses_per_m > 0.0:
-            measured = self._counted(speed, rows) + noise
+            speed = self._speed(epochs, nav, dtheta_v, rate_source)
+            true_speed, measured = speed[rows], self._counted(speed, rows) + noise
         else:
-            measured = self.scale * speed[rows] + noise
-        return OdometerChunk(epoch=epochs[rows], time_s=epochs[rows] / self.imu_rate_hz, true_speed_mps=speed[rows],
+            true_speed = self._speed(epochs[rows], nav.rows(rows), dtheta_v[rows], rate_source)
+            measured = self.scale * true_speed + noise
+        return OdometerChunk(epoch=epochs[rows], time_s=epochs[rows] / self.imu_rate_hz, true_speed_mps=true_speed,
                              speed_mps=measured)
+
+    def _speed(self, epochs: np.ndarray, nav: NavSolution, dtheta_v: np.ndarray, rate_source) -> np.ndarray:
+        """The contact point's true forward speed at ``epochs``."""
+        rate_iv_v = rate_source(epochs, nav, dtheta_v)
+        return contact_point_velocity_v(nav, rate_iv_v, self.model.lever_arm_v_m)[:, 0]
 
     def _counted(self, speed: np.ndarray, rows: np.ndarray) -> np.ndarray:
         """Speed from whole pulses: the scaled distance (trapezoid at the IMU rate) counted at each sample."""
