@@ -10,6 +10,7 @@ all in Pa. The file also gives the pressure altitude of the measured pressure (I
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -25,12 +26,14 @@ ISA_GAS_CONSTANT_J_MOL_K = 8.31432
 ISA_EARTH_RADIUS_M = 6_356_766.0
 ISA_SEA_LEVEL_PA = 101_325.0
 ISA_SEA_LEVEL_K = 288.15
+ISA_EXPONENT = ISA_G0_MPS2 * ISA_MOLAR_MASS_KG_MOL / ISA_GAS_CONSTANT_J_MOL_K  # g0 M / R (K/m)
 # (base geopotential height m, lapse rate K/m): troposphere, tropopause, stratosphere 1 and 2.
 ISA_LAYERS = ((0.0, -0.0065), (11_000.0, 0.0), (20_000.0, 0.001), (32_000.0, 0.0028))
 ISA_TOP_M = 47_000.0  # the model's upper end (geopotential)
 ISA_BOTTOM_M = -2_000.0  # below sea level, the troposphere's law extended (as the standard tables do)
 
 
+@functools.cache
 def _layer_bases() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Base height, lapse rate, base temperature and base pressure of every layer."""
     heights, lapses = np.array([h for h, _ in ISA_LAYERS]), np.array([lapse for _, lapse in ISA_LAYERS])
@@ -43,12 +46,10 @@ def _layer_bases() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
 
 
 def _layer_pressure(base_pa, base_k, lapse, above_m):
-    exponent = ISA_G0_MPS2 * ISA_MOLAR_MASS_KG_MOL / ISA_GAS_CONSTANT_J_MOL_K
-    if np.ndim(lapse) == 0 and lapse == 0.0:
-        return base_pa * np.exp(-exponent * above_m / base_k)
+    """The pressure ``above_m`` over a layer's base (its pressure, temperature and lapse rate)."""
     with np.errstate(divide="ignore", invalid="ignore"):
-        powered = base_pa * (base_k / (base_k + lapse * above_m)) ** (exponent / np.where(lapse == 0.0, 1.0, lapse))
-    return np.where(lapse == 0.0, base_pa * np.exp(-exponent * above_m / base_k), powered)
+        powered = base_pa * (base_k / (base_k + lapse * above_m)) ** (ISA_EXPONENT / np.where(lapse == 0.0, 1.0, lapse))
+    return np.where(lapse == 0.0, base_pa * np.exp(-ISA_EXPONENT * above_m / base_k), powered)
 
 
 def geopotential_height_m(height_msl_m: np.ndarray) -> np.ndarray:
@@ -69,11 +70,10 @@ def isa_height_m(pressure_pa: np.ndarray) -> np.ndarray:
     bases, lapses, temperatures, pressures = _layer_bases()
     pressure = np.asarray(pressure_pa, dtype=np.float64)
     layer = np.clip(len(bases) - 1 - np.searchsorted(pressures[::-1], pressure, side="left"), 0, len(bases) - 1)
-    exponent = ISA_G0_MPS2 * ISA_MOLAR_MASS_KG_MOL / ISA_GAS_CONSTANT_J_MOL_K
     base_p, base_t, lapse = pressures[layer], temperatures[layer], lapses[layer]
     with np.errstate(divide="ignore", invalid="ignore"):
-        graded = base_t / np.where(lapse == 0.0, 1.0, lapse) * ((pressure / base_p) ** (-lapse / exponent) - 1.0)
-    above = np.where(lapse == 0.0, -base_t / exponent * np.log(pressure / base_p), graded)
+        graded = base_t / np.where(lapse == 0.0, 1.0, lapse) * ((pressure / base_p) ** (-lapse / ISA_EXPONENT) - 1.0)
+    above = np.where(lapse == 0.0, -base_t / ISA_EXPONENT * np.log(pressure / base_p), graded)
     geopotential = bases[layer] + above
     return ISA_EARTH_RADIUS_M * geopotential / (ISA_EARTH_RADIUS_M - geopotential)
 

@@ -256,6 +256,12 @@ class GnssGenerator:
                 GaussMarkovSequence(state.velocity_gm, dt, noise_generator(seed, NoiseSource.GNSS_VELOCITY_GM,
                                                                            *instance), (3,))))
         self.states = FixStateProcess(self.chain, noise_generator(seed, NoiseSource.GNSS_FIX_STATE_CHAIN))
+        # Per state: NavSatStatus (a receiver without a chain: its configured status), GGA quality, whether it fixes.
+        codes = [FIX_STATE_CODES[s.state] for s in self.chain.states]
+        self._status_of = np.array([int(model.status) if model.fix_chain is None else c.status for c in codes],
+                                   dtype=np.int8)
+        self._quality_of = np.array([c.gga_quality for c in codes], dtype=np.int8)
+        self._has_fix = np.array([s.has_fix for s in self.chain.states])
         self._heading = None if model.heading is None else HeadingGenerator(model.heading, seed=seed)
         # Truth and increments of the last delay_epochs epochs (for the latency).
         self._history: tuple[NavSolution, np.ndarray] | None = None
@@ -294,16 +300,11 @@ class GnssGenerator:
                             lon + position_error[:, 1] / ((prime_vertical + height) * np.cos(lat)),
                             height - position_error[:, 2])
         velocity = velocity + velocity_error
-        codes = [FIX_STATE_CODES[s.state] for s in self.chain.states]
-        if self.model.fix_chain is None:
-            status = np.full(m, int(self.model.status), dtype=np.int8)
-        else:
-            status = np.array([c.status for c in codes], dtype=np.int8)[state]
-        fix_state = np.array([c.gga_quality for c in codes], dtype=np.int8)[state]
+        status, fix_state = self._status_of[state], self._quality_of[state]
         # The vehicle-frame velocity and covariance at the measured epoch (the attitude of the source epoch).
         velocity_v = np.einsum("nji,nj->ni", mat_nb, velocity)
         covariance_v = np.einsum("nji,nj,njk->nik", mat_nb, velocity_std**2, mat_nb)
-        no_fix = self.model.in_outage(time_s) | ~np.array([s.has_fix for s in self.chain.states])[state]
+        no_fix = self.model.in_outage(time_s) | ~self._has_fix[state]
         heading = None if self._heading is None else self._heading.process(mat_nb, ~no_fix)
         if self.model.outage_output is OutageOutput.SILENT:
             keep = ~no_fix
