@@ -97,8 +97,14 @@ def vehicle_measurements(epochs: np.ndarray, chunk, settings: FilterSettings, im
         return Measurements.none()
     if settings.vehicle.use_odometer and chunk.odometer is not None:
         return Measurements(np.searchsorted(epochs, chunk.odometer.epoch), chunk.odometer.speed_mps)
+    return constraint_measurements(epochs, imu_rate_hz)
+
+
+def constraint_measurements(epochs: np.ndarray, imu_rate_hz: float) -> Measurements:
+    """The constraint alone (NaN speeds) at the rows of ``epochs`` (counted from 1 at the filter's first interval)
+    that fall every ``NHC_RATE_HZ``."""
     step = max(1, round(imu_rate_hz / NHC_RATE_HZ))
-    rows = np.flatnonzero(epochs % step == 0)
+    rows = np.flatnonzero(np.asarray(epochs) % step == 0)
     return Measurements(rows, np.full(rows.shape, np.nan))
 
 

@@ -34,9 +34,9 @@ from inssim_ros.analysis.evaluation_files import STD_COLUMNS
 from inssim_ros.analysis.filter_inputs import FilterInput, export_input, gins_input, gravity_from_run
 from inssim_ros.analysis.filter_run import (
     DEFAULT_NHC_STD_MPS,
-    NHC_RATE_HZ,
     AidingChoice,
     aiding_settings,
+    constraint_measurements,
     initial_imu_state,
     initial_output,
     perturbed_state,
@@ -146,9 +146,7 @@ def _vehicle_rows(data: FilterInput, settings: FilterSettings) -> Measurements |
         return None
     if aiding.use_odometer:
         return data.odometer
-    step = max(1, round(data.rate_hz / NHC_RATE_HZ))
-    rows = np.arange(step - 1, len(data.imu), step)
-    return Measurements(rows, np.full(rows.shape, math.nan))
+    return constraint_measurements(np.arange(1, len(data.imu) + 1), data.rate_hz)
 
 
 def _in_block(measurements: Measurements | None, start: int, count: int) -> Measurements | None:

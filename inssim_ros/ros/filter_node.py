@@ -24,7 +24,6 @@ simulator then runs exactly as fast as the filter. Both modes give the same esti
 
 from __future__ import annotations
 
-import math
 import sys
 from collections import deque
 from pathlib import Path
@@ -45,9 +44,9 @@ from sensor_msgs.msg import Imu, NavSatFix
 from std_msgs.msg import Header
 
 from inssim_ros.analysis.filter_run import (
-    NHC_RATE_HZ,
     AidingChoice,
     aiding_settings,
+    constraint_measurements,
     initial_imu_state,
     settings_for,
     vehicle_euler,
@@ -147,9 +146,8 @@ class FilterNode(Node):
         self.counts = {"imu": 0, "fixes_used": 0, "late_fixes": 0, "published": 0}
         vehicle = self.settings.vehicle
         self.use_speeds = vehicle is not None and vehicle.use_odometer
-        self.vehicle_step = 0 if vehicle is None else (
-            epoch_step(self.scenario.odometer.rate_hz, self.rate_hz, field="odometer.rate_hz") if self.use_speeds
-            else max(1, round(self.rate_hz / NHC_RATE_HZ)))
+        self.odometer_step = (epoch_step(self.scenario.odometer.rate_hz, self.rate_hz, field="odometer.rate_hz")
+                              if self.use_speeds else 0)
         self.use_headings = self.settings.heading is not None
         self._speeds: dict[int, float] = {}
         self._headings: dict[int, float] = {}
@@ -262,7 +260,7 @@ class FilterNode(Node):
         """Whether everything of this epoch that will come has come (module docstring)."""
         if self._latest_imu_ns - stamp >= self.fallback_ns:
             return True
-        if self.use_speeds and self._epoch(stamp) % self.vehicle_step == 0 and stamp not in self._speeds \
+        if self.use_speeds and self._epoch(stamp) % self.odometer_step == 0 and stamp not in self._speeds \
                 and self._speed_watermark_ns <= stamp:
             return False
         if not self._is_gnss_epoch(stamp) or stamp in self._no_fix:
@@ -280,10 +278,9 @@ class FilterNode(Node):
         if self.settings.vehicle is not None:
             if self.use_speeds:
                 rows = [(row, self._speeds.pop(stamp)) for row, stamp in enumerate(stamps) if stamp in self._speeds]
+                vehicle = Measurements(np.array([r for r, _ in rows], dtype=np.int64), np.array([v for _, v in rows]))
             else:
-                rows = [(row, math.nan) for row, stamp in enumerate(stamps)
-                        if self._epoch(stamp) % self.vehicle_step == 0]
-            vehicle = Measurements(np.array([r for r, _ in rows], dtype=np.int64), np.array([v for _, v in rows]))
+                vehicle = constraint_measurements(np.array([self._epoch(stamp) for stamp in stamps]), self.rate_hz)
         headings = None
         if self.use_headings:
             rows = [(row, self._headings.pop(stamp)) for row, stamp in enumerate(stamps) if stamp in self._headings]
