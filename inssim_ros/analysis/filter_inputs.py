@@ -26,10 +26,11 @@ from inssim_ros.core.sensors.imu_errors import (
     Vibration,
 )
 from inssim_ros.outputs.csv_files import (
+    AIDING_COLUMNS,
     GNSS_CSV,
-    GNSS_HEADING_CSV,
+    GNSS_HEADING,
     IMU_CSV,
-    ODOMETER_CSV,
+    ODOMETER,
     RUN_YAML,
     TRUTH_COLUMNS,
     TRUTH_CSV,
@@ -131,8 +132,8 @@ def aiding_measurements(folder: Path, rate_hz: float) -> tuple[Measurements | No
     """odometer.csv's speeds and gnss_heading.csv's headings (rad, those with a fix), each on the IMU rows of its
     epochs (None: the export has no such file)."""
     out = []
-    for name, width, column, scale in ((ODOMETER_CSV, 4, 1, 1.0), (GNSS_HEADING_CSV, 5, 1, math.pi / 180.0)):
-        path = folder / name
+    for stem, column, scale in ((ODOMETER, 1, 1.0), (GNSS_HEADING, 1, math.pi / 180.0)):
+        path, width = folder / f"{stem}.csv", len(AIDING_COLUMNS[stem])
         if not path.is_file():
             out.append(None)
             continue

@@ -26,7 +26,7 @@ from inssim_ros.core.nav.mechanization import NavSolution
 from inssim_ros.core.scenario.fields import ScenarioError, os_error_text, read_yaml_file
 from inssim_ros.core.sensors.gnss import antenna_position
 from inssim_ros.core.sensors.gnss_heading import baseline_angles
-from inssim_ros.outputs.csv_files import gnss_table_width
+from inssim_ros.outputs.csv_files import AIDING_COLUMNS, gnss_table_width
 from inssim_ros.outputs.tables import polars_interrupts
 
 C_ENU_NED = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
@@ -409,11 +409,11 @@ def _export_aiding(folder: Path, run: dict, truth: np.ndarray) -> list[AidingSer
     """The aiding sensors' files of an export, each against its truth."""
     out = []
     if (folder / "odometer.csv").is_file():
-        table = _read_table(folder / "odometer.csv", 4, min_rows=0)
+        table = _read_table(folder / "odometer.csv", len(AIDING_COLUMNS["odometer"]), min_rows=0)
         out.append(AidingSeries.of("odometer", "speed - truth (m/s)", ("speed",), table[:, 0],
                                    table[:, 1] - table[:, 3], table[:1, 2]))
     if (folder / "gnss_heading.csv").is_file():
-        table = _read_table(folder / "gnss_heading.csv", 5, min_rows=0)
+        table = _read_table(folder / "gnss_heading.csv", len(AIDING_COLUMNS["gnss_heading"]), min_rows=0)
         baseline = np.asarray(((run.get("gnss") or {}).get("heading") or {}).get("baseline_v_m", [1.0, 0, 0]))
         rows = np.rint(table[:, 0] * run["imu_rate_hz"]).astype(np.int64)
         mat_nv = dcm_from_euler_array(np.radians(truth[rows, 7:10]))
@@ -423,11 +423,11 @@ def _export_aiding(folder: Path, run: dict, truth: np.ndarray) -> list[AidingSer
         out.append(AidingSeries.of("gnss_heading", "baseline angle - truth (deg)", ("heading", "pitch"),
                                    table[:, 0], error, table[:1, 3:5]))
     if (folder / "barometer.csv").is_file():
-        table = _read_table(folder / "barometer.csv", 5, min_rows=0)
+        table = _read_table(folder / "barometer.csv", len(AIDING_COLUMNS["barometer"]), min_rows=0)
         out.append(AidingSeries.of("barometer", "pressure - truth (Pa)", ("pressure",), table[:, 0],
                                    table[:, 1] - table[:, 4], table[:1, 3]))
     if (folder / "magnetometer.csv").is_file():
-        table = _read_table(folder / "magnetometer.csv", 10, min_rows=0)
+        table = _read_table(folder / "magnetometer.csv", len(AIDING_COLUMNS["magnetometer"]), min_rows=0)
         out.append(AidingSeries.of("magnetometer", "field - truth (uT, IMU axes)", ("x", "y", "z"), table[:, 0],
                                    (table[:, 1:4] - table[:, 7:10]) * 1e6, table[:1, 4:7] * 1e6))
     return out

@@ -70,8 +70,10 @@ GNSS_COLUMNS = ("t_s", "lat_deg", "lon_deg", "h_m", "vn_mps", "ve_mps", "vd_mps"
 GNSS_INTEGER_COLUMNS = ("status", "fix_state")  # NavSatStatus status; fix_state: GGA quality (core.sensors.fix_states)
 GNSS_COLUMNS_BEFORE_FIX_STATES = GNSS_COLUMNS[:-1]  # gnss.csv as exports before the fix states wrote it
 ERRORS_CSV = "errors.csv"
-ODOMETER_CSV = "odometer.csv"  # AIDING_TABLES' files
-GNSS_HEADING_CSV = "gnss_heading.csv"
+ODOMETER = "odometer"  # AIDING_TABLES' names (the files: .csv or .parquet)
+GNSS_HEADING = "gnss_heading"
+BAROMETER = "barometer"
+MAGNETOMETER = "magnetometer"
 ERRORS_COLUMNS = ("t_s", *(f"gyro_bias_{axis}_rad_s" for axis in "xyz"), *(f"accel_bias_{axis}_mps2" for axis in "xyz"),
                   *(f"gyro_scale_factor_{axis}" for axis in "xyz"), *(f"accel_scale_factor_{axis}" for axis in "xyz"))
 RUN_YAML = "run.yaml"
@@ -155,16 +157,19 @@ def _magnetometer_rows(stream: SampleStream, chunk: SampleChunk) -> list[np.ndar
 # The aiding sensors' tables (beside gnss.csv): measured values, their reported 1-sigma, then the truth behind them
 # (true_*: for the report and the evaluation, not for a filter). Heading: clockwise from north, like yaw.
 AIDING_TABLES = (
-    AidingTable("gnss_heading", ("t_s", "heading_deg", "pitch_deg", "std_heading_deg", "std_pitch_deg"),
+    AidingTable(GNSS_HEADING, ("t_s", "heading_deg", "pitch_deg", "std_heading_deg", "std_pitch_deg"),
                 _heading_rows, lambda stream: stream.gnss_model is not None and stream.gnss_model.heading is not None),
-    AidingTable("odometer", ("t_s", "speed_mps", "std_mps", "true_speed_mps"), _odometer_rows,
+    AidingTable(ODOMETER, ("t_s", "speed_mps", "std_mps", "true_speed_mps"), _odometer_rows,
                 lambda stream: stream.scenario.odometer is not None),
-    AidingTable("barometer", ("t_s", "pressure_pa", "height_m", "std_pa", "true_pressure_pa"), _barometer_rows,
+    AidingTable(BAROMETER, ("t_s", "pressure_pa", "height_m", "std_pa", "true_pressure_pa"), _barometer_rows,
                 lambda stream: stream.scenario.barometer is not None),
-    AidingTable("magnetometer", ("t_s", *(f"mag_{axis}_t" for axis in "xyz"), *(f"std_{axis}_t" for axis in "xyz"),
+    AidingTable(MAGNETOMETER, ("t_s", *(f"mag_{axis}_t" for axis in "xyz"), *(f"std_{axis}_t" for axis in "xyz"),
                                  *(f"true_mag_{axis}_t" for axis in "xyz")), _magnetometer_rows,
                 lambda stream: stream.scenario.magnetometer is not None),
 )
+
+
+AIDING_COLUMNS = {entry.stem: entry.columns for entry in AIDING_TABLES}  # what the readers expect of each file
 
 
 class AidingTables:
