@@ -36,6 +36,7 @@ from inssim_ros.core.nav.attitude import (
 from inssim_ros.core.nav.earth import ecef_to_geodetic, geodetic_to_ecef, ned_offset
 from inssim_ros.core.nav.interpolation import AttitudeSpline, CubicSpline
 from inssim_ros.core.nav.mechanization import NavSolution
+from inssim_ros.core.sensors.fix_states import FIX_STATE_CODES
 from inssim_ros.core.sensors.gnss import antenna_position
 
 GRID_TOLERANCE_S = 1e-6  # a stamp this close to a truth epoch is that epoch (bag stamps are whole ns)
@@ -320,8 +321,6 @@ def metrics(evaluation: Evaluation) -> dict:
 
 def fix_state_statistics(evaluation: Evaluation) -> dict[str, dict]:
     """:func:`group_statistics` per fix state (module docstring), by the state's name; empty without fix states."""
-    from inssim_ros.core.sensors.fix_states import FIX_STATE_CODES
-
     state = evaluation.fix_state
     if state is None:
         return {}

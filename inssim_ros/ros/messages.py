@@ -88,6 +88,7 @@ DEFAULT_TOPICS = {Topic.GNSS_FIX: "gnss/fix", Topic.GNSS_VELOCITY: "gnss/vel", T
 PUBLISHING_ORDER = (Topic.IMU, Topic.GNSS_FIX, Topic.GNSS_VELOCITY, Topic.GNSS_HEADING, Topic.ODOMETER,
                     Topic.BAROMETER, Topic.MAGNETOMETER, Topic.TRUTH, Topic.TF)
 AIDING_TOPICS = {Topic.GNSS_HEADING, Topic.ODOMETER, Topic.BAROMETER, Topic.MAGNETOMETER}
+AIDING_ORDER = tuple(topic for topic in PUBLISHING_ORDER if topic in AIDING_TOPICS)
 # The aiding sensors sampling at their own rate (Topic.value: the Scenario attribute and the SampleChunk field).
 AIDING_RATE_TOPICS = (Topic.ODOMETER, Topic.BAROMETER, Topic.MAGNETOMETER)
 
@@ -302,7 +303,7 @@ class MessageFactory:
                 messages.append((Topic.GNSS_FIX, fix))
                 if velocity is not None:
                     messages.append((Topic.GNSS_VELOCITY, velocity))
-            for topic in (Topic.GNSS_HEADING, Topic.ODOMETER, Topic.BAROMETER, Topic.MAGNETOMETER):
+            for topic in AIDING_ORDER:
                 if row in block.aiding[topic]:
                     messages.append((topic, block.aiding[topic][row]))
             if row in block.truth:
