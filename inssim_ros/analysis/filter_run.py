@@ -81,14 +81,20 @@ def aiding_settings(settings: FilterSettings, choice: AidingChoice, *, mounting_
     return replace(settings, vehicle=vehicle, heading=heading_aiding)
 
 
+def aiding_models(scenario) -> tuple[tuple[np.ndarray, float] | None, tuple[np.ndarray, float] | None]:
+    """A scenario's odometer (contact point, speed 1-sigma) and heading (baseline, 1-sigma) as
+    :func:`aiding_settings` takes them (None where it has no such sensor)."""
+    odometer, gnss = scenario.odometer, scenario.gnss
+    return (None if odometer is None else (odometer.lever_arm_v_m, float(np.sqrt(odometer.speed_variance()))),
+            None if gnss is None or gnss.heading is None else (gnss.heading.baseline_v_m,
+                                                                gnss.heading.heading_std_rad))
+
+
 def with_aiding(settings: FilterSettings, stream: SampleStream, choice: AidingChoice) -> FilterSettings:
     """:func:`aiding_settings` from a stream's models."""
-    odometer, gnss = stream.scenario.odometer, stream.gnss_model
-    return aiding_settings(
-        settings, choice, mounting_rad=stream.imu_errors.mounting_rad,
-        odometer=None if odometer is None else (odometer.lever_arm_v_m, np.sqrt(odometer.speed_variance())),
-        heading=None if gnss is None or gnss.heading is None else (gnss.heading.baseline_v_m,
-                                                                    gnss.heading.heading_std_rad))
+    odometer, heading = aiding_models(stream.scenario)
+    return aiding_settings(settings, choice, mounting_rad=stream.imu_errors.mounting_rad, odometer=odometer,
+                           heading=heading)
 
 
 def vehicle_measurements(epochs: np.ndarray, chunk, settings: FilterSettings, imu_rate_hz: float) -> Measurements:

@@ -45,6 +45,7 @@ from std_msgs.msg import Header
 
 from inssim_ros.analysis.filter_run import (
     AidingChoice,
+    aiding_models,
     aiding_settings,
     constraint_measurements,
     initial_imu_state,
@@ -125,10 +126,15 @@ class FilterNode(Node):
         self._mat_vb = dcm_from_euler_array(self.mounting)  # C_b^v
         self._last_euler = np.array(euler_from_quat_array(truth.initial.quat_nb[None, :])[0])
         lever = None if self.scenario.gnss is None else self.scenario.gnss.lever_arm_b_m
+        choice = self._aiding_choice(values)
+        odometer, heading = aiding_models(self.scenario)
+        if choice.odometer and odometer is None:
+            raise ScenarioError(str(path), "odometer", "use_odometer needs an odometer block")
+        if choice.heading and heading is None:
+            raise ScenarioError(str(path), "gnss.heading", "use_heading needs a gnss.heading block")
         self.settings = aiding_settings(
             settings_for(errors, lever, use_velocity=bool(values["use_gnss_velocity"]), gravity=self.scenario.gravity),
-            self._aiding_choice(values), mounting_rad=self.mounting, odometer=self._odometer_model(values),
-            heading=self._heading_model(values))
+            choice, mounting_rad=self.mounting, odometer=odometer, heading=heading)
         start = truth.initial
         self.origin = (start.lat_rad, start.lon_rad, start.height_m)
         self.filter = ReferenceFilter(initial_imu_state(start, self.mounting), self.settings, imu_interval_s=self.dt)
@@ -182,22 +188,6 @@ class FilterNode(Node):
             raise ValueError(f"nhc_std_mps must be >= 0, got {nhc_std:g}")
         return AidingChoice(odometer=bool(values["use_odometer"]), nhc=nhc_std > 0.0,
                             heading=bool(values["use_heading"]), nhc_std_mps=nhc_std or 1.0)
-
-    def _odometer_model(self, values: dict) -> tuple[np.ndarray, float] | None:
-        odometer = self.scenario.odometer
-        if not values["use_odometer"]:
-            return None
-        if odometer is None:
-            raise ScenarioError(str(self.scenario_path), "odometer", "use_odometer needs an odometer block")
-        return odometer.lever_arm_v_m, float(np.sqrt(odometer.speed_variance()))
-
-    def _heading_model(self, values: dict) -> tuple[np.ndarray, float] | None:
-        gnss = self.scenario.gnss
-        if not values["use_heading"]:
-            return None
-        if gnss is None or gnss.heading is None:
-            raise ScenarioError(str(self.scenario_path), "gnss.heading", "use_heading needs a gnss.heading block")
-        return gnss.heading.baseline_v_m, gnss.heading.heading_std_rad
 
     def describe(self) -> str:
         """The ready line."""
