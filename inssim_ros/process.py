@@ -138,6 +138,9 @@ def run(program: str, argv: list[str] | None = None) -> NoReturn:
 
     Whatever escapes ``main`` is an internal error: one line, exit 1 (``INSSIM_DEBUG=1`` shows the traceback).
     """
+    from inssim_ros import environment  # standard library only; may restart the process (its docstring)
+
+    environment.prepare(program)
     install_handlers(program)
     module_name, function_name = PROGRAMS[program].split(":")
     try:
