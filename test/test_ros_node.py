@@ -144,7 +144,8 @@ def test_truth_odometry_equals_truth_csv_in_map_enu(fast_run):
 def test_static_level_imu_reads_gravity_up_and_earth_rate_and_yaw_zero_faces_east(tmp_path):
     """An ideal IMU at rest, level, heading east (NED yaw 90 deg): linear_acceleration = [0, 0, +g] (SPEC
     gravity), angular_velocity = FLU of C_n^b w_ie^n = [0, Omega cos L, Omega sin L] (x points east, y north),
-    and the published orientation is the identity (ROS yaw 0 faces east), to 1e-12."""
+    and the published orientation is the identity (ROS yaw 0 faces east), to 1e-12; its covariance says so: a
+    known diagonal (not the "unknown" of all zeros, nor -1) whose 1-sigma is within that 1e-12 rad."""
     static = ("seed: 1\ninitial: {lat_deg: 30.5, lon_deg: 114.3, h_m: 20.0, speed_mps: 0.0, roll_deg: 0.0, "
               "pitch_deg: 0.0, yaw_deg: 90.0}\nimu: {rate_hz: 50}\nmotion:\n  - [1, 1, 0, 0]\n")
     collector = run_node(tmp_path, {"realtime_factor": 0.0, "publish_orientation": True}, static,
@@ -160,6 +161,9 @@ def test_static_level_imu_reads_gravity_up_and_earth_rate_and_yaw_zero_faces_eas
         assert np.allclose([w.x, w.y, w.z], [0.0, SPEC_OMEGA_IE * math.cos(lat), SPEC_OMEGA_IE * math.sin(lat)],
                            rtol=0, atol=1e-12 * SPEC_OMEGA_IE)
         assert np.allclose([q.x, q.y, q.z, q.w], [0.0, 0.0, 0.0, 1.0], rtol=0, atol=1e-12)
+        covariance = np.reshape(msg.orientation_covariance, (3, 3))
+        assert np.all(np.diag(covariance) > 0.0) and np.all(np.sqrt(np.diag(covariance)) <= 1e-12)
+        assert np.count_nonzero(covariance - np.diag(np.diag(covariance))) == 0
 
 
 def test_sim_time_subscribers_follow_the_published_clock(tmp_path):

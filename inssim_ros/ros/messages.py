@@ -8,7 +8,8 @@ GNSS epochs, then the truth Odometry on truth epochs), each with its topic key a
 
 - ``Imu`` (frame ``imu_link``): ``angular_velocity = dtheta~/dt``, ``linear_acceleration = dvel~/dt`` in FLU;
   covariances diagonal, the white-noise variance of one sample (``N^2 / dt``); orientation unknown
-  (``orientation_covariance[0] = -1``) unless published, then the true attitude of the IMU frame.
+  (``orientation_covariance[0] = -1``) unless published, then the true attitude of the IMU frame, its covariance
+  diagonal at :data:`TRUE_ORIENTATION_VARIANCE_RAD2` (exact: the rounding of a double, machine epsilon squared).
 - ``NavSatFix`` (frame ``gnss_link``): degrees, ellipsoidal height, ENU diagonal covariance
   ``COVARIANCE_TYPE_DIAGONAL_KNOWN``; during an outage status ``NO_FIX``, NaN values, covariance unknown.
 - GNSS velocity, ``TwistWithCovarianceStamped``, only with a fix (drivers publish none in an outage), by
@@ -59,6 +60,9 @@ from inssim_ros.ros.transforms import pose_tf_block
 NANOSECONDS = 1_000_000_000
 _NO_ORIENTATION = [0.0, 0.0, 0.0, 1.0]
 _UNKNOWN_COVARIANCE = np.array([-1.0] + [0.0] * 8)  # REP-145: the quantity is not given
+# publish_orientation gives the true attitude: exact up to its rounding to double precision, so its variance is that
+# rounding's, a known covariance (all zeros would say "unknown" to a sensor_msgs/Imu reader).
+TRUE_ORIENTATION_VARIANCE_RAD2 = float(np.finfo(np.float64).eps) ** 2
 UNMEASURED_VARIANCE = 1e6
 
 
@@ -232,7 +236,8 @@ class MessageFactory:
         errors = stream.imu_errors
         self._gyro_covariance = _diagonal(errors.gyro.white_noise_density**2 / self.dt)
         self._accel_covariance = _diagonal(errors.accel.white_noise_density**2 / self.dt)
-        self._orientation_covariance = np.zeros(9) if publish_orientation else np.array([-1.0] + [0.0] * 8)
+        self._orientation_covariance = (_diagonal(np.full(3, TRUE_ORIENTATION_VARIANCE_RAD2)) if publish_orientation
+                                        else np.array([-1.0] + [0.0] * 8))
         self._layouts = message_layouts(self.frames, velocity_frame)
         self._quat_bv = quat_from_dcm_array(stream.mat_vb.T)  # q_b^v
         initial = stream.truth.initial
