@@ -96,8 +96,8 @@ def test_three_readers_find_the_predicted_messages(mcap_bag):
 def test_payloads_are_rosbags_own_serialization_and_qos_is_recorded(mcap_bag):
     """Every payload is byte-identical to rosbags' serializer on the message it deserializes to; the metadata
     (version 9) records reliable/volatile QoS for the data topics and transient-local for /tf_static, whose
-    transforms are base_link -> imu_link (no mounting: identity) and base_link -> gnss_link (the lever arm
-    [0.5, 0.2, -1.0] FRD = [0.5, -0.2, 1.0] FLU)."""
+    transforms are base_link -> imu_link (no mounting: identity), base_link -> gnss_link (the lever arm
+    [0.5, 0.2, -1.0] FRD = [0.5, -0.2, 1.0] FLU) and map -> enu (identity: the GNSS velocity's frame)."""
     bag, _ = mcap_bag
     typestore = get_typestore(Stores.ROS2_JAZZY)
     with AnyReader([bag], default_typestore=typestore) as reader:
@@ -117,7 +117,10 @@ def test_payloads_are_rosbags_own_serialization_and_qos_is_recorded(mcap_bag):
     assert (gnss.x, gnss.y, gnss.z) == (0.5, -0.2, 1.0)
     rotation = transforms["imu_link"].transform.rotation
     assert (rotation.x, rotation.y, rotation.z, rotation.w) == (0.0, 0.0, 0.0, 1.0)
-    assert all(t.header.frame_id == "base_link" for t in transforms.values())
+    assert {child: t.header.frame_id for child, t in transforms.items()} == {
+        "imu_link": "base_link", "gnss_link": "base_link", "enu": "map"}
+    rotation = transforms["enu"].transform.rotation
+    assert (rotation.x, rotation.y, rotation.z, rotation.w) == (0.0, 0.0, 0.0, 1.0)
 
 
 def test_sqlite3_bag_holds_the_same_payloads(mcap_bag, tmp_path):

@@ -1,7 +1,9 @@
 """The transforms the node and the bag give tf2 (REP-105 frames, FLU), serialized as ``tf2_msgs/TFMessage``.
 
 - static (``/tf_static``, transient local): ``base_link -> imu_link``, the IMU mounting (``C_b^v`` turned into
-  FLU), and ``base_link -> gnss_link``, the lever arm ``C_b^v l^b`` in FLU; with a heading, ``base_link ->
+  FLU), and ``base_link -> gnss_link``, the lever arm ``C_b^v l^b`` in FLU; ``map -> enu`` (identity) where the
+  GNSS velocity is in ENU components: ``enu`` has the axes of ``map``, east-north-up at the start (the local ENU
+  axes at a point d away differ from them by about d / 6400 km rad); with a heading, ``base_link ->
   gnss_heading_link`` at the primary antenna, its x axis along the baseline (the frame the heading's orientation
   is of); with an odometer, ``base_link -> wheel_link`` at the wheel's contact point (axes of base_link);
 - dynamic (``/tf``, with ``publish_tf``): ``map -> base_link``, the truth's pose (the odometry's pose).
@@ -48,11 +50,14 @@ def _frd_rotation(mat_frd: np.ndarray) -> tuple[float, float, float, float]:
     return x, y, z, w
 
 
-def static_transforms(stream: SampleStream, frames: FrameIds) -> list[Transform]:
-    """The static transforms of the module docstring that the stream's sensors need."""
+def static_transforms(stream: SampleStream, frames: FrameIds, *, enu_velocity: bool = True) -> list[Transform]:
+    """The static transforms of the module docstring that the stream's sensors need (``enu_velocity``: the GNSS
+    velocity is published in the ``enu`` frame, which then gets its place in the tree)."""
     mat_vb = stream.mat_vb  # C_v^b
     out = [Transform(frames.base, frames.imu, (0.0, 0.0, 0.0), _frd_rotation(mat_vb.T))]  # imu_link in base_link
     gnss = stream.gnss_model
+    if gnss is not None and enu_velocity:
+        out.append(Transform(frames.map, frames.enu, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0)))
     if gnss is not None:
         lever_flu = tuple(float(v) for v in frd_to_flu(mat_vb.T @ gnss.lever_arm_b_m))  # l^v = C_b^v l^b
         out.append(Transform(frames.base, frames.gnss, lever_flu, (0.0, 0.0, 0.0, 1.0)))
