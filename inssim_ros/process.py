@@ -57,6 +57,15 @@ PROGRAMS = {
 }
 
 
+# What a second signal, which ends the process at once, leaves undone: the file writers' scratch folder, the nodes'
+# unfinished work.
+SCRATCH_LEFT_BEHIND = "a scratch folder left behind is removed by the next run writing there"
+HARD_STOP_CONSEQUENCES = {
+    "inssim_node": "the epoch being published may be incomplete, and no summary follows",
+    "inssim_filter_node": "the epochs it held are not filtered or published, and no summary follows",
+}
+
+
 class Interrupted(BaseException):
     """Raised by a program's own loop when it sees a recorded signal, to unwind to its cleanup."""
 
@@ -97,8 +106,8 @@ def _handle(signum: int, frame: object) -> None:
              "published")
         os._exit(signal_status(signum))
     if _State.received is not None:
-        _say(f"{_State.program}: {signal_name(signum)} again while stopping; stopped at once (a scratch folder "
-             "left behind is removed by the next run writing there)")
+        consequence = HARD_STOP_CONSEQUENCES.get(_State.program, SCRATCH_LEFT_BEHIND)
+        _say(f"{_State.program}: {signal_name(signum)} again while stopping; stopped at once ({consequence})")
         os._exit(signal_status(signum))
     _State.received = signum
 
