@@ -1,5 +1,6 @@
 """inssim_filter_node across processes: fed by the simulator over DDS, paced by its progress, it publishes an
-estimate for every IMU epoch, equal to the offline filter's; the recording API evaluates it against the truth."""
+estimate for every IMU epoch, equal to the offline filter's, and ends by itself when the simulator's run has ended;
+the recording API evaluates it against the truth."""
 
 from __future__ import annotations
 
@@ -38,7 +39,9 @@ def run_live(scenario, **filter_parameters):
         with ReferenceFilterProcess(env=env, scenario=str(scenario), progress_topic="filter/progress",
                                     wait_for_subscribers=1, **filter_parameters) as node:  # the recorder's first
             assert simulator.wait(timeout_s=300) == 0, simulator.stderr
-        assert node.process.returncode in (0, 130), node.stderr
+            # The simulator's run over, the filter node ends by itself: no signal, exit 0, its summary last.
+            assert node.wait(timeout_s=60) == 0, node.stderr
+    assert "inssim_filter_node: done: " in node.output[-1]
     return simulator, node
 
 

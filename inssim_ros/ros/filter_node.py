@@ -17,14 +17,18 @@ the scenario's receiver) is filtered at once; a GNSS epoch waits for its fix (an
 fix, or for IMU messages :data:`FALLBACK_LAG_S` newer (a silent outage); a fix later than that is counted and
 not used. An odometer epoch waits for its speed and a GNSS epoch for its heading in the same way, when they are
 used; ``nhc_std_mps`` > 0 adds the non-holonomic constraint (at the odometer's epochs, or 10 Hz).
-At shutdown every buffered epoch is filtered and published. With ``progress_topic`` it publishes
+It ends by itself when the simulator's run has ended: once the IMU topic's publisher has gone and nothing has
+arrived for :data:`INPUT_QUIET_S` (or at SIGINT / SIGTERM), every buffered epoch is filtered and published, and
+it exits once its subscribers have acknowledged them. With ``progress_topic`` it publishes
 the stamp of the last epoch it filtered (a std_msgs/Header), for the simulator's ``pace_topic``: the
 simulator then runs exactly as fast as the filter. Both modes give the same estimates for the same data.
 """
 
 from __future__ import annotations
 
+import math
 import sys
+import time
 from collections import deque
 from pathlib import Path
 
@@ -76,11 +80,14 @@ from inssim_ros.ros.estimates import (
 )
 from inssim_ros.ros.frames import enu_covariance_to_ned, frd_covariance_to_flu, frd_to_flu, quat_nb_to_ros
 from inssim_ros.ros.messages import DEFAULT_TOPICS, IMU_TOPIC_RAW, Topic
+from inssim_ros.ros.node_process import prepare_node_process
 from inssim_ros.ros.pacing import ACK_TIMEOUT_S
 
 NODE_NAME = "inssim_filter_node"
 READY_LINE = "filtering"
 FALLBACK_LAG_S = 1.0
+INPUT_QUIET_S = 0.5  # the simulator's IMU publisher gone and nothing new for this long: the input has ended
+GRAPH_CHECK_PERIOD_S = 0.1  # how often the graph is asked whether the simulator still publishes
 NAV_SAT_STATUS_NO_FIX = -1
 PARAMETERS = {
     "scenario": ("", "scenario YAML file the simulator runs (empty: the packaged default scenario)"),
@@ -160,6 +167,7 @@ class FilterNode(Node):
         self._speed_watermark_ns = self._heading_watermark_ns = -1
         qos = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=int(values["qos_depth"]),
                          reliability=QoSReliabilityPolicy.RELIABLE)
+        self.imu_topic = str(values["imu_topic"])
         self._inputs = [(Imu, values["imu_topic"], self._on_imu), (NavSatFix, values["gnss_fix_topic"], self._on_fix),
                         (TwistWithCovarianceStamped, values["gnss_velocity_topic"], self._on_velocity)]
         if self.use_speeds:
@@ -191,7 +199,7 @@ class FilterNode(Node):
 
     def describe(self) -> str:
         """The ready line."""
-        return (f"{NODE_NAME}: {READY_LINE} {self.scenario.name} ({self.scenario_path}), IMU {self.rate_hz:g} Hz, "
+        return (f"{READY_LINE} {self.scenario.name} ({self.scenario_path}), IMU {self.rate_hz:g} Hz, "
                 f"from the truth at t = 0: {self.resolve_topic_name(self.output_topic)}")
 
     def _on_imu(self, message: Imu) -> None:
@@ -380,28 +388,48 @@ class FilterNode(Node):
         self.process(everything=True)
         self.publisher.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
 
+    def spin_until_input_ends(self, executor: EventsExecutor) -> None:
+        """Take the input until the simulator's run has ended (its IMU publisher has come and gone, and nothing new
+        has arrived for :data:`INPUT_QUIET_S`), a signal, or shutdown."""
+        seen, last_count, quiet_since, checked = False, -1, time.monotonic(), -math.inf
+        while rclpy.ok() and received_signal() is None:
+            executor.spin_once(timeout_sec=0.05)
+            now = time.monotonic()
+            if now - checked < GRAPH_CHECK_PERIOD_S:
+                continue
+            checked = now
+            present = self.count_publishers(self.imu_topic) > 0
+            seen = seen or present
+            if present or not seen or self.counts["imu"] != last_count:
+                last_count, quiet_since = self.counts["imu"], now
+            elif now - quiet_since >= INPUT_QUIET_S:
+                return
+
     def summary(self) -> str:
         """The last line."""
         c = self.counts
-        return (f"{NODE_NAME}: done: {c['imu']} IMU messages, {c['published']} estimates published, "
+        return (f"done: {c['imu']} IMU messages, {c['published']} estimates published, "
                 f"{c['fixes_used']} fixes used, {c['late_fixes']} late fixes not used")
 
 
 def main(args: list[str] | None = None) -> int:
     """Entry point (``inssim_filter_node``); returns the exit status."""
+    prepare_node_process()  # before any rcl call: the first one initializes rcutils logging
     argv = sys.argv if args is None else args
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    logger = rclpy.logging.get_logger(NODE_NAME)  # until the node exists (then the node's, which reaches /rosout)
     node = None
     status = ExitStatus.OK
     try:
         try:
             node = FilterNode()
         except (ScenarioError, ValueError) as exc:  # the scenario, or its GNSS timing
-            print(f"{NODE_NAME}: error: parameter scenario: {exc}", file=sys.stderr)
+            logger.error(f"error: parameter scenario: {exc}")
             return ExitStatus.BAD_INPUT
         except (InvalidParameterTypeException, InvalidParameterValueException) as exc:
-            print(f"{NODE_NAME}: error: {' '.join(str(exc).split())}", file=sys.stderr)
+            logger.error(f"error: {' '.join(str(exc).split())}")
             return ExitStatus.BAD_INPUT
+        logger = node.get_logger()
         executor = EventsExecutor()  # a C++ event loop: a fraction of the SingleThreadedExecutor's cost per message
         executor.add_node(node)
         with working():
@@ -410,17 +438,15 @@ def main(args: list[str] | None = None) -> int:
                 executor.spin_once(timeout_sec=0.05)
             if node.wait_for_subscribers:
                 node.subscribe_inputs()
-            print(node.describe(), flush=True)
-            while rclpy.ok() and received_signal() is None:
-                executor.spin_once(timeout_sec=0.05)
+            logger.info(node.describe())
+            node.spin_until_input_ends(executor)
             node.flush()
             signum = received_signal()
             if signum is not None:
                 status = signal_status(signum)
-                print(f"{NODE_NAME}: interrupted by {signal_name(signum)}; {node.summary().split(': done: ')[1]}",
-                      flush=True)
+                logger.info(f"interrupted by {signal_name(signum)}; {node.summary().removeprefix('done: ')}")
             else:
-                print(node.summary(), flush=True)
+                logger.info(node.summary())
     except ExternalShutdownException:
         status = ExitStatus.INTERRUPTED
     finally:
