@@ -5,8 +5,12 @@ from __future__ import annotations
 import contextlib
 import gc
 import itertools
+import json
 import os
+import subprocess
+import sys
 import time
+from pathlib import Path
 
 import rclpy
 from geometry_msgs.msg import TwistWithCovarianceStamped
@@ -123,3 +127,36 @@ class Collector:
         """Destroy the node and shut the context down."""
         self.node.destroy_node()
         rclpy.shutdown(context=self.context)
+
+
+PEER_SCRIPT = Path(__file__).with_name("live_peer.py")
+
+
+class PeerProcess:
+    """``test/live_peer.py`` in its own process (a user's subscriber): entering starts it and waits for its
+    ``ready`` line; :meth:`result` waits for it to end (the simulator's run over) and returns its summary."""
+
+    def __init__(self, env: dict[str, str], *arguments: str) -> None:
+        self.env = {**os.environ, **env}
+        self.command = [sys.executable, str(PEER_SCRIPT), *arguments]
+        self.process: subprocess.Popen | None = None
+
+    def __enter__(self) -> PeerProcess:
+        self.process = subprocess.Popen(self.command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                        env=self.env)
+        line = self.process.stdout.readline()
+        if line.strip() != "ready":
+            self.process.kill()
+            raise RuntimeError(f"live_peer did not start: {line}{self.process.communicate()[1]}")
+        return self
+
+    def result(self, timeout_s: float = 120.0) -> dict:
+        """The peer's summary (:mod:`live_peer`), once it has ended."""
+        stdout, stderr = self.process.communicate(timeout=timeout_s)
+        assert self.process.returncode == 0, stderr
+        return json.loads(stdout.strip().splitlines()[-1])
+
+    def __exit__(self, *exc_info: object) -> None:
+        if self.process.poll() is None:
+            self.process.kill()
+            self.process.communicate()

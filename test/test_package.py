@@ -53,7 +53,8 @@ LAYER_RULES = {
     "core/filter": (_JIT, "inssim_ros.core.nav."),
     "core/scenario": (_JIT, "inssim_ros.core.nav.", "inssim_ros.core.sensors."),
     "core/truth": (_JIT, "inssim_ros.core.nav.", "inssim_ros.core.scenario."),
-    "ros": ("inssim_ros.core", "inssim_ros.ros", "inssim_ros.analysis", "inssim_ros.paths", "inssim_ros.process"),
+    "ros": ("inssim_ros.core", "inssim_ros.ros", "inssim_ros.analysis", "inssim_ros.paths", "inssim_ros.process",
+            "inssim_ros.environment"),
 }
 
 

@@ -12,7 +12,6 @@ exit 128 + signal, no traceback, every line of stderr the program's own, and OUT
 from __future__ import annotations
 
 import os
-import re
 import signal
 import subprocess
 import threading
@@ -46,8 +45,6 @@ SIGNALS = (signal.SIGINT, signal.SIGTERM)
 WORKING_LINE = {"inssim_export": "inssim_export: writing", "inssim_bag": "inssim_bag: writing",
                 "inssim_node": "inssim_node: publishing"}
 WAIT_S = 120.0
-# The node's own ROS logger (rcutils' default format), e.g. a real-time lateness warning on a busy machine.
-NODE_LOG_LINE = re.compile(r"\[(DEBUG|INFO|WARN|ERROR|FATAL)\] \[\d+\.\d+\] \[inssim_node\]: ")
 
 
 def _blocked_signals() -> None:
@@ -79,9 +76,10 @@ def start(program: str, folder: Path, env: dict, scenario: Path) -> tuple[subpro
     return process, out
 
 
-def wait_for_line(process: subprocess.Popen, prefix: str, lines: list[str]) -> None:
-    """Read stdout until a line starts with ``prefix`` (kept in ``lines``), or the process ends."""
-    for line in process.stdout:
+def wait_for_line(stream, prefix: str, lines: list[str]) -> None:
+    """Read ``stream`` (the process's stdout, or the node's stderr: its logger's lines) until a line starts with
+    ``prefix`` (kept in ``lines``), or the process ends."""
+    for line in stream:
         lines.append(line)
         if line.startswith(prefix):
             return
@@ -95,13 +93,18 @@ def signal_run(program: str, signum: int, moment: str, root: Path, env: dict) ->
     scenario.write_text(LONG_SCENARIO)
     process, out = start(program, folder, env, scenario)
     lines: list[str] = []
+    logs_to_stderr = program == "inssim_node"  # the node says everything through its rclpy logger, on stderr
     if moment == "working":
-        wait_for_line(process, WORKING_LINE[program], lines)
+        wait_for_line(process.stderr if logs_to_stderr else process.stdout, WORKING_LINE[program], lines)
     else:
         time.sleep(float(moment.removesuffix("s")))  # a moment of the program's life, not a wait for it
     process.send_signal(signum)
     stdout, stderr = process.communicate(timeout=WAIT_S)
-    return Run(program, signum, moment, process.returncode, "".join(lines) + stdout, stderr, out, folder)
+    if logs_to_stderr:
+        stderr = "".join(lines) + stderr
+    else:
+        stdout = "".join(lines) + stdout
+    return Run(program, signum, moment, process.returncode, stdout, stderr, out, folder)
 
 
 @pytest.fixture(scope="module")
@@ -117,8 +120,8 @@ def runs(tmp_path_factory) -> dict[tuple[str, int, str], Run]:
 
 
 def own_line(program: str, line: str) -> bool:
-    """A line the program itself wrote: its ``program: `` lines, or (the node) its ROS logger's."""
-    return line.startswith(f"{program}: ") or (program == "inssim_node" and NODE_LOG_LINE.match(line) is not None)
+    """A line the program itself wrote: its ``program: `` lines (the node's logger prints them so too)."""
+    return line.startswith(f"{program}: ")
 
 
 def leftovers(folder: Path) -> list[Path]:
@@ -166,7 +169,7 @@ def test_sigkill_leaves_a_recognizable_scratch_folder_that_the_next_run_removes(
     scenario = tmp_path / "long.yaml"
     scenario.write_text(LONG_SCENARIO)
     process, out = start(program, tmp_path, dict(os.environ), scenario)
-    wait_for_line(process, WORKING_LINE[program], [])
+    wait_for_line(process.stdout, WORKING_LINE[program], [])
     process.kill()
     process.communicate(timeout=WAIT_S)
     (scratch,) = leftovers(tmp_path)
@@ -190,7 +193,7 @@ def test_a_running_writers_scratch_folder_is_left_alone(tmp_path):
     scenario.write_text(LONG_SCENARIO.replace("count: 60", "count: 10"))
     process, out = start("inssim_export", tmp_path, dict(os.environ), scenario)
     lines: list[str] = []
-    wait_for_line(process, WORKING_LINE["inssim_export"], lines)
+    wait_for_line(process.stdout, WORKING_LINE["inssim_export"], lines)
     reader = threading.Thread(target=lambda: lines.extend(process.stdout), daemon=True)
     reader.start()
     (tmp_path / "short.yaml").write_text(SHORT_SCENARIO)

@@ -84,7 +84,7 @@ def tf_run(tmp_path_factory):
     tmp_path = tmp_path_factory.mktemp("tf")
     (tmp_path / "scenario.yaml").write_text(SCENARIO)
     env = ros_environment()
-    collector = Collector(env, topics={"imu": TOPICS["imu"], "tf": ("/tf", TFMessage)})
+    collector = Collector(env, topics={"imu": TOPICS["imu"], "vel": TOPICS["vel"], "tf": ("/tf", TFMessage)})
     collector.received["diagnostics"] = []
     collector.node.create_subscription(DiagnosticArray, "/diagnostics", collector._keeper("diagnostics"), 10)
     with SimulatorProcess(env=env, scenario=str(tmp_path / "scenario.yaml"), realtime_factor=1.0, publish_tf=True,
@@ -113,7 +113,8 @@ def transforms_of(message) -> dict:
 
 def test_a_late_static_listener_gets_the_bags_transforms(tf_run):
     """/tf_static (transient local) reaches a subscriber created after it was published, with base_link ->
-    imu_link and base_link -> gnss_link exactly as the bag records them."""
+    imu_link, base_link -> gnss_link and map -> enu (the frame of gnss/vel: identity, the axes of map) exactly as
+    the bag records them."""
     from rosbags.typesys import Stores, get_typestore
     from test_ros_bag import read_raw
 
@@ -123,6 +124,8 @@ def test_a_late_static_listener_gets_the_bags_transforms(tf_run):
     recorded = get_typestore(Stores.ROS2_JAZZY).deserialize_cdr(payload, "tf2_msgs/msg/TFMessage")
     assert transforms_of(live) == transforms_of(recorded)
     assert transforms_of(live)["gnss_link"] == ("base_link", (0.5, -0.2, 1.0), (0.0, 0.0, 0.0, 1.0))
+    assert transforms_of(live)["enu"] == ("map", (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0))
+    assert {m.header.frame_id for _, m in collector.received["vel"]} == {"enu"}
 
 
 def test_tf_carries_the_truth_pose_at_its_rate(tf_run):
@@ -146,8 +149,9 @@ def test_tf_carries_the_truth_pose_at_its_rate(tf_run):
 
 
 def test_diagnostics_arrive_once_a_second_with_the_documented_fields(tf_run):
-    """/diagnostics at 1 Hz (wall clock, 4 s run: at least 3 messages, about 1 s apart); one status named
-    "inssim_node: simulator", level OK, with the counts, the lateness, the lag and the GNSS state."""
+    """/diagnostics at 1 Hz (wall clock, 4 s run: at least 3 messages, about 1 s apart); one status named after
+    the node's namespace and name, "/inssim_node: simulator", and a hardware id naming both the scenario and the
+    node, level OK, with the counts, the lateness, the lag and the GNSS state."""
     collector, _ = tf_run
     messages = collector.received["diagnostics"]
     assert len(messages) >= 3
@@ -155,7 +159,9 @@ def test_diagnostics_arrive_once_a_second_with_the_documented_fields(tf_run):
     assert np.all((gaps > 0.5) & (gaps < 2.0)), gaps
     (status,) = messages[-1][1].status
     values = {v.key: v.value for v in status.values}
-    assert status.name == "inssim_node: simulator" and status.level in (b"\x00", b"\x01")
+    assert status.name == "/inssim_node: simulator" and status.level in (b"\x00", b"\x01"), (
+        status.name, status.level, status.message)
+    assert status.hardware_id == "scenario (/inssim_node)"
     for key in ("state", "pacing", "scenario_time_s", "published.imu", "published.truth", "published.tf",
                 "lateness_p50_ms", "lateness_p99_ms", "lateness_max_ms", "lag_ms", "gnss"):
         assert key in values, key
@@ -209,7 +215,7 @@ def test_a_shared_parameter_file_runs_and_a_typo_under_the_nodes_name_does_not(t
                             capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stderr
     assert f"ignoring frequency, sensor_timeout from the /** section of {shared}" in result.stderr
-    assert "done: published 400 imu" in result.stdout
+    assert "inssim_node: done: published 400 imu" in result.stderr and not result.stdout
     typo = tmp_path / "typo.yaml"
     typo.write_text(SHARED.format(scenario=tmp_path / "s.yaml").replace("    scenario:", "    scenaro:"))
     result = subprocess.run([*node_command(), "--ros-args", "--params-file", str(typo)], env=env,

@@ -43,3 +43,53 @@ def test_the_pacer_follows_the_parameters():
     """Real time for a positive factor; at 0, acknowledgements, or the consumer's progress with a pace topic."""
     assert pace_mode(1.0, "") is PaceMode.REAL_TIME and pace_mode(2.0, "/p") is PaceMode.REAL_TIME
     assert pace_mode(0.0, "") is PaceMode.ACKNOWLEDGED and pace_mode(0.0, "/p") is PaceMode.CONSUMER_PROGRESS
+
+
+class _Epoch:
+    """What the pacer reads of an epoch: its stamp."""
+
+    def __init__(self, stamp_ns: int) -> None:
+        self.stamp_ns, self.epoch, self.messages = stamp_ns, 0, []
+
+
+def test_behind_the_schedule_the_backlog_goes_out_at_most_four_epochs_back_to_back():
+    """A 100 ms stall at 200 Hz (20 epochs due at once): the first 4 go out together, then one every half period
+    (2.5 ms) until on time: any 5 consecutive releases span at least half a period, and the 30 epochs span at least
+    (30 - 4) half periods. Lower bounds only: a sleep never ends early, however busy the machine."""
+    import threading
+    import time
+
+    from inssim_ros.ros.pacing import CATCH_UP_BURST_EPOCHS, CATCH_UP_SPEED, RealTimePacer
+
+    period_ns = 5_000_000
+    pacer = RealTimePacer(realtime_factor=1.0, imu_rate_hz=200.0, record=lambda lateness_s: None,
+                          warn=lambda line: None)
+    pacer.start(start_stamp_ns=0, start_monotonic=time.monotonic() - 0.1)  # 20 epochs overdue at once
+    releases = []
+    for k in range(1, 31):
+        pacer.before(_Epoch(k * period_ns), threading.Event())
+        releases.append(time.monotonic())
+    spacing_s = period_ns * 1e-9 / CATCH_UP_SPEED
+    burst = CATCH_UP_BURST_EPOCHS
+    spans = [releases[i + burst] - releases[i] for i in range(len(releases) - burst)]
+    assert min(spans) >= 0.99 * spacing_s, spans
+    assert releases[-1] - releases[0] >= 0.99 * (len(releases) - burst) * spacing_s
+
+
+def test_paced_by_a_consumer_the_diagnostics_warn_of_subscribers_not_waited_for():
+    """pace_topic: IMU subscribers besides the consumer are counted and the status turns WARN, saying they are not
+    waited for; none, OK."""
+    from builtin_interfaces.msg import Time
+
+    from inssim_ros.ros.diagnostics import Health, diagnostic_array
+
+    def status(unpaced: int):
+        health = Health(state="publishing", unpaced_subscribers=unpaced)
+        (only,) = diagnostic_array(health, name="/sim/inssim_node: simulator", hardware_id="h", stamp=Time(),
+                                   mode=PaceMode.CONSUMER_PROGRESS).status
+        return only
+
+    warned, quiet = status(1), status(0)
+    assert warned.level == b"\x01" and "not waited for" in warned.message and warned.name.startswith("/sim/")
+    assert {v.key: v.value for v in warned.values}["unpaced_subscribers"] == "1"
+    assert quiet.level == b"\x00"

@@ -52,11 +52,17 @@ from rclpy.qos import QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
 from sensor_msgs.msg import NavSatFix
 
 from inssim_ros.analysis.evaluation import Evaluation, evaluate
+from inssim_ros.environment import provide_log_folder
 from inssim_ros.ros.filter_node import NODE_NAME as FILTER_NODE_NAME
 from inssim_ros.ros.filter_node import READY_LINE as FILTER_READY_LINE
 from inssim_ros.ros.messages import DEFAULT_TOPICS, Topic
 from inssim_ros.ros.node import NODE_NAME, READY_LINE, SimulatorNode
+from inssim_ros.ros.node_process import logged_line
 from inssim_ros.ros.pacing import ACK_TIMEOUT_S
+from inssim_ros.ros.progress import PROGRESS_TOPIC, report_progress
+
+__all__ = ["PROGRESS_TOPIC", "ReferenceFilterProcess", "SimulatorProcess", "TopicRecorder", "create_simulator_node",
+           "node_command", "report_progress"]
 
 STARTUP_TIMEOUT_S = 60.0
 STOP_TIMEOUT_S = 10.0
@@ -161,6 +167,7 @@ class _RecordingThread:
     def __init__(self, topics: Mapping[str, type], *, env: Mapping[str, str], scenario, start_time_ns: int) -> None:
         self.context = Context()
         domain = env.get("ROS_DOMAIN_ID")
+        provide_log_folder()  # rclpy.init needs one: without HOME (cron, systemd, env -i), inssim_ros.environment
         rclpy.init(context=self.context, **({} if domain is None else {"domain_id": int(domain)}))
         self.node = Node("inssim_recorder", context=self.context)
         self.recorder = TopicRecorder(self.node, topics, scenario=scenario, start_time_ns=start_time_ns)
@@ -208,7 +215,8 @@ class SimulatorProcess:
 
     Entering starts it and waits until it says where it publishes; leaving stops it with SIGINT (then
     SIGKILL if it does not exit within :data:`STOP_TIMEOUT_S`). ``env`` adds environment variables
-    (``ROS_DOMAIN_ID``, ...). ``output`` collects its stdout lines; ``ready_time_ns`` is the wall time
+    (``ROS_DOMAIN_ID``, ...). ``output`` collects the lines it says (its logger's console lines, on stderr, and
+    anything on stdout, in order; :attr:`stderr` is the same text); ``ready_time_ns`` is the wall time
     (``time.time_ns()``) at which its "publishing" line was read.
 
     ``record``: topics to record beside the simulation for :meth:`evaluation` (module docstring); the node is
@@ -216,7 +224,7 @@ class SimulatorProcess:
     """
 
     PROGRAM = NODE_NAME
-    READY = f"{NODE_NAME}: {READY_LINE}"
+    READY_LINE = READY_LINE
     STOP_TIMEOUT_S = STOP_TIMEOUT_S
 
     def __init__(self, *, env: dict[str, str] | None = None, cwd: str | Path | None = None,
@@ -232,7 +240,6 @@ class SimulatorProcess:
         self.cwd = cwd
         self.process: subprocess.Popen | None = None
         self.output: list[str] = []
-        self.stderr = ""
         self._ready = threading.Event()
         self.ready_time_ns: int | None = None
 
@@ -240,36 +247,40 @@ class SimulatorProcess:
         if self.record:  # subscribed before the node exists, so the first messages are not missed
             self._recording = _RecordingThread(self.record, env=self.env, scenario=self.scenario,
                                                start_time_ns=self.start_time_ns)
-        self.process = subprocess.Popen(self.command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        self.process = subprocess.Popen(self.command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                                         env=self.env, cwd=self.cwd)
-        threading.Thread(target=self._read_stdout, daemon=True).start()
-        threading.Thread(target=self._read_stderr, daemon=True).start()
-        ready = self.READY
+        self._reader = threading.Thread(target=self._read_output, daemon=True)
+        self._reader.start()
         started = time.monotonic()
         while not self._ready.wait(0.05):
             if self.process.poll() is not None:
                 self.process.wait()
+                self._reader.join()
                 raise RuntimeError(f"{self.PROGRAM} exited with status {self.process.returncode} before it was ready: "
-                                   f"{self.stderr.strip() or ' '.join(self.output)}")
+                                   f"{self.stderr.strip()}")
             if time.monotonic() - started > STARTUP_TIMEOUT_S:
                 self.stop()
                 raise TimeoutError(f"{self.PROGRAM} did not start within {STARTUP_TIMEOUT_S:g} s")
-        assert self.output[0].startswith(ready)
         return self
 
-    def _read_stdout(self) -> None:
+    @property
+    def stderr(self) -> str:
+        """What it has said so far (the lines of :attr:`output`)."""
+        return "".join(f"{line}\n" for line in self.output)
+
+    def _read_output(self) -> None:
         for line in self.process.stdout:
             self.output.append(line.rstrip("\n"))
-            if line.startswith(self.READY):
+            message = logged_line(line, self.PROGRAM)
+            if not self._ready.is_set() and message is not None and message.startswith(self.READY_LINE):
                 self.ready_time_ns = time.time_ns()
                 self._ready.set()
 
-    def _read_stderr(self) -> None:
-        self.stderr = self.process.stderr.read()
-
     def wait(self, timeout_s: float | None = None) -> int:
-        """Wait for the scenario to end; the exit status."""
-        return self.process.wait(timeout_s)
+        """Wait for the scenario to end (and for its last line to be read); the exit status."""
+        status = self.process.wait(timeout_s)
+        self._reader.join()
+        return status
 
     def stop(self) -> int:
         """SIGINT, then SIGKILL after :data:`STOP_TIMEOUT_S`; the exit status."""
@@ -280,6 +291,7 @@ class SimulatorProcess:
             except subprocess.TimeoutExpired:
                 self.process.kill()
                 self.process.wait()
+        self._reader.join()
         return self.process.returncode
 
     def evaluation(self, topic: str, *, lever_arm_v_m=None, point: str = "imu") -> Evaluation:
@@ -302,7 +314,7 @@ class ReferenceFilterProcess(SimulatorProcess):
     duration of a ``with`` block; started before the simulator, it is the subscriber the simulator waits for."""
 
     PROGRAM = FILTER_NODE_NAME
-    READY = f"{FILTER_NODE_NAME}: {FILTER_READY_LINE}"
+    READY_LINE = FILTER_READY_LINE
     # Stopping, it filters what it holds and waits (up to the pacing's acknowledgement timeout) for its
     # subscribers to have every estimate: allow for that before SIGKILL.
     STOP_TIMEOUT_S = STOP_TIMEOUT_S + ACK_TIMEOUT_S

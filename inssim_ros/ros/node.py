@@ -2,18 +2,36 @@
 
     inssim_node [--ros-args -p scenario:=FILE -p realtime_factor:=1.0 ... | --params-file FILE]
 
-A publishing thread walks the sample stream epoch by epoch: it sleeps until each epoch's scheduled
-wall time (``start + k / (rate * realtime_factor)``), publishes ``/clock`` (when asked) and then the
-epoch's messages, and builds the next epoch's messages while it waits. Every sample is published once,
-in order, stamped on the exact grid; when it falls behind it publishes the backlog without sleeping
-(and says so); with ``realtime_factor: 0`` it publishes as fast as the subscribers acknowledge. The
-executor thread serves the node's parameters and services. At the end: a summary line, exit 0.
+A publishing thread walks the sample stream epoch by epoch and publishes each epoch's messages (and ``/clock``
+first, when asked); a worker thread computes and serializes the next chunk meanwhile. Every sample is published
+once, in order, stamped on the exact grid. What the node promises about delivery depends on the pace:
+
+- ``realtime_factor > 0``: each epoch at its wall time ``start + k / (rate * realtime_factor)``; the schedule
+  starts once the first chunk is built (so the first epoch is on time). Behind the schedule (a stall), the backlog
+  goes out at twice the rate, at most 4 epochs back to back, until on time again: a subscriber that keeps up with
+  the rate is never handed a burst. Lateness against the schedule is in the last line and on /diagnostics.
+- ``realtime_factor: 0`` (acknowledged windows of ``ack_window`` epochs): each window waits until every matched
+  subscriber has acknowledged it. DDS acknowledges a sample when it is in the subscriber's queue, not when the
+  subscriber has taken it: lossless for a KEEP_ALL subscriber, and for a keep-last one that keeps up (depth at
+  least twice the window: ROS's default 10 for windows of 5); a keep-last subscriber that falls further behind
+  loses its oldest samples, which the node cannot see. About 4x real time at 200 Hz.
+- ``realtime_factor: 0`` with ``pace_topic``: at most ``ack_window`` epochs ahead of the latest stamp the consumer
+  reports there (``inssim_ros.ros.api.report_progress(node, message)`` in its callback): lossless for that
+  consumer whatever its queue, as fast as it takes the data. Other subscribers are not waited for (each drops
+  what it falls behind; /diagnostics counts them).
+
+Another node already publishing on the same sensor or truth topics (a second simulator) is refused at start,
+unless ``allow_other_publishers``. Lines go through the node's rclpy logger (so also to /rosout and the ROS log
+file), printed as ``inssim_node: ...`` on stderr. At the end: a summary line saying what was published and what
+the node knows of its delivery, exit 0.
 """
 
 from __future__ import annotations
 
+import contextlib
 import gc
 import importlib
+import itertools
 import sys
 import threading
 import time
@@ -31,7 +49,8 @@ from rclpy.exceptions import (
     InvalidParameterValueException,
     NameValidationException,
 )
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
+from rclpy.experimental import EventsExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation
 from rclpy.node import Node
 from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
@@ -63,7 +82,10 @@ from inssim_ros.ros.messages import (
     scenario_topics,
     truth_step,
 )
+from inssim_ros.ros.node_process import prepare_node_process
 from inssim_ros.ros.pacing import (
+    ACK_STALL_S,
+    PROGRESS_HISTORY_WINDOWS,
     AcknowledgedPacer,
     PaceMode,
     ProgressPacer,
@@ -73,16 +95,27 @@ from inssim_ros.ros.pacing import (
     pace_mode,
     plan_windows,
 )
+from inssim_ros.ros.progress import PROGRESS_TOPIC
 from inssim_ros.ros.transforms import TF_STATIC_TOPIC, TF_TOPIC, static_transforms, tf_message_payload
 
 NODE_NAME = "inssim_node"
 LIVE_CHUNK_SIZE = 256  # epochs per computed chunk: small, so the first sample goes out quickly
 SUBSCRIBER_SETTLE_S = 0.5  # after the IMU topic has its subscribers, let the other topics' match too
 SUBSCRIBER_SETTLE_MAX_S = 10.0
+# Other publishers on the node's topics are looked for once discovery has settled: the node at least this old ...
+DISCOVERY_MIN_S = 0.5
+DISCOVERY_STABLE_S = 0.5  # ... and the graph unchanged for this long (looked at every DISCOVERY_POLL_S) ...
+DISCOVERY_POLL_S = 0.05
+DISCOVERY_MAX_S = 3.0  # ... or the node this old
+# Real time: the schedule starts this far ahead, so that the first chunk is built before its first epoch is due.
+SCHEDULE_LEAD_FACTOR = 3.0  # times the build time of a first chunk measured in the warm-up ...
+SCHEDULE_LEAD_MIN_S = 0.05  # ... within these bounds
+SCHEDULE_LEAD_MAX_S = 1.0
 DIAGNOSTICS_PERIOD_S = 1.0
 GIL_SWITCH_INTERVAL_S = 0.0001  # so the publishing thread gets the interpreter within 0.1 ms of waking
-# The first stdout line starts with "inssim_node: publishing", once the kernels are loaded (the Python API and the
-# tests wait for it); before it a signal ends the process at once, after it the node stops cleanly.
+# The node logs "inssim_node: publishing ..." (stderr, inssim_ros.ros.node_process) once the kernels are loaded and no
+# other node publishes on its topics (the Python API and the tests wait for it); before it a signal ends the process
+# at once, after it the node stops cleanly.
 READY_LINE = "publishing"
 
 TOPIC_PARAMETERS = {Topic.IMU: "imu_topic", Topic.GNSS_FIX: "gnss_fix_topic",
@@ -112,8 +145,8 @@ class ParameterSpec:
 PARAMETERS: dict[str, ParameterSpec] = {
     "scenario": ParameterSpec("", "scenario YAML file (empty: the packaged default scenario)"),
     "seed": ParameterSpec(-1, "random seed (-1: the scenario's seed)", (-1, 2**31 - 1)),
-    "realtime_factor": ParameterSpec(1.0, "simulated seconds per wall second (0: as fast as subscribers allow)",
-                                     (0.0, 1000.0)),
+    "realtime_factor": ParameterSpec(1.0, "simulated seconds per wall second (0: as fast as subscribers allow: "
+                                     "acknowledged windows, or pace_topic)", (0.0, 1000.0)),
     "publish_clock": ParameterSpec(False, "publish /clock (before the data it covers)"),
     "start_time": ParameterSpec(-1.0, "stamp of t = 0 in seconds since 1970 (negative: the wall clock at start)",
                                 (-1.0, 4.0e9)),
@@ -122,13 +155,19 @@ PARAMETERS: dict[str, ParameterSpec] = {
     "publish_orientation": ParameterSpec(False, "fill the Imu orientation with the true attitude (topic imu/data)"),
     "wait_for_subscribers": ParameterSpec(0, "start once this many subscriptions exist on the IMU topic", (0, 1000)),
     "loop": ParameterSpec(False, "start the scenario again at its end (stamps keep increasing)"),
-    "qos_depth": ParameterSpec(100, "publisher history depth (reliable, keep last; realtime_factor 0 sets its own)",
-                               (1, 100000)),
-    "ack_window": ParameterSpec(5, "realtime_factor 0: epochs published between waits for the subscribers' "
-                                "acknowledgements (or ahead of pace_topic); at most half the subscribers' queue depth "
-                                "(ROS's default: 10)", (1, 10000)),
+    "qos_depth": ParameterSpec(100, "publisher history depth (reliable, keep last; acknowledged windows set their "
+                               "own)", (1, 100000)),
+    "ack_window": ParameterSpec(5, "realtime_factor 0: epochs published between waits for every subscriber's "
+                                "acknowledgement (or ahead of pace_topic). An acknowledgement means the sample is in "
+                                "the subscriber's queue, not taken: lossless for a KEEP_ALL subscriber, and for a "
+                                "keep-last one that keeps up when this is at most half its depth (ROS's default 10)",
+                                (1, 10000)),
     "pace_topic": ParameterSpec("", "realtime_factor 0: follow the consumer's progress, the header stamps it "
-                                "publishes on this topic (any stamped message), instead of acknowledgements"),
+                                f"publishes on this topic (any stamped message; {PROGRESS_TOPIC} with "
+                                "inssim_ros.ros.api.report_progress), instead of acknowledgements: lossless for that "
+                                "consumer whatever its queue; other subscribers are not waited for"),
+    "allow_other_publishers": ParameterSpec(False, "start even if another node already publishes on this node's "
+                                            "sensor or truth topics (their samples would mix)"),
     "imu_topic": ParameterSpec("", "IMU topic (empty: imu/data_raw, or imu/data with orientation)"),
     "gnss_fix_topic": ParameterSpec(DEFAULT_TOPICS[Topic.GNSS_FIX], "NavSatFix topic"),
     "gnss_velocity_topic": ParameterSpec(DEFAULT_TOPICS[Topic.GNSS_VELOCITY], "GNSS velocity topic (only with a fix)"),
@@ -163,11 +202,19 @@ STAMP_TYPES = ("std_msgs/msg/Header", "builtin_interfaces/msg/Time", "rosgraph_m
 PARAMETERS_KEY = "ros__parameters"
 
 
-def _data_qos(depth: int, *, keep_all: bool = False) -> QoSProfile:
-    """Reliable, keep last ``depth`` (or keep all), volatile: the data topics' offered QoS (overridable per topic)."""
-    history = QoSHistoryPolicy.KEEP_ALL if keep_all else QoSHistoryPolicy.KEEP_LAST
-    return QoSProfile(history=history, depth=depth, reliability=QoSReliabilityPolicy.RELIABLE,
+def _data_qos(depth: int) -> QoSProfile:
+    """Reliable, keep last ``depth``, volatile: the data topics' offered QoS (overridable per topic)."""
+    return QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=depth, reliability=QoSReliabilityPolicy.RELIABLE,
                       durability=QoSDurabilityPolicy.VOLATILE)
+
+
+def _history_depth(mode: PaceMode, window_samples: int, qos_depth: int) -> int:
+    """A data writer's history: in real time ``qos_depth``; acknowledged, exactly one window's samples (the
+    heartbeat rule of :mod:`~inssim_ros.ros.pacing`); paced by progress, at least a few windows (what the consumer
+    has not acknowledged yet is among them, and an unfollowed subscriber that falls further behind loses its
+    oldest samples instead of blocking the writer: a keep-all writer would block, then fail to publish)."""
+    return {PaceMode.REAL_TIME: qos_depth, PaceMode.ACKNOWLEDGED: window_samples,
+            PaceMode.CONSUMER_PROGRESS: max(qos_depth, PROGRESS_HISTORY_WINDOWS * window_samples)}[mode]
 
 
 def _descriptor(name: str, spec: ParameterSpec) -> ParameterDescriptor:
@@ -210,6 +257,7 @@ class PublishStats:
 
     counts: dict
     lateness: LatenessHistogram
+    first_lateness_s: float | None = None
     passes: int = 0
     wall_s: float = 0.0
     cpu_s: float = 0.0
@@ -225,6 +273,7 @@ class SimulatorNode(Node):
     def __init__(self, *, node_name: str = NODE_NAME, parameter_overrides: list | None = None,
                  shared_parameters: Mapping[str, str] | None = None, **kwargs) -> None:
         super().__init__(node_name, parameter_overrides=parameter_overrides, **kwargs)
+        self._created_monotonic = time.monotonic()
         values = self._declare_all()
         self._check_unknown_overrides(shared_parameters or {})
         self.realtime_factor = float(values["realtime_factor"])
@@ -255,6 +304,12 @@ class SimulatorNode(Node):
         self.topic_names = {Topic.IMU: imu_topic, **{t: values[TOPIC_PARAMETERS[t]] for t in DEFAULT_TOPICS
                                                     if t in present}}
         self.pace_topic = str(values["pace_topic"])
+        try:
+            resolved_pace_topic = self.resolve_topic_name(self.pace_topic) if self.pace_topic else ""
+        except (NameValidationException, rclpy_implementation.RCLError, ValueError) as exc:
+            raise ConfigurationError(f"parameter pace_topic: {self.pace_topic!r} is not a valid ROS topic name "
+                                     f"({str(exc).splitlines()[0].split(': ', 1)[-1]})",
+                                     parameter="pace_topic") from None
         truth_rate = float(values["truth_rate_hz"])
         self.tf_rate_hz = (float(values["tf_rate_hz"]) or truth_rate) if values["publish_tf"] else None
         if self.tf_rate_hz is not None:
@@ -265,17 +320,17 @@ class SimulatorNode(Node):
                     from None
             self.topic_names[Topic.TF] = TF_TOPIC
         self.window_plan = _window_plan(scenario, int(values["ack_window"]), truth_rate, self.tf_rate_hz)
-        mode = pace_mode(self.realtime_factor, self.pace_topic)
-        acknowledged, progress = mode is PaceMode.ACKNOWLEDGED, mode is PaceMode.CONSUMER_PROGRESS
+        self.mode = pace_mode(self.realtime_factor, self.pace_topic)
+        self.allow_other_publishers = bool(values["allow_other_publishers"])
         overriding = QoSOverridingOptions.with_default_policies()
         # A profile per publisher: rclpy applies qos_overrides.* to the profile object it is given, in place.
         self.publishers_by_topic = {}
         message_types = {**MESSAGE_TYPES, Topic.TF: _tf_message_type()}
         for topic, name in self.topic_names.items():
-            depth = self.window_plan.depths[topic] if acknowledged else int(values["qos_depth"])
+            depth = _history_depth(self.mode, self.window_plan.depths[topic], int(values["qos_depth"]))
             try:
                 self.publishers_by_topic[topic] = self.create_publisher(
-                    message_types[topic], name, _data_qos(depth, keep_all=progress), qos_overriding_options=overriding)
+                    message_types[topic], name, _data_qos(depth), qos_overriding_options=overriding)
             except NameValidationException as exc:
                 parameter = "imu_topic" if topic is Topic.IMU else TOPIC_PARAMETERS[topic]
                 raise ConfigurationError(f"parameter {parameter}: {name!r} is not a valid ROS topic name "
@@ -302,8 +357,11 @@ class SimulatorNode(Node):
             QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=1, reliability=QoSReliabilityPolicy.RELIABLE,
                        durability=QoSDurabilityPolicy.TRANSIENT_LOCAL))
         self._progress_pacer = ProgressPacer(lead_ns=round(self.window_plan.window * 1e9 / scenario.imu_rate_hz),
-                                             publishers=self.publishers_by_topic, warn=self.get_logger().warning)
+                                             publishers=self.publishers_by_topic, warn=self.get_logger().warning,
+                                             subscribe=self._subscribe_progress,
+                                             topic=resolved_pace_topic)
         self._progress_subscription = None
+        self._first_chunk_s = 0.0  # measured by the warm-up: how long the first chunk of messages takes to build
         self.finished = threading.Event()
         self.ready = threading.Event()  # the kernels are loaded: from here a stop is clean at any moment
         self._stop = threading.Event()
@@ -372,25 +430,32 @@ class SimulatorNode(Node):
         topics = ", ".join(f"{topic.value} on {self.resolve_topic_name(name)}" for topic, name in
                            self.topic_names.items())
         clock = "; /clock" if self.publish_clock else ""
-        return (f"{NODE_NAME}: {READY_LINE} {self.stream.scenario.name} ({self.scenario_path}), seed "
+        return (f"{READY_LINE} {self.stream.scenario.name} ({self.scenario_path}), seed "
                 f"{self.stream.seed}, IMU {self.stream.imu_rate_hz:g} Hz x realtime {self.realtime_factor:g}"
                 f"{self._pacing_description()}: {topics}{clock}")
 
     def _pacing_description(self) -> str:
-        mode = pace_mode(self.realtime_factor, self.pace_topic)
         return {PaceMode.REAL_TIME: "",
                 PaceMode.ACKNOWLEDGED: f" (acknowledged windows of {self.window_plan.window} epochs)",
-                PaceMode.CONSUMER_PROGRESS: f" ({self.window_plan.window} epochs ahead of {self.pace_topic})"}[mode]
+                PaceMode.CONSUMER_PROGRESS: f" ({self.window_plan.window} epochs ahead of {self.pace_topic})"}[
+                    self.mode]
 
     def _publish_diagnostics(self) -> None:
         """The timer's callback (executor thread): /diagnostics from what the publishing thread reports."""
         health = self.health
         health.counts = {topic.value: count for topic, count in self.stats.counts.items()}
         if isinstance(self._active_pacer, AcknowledgedPacer):
-            health.ack_waits, health.ack_timeouts = self._active_pacer.waits, self._active_pacer.timeouts
+            health.ack_waits, health.ack_stalls = self._active_pacer.waits, self._active_pacer.stalls
+        if self.mode is PaceMode.CONSUMER_PROGRESS:
+            health.unpaced_subscribers = self._unpaced_subscribers()
+        name = self.get_fully_qualified_name()
         self.diagnostics_publisher.publish(diagnostic_array(
-            health, hardware_id=self.stream.scenario.name, stamp=self.get_clock().now().to_msg(),
-            real_time=pace_mode(self.realtime_factor, self.pace_topic) is PaceMode.REAL_TIME))
+            health, name=f"{name}: simulator", hardware_id=f"{self.stream.scenario.name} ({name})",
+            stamp=self.get_clock().now().to_msg(), mode=self.mode))
+
+    def _unpaced_subscribers(self) -> int:
+        """Subscribers of the IMU topic besides the pace consumer (not waited for)."""
+        return max(self.publishers_by_topic[Topic.IMU].get_subscription_count() - 1, 0)
 
     def _wait_for_subscribers(self) -> None:
         if self.wait_for_subscribers == 0:
@@ -413,46 +478,109 @@ class SimulatorNode(Node):
                 return
             time.sleep(0.01)
 
+    def _other_publishers(self) -> list[str]:
+        """``topic (node, ...)`` for each sensor, truth or clock topic another node publishes on as well (one of
+        the publishers the graph lists is this node's own; /tf and /tf_static are shared by design)."""
+        own = self.get_fully_qualified_name()
+        publishers = {**{topic: p.topic_name for topic, p in self.publishers_by_topic.items() if topic is not Topic.TF},
+                      **({"clock": self.clock_publisher.topic_name} if self.clock_publisher is not None else {})}
+        found = []
+        for name in publishers.values():
+            nodes = [f"{info.node_namespace.rstrip('/')}/{info.node_name}"
+                     for info in self.get_publishers_info_by_topic(name)]
+            if len(nodes) > 1:
+                if own in nodes:
+                    nodes.remove(own)
+                else:  # this node under another name (remapped): any one entry is ours
+                    nodes.pop()
+                found.append(f"{name} ({', '.join(sorted(set(nodes)))})")
+        return found
+
+    def _settled_graph(self) -> list[str]:
+        """:meth:`_other_publishers` once discovery has settled: at least :data:`DISCOVERY_MIN_S` after the node was
+        created, and the graph's nodes and those publishers unchanged for :data:`DISCOVERY_STABLE_S` (at most
+        :data:`DISCOVERY_MAX_S` in all: a machine busy enough to take longer still gets its answer)."""
+        snapshot, stable_since = None, time.monotonic()
+        while not self._stop.is_set():
+            now = time.monotonic()
+            current = (sorted(self.get_node_names_and_namespaces()), self._other_publishers())
+            if current != snapshot:
+                snapshot, stable_since = current, now
+            age = now - self._created_monotonic
+            if age >= DISCOVERY_MAX_S or (age >= DISCOVERY_MIN_S and now - stable_since >= DISCOVERY_STABLE_S):
+                break
+            self._stop.wait(DISCOVERY_POLL_S)
+        return snapshot[1] if snapshot is not None else []
+
+    def _check_other_publishers(self) -> None:
+        """Refuse to publish where another node already does (a second simulator would mix its samples with the
+        first's), unless ``allow_other_publishers`` (:meth:`_settled_graph`). Once publishing, the node does not look
+        again: a simulator started beside it is the one that refuses (it finds this one within a fraction of a second,
+        :mod:`~inssim_ros.ros.node_process`), and a publisher of another program announcing itself only every 3 s
+        (Fast DDS's default) can be missed."""
+        others = self._settled_graph()
+        if not others:
+            return
+        if not self.allow_other_publishers:
+            raise _other_publishers_error(others)
+        self.get_logger().warning(f"warning: other nodes publish on {', '.join(others)} too (allow_other_publishers):"
+                                  " their samples mix with this node's")
+
+
     def _check_subscriber_depths(self) -> None:
         """Warn about a keep-last subscriber whose queue holds less than two windows of this node's samples (the
-        margin that lets it take a window while the next is acknowledged)."""
-        if pace_mode(self.realtime_factor, self.pace_topic) is PaceMode.REAL_TIME:
+        margin that lets it take a window while the next is acknowledged). Only subscribers in this process show
+        their depth: DDS discovery does not carry it (the graph says history unknown, depth 0), which is said once."""
+        if self.mode is PaceMode.REAL_TIME:
             return
+        hidden = 0
         for topic, name in self.topic_names.items():
             window_samples = self.window_plan.depths[topic]
             for info in self.get_subscriptions_info_by_topic(self.resolve_topic_name(name)):
                 qos = info.qos_profile
-                if qos.history == QoSHistoryPolicy.KEEP_LAST and qos.depth < 2 * window_samples:
-                    self.get_logger().warning(
-                        f"{info.node_name} keeps only {qos.depth} samples of {name}, less than two windows of "
-                        f"{window_samples}: if it falls behind it loses samples (set ack_window to at most half "
-                        "its depth)")
+                if qos.history == QoSHistoryPolicy.KEEP_LAST and qos.depth >= 1:
+                    if qos.depth < 2 * window_samples:
+                        self.get_logger().warning(
+                            f"warning: {info.node_name} keeps only {qos.depth} samples of {name}, less than two "
+                            f"windows of {window_samples}: if it falls behind it loses samples (set ack_window to at "
+                            "most half its depth)")
+                elif qos.history != QoSHistoryPolicy.KEEP_ALL:
+                    hidden += 1
+        if hidden and self.mode is PaceMode.ACKNOWLEDGED:
+            self.get_logger().info(
+                f"note: the queue depth of subscribers in other processes is not visible here (DDS discovery does not "
+                f"carry it): windows of {self.window_plan.window} epochs lose nothing for a KEEP_ALL subscriber, or "
+                f"a keep-last one of depth {2 * self.window_plan.window} or more that keeps up")
 
-    def _follow_progress(self) -> None:
-        """Subscribe to the consumer's progress topic once it has a publisher (its type read from the graph)."""
-        topic = self.resolve_topic_name(self.pace_topic)
-        while not self._stop.is_set():
-            types = dict(self.get_topic_names_and_types()).get(topic)
-            if types and self.count_publishers(topic) > 0:
-                break
-            time.sleep(0.05)
-        else:
-            return
-        package, _, name = types[0].partition("/msg/")
+    def _subscribe_progress(self) -> bool:
+        """Subscribe to ``pace_topic`` once a publisher is on it, with its type, reliability and durability (a
+        transient-local one, like report_progress's, hands over its latest report when matched); True once
+        subscribed. Its type must begin with a stamp."""
+        if self._progress_subscription is not None:
+            return True
+        topic = self._progress_pacer.topic
+        publishers = self.get_publishers_info_by_topic(topic)
+        if not publishers:
+            return False
+        type_name = publishers[0].topic_type
+        package, _, name = type_name.partition("/msg/")
         message_type = getattr(importlib.import_module(f"{package}.msg"), name)
         first_field = next(iter(message_type.get_fields_and_field_types().items()), (None, None))
-        if types[0] not in STAMP_TYPES and first_field != ("header", "std_msgs/Header"):
-            raise ConfigurationError(f"parameter pace_topic: {topic} carries {types[0]}, which does not begin with "
+        if type_name not in STAMP_TYPES and first_field != ("header", "std_msgs/Header"):
+            raise ConfigurationError(f"parameter pace_topic: {topic} carries {type_name}, which does not begin with "
                                      "a stamp (a std_msgs/Header first, or a Header, Time or Clock)",
                                      parameter="pace_topic")
-        qos = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=10, reliability=QoSReliabilityPolicy.RELIABLE)
+        offered = [info.qos_profile for info in publishers]
+        durability = (QoSDurabilityPolicy.TRANSIENT_LOCAL
+                      if all(q.durability == QoSDurabilityPolicy.TRANSIENT_LOCAL for q in offered)
+                      else QoSDurabilityPolicy.VOLATILE)
+        reliability = (QoSReliabilityPolicy.RELIABLE if all(q.reliability == QoSReliabilityPolicy.RELIABLE
+                                                            for q in offered) else QoSReliabilityPolicy.BEST_EFFORT)
+        qos = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=10, reliability=reliability, durability=durability)
         self._progress_subscription = self.create_subscription(
             message_type, topic, lambda payload: self._progress_pacer.progress(header_stamp_ns(payload)), qos,
             raw=True)
-        # Matched before the first epoch goes out: the consumer reports progress only on data, so a report it sends
-        # before the match would be lost and both sides would wait for each other.
-        while not self._stop.is_set() and self._progress_subscription.get_publisher_count() < 1:
-            time.sleep(0.01)
+        return True
 
     def _chunks_of_messages(self) -> Iterator[list[EpochMessages]]:
         """Each chunk's serialized messages, pass after pass when looping (stamps continuing)."""
@@ -474,9 +602,18 @@ class SimulatorNode(Node):
             yield from epochs
 
     def _warm_up(self) -> None:
-        """Load the compiled kernels and build one epoch's messages, so the first samples go out on time."""
-        chunk = next(self.stream.chunks(chunk_size=1))
-        next(MessageFactory(self.stream, start_ns=0, **self._factory_args).epochs(chunk))
+        """Load the compiled kernels (a one-epoch chunk), then build a whole first chunk of messages, timed: the
+        real-time schedule starts that long ahead (:meth:`_schedule_lead_s`), so the first epoch is on time."""
+        for chunk_size in (1, LIVE_CHUNK_SIZE):
+            begun = time.monotonic()
+            with contextlib.closing(self.stream.chunks(chunk_size=chunk_size)) as chunks:
+                for _ in MessageFactory(self.stream, start_ns=0, **self._factory_args).epochs(next(chunks)):
+                    pass
+            self._first_chunk_s = time.monotonic() - begun
+
+    def _schedule_lead_s(self) -> float:
+        """How far ahead of now the real-time schedule starts: a few times the first chunk's build time."""
+        return min(max(SCHEDULE_LEAD_FACTOR * self._first_chunk_s, SCHEDULE_LEAD_MIN_S), SCHEDULE_LEAD_MAX_S)
 
     def _run(self) -> None:
         try:
@@ -484,23 +621,30 @@ class SimulatorNode(Node):
             # Everything allocated so far (numba, rclpy, numpy: hundreds of thousands of objects) leaves the
             # cyclic collector's view, so its full collections no longer pause the publishing for milliseconds.
             gc.freeze()
+            self._check_other_publishers()
             self.ready.set()
             self._wait_for_subscribers()
-            if pace_mode(self.realtime_factor, self.pace_topic) is PaceMode.CONSUMER_PROGRESS:
-                self._follow_progress()
             if self._stop.is_set():
                 return
             self._check_subscriber_depths()
-            wall_ns = time.time_ns()
-            self._start_ns = wall_ns if self.start_time_s < 0 else round(self.start_time_s * 1e9)
+            lead_s = self._schedule_lead_s() if self.mode is PaceMode.REAL_TIME else 0.0
+            wall_ns, monotonic = time.time_ns(), time.monotonic()  # one instant on both clocks
+            self._start_ns = wall_ns + round(lead_s * 1e9) if self.start_time_s < 0 else round(self.start_time_s * 1e9)
+            pacer = self._active_pacer = self._pacer()
+            if isinstance(pacer, RealTimePacer):
+                pacer.start(start_stamp_ns=self._start_ns, start_monotonic=monotonic + lead_s)
+            epochs = self._passes()
+            first = next(epochs, None)  # the first chunk, built within the lead
             frames = self._factory_args["frames"]
             self.tf_static_publisher.publish(tf_message_payload(
-                static_transforms(self.stream, frames), self._start_ns))
+                static_transforms(self.stream, frames, enu_velocity=self.velocity_frame is VelocityFrame.ENU),
+                self._start_ns))
             wall, cpu = time.monotonic(), time.process_time()
             try:
-                self._publish_all()
+                self._publish_all(itertools.chain([first] if first is not None else [], epochs), pacer)
             finally:
                 self.stats.wall_s, self.stats.cpu_s = time.monotonic() - wall, time.process_time() - cpu
+                epochs.close()
         except BaseException as exc:  # reported by main(); the node must not hang
             self.error = exc
             self.health.state = "failed"
@@ -509,27 +653,30 @@ class SimulatorNode(Node):
             self.finished.set()
 
     def _record_lateness(self, lateness_s: float) -> None:
+        if self.stats.first_lateness_s is None:
+            self.stats.first_lateness_s = lateness_s
         self.stats.lateness.add(lateness_s)
         self.health.recent_lateness_s.append(lateness_s)
         self.health.lag_s = max(lateness_s, 0.0)
 
     def _pacer(self) -> RealTimePacer | AcknowledgedPacer | ProgressPacer:
-        mode = pace_mode(self.realtime_factor, self.pace_topic)
-        if mode is PaceMode.REAL_TIME:
-            return RealTimePacer(realtime_factor=self.realtime_factor, start_stamp_ns=self._start_ns,
-                                 record=self._record_lateness, warn=self.get_logger().warning)
-        if mode is PaceMode.ACKNOWLEDGED:
-            return AcknowledgedPacer(publishers=self.publishers_by_topic, window=self.window_plan.window)
+        if self.mode is PaceMode.REAL_TIME:
+            return RealTimePacer(realtime_factor=self.realtime_factor, imu_rate_hz=self.stream.imu_rate_hz,
+                                 record=self._record_lateness, warn=self.get_logger().warning,
+                                 publishers=self.publishers_by_topic)
+        if self.mode is PaceMode.ACKNOWLEDGED:
+            return AcknowledgedPacer(publishers=self.publishers_by_topic, window=self.window_plan.window,
+                                     warn=self.get_logger().warning)
         return self._progress_pacer
 
-    def _publish_all(self) -> None:
+    def _publish_all(self, epochs: Iterator[EpochMessages],
+                     pacer: RealTimePacer | AcknowledgedPacer | ProgressPacer) -> None:
         stats, health = self.stats, self.health
         publishers = self.publishers_by_topic
-        pacer = self._active_pacer = self._pacer()
         stop = self._stop
         gnss, rate = self.stream.gnss_model, self.stream.imu_rate_hz
         health.state = "publishing"
-        for epoch_messages in self._passes():
+        for epoch_messages in epochs:
             if stop.is_set():
                 health.state = "stopped"
                 return
@@ -548,16 +695,34 @@ class SimulatorNode(Node):
         health.state = "finished"
 
     def summary(self) -> str:
-        """One line: what was published, and how late it got at worst."""
+        """One line: what was published, and what the node knows of its delivery (real time: how late it got)."""
         stats = self.stats
         counts = ", ".join(f"{count} {topic.value}" for topic, count in stats.counts.items())
-        lag = ""
-        if self.realtime_factor > 0:
+        if self.mode is PaceMode.REAL_TIME:
             late = stats.lateness
-            lag = (f"; lateness p50 {late.quantile_s(0.5) * 1e3:.2f} ms, p99 {late.quantile_s(0.99) * 1e3:.2f} ms, "
-                   f"max {late.max_s * 1e3:.2f} ms")
+            delivery = (f"; lateness p50 {late.quantile_s(0.5) * 1e3:.2f} ms, p99 {late.quantile_s(0.99) * 1e3:.2f} "
+                        f"ms, max {late.max_s * 1e3:.2f} ms, first {(stats.first_lateness_s or 0.0) * 1e3:.2f} ms")
+        elif self.mode is PaceMode.ACKNOWLEDGED:
+            pacer = self._active_pacer
+            stalls = pacer.stalls if isinstance(pacer, AcknowledgedPacer) else 0
+            delivery = ("; every window acknowledged by the subscribers matched then (in their queues: a keep-last "
+                        "queue not emptied in time drops its oldest)"
+                        + (f"; {stalls} wait(s) over {ACK_STALL_S:g} s" if stalls else ""))
+        else:
+            delivery = f"; {self._progress_pacer.describe_end(self._start_ns)}"
+            unpaced = self._unpaced_subscribers()
+            if unpaced:
+                delivery += f"; {unpaced} other IMU subscriber(s) not waited for (they drop what they fall behind)"
         cpu = f"; cpu {stats.cpu_s:.2f} s in {stats.wall_s:.2f} s ({100 * stats.cpu_s / max(stats.wall_s, 1e-9):.0f}%)"
-        return f"{NODE_NAME}: done: published {counts} messages in {stats.passes} pass(es){lag}{cpu}"
+        return f"done: published {counts} messages in {stats.passes} pass(es){delivery}{cpu}"
+
+
+def _other_publishers_error(others: list[str]) -> ConfigurationError:
+    """The one-line refusal for other publishers on the node's topics."""
+    more = f" and {len(others) - 1} more topic(s)" if len(others) > 1 else ""
+    return ConfigurationError(f"another node already publishes on {others[0]}{more}: stop it, or give this node other "
+                              "topics or a namespace (-r __ns:=/sim2), or set allow_other_publishers",
+                              parameter="allow_other_publishers")
 
 
 def _tf_message_type() -> type:
@@ -668,6 +833,7 @@ def main(args: list[str] | None = None) -> int:
     (``SignalHandlerOptions.NO``). Until the kernels are loaded a signal ends the process at once (nothing
     published); afterwards the node finishes the current epoch, prints its summary and exits 130/143.
     """
+    prepare_node_process()  # before any rcl call: the first one initializes rcutils logging
     argv = sys.argv if args is None else args
     try:
         parameter_files = _parameter_files(argv)
@@ -687,38 +853,44 @@ def main(args: list[str] | None = None) -> int:
         return ExitStatus.OK
     sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    logger = rclpy.logging.get_logger(NODE_NAME)  # until the node exists (then the node's, which reaches /rosout)
     node = None
     status = ExitStatus.OK
     try:
         node = SimulatorNode(shared_parameters=shared_parameters(parameter_files))
+        logger = node.get_logger()
         for note in node.stream.notes():
-            print(f"{NODE_NAME}: note: {note}", file=sys.stderr)
-        executor = SingleThreadedExecutor()
+            logger.info(f"note: {note}")
+        # rclpy's EventsExecutor (a C++ event loop): the progress reports of a paced consumer (thousands a second)
+        # cost the SingleThreadedExecutor a few hundred microseconds of Python each, which the publishing thread
+        # would wait for (the interpreter lock).
+        executor = EventsExecutor()
         executor.add_node(node)
         node.start()
         while not node.ready.is_set():  # loading the kernels: a signal still ends the process at once
             executor.spin_once(timeout_sec=0.05)
+        if node.error is not None:
+            raise node.error
         with working():
-            print(node.describe(), flush=True)  # READY_LINE: from here on a signal stops the node cleanly
+            logger.info(node.describe())  # READY_LINE: from here on a signal stops the node cleanly
             while rclpy.ok() and not node.finished.is_set() and received_signal() is None:
                 executor.spin_once(timeout_sec=0.05)
             signum = received_signal()
             if signum is not None:
                 node.stop()
-                print(f"{NODE_NAME}: interrupted by {signal_name(signum)}; "
-                      f"{node.summary().split(': done: ')[1]}", flush=True)
+                logger.info(f"interrupted by {signal_name(signum)}; {node.summary().removeprefix('done: ')}")
                 status = signal_status(signum)
             elif node.error is not None:
                 raise node.error
             elif node.finished.is_set():
-                print(node.summary(), flush=True)
+                logger.info(node.summary())
     except ConfigurationError as exc:
-        print(f"{NODE_NAME}: error: {exc}{_set_in(parameter_files, exc.parameter)}", file=sys.stderr)
+        logger.error(f"error: {exc}{_set_in(parameter_files, exc.parameter)}")
         status = ExitStatus.BAD_INPUT
     except ExternalShutdownException:
         status = ExitStatus.INTERRUPTED
     except Exception as exc:  # a failure while publishing: one line, not a traceback
-        print(f"{NODE_NAME}: error: {type(exc).__name__}: {exc}", file=sys.stderr)
+        logger.error(f"error: {type(exc).__name__}: {exc}")
         status = ExitStatus.RUNTIME_ERROR
     finally:
         if node is not None:
