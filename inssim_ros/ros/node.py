@@ -274,6 +274,9 @@ class SimulatorNode(Node):
                  shared_parameters: Mapping[str, str] | None = None, **kwargs) -> None:
         super().__init__(node_name, parameter_overrides=parameter_overrides, **kwargs)
         self._created_monotonic = time.monotonic()
+        self._graph_lock = threading.Lock()  # the discovery watch (:meth:`_observe_graph`) from two threads
+        self._graph_snapshot: tuple | None = None
+        self._graph_changed_monotonic = self._created_monotonic
         values = self._declare_all()
         self._check_unknown_overrides(shared_parameters or {})
         self.realtime_factor = float(values["realtime_factor"])
@@ -336,6 +339,8 @@ class SimulatorNode(Node):
                 raise ConfigurationError(f"parameter {parameter}: {name!r} is not a valid ROS topic name "
                                          f"({str(exc).splitlines()[0].split(': ', 1)[-1]})",
                                          parameter=parameter) from None
+        self.clock_publisher = self.create_publisher(Clock, "/clock", 10) if self.publish_clock else None
+        self._observe_graph()  # the first look at the graph, before the kernels load (the discovery watch)
         # Everything checked: now the stream (the first use of the compiled kernels).
         try:
             self.stream = SampleStream(scenario, seed=None if values["seed"] < 0 else int(values["seed"]))
@@ -350,7 +355,6 @@ class SimulatorNode(Node):
                                                  enu=values["enu_frame"], odom=values["odom_frame"],
                                                  wheel=values["wheel_frame"], heading=values["heading_frame"]),
                               "velocity_frame": self.velocity_frame}
-        self.clock_publisher = self.create_publisher(Clock, "/clock", 10) if self.publish_clock else None
         # tf2's static broadcaster QoS: reliable, transient local, keep last 1 (late listeners get it).
         self.tf_static_publisher = self.create_publisher(
             message_types[Topic.TF], TF_STATIC_TOPIC,
@@ -371,6 +375,7 @@ class SimulatorNode(Node):
         self._active_pacer: RealTimePacer | AcknowledgedPacer | ProgressPacer | None = None
         self.diagnostics_publisher = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
         self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics)
+        self._graph_timer = self.create_timer(DISCOVERY_POLL_S, self._observe_graph)
         self.error: BaseException | None = None
         self.recorder = None  # a TopicRecorder, from create_simulator_node(record=...)
         self._thread = threading.Thread(target=self._run, name="inssim-publisher", daemon=True)
@@ -496,20 +501,29 @@ class SimulatorNode(Node):
                 found.append(f"{name} ({', '.join(sorted(set(nodes)))})")
         return found
 
+    def _observe_graph(self) -> None:
+        """Note when the graph last changed (its nodes, and other publishers on this node's topics): the
+        discovery timer's callback from the node's creation on, and :meth:`_settled_graph`'s own poll."""
+        current = (sorted(self.get_node_names_and_namespaces()), self._other_publishers())
+        with self._graph_lock:
+            if current != self._graph_snapshot:
+                self._graph_snapshot, self._graph_changed_monotonic = current, time.monotonic()
+
     def _settled_graph(self) -> list[str]:
         """:meth:`_other_publishers` once discovery has settled: at least :data:`DISCOVERY_MIN_S` after the node was
-        created, and the graph's nodes and those publishers unchanged for :data:`DISCOVERY_STABLE_S` (at most
-        :data:`DISCOVERY_MAX_S` in all: a machine busy enough to take longer still gets its answer)."""
-        snapshot, stable_since = None, time.monotonic()
+        created, and the graph unchanged for :data:`DISCOVERY_STABLE_S` (at most :data:`DISCOVERY_MAX_S` in all: a
+        machine busy enough to take longer still gets its answer). The graph is watched from the node's creation
+        (a timer), so the warm-up's time usually counts towards both."""
         while not self._stop.is_set():
+            self._observe_graph()
             now = time.monotonic()
-            current = (sorted(self.get_node_names_and_namespaces()), self._other_publishers())
-            if current != snapshot:
-                snapshot, stable_since = current, now
+            with self._graph_lock:
+                stable_s, snapshot = now - self._graph_changed_monotonic, self._graph_snapshot
             age = now - self._created_monotonic
-            if age >= DISCOVERY_MAX_S or (age >= DISCOVERY_MIN_S and now - stable_since >= DISCOVERY_STABLE_S):
+            if age >= DISCOVERY_MAX_S or (age >= DISCOVERY_MIN_S and stable_s >= DISCOVERY_STABLE_S):
                 break
             self._stop.wait(DISCOVERY_POLL_S)
+        self._graph_timer.cancel()
         return snapshot[1] if snapshot is not None else []
 
     def _check_other_publishers(self) -> None:
