@@ -57,7 +57,7 @@ from inssim_ros.ros.filter_node import NODE_NAME as FILTER_NODE_NAME
 from inssim_ros.ros.filter_node import READY_LINE as FILTER_READY_LINE
 from inssim_ros.ros.messages import DEFAULT_TOPICS, Topic
 from inssim_ros.ros.node import NODE_NAME, READY_LINE, SimulatorNode
-from inssim_ros.ros.node_process import logged_line
+from inssim_ros.ros.node_process import CONSOLE_FORMAT, CONSOLE_FORMAT_VARIABLE, logged_line
 from inssim_ros.ros.pacing import ACK_TIMEOUT_S
 from inssim_ros.ros.progress import PROGRESS_TOPIC, report_progress
 
@@ -236,7 +236,8 @@ class SimulatorProcess:
         self.scenario = parameters.get("scenario") or None
         self._recording: _RecordingThread | None = None
         self.command = node_command(self.PROGRAM, **parameters)
-        self.env = {**os.environ, **(env or {})}
+        # Its lines are read here (the ready line, the summary): in the programs' own format, whatever the caller's.
+        self.env = {**os.environ, **(env or {}), CONSOLE_FORMAT_VARIABLE: CONSOLE_FORMAT}
         self.cwd = cwd
         self.process: subprocess.Popen | None = None
         self.output: list[str] = []
