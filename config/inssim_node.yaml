@@ -14,7 +14,9 @@
     loop: false                   # start the scenario again at its end
     qos_depth: 100                # reliable, keep last; QoS overrides: qos_overrides./imu/data_raw.publisher...
     ack_window: 5                 # realtime_factor 0: epochs per acknowledged window (<= half the subscribers' depth)
-    pace_topic: ""                # realtime_factor 0: follow the consumer's progress (header stamps on this topic)
+    pace_topic: ""                # realtime_factor 0: follow the consumer's progress (header stamps on this topic;
+                                  #   /inssim/progress with inssim_ros.ros.api.report_progress)
+    allow_other_publishers: false # start even if another node publishes on the sensor or truth topics
     imu_topic: ""                 # "" = imu/data_raw (imu/data with orientation)
     gnss_fix_topic: gnss/fix
     gnss_velocity_topic: gnss/vel

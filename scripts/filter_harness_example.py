@@ -4,8 +4,9 @@
     .venv/bin/python scripts/filter_harness_example.py [--in-process | --reference-filter] [--scenario FILE]
 
 The "filter" here just integrates the IMU's z rate into a heading and compares it with the truth at the
-end; put yours in its place. It reports its progress (the header of every 20th IMU sample it took) on a topic
-the simulator follows (``pace_topic``), so the simulator runs exactly as fast as the filter takes the data.
+end; put yours in its place. It reports its progress (every 20th IMU sample it took: ``report_progress``, one call)
+on the topic the simulator follows (``pace_topic``), so the simulator runs exactly as fast as the filter takes the
+data.
 By default the simulator runs in a child process that the ``with`` block starts and stops; ``--in-process``
 runs it in this process, in the same executor as the filter.
 
@@ -27,14 +28,12 @@ from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, QoSReliabilityPolicy
 from sensor_msgs.msg import Imu
-from std_msgs.msg import Header
 
-from inssim_ros.ros.api import SimulatorProcess, create_simulator_node
+from inssim_ros.ros.api import PROGRESS_TOPIC, SimulatorProcess, create_simulator_node, report_progress
 
 SCENARIO = Path(__file__).resolve().parents[1] / "config" / "scenarios" / "l_turn.yaml"
 VEHICLE_SCENARIO = SCENARIO.with_name("vehicle.yaml")
 QUEUE_DEPTH = 10_000
-PROGRESS_TOPIC = "/toy_filter/progress"
 PROGRESS_EVERY = 20  # IMU samples between progress reports
 
 
@@ -46,7 +45,6 @@ class ToyFilter(Node):
         qos = QoSProfile(depth=QUEUE_DEPTH, reliability=QoSReliabilityPolicy.RELIABLE)
         self.create_subscription(Imu, "/imu/data_raw", self.on_imu, qos)
         self.create_subscription(Odometry, "/ground_truth/odom", self.on_truth, qos)
-        self.progress = self.create_publisher(Header, PROGRESS_TOPIC, qos)
         self.yaw_change_rad, self.samples, self.last_stamp, self.first_truth, self.last_truth = 0.0, 0, None, None, None
 
     def on_imu(self, msg: Imu) -> None:
@@ -57,7 +55,7 @@ class ToyFilter(Node):
         self.last_stamp = stamp
         self.samples += 1
         if self.samples % PROGRESS_EVERY == 0:  # "I have taken everything up to this stamp"
-            self.progress.publish(msg.header)
+            report_progress(self, msg)
 
     def on_truth(self, msg: Odometry) -> None:
         """Keep the first and last truth orientation."""
