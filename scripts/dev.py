@@ -130,9 +130,10 @@ def test(pytest_args: list[str]) -> None:
 
 
 def bench() -> None:
-    """Benchmarks (figures printed, nothing asserted)."""
+    """Benchmarks (figures printed, nothing asserted): the core and the files, then the live feed over DDS."""
     setup()
-    _exec(PYTHON, ROOT / "scripts" / "benchmark.py")
+    _call(PYTHON, ROOT / "scripts" / "benchmark.py")
+    _exec(PYTHON, ROOT / "scripts" / "benchmark_live.py")
 
 
 def lint() -> None:

@@ -93,6 +93,7 @@ class Peer:
         for name, stamps in self.stamps.items():
             out[name] = {"count": len(stamps), "increasing": all(b > a for a, b in itertools.pairwise(stamps)),
                          "first_stamp_ns": stamps[0] if stamps else None}
+        out["cpu_s"] = time.process_time()  # the whole process's CPU time so far (what the peer cost)
         late = self.lateness_ms
         if late:
             out["imu"].update(lateness_first_ms=late[0], lateness_p50_ms=quantile(late, 0.5),
@@ -121,6 +122,7 @@ def main() -> None:
     executor = EventsExecutor(context=context) if arguments.events else SingleThreadedExecutor(context=context)
     executor.add_node(peer.node)
     print("ready", flush=True)
+    ready_cpu_s = time.process_time()
     gc.freeze()  # what exists now is never collected again: a full collection cannot pause the callbacks
     deadline = time.monotonic() + arguments.timeout_s
     seen, last_count, quiet_since, checked = False, -1, time.monotonic(), 0.0
@@ -137,7 +139,7 @@ def main() -> None:
             last_count, quiet_since = count, now
         elif now - quiet_since >= QUIET_S:
             break
-    print(json.dumps(peer.summary()), flush=True)
+    print(json.dumps({**peer.summary(), "cpu_taking_s": time.process_time() - ready_cpu_s}), flush=True)
     peer.node.destroy_node()
     rclpy.shutdown(context=context)
 
