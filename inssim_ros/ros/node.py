@@ -16,9 +16,10 @@ once, in order, stamped on the exact grid. What the node promises about delivery
   least twice the window: ROS's default 10 for windows of 5); a keep-last subscriber that falls further behind
   loses its oldest samples, which the node cannot see. About 4x real time at 200 Hz.
 - ``realtime_factor: 0`` with ``pace_topic``: at most ``ack_window`` epochs ahead of the latest stamp the consumer
-  reports there (``inssim_ros.ros.api.report_progress(node, message)`` in its callback): lossless for that
-  consumer whatever its queue, as fast as it takes the data. Other subscribers are not waited for (each drops
-  what it falls behind; /diagnostics counts them).
+  reports there (``inssim_ros.ros.api.report_progress(node, message)`` in its callback), on every topic: lossless
+  for that consumer however slow it is, given a queue that holds ``ack_window`` epochs of each topic it takes
+  (depth 100 for the truth at the IMU rate with windows of 50), as fast as it takes the data. Other subscribers
+  are not waited for (each drops what it falls behind; /diagnostics counts them).
 
 Another node already publishing on the same sensor or truth topics (a second simulator) is refused at start,
 unless ``allow_other_publishers``. Lines go through the node's rclpy logger (so also to /rosout and the ROS log
@@ -165,7 +166,8 @@ PARAMETERS: dict[str, ParameterSpec] = {
     "pace_topic": ParameterSpec("", "realtime_factor 0: follow the consumer's progress, the header stamps it "
                                 f"publishes on this topic (any stamped message; {PROGRESS_TOPIC} with "
                                 "inssim_ros.ros.api.report_progress), instead of acknowledgements: lossless for that "
-                                "consumer whatever its queue; other subscribers are not waited for"),
+                                "consumer however slow, given queues of ack_window epochs of each topic it takes; "
+                                "other subscribers are not waited for"),
     "allow_other_publishers": ParameterSpec(False, "start even if another node already publishes on this node's "
                                             "sensor or truth topics (their samples would mix)"),
     "imu_topic": ParameterSpec("", "IMU topic (empty: imu/data_raw, or imu/data with orientation)"),
