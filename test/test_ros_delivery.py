@@ -7,6 +7,7 @@ statuses only: how fast is measured by scripts/benchmark_live.py."""
 from __future__ import annotations
 
 import os
+import re
 import subprocess
 
 import pytest
@@ -98,7 +99,10 @@ def test_paced_by_its_consumer_a_slow_second_subscriber_loses_only_its_own_sampl
     assert all(recorded[topic]["increasing"] and recorded[topic]["count"] <= taken["imu"]["count"]
                for topic in ("imu", "truth"))
     assert "1 other IMU subscriber(s) not waited for" in simulator.output[-1]
-    assert "reported taking up to 20.000 s of 20.000 s" in simulator.output[-1]
+    # The summary says how far the consumer's reports went: at most the lead (50 epochs) and one report interval (5)
+    # short of the end (the node ends once every sample is acknowledged, which can come before the last reports).
+    reported_s = float(re.search(r"reported taking up to ([\d.]+) s of 20\.000 s", simulator.output[-1]).group(1))
+    assert 20.0 - (50 + 5) / 200 - 1e-9 <= reported_s <= 20.0
 
 
 @pytest.fixture

@@ -41,7 +41,7 @@ def run_live(scenario, **filter_parameters):
             assert simulator.wait(timeout_s=300) == 0, simulator.stderr
             # The simulator's run over, the filter node ends by itself: no signal, exit 0, its summary last.
             assert node.wait(timeout_s=60) == 0, node.stderr
-    assert "inssim_filter_node: done: " in node.output[-1]
+        assert "inssim_filter_node: done: " in node.output[-1]
     return simulator, node
 
 
