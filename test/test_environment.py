@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import json
 import os
-import signal
 import stat
 import subprocess
 import sys
@@ -38,7 +37,6 @@ from inssim_ros.environment import (
     ros_home,
     ros_library_dirs,
 )
-from inssim_ros.ros.api import SimulatorProcess
 
 VENV = Path(sys.prefix)
 SITE_PACKAGES = Path(sysconfig.get_paths()["purelib"])
@@ -141,9 +139,10 @@ def bare_environment(ros: dict[str, str]) -> dict[str, str]:
     return {"PATH": BARE_PATH, **ros}
 
 
-def node_arguments(scenario: Path) -> list[str]:
-    """inssim_node on the tiny scenario, as fast as acknowledged, once the collector's IMU subscription exists."""
-    return ["--ros-args", "-p", f"scenario:={scenario}", "-p", "realtime_factor:=0.0", "-p", "wait_for_subscribers:=1"]
+def node_arguments(scenario: Path, subscribers: int = 1) -> list[str]:
+    """inssim_node on the tiny scenario, as fast as acknowledged, once ``subscribers`` IMU subscriptions exist."""
+    return ["--ros-args", "-p", f"scenario:={scenario}", "-p", "realtime_factor:=0.0", "-p",
+            f"wait_for_subscribers:={subscribers}"]
 
 
 def filter_arguments(scenario: Path) -> list[str]:
@@ -204,41 +203,36 @@ def assert_tf_static(collector: Collector) -> None:
     assert (translation.x, translation.y, translation.z) == pytest.approx(GNSS_LEVER_ARM_FLU_M, abs=1e-12)
 
 
-def run_simulator(command: list, env: dict[str, str], ros: dict[str, str], log: Path) -> None:
-    """``command`` runs the simulator on the tiny scenario: it exits 0, every IMU sample and /tf_static arrive."""
-    status, collector = collect(command, env, ros, log, topics={"imu": TOPICS["imu"]}, expected={"imu": IMU_SAMPLES})
-    assert status == 0, log.read_text()
-    assert_every_epoch(collector.received["imu"], "imu")
-    assert_tf_static(collector)
-
-
-def run_filter(command: list, env: dict[str, str], ros: dict[str, str], scenario: Path, log: Path) -> None:
-    """``command`` runs inssim_filter_node beside a simulator started from this process (as fast as the filter
-    acknowledges): an estimate for every IMU epoch arrives; after the simulator's end the filter ends by itself
-    (0) or on SIGINT (130)."""
-    collector = Collector(ros, topics={"odom": ("/filter/odom", Odometry)})
-    estimates = collector.received["odom"]
+def run_simulator_and_filter(programs: Path, env: dict[str, str], ros: dict[str, str], scenario: Path, root: Path,
+                             name: str, *, launcher: list | None = None) -> None:
+    """inssim_filter_node and inssim_node (the console scripts in ``programs``, started through ``launcher`` if
+    given) in ``env``: the node exits 0 having published every IMU sample and /tf_static, and the filter node,
+    fed by it, estimates every epoch and ends by itself (0) when the simulator's run is over."""
+    launch = [*(launcher or [])]
+    collector = collector_with_tf_static(ros, {"imu": TOPICS["imu"], "odom": ("/filter/odom", Odometry)})
+    logs = {program: root / f"{name}_{program}.log" for program in ("inssim_filter_node", "inssim_node")}
     try:
-        process = start(command, env, log)
+        filter_process = start([*launch, programs / "inssim_filter_node", *filter_arguments(scenario)], env,
+                               logs["inssim_filter_node"])
+        node = start([*launch, programs / "inssim_node", *node_arguments(scenario, subscribers=2)], env,
+                     logs["inssim_node"])  # the collector's IMU subscription and the filter node's
+        processes = {"inssim_filter_node": filter_process, "inssim_node": node}
         try:
-            with SimulatorProcess(env=ros, scenario=str(scenario), realtime_factor=0.0,
-                                  wait_for_subscribers=1) as simulator:
-                collector.spin_until(lambda: simulator.process.poll() is not None or process.poll() is not None,
-                                     RUN_TIMEOUT_S)
-                assert simulator.wait(STOP_TIMEOUT_S) == 0, f"{simulator.stderr}\n{log.read_text()}"
-            if process.poll() is None:
-                process.send_signal(signal.SIGINT)
-            collector.spin_until(lambda: process.poll() is not None, STOP_TIMEOUT_S)
+            collector.spin_until(lambda: all(p.poll() is not None for p in processes.values()), RUN_TIMEOUT_S)
         finally:
-            if process.poll() is None:
-                process.kill()
-            status = process.wait()
-        if status in (0, 130):
-            collector.spin_until(lambda: len(estimates) >= IMU_SAMPLES, ARRIVAL_TIMEOUT_S)
+            for process in processes.values():
+                if process.poll() is None:
+                    process.kill()
+            statuses = {program: process.wait() for program, process in processes.items()}
+        collector.spin_until(lambda: len(collector.received["imu"]) >= IMU_SAMPLES
+                             and len(collector.received["odom"]) >= IMU_SAMPLES, ARRIVAL_TIMEOUT_S)
     finally:
         collector.close()
-    assert status in (0, 130), log.read_text()
-    assert_every_epoch(estimates, "filter/odom")
+    for program, status in statuses.items():
+        assert status == 0, f"{program}: {logs[program].read_text()}"
+    assert_every_epoch(collector.received["imu"], "imu")
+    assert_every_epoch(collector.received["odom"], "filter/odom")
+    assert_tf_static(collector)
 
 
 def run_api_harness(env: dict[str, str], ros: dict[str, str], scenario: Path, log: Path, *,
@@ -268,21 +262,13 @@ def test_both_environments_break_rclpy_without_the_programs_preparation(foreign)
     assert probe.returncode != 0 and "logging directory" in probe.stderr, probe.stderr
 
 
-def test_inssim_node_started_from_another_venv_publishes_everything(foreign):
-    """F's python starts the console script: exit 0, every IMU sample and /tf_static arrive (its argv reached the
-    restarted program: the tiny scenario's sample count, not the default scenario's)."""
+def test_the_node_and_the_filter_node_started_from_another_venv_publish_everything(foreign):
+    """F's python starts the console scripts (as a filter's harness in its own venv would): both exit 0, every IMU
+    sample, /tf_static and every estimate arrive (their argv reached the restarted programs: the tiny scenario's
+    sample count, not the default scenario's)."""
     ros = ros_environment()
-    command = [foreign["f_python"], foreign["root"] / "harness", SCRIPTS / "inssim_node",
-               *node_arguments(foreign["scenario"])]
-    run_simulator(command, {**foreign["clean"], **ros}, ros, foreign["root"] / "node_from_f.log")
-
-
-def test_inssim_filter_node_started_from_another_venv_estimates_every_epoch(foreign):
-    """F's python starts inssim_filter_node; the simulator runs from this process: every estimate arrives."""
-    ros = ros_environment()
-    command = [foreign["f_python"], foreign["root"] / "harness", SCRIPTS / "inssim_filter_node",
-               *filter_arguments(foreign["scenario"])]
-    run_filter(command, {**foreign["clean"], **ros}, ros, foreign["scenario"], foreign["root"] / "filter_from_f.log")
+    run_simulator_and_filter(SCRIPTS, {**foreign["clean"], **ros}, ros, foreign["scenario"], foreign["root"],
+                             "from_f", launcher=[foreign["f_python"], foreign["root"] / "harness"])
 
 
 def test_the_python_api_in_a_process_with_another_venvs_environment(foreign):
@@ -294,18 +280,10 @@ def test_the_python_api_in_a_process_with_another_venvs_environment(foreign):
                     with_filter=True)
 
 
-def test_inssim_node_without_home(foreign):
-    """``env -i PATH=/usr/bin:/bin`` (and the ROS domain): inssim_node exits 0, everything arrives."""
+def test_the_node_and_the_filter_node_without_home(foreign):
+    """``env -i PATH=/usr/bin:/bin`` (and the ROS domain): both exit 0, everything arrives."""
     ros = ros_environment()
-    run_simulator([SCRIPTS / "inssim_node", *node_arguments(foreign["scenario"])], bare_environment(ros), ros,
-                  foreign["root"] / "node_bare.log")
-
-
-def test_inssim_filter_node_without_home(foreign):
-    """``env -i PATH=/usr/bin:/bin``: inssim_filter_node estimates every epoch."""
-    ros = ros_environment()
-    run_filter([SCRIPTS / "inssim_filter_node", *filter_arguments(foreign["scenario"])], bare_environment(ros), ros,
-               foreign["scenario"], foreign["root"] / "filter_bare.log")
+    run_simulator_and_filter(SCRIPTS, bare_environment(ros), ros, foreign["scenario"], foreign["root"], "bare")
 
 
 def test_the_python_api_without_home(foreign):

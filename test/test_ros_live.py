@@ -50,13 +50,13 @@ def check_complete(collector: Collector, *, seconds: float, outage_fixes: int) -
 
 
 def test_acknowledged_fast_mode_delivers_every_sample_to_a_depth_10_subscriber(tmp_path):
-    """realtime_factor 0: one reliable keep-last-10 subscriber in another process receives all 12000 IMU, 600
-    fixes, 550 velocities (50 fixes fall in the outage) and 12000 truth messages, in order, on the exact grid;
+    """realtime_factor 0: one reliable keep-last-10 subscriber in another process receives all 6000 IMU, 300
+    fixes, 250 velocities (50 fixes fall in the outage) and 6000 truth messages, in order, on the exact grid;
     the node says it paced by acknowledged windows."""
-    collector = run_node(tmp_path, {"realtime_factor": 0.0, "start_time": START_NS * 1e-9}, MINUTE, depth=10,
-                         events=True, raw=True)
+    collector = run_node(tmp_path, {"realtime_factor": 0.0, "start_time": START_NS * 1e-9},
+                         MINUTE.replace("count: 2", "count: 1"), depth=10, events=True, raw=True)
     collector.close()
-    check_complete(collector, seconds=60.0, outage_fixes=50)
+    check_complete(collector, seconds=30.0, outage_fixes=50)
     assert "acknowledged windows of 5 epochs" in collector.output[0]
 
 

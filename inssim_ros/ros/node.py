@@ -277,7 +277,7 @@ class SimulatorNode(Node):
         super().__init__(node_name, parameter_overrides=parameter_overrides, **kwargs)
         self._created_monotonic = time.monotonic()
         self._graph_lock = threading.Lock()  # the discovery watch (:meth:`_observe_graph`) from two threads
-        self._graph_snapshot: tuple | None = None
+        self._graph_snapshot: list[str] | None = None
         self._graph_changed_monotonic = self._created_monotonic
         values = self._declare_all()
         self._check_unknown_overrides(shared_parameters or {})
@@ -504,17 +504,18 @@ class SimulatorNode(Node):
         return found
 
     def _observe_graph(self) -> None:
-        """Note when the graph last changed (its nodes, and other publishers on this node's topics): the
-        discovery timer's callback from the node's creation on, and :meth:`_settled_graph`'s own poll."""
-        current = (sorted(self.get_node_names_and_namespaces()), self._other_publishers())
+        """Note when the other publishers on this node's topics last changed: the discovery timer's callback from
+        the node's creation on, and :meth:`_settled_graph`'s own poll. (Other nodes appearing do not count: a
+        subscriber discovered late must not hold the start.)"""
+        current = self._other_publishers()
         with self._graph_lock:
             if current != self._graph_snapshot:
                 self._graph_snapshot, self._graph_changed_monotonic = current, time.monotonic()
 
     def _settled_graph(self) -> list[str]:
         """:meth:`_other_publishers` once discovery has settled: at least :data:`DISCOVERY_MIN_S` after the node was
-        created, and the graph unchanged for :data:`DISCOVERY_STABLE_S` (at most :data:`DISCOVERY_MAX_S` in all: a
-        machine busy enough to take longer still gets its answer). The graph is watched from the node's creation
+        created, and those publishers unchanged for :data:`DISCOVERY_STABLE_S` (at most :data:`DISCOVERY_MAX_S` in
+        all: a machine busy enough to take longer still gets its answer). The graph is watched from the node's creation
         (a timer), so the warm-up's time usually counts towards both."""
         while not self._stop.is_set():
             self._observe_graph()
@@ -526,7 +527,7 @@ class SimulatorNode(Node):
                 break
             self._stop.wait(DISCOVERY_POLL_S)
         self._graph_timer.cancel()
-        return snapshot[1] if snapshot is not None else []
+        return snapshot or []
 
     def _check_other_publishers(self) -> None:
         """Refuse to publish where another node already does (a second simulator would mix its samples with the
