@@ -129,7 +129,8 @@ def allan_bounds(model_avar: float, dof: float, *, p_value: float = 1e-4) -> tup
 # files out in collection order, so a long file collected last would run alone at the end while the other worker
 # idles. Files not listed keep their order, after these.
 LONGEST_FIRST = ("test_cli_export.py", "test_reference_filter.py", "test_ros_live.py", "test_corpus.py",
-                 "test_campaign.py", "test_evaluation.py", "test_ros_bag.py", "test_package.py", "test_process.py",
+                 "test_campaign.py", "test_evaluation.py", "test_ros_delivery.py", "test_environment.py",
+                 "test_ros_bag.py", "test_package.py", "test_process.py",
                  "test_ros_node.py", "test_inverse.py", "test_ros_estimates.py", "test_cli_report.py",
                  "test_ros_filter_node.py", "test_truth.py", "test_cli_allan.py", "test_jit.py")
 
