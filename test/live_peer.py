@@ -114,6 +114,8 @@ def main() -> None:
     parser.add_argument("--events", action="store_true", help="rclpy's EventsExecutor (else SingleThreadedExecutor)")
     parser.add_argument("--pace-topic", default="", help="report progress there (inssim_ros.ros.api.report_progress)")
     parser.add_argument("--report-every", type=int, default=1, help="report every n-th IMU sample")
+    parser.add_argument("--no-drain", action="store_true",
+                        help="end as soon as the simulator has gone, without taking what is still queued")
     parser.add_argument("--timeout-s", type=float, default=600.0)
     arguments = parser.parse_args()
     context = Context()
@@ -135,6 +137,8 @@ def main() -> None:
         present = peer.simulator_present()
         seen = seen or present
         count = sum(map(len, peer.stamps.values()))
+        if seen and not present and arguments.no_drain:
+            break
         if count != last_count or present or not seen:
             last_count, quiet_since = count, now
         elif now - quiet_since >= QUIET_S:

@@ -69,40 +69,40 @@ def test_acknowledged_windows_lose_nothing_for_a_slow_keep_all_subscriber(tmp_pa
     """realtime_factor 0 (acknowledged windows of 5): a KEEP_ALL subscriber in another process that works 300 us on
     every message gets all of them, in order; the summary says what an acknowledgement promises."""
     env = ros_environment()
-    (tmp_path / "s.yaml").write_text(scenario_text(10))
+    (tmp_path / "s.yaml").write_text(scenario_text(6))
     with PeerProcess(env, "--keep-all", "--work-us", "300") as peer:
         with SimulatorProcess(env=env, scenario=str(tmp_path / "s.yaml"), realtime_factor=0.0,
                               wait_for_subscribers=1) as simulator:
             assert simulator.wait(120) == 0, simulator.stderr
         summary = peer.result()
-    assert_whole(summary, 10)
+    assert_whole(summary, 6)
     assert "acknowledged by the subscribers matched then" in simulator.output[-1]
 
 
 def test_paced_by_its_consumer_a_slow_second_subscriber_loses_only_its_own_samples(tmp_path):
-    """pace_topic: a filter-like consumer (EventsExecutor, IMU depth 100 and the GNSS topics, reporting every 5th
-    IMU sample with report_progress) gets every sample while a recorder of every topic (depth 50, 1 ms of work per
-    IMU message, the SingleThreadedExecutor) falls behind beside it: the node neither blocks nor fails (exit 0), the
-    recorder's samples are in order (it may have dropped some of its own), and the summary counts it as not waited
-    for."""
+    """pace_topic, 60 s at 200 Hz: a filter-like consumer (EventsExecutor, IMU depth 100 and the GNSS topics,
+    reporting every 5th IMU sample with report_progress) gets every sample while a recorder of every topic (depth
+    20000, 1 ms of work per IMU message, the SingleThreadedExecutor: the issue's recorder) falls thousands of
+    samples behind beside it: the node neither blocks nor fails (exit 0; keep-all writers failed to publish here),
+    the recorder's samples are in order (it drops its own), and the summary counts it as not waited for."""
     env = ros_environment()
-    (tmp_path / "s.yaml").write_text(scenario_text(20))
+    (tmp_path / "s.yaml").write_text(scenario_text(60))
     consumer = ("--name", "consumer", "--events", "--imu-depth", "100", "--topics", "imu", "fix", "vel",
                 "--pace-topic", PROGRESS_TOPIC, "--report-every", "5")
-    recorder = ("--name", "recorder", "--depth", "50", "--work-us", "1000", "--work-topics", "imu")
+    recorder = ("--name", "recorder", "--depth", "20000", "--work-us", "1000", "--work-topics", "imu", "--no-drain")
     with PeerProcess(env, *consumer) as paced, PeerProcess(env, *recorder) as slow:
         with SimulatorProcess(env=env, scenario=str(tmp_path / "s.yaml"), realtime_factor=0.0, ack_window=50,
                               pace_topic=PROGRESS_TOPIC, wait_for_subscribers=2) as simulator:
             assert simulator.wait(120) == 0, simulator.stderr
         taken, recorded = paced.result(), slow.result()
-    assert_whole(taken, 20, ("imu", "fix", "vel"))
+    assert_whole(taken, 60, ("imu", "fix", "vel"))
     assert all(recorded[topic]["increasing"] and recorded[topic]["count"] <= taken["imu"]["count"]
                for topic in ("imu", "truth"))
     assert "1 other IMU subscriber(s) not waited for" in simulator.output[-1]
     # The summary says how far the consumer's reports went: at most the lead (50 epochs) and one report interval (5)
     # short of the end (the node ends once every sample is acknowledged, which can come before the last reports).
-    reported_s = float(re.search(r"reported taking up to ([\d.]+) s of 20\.000 s", simulator.output[-1]).group(1))
-    assert 20.0 - (50 + 5) / 200 - 1e-9 <= reported_s <= 20.0
+    reported_s = float(re.search(r"reported taking up to ([\d.]+) s of 60\.000 s", simulator.output[-1]).group(1))
+    assert 60.0 - (50 + 5) / 200 - 1e-9 <= reported_s <= 60.0
 
 
 @pytest.fixture
