@@ -22,9 +22,10 @@ reports its history as unknown, depth 0), so the node checks it only for subscri
 
 Why windows, and why their size (measured with Fast DDS, the Jazzy default RMW, on loopback): a reliable reader
 acknowledges only in answer to a writer's heartbeat, 5 ms after it (its ``heartbeat_response_delay``); the
-writer sends heartbeats every 3 s (``heartbeat_period``) and, between them, piggybacked on a sample only when
-its history is full. Waiting for acknowledgements after a window that does not fill a writer's history waits for
-the next periodic heartbeat: the 3 s stalls of earlier versions (windows of 50 epochs in a history of 100). So
+writer sends heartbeats periodically (``heartbeat_period``: Fast DDS's default 3 s; the nodes' profile sets 0.1 s,
+:mod:`~inssim_ros.ros.node_process`) and, between them, piggybacked on a sample only when its history is full.
+Waiting for acknowledgements after a window that does not fill a writer's history waits for the next periodic
+heartbeat: the 3 s stalls of earlier versions (windows of 50 epochs in a history of 100). So
 every writer's history depth is exactly the number of samples it publishes in a window (:func:`plan_windows`),
 and every wait is answered within about 5.5 ms. The ceiling is ``window / 5.5 ms`` epochs a second (about 4.5x
 real time at 200 Hz for windows of 5; 9x with windows of 10 for a KEEP_ALL subscriber), whatever the machine.
@@ -270,7 +271,7 @@ class ProgressPacer:
         if self._progress_ns is None:
             return f"no progress was reported on {self.topic}"
         taken_s = (self._progress_ns - start_ns) * 1e-9
-        last_s = (self.last_stamp_ns or start_ns) * 1e-9 - start_ns * 1e-9
+        last_s = ((self.last_stamp_ns or start_ns) - start_ns) * 1e-9
         return f"the consumer on {self.topic} reported taking up to {taken_s:.3f} s of {last_s:.3f} s"
 
     def finish(self, stop: threading.Event) -> None:
