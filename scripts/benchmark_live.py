@@ -51,7 +51,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "test"))
 
-from ros_support import PeerProcess  # noqa: E402
+from ros_support import PeerProcess, drive_scenario  # noqa: E402
 
 from inssim_ros.ros.api import SimulatorProcess  # noqa: E402
 from inssim_ros.ros.progress import PROGRESS_TOPIC  # noqa: E402
@@ -84,18 +84,6 @@ def load_average() -> str:
 def section(title: str) -> None:
     """A section's header line, with the load average before it."""
     print(f"\n== {title} (load average before: {load_average()})", flush=True)
-
-
-def drive_scenario(seconds: int) -> str:
-    """``seconds`` (a multiple of 30) of driving: 200 Hz STIM300, 10 Hz mid-grade receiver, no outage."""
-    return f"""\
-seed: 8
-initial: {{lat_deg: 30.5, lon_deg: 114.3, h_m: 20.0, speed_mps: 5.0, roll_deg: 0.0, pitch_deg: 0.0, yaw_deg: 0.0}}
-imu: {{rate_hz: 200, grade: stim300}}
-gnss: {{grade: mid, rate_hz: 10, lever_arm_m: [0.8, 0.0, -1.2]}}
-motion:
-  - {{repeat: {{count: {seconds // 30}, motion: [{{turn: {{duration_s: 15, angle_deg: 90}}}}, [1, 15, 0, 0]]}}}}
-"""
 
 
 def expected_counts(seconds: float, imu_rate_hz: int) -> dict[str, int]:

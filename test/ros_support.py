@@ -132,6 +132,19 @@ class Collector:
 PEER_SCRIPT = Path(__file__).with_name("live_peer.py")
 
 
+def drive_scenario(seconds: int) -> str:
+    """``seconds`` of straight driving at 5 m/s: a 200 Hz STIM300 and a 10 Hz mid-grade receiver without outage (a
+    fix and a velocity every 20 epochs): the live delivery tests' and benchmark's run."""
+    return f"""\
+seed: 4
+initial: {{lat_deg: 30.5, lon_deg: 114.3, h_m: 20.0, speed_mps: 5.0, roll_deg: 0.0, pitch_deg: 0.0, yaw_deg: 0.0}}
+imu: {{rate_hz: 200, grade: stim300}}
+gnss: {{grade: mid, rate_hz: 10, lever_arm_m: [0.8, 0.0, -1.2]}}
+motion:
+  - [1, {seconds}, 0, 0]
+"""
+
+
 class PeerProcess:
     """``test/live_peer.py`` in its own process (a user's subscriber): entering starts it and waits for its
     ``ready`` line; :meth:`result` waits for it to end (the simulator's run over) and returns its summary."""

@@ -13,23 +13,11 @@ import subprocess
 import pytest
 from rcl_interfaces.msg import Log
 from rclpy.qos import QoSDurabilityPolicy, QoSProfile, QoSReliabilityPolicy
-from ros_support import Collector, PeerProcess, ros_environment
+from ros_support import Collector, PeerProcess, drive_scenario, ros_environment
 
 from inssim_ros.ros.api import PROGRESS_TOPIC, SimulatorProcess, node_command
 
 START_NS = 1_700_000_000_000_000_000
-
-
-def scenario_text(seconds: int) -> str:
-    """``seconds`` of driving at 200 Hz with a 10 Hz receiver (no outage: a fix and a velocity every 20 epochs)."""
-    return f"""\
-seed: 4
-initial: {{lat_deg: 30.5, lon_deg: 114.3, h_m: 20.0, speed_mps: 5.0, roll_deg: 0.0, pitch_deg: 0.0, yaw_deg: 0.0}}
-imu: {{rate_hz: 200, grade: stim300}}
-gnss: {{grade: mid, rate_hz: 10, lever_arm_m: [0.8, 0.0, -1.2]}}
-motion:
-  - [1, {seconds}, 0, 0]
-"""
 
 
 def assert_whole(summary: dict, seconds: int, topics: tuple[str, ...] = ("imu", "fix", "vel", "truth")) -> None:
@@ -44,7 +32,7 @@ def test_real_time_reaches_a_depth_10_subscriber_whole_from_the_first_epoch(tmp_
     sample in order, the first IMU message being the first epoch's (start + 5 ms); the node's lines (the ready
     line and the summary, which gives the first epoch's lateness) reach /rosout from the node's logger."""
     env = ros_environment()
-    (tmp_path / "s.yaml").write_text(scenario_text(5))
+    (tmp_path / "s.yaml").write_text(drive_scenario(5))
     rosout = Collector(env, topics={})
     # /rosout as a log viewer takes it: transient local, as rcl offers it (a viewer matched late gets the lines).
     rosout.received["rosout"] = []
@@ -69,7 +57,7 @@ def test_acknowledged_windows_lose_nothing_for_a_slow_keep_all_subscriber(tmp_pa
     """realtime_factor 0 (acknowledged windows of 5): a KEEP_ALL subscriber in another process that works 300 us on
     every message gets all of them, in order; the summary says what an acknowledgement promises."""
     env = ros_environment()
-    (tmp_path / "s.yaml").write_text(scenario_text(6))
+    (tmp_path / "s.yaml").write_text(drive_scenario(6))
     with PeerProcess(env, "--keep-all", "--work-us", "300") as peer:
         with SimulatorProcess(env=env, scenario=str(tmp_path / "s.yaml"), realtime_factor=0.0,
                               wait_for_subscribers=1) as simulator:
@@ -86,7 +74,7 @@ def test_paced_by_its_consumer_a_slow_second_subscriber_loses_only_its_own_sampl
     samples behind beside it: the node neither blocks nor fails (exit 0; keep-all writers failed to publish here),
     the recorder's samples are in order (it drops its own), and the summary counts it as not waited for."""
     env = ros_environment()
-    (tmp_path / "s.yaml").write_text(scenario_text(60))
+    (tmp_path / "s.yaml").write_text(drive_scenario(60))
     consumer = ("--name", "consumer", "--events", "--imu-depth", "100", "--topics", "imu", "fix", "vel",
                 "--pace-topic", PROGRESS_TOPIC, "--report-every", "5")
     recorder = ("--name", "recorder", "--depth", "20000", "--work-us", "1000", "--work-topics", "imu", "--no-drain")
@@ -109,7 +97,7 @@ def test_paced_by_its_consumer_a_slow_second_subscriber_loses_only_its_own_sampl
 def long_scenario(tmp_path):
     """A scenario longer than any test waits for (the first simulator runs it until stopped)."""
     path = tmp_path / "long.yaml"
-    path.write_text(scenario_text(3600))
+    path.write_text(drive_scenario(3600))
     return path
 
 
@@ -118,7 +106,7 @@ def test_a_second_simulator_on_the_same_topics_refuses_to_start_naming_the_first
     topic and the node already on it, having published nothing; in its own namespace it runs."""
     env = ros_environment()
     short = long_scenario.with_name("short.yaml")
-    short.write_text(scenario_text(1))
+    short.write_text(drive_scenario(1))
     with SimulatorProcess(env=env, scenario=str(long_scenario)):
         second = subprocess.run(node_command(scenario=str(short), realtime_factor=0.0), capture_output=True,
                                 text=True, timeout=120, env={**os.environ, **env})
