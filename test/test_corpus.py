@@ -8,7 +8,15 @@ stands at OUT), and group-specific keys. Groups: ``scenario`` and ``arguments`` 
 ``trajectory`` (a trajectory file a scenario names), ``node`` (inssim_node parameter files and arguments),
 ``report`` (recipes that damage a good export or bag), ``allan`` (IMU files), ``evaluate`` (estimate files
 against a good export), ``filter`` (recipes that damage a good export or bag, for inssim_filter),
-``campaign`` (campaign files, beside a good scenario ``drive.yaml``, for inssim_campaign).
+``campaign`` (campaign files, beside a good scenario ``drive.yaml``, for inssim_campaign), ``validate``
+(inssim_validate), ``filter_node`` (inssim_filter_node).
+
+Any case may instead give its whole command line as ``argv`` (a list after the program's name), with the
+placeholders ``{input}`` (the case's input file, if it has one: optional with ``argv``), ``{export}`` (a good csv
+export), ``{gins}`` (a good gins export), ``{bag}`` (a good bag), ``{scenario}`` (the scenario of those),
+``{missing}`` (a path that does not exist), ``{out}`` (OUT) and ``{work}`` (the case's folder); ``names`` is then
+the list of what the line must name (placeholders allowed; default: nothing beyond the program). A case with
+``recipe`` (a report-style recipe: ``base`` and its damage) makes ``{input}`` that damaged copy.
 
 Each program runs in its own process under limits (address space 2 GiB, 60 s of CPU), several at a time;
 every case must end within 60 s of wall time. The first case of each group runs through the installed console
@@ -46,7 +54,8 @@ LIMITS = ((resource.RLIMIT_AS, MEMORY_LIMIT_BYTES), (resource.RLIMIT_CPU, CPU_LI
 FIRST_OF_GROUP = {min(c for c in CASES if c.parent == group) for group in {c.parent for c in CASES}}
 DEFAULT_PROGRAM = {"scenario": "inssim_export", "arguments": "inssim_export", "trajectory": "inssim_export",
                    "node": "inssim_node", "report": "inssim_report", "allan": "inssim_allan",
-                   "evaluate": "inssim_evaluate", "filter": "inssim_filter", "campaign": "inssim_campaign"}
+                   "evaluate": "inssim_evaluate", "filter": "inssim_filter", "campaign": "inssim_campaign",
+                   "validate": "inssim_validate", "filter_node": "inssim_filter_node"}
 REPORT_BASE_SCENARIO = """\
 seed: 2
 initial: {lat_deg: 30.5, lon_deg: 114.3, h_m: 20.0, speed_mps: 0.0, roll_deg: 0.0, pitch_deg: 0.0, yaw_deg: 0.0}
@@ -63,7 +72,16 @@ def test_the_corpus_is_large_enough():
     assert len(CASES) >= 150
     assert {case.parent.name for case in CASES} == set(DEFAULT_PROGRAM)
     for case in CASES:
-        assert len(input_files(case)) == 1, case
+        count = len(input_files(case))
+        assert count <= 1 if "argv" in yaml.safe_load(case.read_text()) else count == 1, case
+
+
+def test_every_program_has_its_cases():
+    """Each program of the package refuses at least five kinds of bad input in the corpus."""
+    from inssim_ros.process import PROGRAMS
+
+    programs = [yaml.safe_load(c.read_text()).get("program", DEFAULT_PROGRAM[c.parent.name]) for c in CASES]
+    assert {program: programs.count(program) for program in PROGRAMS if programs.count(program) < 5} == {}
 
 
 def input_files(case: Path) -> list[Path]:
@@ -148,9 +166,37 @@ def _damaged_input(source: Path, work: Path, bases: dict[str, Path]) -> tuple[di
     return recipe, target
 
 
+def _argv_command(case: Path, expect: dict, work: Path, bases: dict[str, Path]) -> tuple[list[str], list[str],
+                                                                                           Path | None]:
+    """An ``argv`` case's command line (placeholders filled), what its error must name, and OUT."""
+    program = expect.get("program", DEFAULT_PROGRAM[case.parent.name])
+    out = work / "out"
+    places = {"{export}": bases["export"], "{gins}": bases["gins"], "{bag}": bases["bag"],
+              "{scenario}": bases["scenario"], "{missing}": work / "missing.yaml", "{out}": out, "{work}": work}
+    sources = input_files(case)
+    if sources:
+        places["{input}"] = work / sources[0].name
+        shutil.copy(sources[0], places["{input}"])
+    if "recipe" in expect:
+        places["{input}"] = work / "input"
+        shutil.copytree(bases[expect["recipe"]["base"]], places["{input}"])
+        _apply_recipe(expect["recipe"], places["{input}"])
+
+    def filled(text: str) -> str:
+        for key, value in places.items():
+            text = text.replace(key, str(value))
+        return text
+
+    _prepare_output(expect.get("output"), out)
+    return ([str(console_script(program)), *map(filled, map(str, expect["argv"]))],
+            [filled(str(name)) for name in expect.get("names", [])], out)
+
+
 def _command(case: Path, expect: dict, work: Path, bases: dict[str, Path], env: dict) -> tuple[list[str], list[str],
                                                                                                   Path | None]:
     """The command line, what its error must name, and OUT."""
+    if "argv" in expect:
+        return _argv_command(case, expect, work, bases)
     group = case.parent.name
     program = expect.get("program", DEFAULT_PROGRAM[group])
     (source,) = input_files(case)
@@ -268,8 +314,11 @@ def outcomes(tmp_path_factory) -> dict[Path, Outcome]:
     bases_folder = root / "bases"
     bases_folder.mkdir()
     (bases_folder / "scenario.yaml").write_text(REPORT_BASE_SCENARIO)
-    bases = {"export": bases_folder / "export", "bag": bases_folder / "bag"}
+    bases = {"export": bases_folder / "export", "bag": bases_folder / "bag", "gins": bases_folder / "gins",
+             "scenario": bases_folder / "scenario.yaml"}
     assert run_program("inssim_export", bases_folder / "scenario.yaml", "-o", bases["export"]).returncode == 0
+    assert run_program("inssim_export", bases_folder / "scenario.yaml", "-o", bases["gins"], "--format",
+                       "gins").returncode == 0
     assert run_program("inssim_bag", bases_folder / "scenario.yaml", "-o", bases["bag"]).returncode == 0
     env = {**os.environ, **ros_environment()}
     helpers: queue.Queue = queue.Queue()

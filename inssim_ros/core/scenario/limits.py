@@ -29,6 +29,7 @@ class Bound(Enum):
     SEGMENTS = "segments"
     SCENARIO_FILE = "scenario_file"
     TRAJECTORY_FILE = "trajectory_file"
+    TABLE_FILE = "table_file"
 
 
 @dataclass(frozen=True)
@@ -76,6 +77,8 @@ LIMITS: dict[Bound, Limit] = {
     Bound.SCENARIO_FILE: Limit(-math.inf, 16e6, "MB", "a scenario is a few kB of YAML; recorded motion belongs in a "
                                "trajectory file", shown=1e-6),
     Bound.TRAJECTORY_FILE: Limit(-math.inf, 2e9, "GB", "it is read into memory whole (about 3x its size)", shown=1e-9),
+    Bound.TABLE_FILE: Limit(-math.inf, 4e9, "GB", "the export budget (cli/budget.py): a larger table is no run this "
+                            "package wrote, and a reader holds its numbers in memory", shown=1e-9),
 }
 
 

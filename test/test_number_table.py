@@ -1,0 +1,125 @@
+"""The one reader of users' tables (inssim_ros.core.number_table): each check names the file, the line as an
+editor numbers it, the column and what was expected."""
+
+from __future__ import annotations
+
+import math
+import os
+import threading
+
+import numpy as np
+import pytest
+
+from inssim_ros.core.number_table import (
+    PIPE_READ_BYTES,
+    Column,
+    Header,
+    TableError,
+    TableLayout,
+    check_columns,
+    read_table,
+)
+
+IMU = TableLayout(columns=(Column("t_s", 0.0), Column("gyro_x_rad"), Column("accel_x_mps2")), what="IMU file")
+GNSS = TableLayout(columns=(Column("t_s"), Column("lat_deg", -90.0, 90.0, may_be_absent=True)),
+                   header=Header.NAMED, required=("t_s",))
+NAV = TableLayout(columns=(Column("sow", 0.0, 604800.0), Column("h_m")), delimiter=None, header=Header.NONE,
+                  comments=("#", "%"), time_column="sow")
+
+
+def refusal(tmp_path, text: str | bytes, layout: TableLayout) -> str:
+    """The message (after the file name) read_table refuses ``text`` with."""
+    path = tmp_path / "table.txt"
+    path.write_bytes(text if isinstance(text, bytes) else text.encode())
+    with pytest.raises(TableError) as caught:
+        read_table(path, layout)
+    assert str(caught.value).startswith(f"{path}: ")
+    return str(caught.value)[len(str(path)) + 2:]
+
+
+def test_a_good_table_is_read_with_its_names_and_line_numbers(tmp_path):
+    """A good table: the columns by name, the file line of each row (the header is line 1)."""
+    path = tmp_path / "imu.csv"
+    path.write_text("t_s,gyro_x_rad,accel_x_mps2\n0.01,1e-3,9.8\n0.02,-2e-3,9.7\n")
+    table = read_table(path, IMU)
+    np.testing.assert_array_equal(table.column("gyro_x_rad"), [1e-3, -2e-3])
+    assert table.line_of(1) == 3 and len(table) == 2
+
+
+@pytest.mark.parametrize(("text", "message"), [
+    ("t_s,gyro_x_rad,accel_x_mps2\n0.01,1,2\n0.02,1\n", "line 3: expected 3 numbers separated by ',', got 2"),
+    ("t_s,gyro_x_rad,accel_x_mps2\n0.01,1,2\n0.02,x,2\n", "line 3: gyro_x_rad: not a number: 'x'"),
+    ("t_s,gyro_x_rad,accel_x_mps2\n0.01,1,2\n0.02,nan,2\n", "line 3: gyro_x_rad = nan: expected a finite number"),
+    ("t_s,gyro_x_rad,accel_x_mps2\n0.01,1,2\n0.02,1,inf\n", "line 3: accel_x_mps2 = inf: expected a finite number"),
+    ("t_s,gyro_x_rad,accel_x_mps2\n-0.01,1,2\n", "line 2: t_s = -0.01: expected a number of at least 0"),
+    ("t_s,gyro_x_rad,accel_x_mps2\n0.02,1,2\n0.01,1,2\n", "line 3: t_s = 0.01 comes before the previous row's 0.02"),
+    ("t_s,gyro_x_rad,accel_x_mps2\n0.02,1,2\n0.02,1,2\n", "line 3: t_s = 0.02 repeats the previous row's 0.02"),
+    ("t_s,gyro_x_rad,accel_x_mps2\n", "expected at least 1 row of numbers in the IMU file, got 0"),
+    ("", "line 1: expected a header line naming the columns (t_s,gyro_x_rad,accel_x_mps2)"),
+    ("t_s,gyro_x_rad\n0.01,1\n", "line 1: expected the header t_s,gyro_x_rad,accel_x_mps2"),
+    (b"t_s,gyro_x_rad,accel_x_mps2\n0.01,1,\xff\n", "not a text file (UTF-8): invalid start byte"),
+    (b"\0\0\0\0", "not a text file (a NUL byte at byte 0)"),
+])
+def test_each_check_names_the_line_column_and_expectation(tmp_path, text, message):
+    """Width, numbers, finite, range, order, rows, header, text: each refused with its line and column."""
+    assert message in refusal(tmp_path, text, IMU)
+
+
+def test_named_columns_in_any_order_and_nan_where_a_column_may_be_absent(tmp_path):
+    """Header.NAMED: any order, extra columns read; NaN only where a column may be absent, in range otherwise."""
+    path = tmp_path / "gnss.csv"
+    path.write_text("lat_deg,extra,t_s\nnan,1,0.1\n30.5,2,0.2\n")
+    table = read_table(path, GNSS)
+    assert table.names == ("lat_deg", "extra", "t_s") and math.isnan(table.column("lat_deg")[0])
+    assert "line 3: lat_deg = 200.0: expected a number within [-90, 90]" in refusal(
+        tmp_path, "lat_deg,t_s\nnan,0.1\n200,0.2\n", GNSS)
+    assert "line 1: the column t_s is missing (needed: t_s)" in refusal(tmp_path, "lat_deg\n1\n", GNSS)
+    assert "line 1: the column t_s appears more than once" in refusal(tmp_path, "t_s,t_s\n1,2\n", GNSS)
+
+
+def test_comment_lines_count_in_the_line_numbers_and_whitespace_separates(tmp_path):
+    """Comment and blank lines are skipped but counted: the line named is the one an editor shows."""
+    text = "# a comment\n100.0   5.0\n% another\n\n100.0 6.0\n"
+    assert "line 5: sow = 100.0 repeats the previous row's 100.0" in refusal(tmp_path, text, NAV)
+
+
+def test_selected_rows_keep_their_file_lines(tmp_path):
+    """Rows selected from a table (fixes among epochs) keep the line numbers of the file."""
+    path = tmp_path / "gnss.csv"
+    path.write_text("t_s,lat_deg\n0.1,nan\n0.2,30\n0.3,nan\n0.4,31\n")
+    table = read_table(path, GNSS)
+    fixed = table.select(np.isfinite(table.column("lat_deg")))
+    assert [fixed.line_of(row) for row in range(len(fixed))] == [3, 5]
+    assert str(fixed.error(1, "too far")) == f"{path}: line 5: too far"
+
+
+def test_a_device_is_read_with_a_bound(tmp_path):
+    """/dev/zero ends at its first block (a NUL byte); an endless pipe of text at PIPE_READ_BYTES."""
+    with pytest.raises(TableError, match="a NUL byte at byte 0"):
+        read_table("/dev/zero", IMU)
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    line = b"0.01,1,2\n" * 100_000
+
+    def feed() -> None:
+        with open(fifo, "wb") as handle:
+            try:
+                for _ in range(PIPE_READ_BYTES // len(line) + 2):
+                    handle.write(line)
+            except BrokenPipeError:
+                pass
+
+    writer = threading.Thread(target=feed)
+    writer.start()
+    try:
+        with pytest.raises(TableError, match="more than 256 MB from a file that is not a regular file"):
+            read_table(fifo, TableLayout(columns=IMU.columns, header=Header.NONE))
+    finally:
+        writer.join()
+
+
+def test_arrays_from_a_bag_are_checked_by_message():
+    """Numbers decoded from a bag get the same checks, a row named as a message."""
+    values = np.array([[1.0, 30.0], [2.0, 95.0]])
+    with pytest.raises(TableError, match=r"bag: message 2: lat_deg = 95.0: expected a number within \[-90, 90\]"):
+        check_columns("bag", ("t_s", "lat_deg"), values, GNSS, row_word="message")
