@@ -16,6 +16,7 @@ from inssim_ros.analysis.allan import (
     equivalent_dof,
     fit_power_law_terms,
     gauss_markov_from_two_taus,
+    noise_free_channels,
     overlapping_allan_variance,
 )
 
@@ -146,3 +147,16 @@ def test_ten_hours_at_rest_read_back_each_presets_bias_instability(convention):
                     wrong = bias_instability_estimate(result, axis, terms, other)
                     assert not wrong.low <= configured <= wrong.high, (sensor, axis, wrong, configured)
     assert inside_95 >= 15
+
+
+def test_noise_free_channels_are_the_constant_and_the_zero_ones():
+    """A constant increment (true increments at rest: the rounding of its mean's removal is left) and an all-zero
+    channel hold no noise; white noise of 1e-9 of the rate, at the limit's order, and any real IMU noise do."""
+    rng = np.random.default_rng(5)
+    n = 4_000
+    constant = np.full(n, 6.283099051694056e-7)
+    noisy = constant + rng.standard_normal(n) * 1e-9
+    faint = constant * (1.0 + rng.standard_normal(n) * 1e-8)
+    data = np.column_stack([constant, np.zeros(n), noisy, faint])
+    result = overlapping_allan_variance(data, 0.1)
+    assert noise_free_channels(result, data.mean(axis=0) / 0.1).tolist() == [True, True, False, False]

@@ -100,3 +100,63 @@ def test_allan_finds_a_steady_stretch_from_the_data_alone(tmp_path):
     assert "steady in the data (no truth.csv beside it)" in line
     assert abs(start - 135) <= 2 and abs(end - 435) <= 2, line
 
+
+
+def test_allan_refuses_an_endless_pipe_with_one_line(tmp_path):
+    """A FIFO fed lines of numbers without end: read up to the bound for what is not a regular file, then one line
+    naming the file (exit 2), not memory without limit; the writer sees the pipe close."""
+    import os
+    import threading
+
+    fifo = tmp_path / "imu.csv"
+    os.mkfifo(fifo)
+    block = ("0.01,0,0,0,0,0,0\n" * 50_000).encode()
+
+    def feed() -> None:
+        with open(fifo, "wb") as handle:
+            try:
+                while True:
+                    handle.write(block)
+            except BrokenPipeError:
+                pass
+
+    writer = threading.Thread(target=feed)
+    writer.start()
+    try:
+        result = run_program("inssim_allan", fifo, "-o", tmp_path / "allan.png")
+    finally:
+        writer.join(timeout=60)
+    lines = result.stderr.splitlines()
+    assert result.returncode == 2 and len(lines) == 1, result.stderr
+    assert lines[0].startswith(f"inssim_allan: error: {fifo}: more than 256 MB from a file that is not a regular file")
+    assert not writer.is_alive() and not (tmp_path / "allan.png").exists()
+
+
+NOISE_ON_THE_GYROS_ONLY = """\
+seed: 4
+initial: {lat_deg: 30.5, lon_deg: 114.3, h_m: 20.0, speed_mps: 0.0, roll_deg: 0.0, pitch_deg: 0.0, yaw_deg: 0.0}
+imu: {rate_hz: 10, gyro: {arw_deg_rt_h: 0.1}}
+motion:
+  - [1, 200, 0, 0]
+"""
+
+
+def test_axes_without_noise_are_named_and_true_increments_refused(tmp_path):
+    """White noise on the gyros only: the three accelerometer lines say there is no noise to fit (no fit of zeros,
+    no numpy warning) and the gyro lines are fitted; imu_true.csv of the same run, noise on no axis, is refused in
+    one line that says what to give instead."""
+    scenario = tmp_path / "gyros.yaml"
+    scenario.write_text(NOISE_ON_THE_GYROS_ONLY)
+    out = tmp_path / "out"
+    assert run_program("inssim_export", scenario, "-o", out).returncode == 0
+    result = run_program("inssim_allan", out / "imu.csv", "-o", tmp_path / "allan.png")
+    assert result.returncode == 0 and result.stderr == "", result.stderr
+    lines = [line for line in result.stdout.splitlines() if line.startswith(("gyro", "accel"))]
+    assert [line.split(":")[1].strip().startswith("no noise") for line in lines] == [False] * 3 + [True] * 3
+    assert all("| configured: white 0.1," in line for line in lines[:3])
+    refused = run_program("inssim_allan", out / "imu_true.csv", "-o", tmp_path / "true.png")
+    assert refused.returncode == 2 and refused.stderr.splitlines() == [
+        f"inssim_allan: error: {out / 'imu_true.csv'}: no noise on any axis (the Allan deviation is 0, or the "
+        "rounding of the numbers, at every averaging time): data without noise, such as imu_true.csv, have no "
+        "noise terms to fit; give the measured imu.csv"]
+    assert not (tmp_path / "true.png").exists()

@@ -123,3 +123,21 @@ def test_arrays_from_a_bag_are_checked_by_message():
     values = np.array([[1.0, 30.0], [2.0, 95.0]])
     with pytest.raises(TableError, match=r"bag: message 2: lat_deg = 95.0: expected a number within \[-90, 90\]"):
         check_columns("bag", ("t_s", "lat_deg"), values, GNSS, row_word="message")
+
+
+def test_progress_follows_a_regular_file_block_by_block(tmp_path, monkeypatch):
+    """With ``progress``, a regular file is read in blocks of PROGRESS_ROWS rows, each reported by the bytes read so
+    far (increasing, the last the file's size), and the numbers and checks are the same as in one read."""
+    import inssim_ros.core.number_table as number_table
+
+    monkeypatch.setattr(number_table, "PROGRESS_ROWS", 1000)
+    path = tmp_path / "imu.csv"
+    rows = np.column_stack([np.arange(1, 3501) * 0.01, np.arange(3500), np.ones(3500)])
+    path.write_text("t_s,gyro_x_rad,accel_x_mps2\n" + "".join(f"{t!r},{g!r},{a!r}\n" for t, g, a in rows.tolist()))
+    seen: list[int] = []
+    table = read_table(path, IMU, progress=seen.append)
+    np.testing.assert_array_equal(table.values, read_table(path, IMU).values)
+    assert len(seen) == 4 and seen == sorted(seen) and seen[-1] == path.stat().st_size
+    path.write_text(path.read_text().replace("\n20.0,", "\n19.0,", 1))
+    with pytest.raises(TableError, match=r"line 2001: t_s = 19\.0 comes before the previous row's 19\.99"):
+        read_table(path, IMU, progress=seen.append)

@@ -89,6 +89,17 @@ def overlapping_allan_variance(increments: np.ndarray, interval_s: float,
                        phase_count=n + 1)
 
 
+ROUNDING_ADEV_RATIO = 1e-9  # an Allan deviation below this fraction of the mean rate is the data's rounding
+
+
+def noise_free_channels(result: AllanResult, mean_rate: np.ndarray) -> np.ndarray:
+    """``(k,)``: whether each channel holds no noise, its Allan deviation 0 at some tau or, at every tau, within
+    :data:`ROUNDING_ADEV_RATIO` of its mean rate ``(k,)`` (double rounding: true increments, ``imu_true.csv``).
+    Such a channel has no terms to fit (the fit weighs by 1 / AVAR)."""
+    rounding = ROUNDING_ADEV_RATIO * np.abs(np.asarray(mean_rate, dtype=np.float64))
+    return np.any(result.avar <= 0.0, axis=0) | np.all(result.adev <= rounding[None, :], axis=0)
+
+
 def equivalent_dof(phase_count: int, factor: int, noise: NoiseType) -> float:
     """Equivalent degrees of freedom of an overlapping AVAR estimate (NIST SP 1065, table 5)."""
     n, m = float(phase_count), float(factor)

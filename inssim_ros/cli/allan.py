@@ -9,13 +9,18 @@ units. With the run's ``run.yaml`` (found next to the file, or ``--model``) the 
 expected curve is printed and drawn beside the data, with the slopes of the individual terms, and the bias
 instability is read back by the run's convention (``plateau`` or ``allan_minimum``,
 :func:`~inssim_ros.analysis.allan.bias_instability_estimate`) with its 95 % interval.
+
+The file is read by the shared table reader (:mod:`inssim_ros.core.number_table`): a regular file up to its
+size limit, anything else (a pipe, a device such as ``/dev/zero``) up to 256 MB and refused beyond; the exact
+header, seven finite numbers a row, times strictly increasing and evenly spaced, at least :data:`MIN_INCREMENTS`
+rows. An axis without noise (true increments, ``imu_true.csv``) says so instead of a fit; a file without noise
+on any axis is refused.
 """
 
 from __future__ import annotations
 
 import math
 import sys
-import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -30,13 +35,15 @@ from inssim_ros.analysis.allan import (
     confidence_interval,
     equivalent_dof,
     fit_power_law_terms,
+    noise_free_channels,
     overlapping_allan_variance,
 )
 from inssim_ros.analysis.static import longest, steady_stretches_from_increments, still_stretches_from_truth
 from inssim_ros.cli.common import ArgumentParser, ExitStatus, finite_float, parse_arguments, report, write_guarded
 from inssim_ros.cli.progress import ProgressLine, add_quiet_argument
+from inssim_ros.core.number_table import Column, TableError, TableLayout, read_table
 from inssim_ros.core.run_record import recorded_convention
-from inssim_ros.core.scenario.fields import ScenarioError, os_error_text, read_yaml_file
+from inssim_ros.core.scenario.fields import ScenarioError, read_yaml_file
 from inssim_ros.core.sensors.imu_errors import BiasInstabilityConvention
 from inssim_ros.outputs.csv_files import IMU_COLUMNS, RUN_YAML, TRUTH_COLUMNS, TRUTH_CSV
 from inssim_ros.process import check_signal
@@ -74,56 +81,42 @@ class InputError(Exception):
     """A file that cannot be analysed: the message names the file."""
 
 
-READ_ROWS = 1 << 17  # rows per read: the progress line moves between reads
+IMU_LAYOUT = TableLayout(columns=tuple(Column(name) for name in IMU_COLUMNS), min_rows=MIN_INCREMENTS,
+                         what="IMU file")
+TRUTH_LAYOUT = TableLayout(columns=tuple(Column(name) for name in TRUTH_COLUMNS), what="truth file")
+EVEN_SPACING_RTOL = 1e-6  # a step may differ from the first by this much (the time column's printed digits)
 
 
 def read_increments(path: Path, *, progress: Callable[[int], None] | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Times ``(n,)`` and increments ``(n, 6)`` of an IMU CSV file (evenly spaced, finite); ``progress(bytes)``
-    after each batch of rows read."""
+    """Times ``(n,)`` and increments ``(n, 6)`` of an IMU CSV file (:data:`IMU_LAYOUT`, read by
+    :func:`~inssim_ros.core.number_table.read_table`: bounded, finite, in time order, at least
+    :data:`MIN_INCREMENTS` rows; evenly spaced); ``progress(bytes)`` as the rows are read."""
     try:
-        with path.open(encoding="utf-8") as handle:
-            header = handle.readline().strip()
-            if header != ",".join(IMU_COLUMNS):
-                raise InputError(f"{path}: line 1: expected the header {','.join(IMU_COLUMNS)}, got {header[:80]!r}")
-            parts = []
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")  # numpy's "input contained no data": said below
-                while (part := np.loadtxt(handle, delimiter=",", ndmin=2, max_rows=READ_ROWS)).size:
-                    parts.append(part)
-                    if progress is not None:
-                        progress(handle.buffer.tell())
-            data = np.concatenate(parts) if parts else np.zeros((0, 0))
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"{path}: cannot read the file: {os_error_text(exc)}") from None
-    except ValueError as exc:
-        raise InputError(f"{path}: not a table of {len(IMU_COLUMNS)} numbers per row ({exc})") from None
-    if data.size == 0:
-        raise InputError(f"{path}: no rows after the header; at least {MIN_INCREMENTS} increments are needed")
-    if data.shape[1] != len(IMU_COLUMNS):
-        raise InputError(f"{path}: expected {len(IMU_COLUMNS)} columns, got {data.shape[1]}")
-    finite = np.all(np.isfinite(data), axis=1)
-    if not finite.all():
-        raise InputError(f"{path}: line {int(np.flatnonzero(~finite)[0]) + 2}: not a finite number")
-    if data.shape[0] < MIN_INCREMENTS:
-        raise InputError(f"{path}: {data.shape[0]} increments; at least {MIN_INCREMENTS} are needed")
-    steps = np.diff(data[:, 0])
-    if not (steps[0] > 0 and np.allclose(steps, steps[0], rtol=1e-6, atol=0.0)):
-        raise InputError(f"{path}: t_s: the samples are not evenly spaced (steps from {steps.min():.9g} to "
-                         f"{steps.max():.9g} s)")
-    return data[:, 0], data[:, 1:]
+        table = read_table(path, IMU_LAYOUT, progress=progress)
+    except TableError as exc:
+        raise InputError(str(exc)) from None
+    time_s = table.column("t_s")
+    steps = np.diff(time_s)
+    uneven = np.flatnonzero(~np.isclose(steps, steps[0], rtol=EVEN_SPACING_RTOL, atol=0.0))
+    if uneven.size:
+        row = int(uneven[0]) + 1
+        raise InputError(str(table.error(row, f"t_s: the samples are not evenly spaced (a step of "
+                                         f"{steps[row - 1]:.9g} s after steps of {steps[0]:.9g} s; steps from "
+                                         f"{steps.min():.9g} to {steps.max():.9g} s in the file): the Allan "
+                                         "analysis needs one sampling interval")))
+    return time_s.copy(), table.values[:, 1:].copy()
 
 
 def truth_beside(path: Path, time_s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     """``truth.csv`` next to an IMU file, if it is the same run's (one truth row per IMU epoch from t = 0):
-    times, NED velocities and Euler angles (rad)."""
+    times, NED velocities and Euler angles (rad). A truth file that is not that run's (or not a truth file) is
+    not used: the stretch is then found from the data, and the line saying where it was found says so."""
     truth_path = path.parent / TRUTH_CSV
     if not truth_path.is_file():
         return None
     try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            truth = np.loadtxt(truth_path, delimiter=",", skiprows=1, ndmin=2, encoding="utf-8")
-    except (OSError, ValueError, UnicodeDecodeError):
+        truth = read_table(truth_path, TRUTH_LAYOUT).values
+    except TableError:
         return None
     if truth.shape != (time_s.shape[0] + 1, len(TRUTH_COLUMNS)) or not np.allclose(truth[1:, 0], time_s):
         return None
@@ -139,8 +132,10 @@ def find_static_stretch(path: Path, time_s: np.ndarray, increments: np.ndarray) 
     if truth is not None:
         stretches, source = still_stretches_from_truth(*truth), f"at rest in {TRUTH_CSV} beside it"
     else:
+        beside = f"the {TRUTH_CSV} beside it is not this run's" if (path.parent / TRUTH_CSV).is_file() else \
+            f"no {TRUTH_CSV} beside it"
         stretches, source = steady_stretches_from_increments(time_s, increments / interval, interval), \
-            "steady in the data (no truth.csv beside it)"
+            f"steady in the data ({beside})"
     stretch = longest(stretches, min_duration_s=MIN_STATIC_S)
     return None if stretch is None else (stretch, source)
 
@@ -166,11 +161,16 @@ def load_run(path: Path | None) -> dict | None:
     return run
 
 
-def analyse(result: AllanResult, run: dict | None) -> list[str]:
-    """One line per channel: fitted terms, and the configured ones when known."""
+def analyse(result: AllanResult, run: dict | None, quiet: np.ndarray | None = None) -> list[str]:
+    """One line per channel: fitted terms, and the configured ones when known; a channel without noise
+    (``quiet``, :func:`~inssim_ros.analysis.allan.noise_free_channels`) says so instead."""
     lines = []
     for column, (triad, axis) in enumerate(CHANNELS):
         units = DISPLAY[triad]
+        if quiet is not None and quiet[column]:
+            lines.append(f"{triad} {'xyz'[axis]}: no noise (the Allan deviation is 0, or the rounding of the "
+                         "numbers, at every averaging time): no terms to fit")
+            continue
         terms = NoiseTerms.from_run(run, triad, axis) if run is not None else None
         noise = [terms.dominant_noise(float(tau)) if terms is not None else None for tau in result.tau_s]
         dof = np.array([equivalent_dof(result.phase_count, int(m), kind) if kind is not None else
@@ -230,8 +230,9 @@ def _noise_from_slope(result: AllanResult, column: int, row: int) -> NoiseType:
     return NoiseType.RANDOM_WALK_RATE
 
 
-def plot(result: AllanResult, run: dict | None, output: Path, title: str) -> None:
-    """Two panels (gyro, accel): measured ADEV with 1-sigma intervals, configured model and its terms."""
+def plot(result: AllanResult, run: dict | None, output: Path, title: str, quiet: np.ndarray | None = None) -> None:
+    """Two panels (gyro, accel): measured ADEV with 1-sigma intervals (not of a channel without noise,
+    ``quiet``), configured model and its terms."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -246,6 +247,8 @@ def plot(result: AllanResult, run: dict | None, output: Path, title: str) -> Non
             column = CHANNELS.index((triad, axis))
             adev = result.adev[:, column] * factor
             terms = NoiseTerms.from_run(run, triad, axis) if run is not None else None
+            if quiet is not None and quiet[column]:
+                continue
             low, high = [], []
             for row, m in enumerate(result.factors):
                 kind = terms.dominant_noise(float(result.tau_s[row])) if terms is not None else \
@@ -271,7 +274,10 @@ def plot(result: AllanResult, run: dict | None, output: Path, title: str) -> Non
         panel.set_ylabel(f"Allan deviation ({units.rate[0]})")
         panel.set_title(f"{triad}: {title}")
         panel.grid(True, which="both", alpha=0.3)
-        panel.legend(fontsize=7)
+        if quiet is not None and all(quiet[CHANNELS.index((triad, axis))] for axis in range(3)):
+            panel.text(0.5, 0.5, "no noise on any axis", transform=panel.transAxes, ha="center", va="center")
+        if panel.get_legend_handles_labels()[0]:
+            panel.legend(fontsize=7)
     figure.savefig(output, dpi=110, format="png")
     plt.close(figure)
 
@@ -323,18 +329,24 @@ def main(argv: list[str] | None = None) -> int:
             raise InputError(f"{args.file}: {int(keep.sum())} increments in the selected time; at least "
                              f"{MIN_INCREMENTS} are needed")
         time_s, increments = time_s[keep], increments[keep]
+        interval = float(time_s[1] - time_s[0])
+        result = overlapping_allan_variance(increments, interval)
+        quiet = noise_free_channels(result, increments.mean(axis=0) / interval)
+        if quiet.all():
+            raise InputError(f"{args.file}: no noise on any axis (the Allan deviation is 0, or the rounding of "
+                             "the numbers, at every averaging time): data without noise, such as imu_true.csv, "
+                             "have no noise terms to fit; give the measured imu.csv")
     except InputError as exc:
         report(PROGRAM, "error", str(exc))
         return ExitStatus.BAD_INPUT
-    interval = float(time_s[1] - time_s[0])
-    result = overlapping_allan_variance(increments, interval)
-    for line in analyse(result, run):
+    for line in analyse(result, run, quiet):
         print(line)
     for note in sweep_stale(output.parent if str(output.parent) else Path(".")):
         report(PROGRAM, "note", note)
     def written() -> None:
         with Scratch(output, directory=False) as scratch:
-            plot(result, run, scratch.path, f"{args.file.name}, {time_s.shape[0]} samples at {1.0 / interval:g} Hz")
+            plot(result, run, scratch.path, f"{args.file.name}, {time_s.shape[0]} samples at {1.0 / interval:g} Hz",
+                 quiet)
             check_signal()
             scratch.commit()
 

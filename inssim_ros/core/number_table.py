@@ -37,6 +37,7 @@ from inssim_ros.core.scenario.limits import Bound, violation
 
 PIPE_READ_BYTES = 256 * 2**20  # what is read of a file that is not a regular file (a pipe, a device)
 _BLOCK_BYTES = 1 << 20
+PROGRESS_ROWS = 1 << 17  # rows per block when the caller follows the reading (read_table's progress)
 NUL = b"\0"  # in no text table: binary data
 
 
@@ -214,8 +215,24 @@ def _first_line(numpy_source: Path | io.StringIO, source: str) -> str:
         raise TableError(source, "", f"cannot read it: {os_error_text(exc)}") from None
 
 
+def _load_in_blocks(path: Path, layout: TableLayout, skip: int, progress: Callable[[int], None]) -> np.ndarray:
+    """numpy's reader on a regular file, :data:`PROGRESS_ROWS` rows at a time, ``progress(bytes read)`` after
+    each block."""
+    parts = []
+    with path.open(encoding="utf-8") as handle:
+        for _ in range(skip):
+            handle.readline()
+        while (part := np.loadtxt(handle, delimiter=layout.delimiter, comments=list(layout.comments) or None,
+                                  ndmin=2, dtype=np.float64, max_rows=PROGRESS_ROWS)).size:
+            parts.append(part)
+            progress(handle.buffer.tell())
+    if len({part.shape[1] for part in parts}) > 1:
+        raise ValueError("rows of different widths")
+    return np.concatenate(parts) if parts else np.zeros((0, 0))
+
+
 def _parse(numpy_source: Path | io.StringIO, source: str, layout: TableLayout, names: tuple[str, ...],
-           lines: _DataLines, max_rows: int | None) -> np.ndarray:
+           lines: _DataLines, max_rows: int | None, progress: Callable[[int], None] | None = None) -> np.ndarray:
     """The numbers ``(rows, len(names))``: numpy's C reader, and on its failure a line-by-line scan naming the
     first line that is not that many numbers."""
     width = len(names)
@@ -223,9 +240,12 @@ def _parse(numpy_source: Path | io.StringIO, source: str, layout: TableLayout, n
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # "input contained no data": said by the row count's check
-            values = np.loadtxt(numpy_source, delimiter=layout.delimiter, skiprows=skip,
-                                comments=list(layout.comments) or None, ndmin=2, dtype=np.float64, encoding="utf-8",
-                                max_rows=max_rows)
+            if progress is not None and max_rows is None and isinstance(numpy_source, Path):
+                values = _load_in_blocks(numpy_source, layout, skip, progress)
+            else:
+                values = np.loadtxt(numpy_source, delimiter=layout.delimiter, skiprows=skip,
+                                    comments=list(layout.comments) or None, ndmin=2, dtype=np.float64,
+                                    encoding="utf-8", max_rows=max_rows)
         if values.size == 0:
             return values.reshape(0, width)
         if values.shape[1] == width:
@@ -278,9 +298,11 @@ def check_columns(source: str, names: Sequence[str], values: np.ndarray, layout:
                              f"{float(time[row - 1])!r}: expected the rows in time order, each time once")
 
 
-def read_table(path: str | Path, layout: TableLayout, *, max_rows: int | None = None) -> NumberTable:
+def read_table(path: str | Path, layout: TableLayout, *, max_rows: int | None = None,
+               progress: Callable[[int], None] | None = None) -> NumberTable:
     """Read a user's table and check it against ``layout`` (module docstring); TableError names what is wrong.
-    ``max_rows``: only the first rows (their checks too)."""
+    ``max_rows``: only the first rows (their checks too); ``progress(bytes read)``: called as a regular file is
+    read, every :data:`PROGRESS_ROWS` rows (for a progress line)."""
     source = str(path)
     numpy_source, read_text = _bounded_source(Path(path), source)
     first_line = "" if layout.header is Header.NONE else _first_line(numpy_source, source)
@@ -289,6 +311,6 @@ def read_table(path: str | Path, layout: TableLayout, *, max_rows: int | None = 
                          f"({(layout.delimiter or ' ').join(c.name for c in layout.columns)})")
     names = layout.names(source, first_line)
     lines = _DataLines(read_text, skip=0 if layout.header is Header.NONE else 1, comments=layout.comments)
-    values = _parse(numpy_source, source, layout, names, lines, max_rows)
+    values = _parse(numpy_source, source, layout, names, lines, max_rows, progress)
     check_columns(source, names, values, layout, line_of=lines.line_of)
     return NumberTable(source, names, values, lines.line_of)
