@@ -7,22 +7,36 @@ outage every 5 minutes) runs with each IMU preset (pos830, stim300, adis16488) t
 in memory (:func:`~inssim_ros.analysis.filter_run.run_closed_loop`); OUT gets ``validation.html`` (a table in
 the form of thesis tables 4-11..4-13, our figures beside the thesis' simulated and real-IMU ones, and the
 drift in each outage) and ``validation.json`` (every figure of every run).
+
+The figures are the errors inside GNSS outages, between fixes, so a drive given with ``--scenario`` must have a
+GNSS receiver, fixes, and at least one outage (``gnss.outages`` or ``gnss.outage_pattern``, a gap of more than
+1.5 GNSS periods between fixes); a drive without is refused before anything runs, in one line saying which is
+missing. Validating without GNSS would measure pure inertial drift, which is not what the thesis' tables report
+(``inssim_filter`` runs any drive, with or without GNSS).
 """
 
 from __future__ import annotations
 
 import html
 import json
+import math
 import sys
 import time
 from dataclasses import replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from inssim_ros.analysis.evaluation import json_safe, metrics
+import numpy as np
+
+from inssim_ros.analysis.evaluation import OUTAGE_GAP_PERIODS, json_safe, metrics
 from inssim_ros.cli.common import ArgumentParser, ExitStatus, prepare_output, report, write_folder
+from inssim_ros.core.scenario.fields import ScenarioError
 from inssim_ros.outputs.html import html_page
 from inssim_ros.process import check_signal
 from inssim_ros.scratch import OutputExistsError, check_target
+
+if TYPE_CHECKING:
+    from inssim_ros.core.scenario.scenario import Scenario
 
 PROGRAM = "inssim_validate"
 PRESETS = ("pos830", "stim300", "adis16488")
@@ -39,6 +53,37 @@ THESIS_TABLES = {
                   "ERR_REAL": (26.246, 3.588, 0.194, 0.236, 0.485)},
 }
 THESIS_TABLE_NUMBERS = {"pos830": "4-11", "stim300": "4-12", "adis16488": "4-13"}
+
+
+class ValidationError(Exception):
+    """A drive the validation cannot measure (the message names the scenario file)."""
+
+
+def check_drive(source: str, scenario: Scenario) -> None:
+    """The drive has what the validation measures: a GNSS receiver, fixes, and an outage between them (its
+    scripted outages at the receiver's nominal epochs, gaps as :data:`OUTAGE_GAP_PERIODS` define them);
+    ScenarioError naming the file and ``gnss`` otherwise."""
+    from inssim_ros.core.sensors.fix_states import FixState
+
+    gnss = scenario.gnss
+    if gnss is None:
+        raise ScenarioError(source, "gnss", "missing: the validation needs a GNSS receiver (its figures are the "
+                            "errors inside GNSS outages, thesis section 4.5)")
+    duration = scenario.duration_s
+    count = math.floor((duration - gnss.latency_s) * gnss.rate_hz * (1.0 + 1e-12))
+    epochs = np.arange(1, max(count, 0) + 1) / gnss.rate_hz
+    fixes = epochs[~gnss.in_outage(epochs)]
+    if all(state.state is FixState.NONE for state in gnss.chain().states):
+        fixes = fixes[:0]
+    if not fixes.size:
+        raise ScenarioError(source, "gnss", f"no GNSS fix in the drive's {duration:g} s (its outages or fix states "
+                            "leave none, or the first comes after the end): the validation needs fixes to align "
+                            "the filter and outages between them to drift in")
+    gaps = np.diff(np.concatenate([[0.0], fixes, [duration]]))
+    if not np.any(gaps > OUTAGE_GAP_PERIODS / gnss.rate_hz):
+        raise ScenarioError(source, "gnss", "no GNSS outage in the drive: the validation's figures are the errors "
+                            "inside outages; give gnss.outages or gnss.outage_pattern (the shipped "
+                            f"{VALIDATION_SCENARIO} has a 60 s outage every 5 minutes)")
 
 
 def run_presets(scenario_path: Path, log) -> dict[str, dict]:
@@ -60,6 +105,9 @@ def run_presets(scenario_path: Path, log) -> dict[str, dict]:
         figures["wall_time_s"] = time.perf_counter() - started
         out[grade] = figures
         outage = figures["in_outages"]
+        if any(outage[column] is None for column in COLUMNS):
+            raise ValidationError(f"{scenario_path}: gnss: with {grade}, no estimate epoch inside a GNSS outage: "
+                                  "the validation's figures are the errors inside outages")
         angles = ", ".join(f"{axis} {outage[f'{axis}_rms_deg']:.3g}" for axis in ("roll", "pitch", "yaw"))
         log(f"{grade}: in outages horizontal {outage['horizontal_rms_m']:.4g} m, vertical "
             f"{outage['vertical_rms_m']:.4g} m, {angles} deg RMS ({figures['wall_time_s']:.1f} s)")
@@ -103,7 +151,10 @@ def page(scenario_path: Path, results: dict[str, dict]) -> str:
 def build_parser() -> ArgumentParser:
     """The command line."""
     parser = ArgumentParser(prog=PROGRAM, description="The thesis' section 4.5 navigation check: each IMU preset "
-                            "through the reference filter on the validation drive, one HTML page.")
+                            "through the reference filter on the validation drive, one HTML page.",
+                            epilog="The figures are the errors inside GNSS outages: a drive given with --scenario "
+                            "needs a GNSS receiver, fixes and at least one outage (gnss.outages or "
+                            "gnss.outage_pattern); one without is refused before anything runs.")
     parser.add_argument("-o", "--output", type=Path, default=Path("inssim_validation"), metavar="OUT",
                         help="folder to write (default: inssim_validation)")
     parser.add_argument("--scenario", type=Path, metavar="FILE", help="another drive (default: the shipped "
@@ -115,7 +166,6 @@ def build_parser() -> ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     """Entry point; returns the exit status."""
     args = build_parser().parse_args(argv)
-    from inssim_ros.core.scenario.fields import ScenarioError
     from inssim_ros.paths import config_dir
 
     scenario = args.scenario or config_dir() / "scenarios" / VALIDATION_SCENARIO
@@ -123,9 +173,7 @@ def main(argv: list[str] | None = None) -> int:
         check_target(args.output, force=args.force, kind="inssim_validate folder", marker="validation.json")
         from inssim_ros.core.scenario.scenario import load_scenario
 
-        loaded = load_scenario(scenario)
-        if loaded.gnss is None:
-            raise ScenarioError(str(scenario), "gnss", "the validation needs a GNSS receiver")
+        check_drive(str(scenario), load_scenario(scenario))
     except (ScenarioError, OutputExistsError) as exc:
         report(PROGRAM, "error", str(exc))
         return ExitStatus.BAD_INPUT
@@ -138,7 +186,11 @@ def main(argv: list[str] | None = None) -> int:
                                                 encoding="utf-8")
         (folder / "validation.html").write_text(page(scenario, results), encoding="utf-8")
 
-    status, _ = write_folder(PROGRAM, args.output, write)
+    try:
+        status, _ = write_folder(PROGRAM, args.output, write)
+    except ValidationError as exc:  # the scratch folder is gone: nothing written
+        report(PROGRAM, "error", str(exc))
+        return ExitStatus.BAD_INPUT
     if status is not None:
         return status
     print(f"wrote {args.output} (validation.html, validation.json)")

@@ -1,0 +1,1 @@
+initial: {lat_deg: [30.5
