@@ -34,11 +34,11 @@ _PPM = 1e-6
 _MICROTESLA = 1e-6
 
 
-def _three(source: str, path: str, value: Any) -> np.ndarray:
-    """Exactly three numbers (a lever arm, a baseline)."""
+def _three(source: str, path: str, value: Any, *, bound: Bound, factor: float = 1.0) -> np.ndarray:
+    """Exactly three numbers (a lever arm, a baseline), each within ``bound`` (in SI by ``factor``)."""
     if not (isinstance(value, list) and len(value) == 3):
         raise ScenarioError(source, path, f"expected a list of 3 numbers, got {describe(value)}")
-    return vector3(source, path, value)
+    return vector3(source, path, value, bound=bound, factor=factor)
 
 
 def _with_preset(fields: Fields, presets: dict, grades: type[Enum], default: Enum) -> tuple[Enum, dict[str, Any]]:
@@ -51,15 +51,14 @@ def _rate(fields: Fields, values: dict[str, Any], default_hz: float) -> float:
     return number(fields.source, fields.sub("rate_hz"), values.get("rate_hz", default_hz), positive=True)
 
 
-def _gauss_markov(source: str, path: str, data: Any, sigma_key: str, factor: float = 1.0,
-                  shape: int = 3) -> GaussMarkov:
+def _gauss_markov(source: str, path: str, data: Any, sigma_key: str, bound: Bound, shape: int = 3) -> GaussMarkov:
     fields = Fields(source, path, data)
     fields.check_keys((sigma_key, "correlation_time_s"))
     sigma_path = fields.sub(sigma_key)
-    sigma = (vector3(source, sigma_path, fields.data[sigma_key], non_negative=True) if shape == 3 else
-             np.array([number(source, sigma_path, fields.data[sigma_key], non_negative=True)]))
-    return GaussMarkov(sigma=sigma * factor,
-                       correlation_time_s=np.full(shape, fields.number("correlation_time_s", positive=True)))
+    sigma = (vector3(source, sigma_path, fields.data[sigma_key], non_negative=True, bound=bound) if shape == 3 else
+             np.array([number(source, sigma_path, fields.data[sigma_key], non_negative=True, bound=bound)]))
+    return GaussMarkov(sigma=sigma, correlation_time_s=np.full(
+        shape, fields.number("correlation_time_s", positive=True, bound=Bound.DURATION)))
 
 
 def gnss_error_terms(fields: Fields, *, white_keys: tuple[str, str]) -> dict[str, Any]:
@@ -67,12 +66,14 @@ def gnss_error_terms(fields: Fields, *, white_keys: tuple[str, str]) -> dict[str
     ``FixStateModel`` fields: the white 1-sigma under ``white_keys`` (position m, velocity m/s; one number or one
     per N/E/D axis) and ``position_gm: {sigma_m, correlation_time_s}``, ``velocity_gm: {sigma_mps, ...}``."""
     source, changes = fields.source, {}
-    for key, target in zip(white_keys, ("position_sigma_m", "velocity_sigma_mps"), strict=True):
+    bounds = (Bound.POSITION_SIGMA, Bound.VELOCITY_SIGMA)
+    for key, target, bound in zip(white_keys, ("position_sigma_m", "velocity_sigma_mps"), bounds, strict=True):
         if key in fields.data:
-            changes[target] = vector3(source, fields.sub(key), fields.data[key], non_negative=True)
-    for key, sigma_key in (("position_gm", "sigma_m"), ("velocity_gm", "sigma_mps")):
+            changes[target] = vector3(source, fields.sub(key), fields.data[key], non_negative=True, bound=bound)
+    for (key, sigma_key), bound in zip((("position_gm", "sigma_m"), ("velocity_gm", "sigma_mps")), bounds,
+                                       strict=True):
         if key in fields.data:
-            changes[key] = _gauss_markov(source, fields.sub(key), fields.data[key], sigma_key)
+            changes[key] = _gauss_markov(source, fields.sub(key), fields.data[key], sigma_key, bound)
     return changes
 
 
@@ -89,19 +90,20 @@ def parse_odometer(source: str, data: Any) -> OdometerModel:
     grade, values = _with_preset(fields, ODOMETER_PRESETS, OdometerGrade, OdometerGrade.IDEAL)
     lever = np.zeros(3)
     if "lever_arm_m" in values:
-        lever = _three(source, fields.sub("lever_arm_m"), values["lever_arm_m"])
+        lever = _three(source, fields.sub("lever_arm_m"), values["lever_arm_m"], bound=Bound.LEVER_ARM)
         problem = violation(Bound.LEVER_ARM, float(np.linalg.norm(lever)))
         if problem is not None:
             raise ScenarioError(source, fields.sub("lever_arm_m"), problem)
 
-    def value(key: str, **checks: bool) -> float:
-        return number(source, fields.sub(key), values.get(key, 0.0), **checks)
+    def value(key: str, bound: Bound, factor: float = 1.0, **checks: bool) -> float:
+        return number(source, fields.sub(key), values.get(key, 0.0), bound=bound, factor=factor, **checks) * factor
 
     return OdometerModel(grade=grade.value, rate_hz=_rate(fields, values, 50.0), lever_arm_v_m=lever,
-                         scale_factor=value("scale_factor_ppm") * _PPM,
-                         scale_factor_turn_on_sigma=value("scale_factor_turn_on_sigma_ppm", non_negative=True) * _PPM,
-                         noise_mps=value("noise_mps", non_negative=True),
-                         pulses_per_m=value("pulses_per_m", non_negative=True))
+                         scale_factor=value("scale_factor_ppm", Bound.SCALE_FACTOR, _PPM),
+                         scale_factor_turn_on_sigma=value("scale_factor_turn_on_sigma_ppm", Bound.SCALE_FACTOR, _PPM,
+                                                          non_negative=True),
+                         noise_mps=value("noise_mps", Bound.VELOCITY_SIGMA, non_negative=True),
+                         pulses_per_m=value("pulses_per_m", Bound.ODOMETER_PULSES, non_negative=True))
 
 
 # ----------------------------------------------------------------------------- barometer
@@ -130,12 +132,14 @@ def parse_barometer(source: str, data: Any) -> BarometerModel:
     _, values = _with_preset(fields, BAROMETER_PRESETS, BarometerGrade, BarometerGrade.IDEAL)
     model = BarometerModel(rate_hz=_rate(fields, values, 25.0))
     changes: dict[str, Any] = {}
-    for key, checks in (("geoid_height_m", {}), ("bias_pa", {}), ("bias_turn_on_sigma_pa", {"non_negative": True}),
-                        ("noise_pa", {"non_negative": True})):
+    for key, bound, checks in (("geoid_height_m", Bound.GEOID_HEIGHT, {}), ("bias_pa", Bound.PRESSURE_ERROR, {}),
+                               ("bias_turn_on_sigma_pa", Bound.PRESSURE_ERROR, {"non_negative": True}),
+                               ("noise_pa", Bound.PRESSURE_ERROR, {"non_negative": True})):
         if key in values:
-            changes[key] = number(source, fields.sub(key), values[key], **checks)
+            changes[key] = number(source, fields.sub(key), values[key], bound=bound, **checks)
     if "drift" in values:
-        changes["drift"] = _gauss_markov(source, fields.sub("drift"), values["drift"], "sigma_pa", shape=1)
+        changes["drift"] = _gauss_markov(source, fields.sub("drift"), values["drift"], "sigma_pa",
+                                         Bound.PRESSURE_ERROR, shape=1)
     return replace(model, **changes)
 
 
@@ -168,12 +172,14 @@ def parse_magnetometer(source: str, data: Any) -> MagnetometerModel:
     if "model_date" in values:
         changes["model_date"] = _model_date(source, fields.sub("model_date"), values["model_date"])
     if "noise_ut" in values:
-        noise = vector3(source, fields.sub("noise_ut"), values["noise_ut"], non_negative=True)
+        noise = vector3(source, fields.sub("noise_ut"), values["noise_ut"], non_negative=True,
+                        bound=Bound.MAGNETIC_FIELD, factor=_MICROTESLA)
         changes["noise_t"] = noise * _MICROTESLA
     if "hard_iron_ut" in values:
-        changes["hard_iron_t"] = _three(source, fields.sub("hard_iron_ut"), values["hard_iron_ut"]) * _MICROTESLA
+        changes["hard_iron_t"] = _three(source, fields.sub("hard_iron_ut"), values["hard_iron_ut"],
+                                        bound=Bound.MAGNETIC_FIELD, factor=_MICROTESLA) * _MICROTESLA
     if "soft_iron" in values:
-        soft = matrix3(source, fields.sub("soft_iron"), values["soft_iron"])
+        soft = matrix3(source, fields.sub("soft_iron"), values["soft_iron"], bound=Bound.SOFT_IRON)
         if abs(np.linalg.det(soft)) < 1e-3:
             raise ScenarioError(source, fields.sub("soft_iron"), "must be invertible (a sensor that loses an axis "
                                 "of the field); the identity is no soft iron")
@@ -204,12 +210,18 @@ def parse_heading(source: str, path: str, data: Any) -> HeadingModel:
     pitch_std_deg (default: std_deg)}``."""
     fields = Fields(source, path, data)
     fields.check_keys(HEADING_KEYS, HEADING_OPTIONAL)
-    baseline = _three(source, fields.sub("baseline_m"), fields.data["baseline_m"])
-    if np.linalg.norm(baseline) < MIN_BASELINE_M:
+    baseline = _three(source, fields.sub("baseline_m"), fields.data["baseline_m"], bound=Bound.ANTENNA_BASELINE)
+    length = float(np.linalg.norm(baseline))
+    if length < MIN_BASELINE_M:
         raise ScenarioError(source, fields.sub("baseline_m"), f"the baseline must be at least {MIN_BASELINE_M:g} m "
-                            f"long, got {np.linalg.norm(baseline):g} m")
-    heading_std = fields.number("std_deg", non_negative=True) if "std_deg" in fields.data else 0.0
-    pitch_std = fields.number("pitch_std_deg", non_negative=True) if "pitch_std_deg" in fields.data else heading_std
+                            f"long, got {length:g} m")
+    problem = violation(Bound.ANTENNA_BASELINE, length, where=" long")
+    if problem is not None:
+        raise ScenarioError(source, fields.sub("baseline_m"), f"the baseline is {problem}")
+    heading_std = fields.number("std_deg", non_negative=True, bound=Bound.ANGLE_SIGMA) if "std_deg" in fields.data \
+        else 0.0
+    pitch_std = fields.number("pitch_std_deg", non_negative=True, bound=Bound.ANGLE_SIGMA) \
+        if "pitch_std_deg" in fields.data else heading_std
     return HeadingModel(baseline_v_m=baseline, heading_std_rad=heading_std, pitch_std_rad=pitch_std)
 
 
@@ -251,12 +263,13 @@ def _fix_state(source: str, path: str, state: FixState, data: Any, named: list[F
         if scripted:
             raise ScenarioError(source, fields.sub("mean_dwell_s"), "a schedule sets when the state changes; give "
                                 "either mean_dwell_s on the states or a schedule")
-        changes["mean_dwell_s"] = fields.number("mean_dwell_s", positive=True)
+        changes["mean_dwell_s"] = fields.number("mean_dwell_s", positive=True, bound=Bound.DURATION)
     if "next" in fields.data:
         nxt = Fields(source, fields.sub("next"), fields.data["next"])
         others = {s.value: s for s in named if s is not state}
         nxt.check_keys((), tuple(others))
-        weights = tuple((others[key], nxt.number(key, non_negative=True)) for key in nxt.data)
+        weights = tuple((others[key], nxt.number(key, non_negative=True, bound=Bound.FIX_STATE_WEIGHT))
+                        for key in nxt.data)
         if not any(weight > 0 for _, weight in weights):
             raise ScenarioError(source, nxt.path, "needs a weight > 0 for at least one state")
         changes["next_weights"] = weights
@@ -273,7 +286,7 @@ def _schedule(source: str, path: str, data: Any, chain: FixStateChain) -> tuple[
     for index, item in enumerate(data):
         entry = Fields(source, f"{path}[{index}]", item)
         entry.check_keys(("start_s", "state"))
-        start = entry.number("start_s", non_negative=True)
+        start = entry.number("start_s", non_negative=True, bound=Bound.DURATION)
         if out and not start > out[-1][0]:
             raise ScenarioError(source, entry.sub("start_s"), f"must be after the previous entry's ({out[-1][0]:g} s)")
         state = entry.choice("state", {s.state.value: s.state for s in chain.states}, chain.states[0].state.value)

@@ -141,36 +141,58 @@ def describe(value: Any) -> str:
     return "nothing" if value is None else f"{type(value).__name__} {value!r}"
 
 
-def number(source: str, path: str, value: Any, *, positive: bool = False, non_negative: bool = False) -> float:
-    """``value`` as a finite float, or a :class:`ScenarioError` naming ``path``."""
+_LARGEST_DOUBLE = int(np.finfo(np.float64).max)
+
+
+def number(source: str, path: str, value: Any, *, positive: bool = False, non_negative: bool = False,
+           bound: Bound | None = None, factor: float = 1.0) -> float:
+    """``value`` as a finite float, or a :class:`ScenarioError` naming ``path``; with ``bound``, ``value * factor``
+    (its SI value) within that limit too (:func:`check_bound`)."""
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise ScenarioError(source, path, f"expected a number, got {describe(value)}")
+    if isinstance(value, int) and abs(value) > _LARGEST_DOUBLE:
+        raise ScenarioError(source, path, f"expected a finite number, got a whole number of {len(str(abs(value)))} "
+                            "digits (beyond double precision)")
     if not math.isfinite(value):
         raise ScenarioError(source, path, f"expected a finite number, got {value}")
     if positive and not value > 0:
         raise ScenarioError(source, path, f"must be > 0, got {value}")
     if non_negative and not value >= 0:
         raise ScenarioError(source, path, f"must be >= 0, got {value}")
+    if bound is not None:
+        check_bound(source, path, float(value) * factor, bound)
     return float(value)
 
 
-def vector3(source: str, path: str, value: Any, *, non_negative: bool = False) -> np.ndarray:
-    """A per-axis value: one number for all three axes, or a list of three."""
+def check_bound(source: str, path: str, si_value: float, bound: Bound) -> None:
+    """A :class:`ScenarioError` naming ``path`` unless ``si_value`` is within :data:`LIMITS` ``[bound]`` (a limit
+    without a lower end bounds the magnitude: :meth:`~inssim_ros.core.scenario.limits.Limit.check_field`)."""
+    problem = LIMITS[bound].check_field(si_value)
+    if problem is not None:
+        raise ScenarioError(source, path, problem)
+
+
+def vector3(source: str, path: str, value: Any, *, non_negative: bool = False, bound: Bound | None = None,
+            factor: float = 1.0) -> np.ndarray:
+    """A per-axis value: one number for all three axes, or a list of three (each within ``bound``, in SI by
+    ``factor``, when given)."""
     if isinstance(value, list):
         if len(value) != 3:
             raise ScenarioError(source, path, f"expected one number or a list of 3 (x, y, z), got {len(value)} "
                                 "entries")
-        return np.array([number(source, f"{path}[{i}]", v, non_negative=non_negative) for i, v in enumerate(value)])
-    return np.full(3, number(source, path, value, non_negative=non_negative))
+        return np.array([number(source, f"{path}[{i}]", v, non_negative=non_negative, bound=bound, factor=factor)
+                         for i, v in enumerate(value)])
+    return np.full(3, number(source, path, value, non_negative=non_negative, bound=bound, factor=factor))
 
 
-def matrix3(source: str, path: str, value: Any) -> np.ndarray:
-    """A 3x3 matrix given as three rows of three numbers."""
+def matrix3(source: str, path: str, value: Any, *, bound: Bound | None = None, factor: float = 1.0) -> np.ndarray:
+    """A 3x3 matrix given as three rows of three numbers (each within ``bound``, in SI by ``factor``, when
+    given)."""
     if not (isinstance(value, list) and len(value) == 3 and all(isinstance(row, list) and len(row) == 3
                                                                 for row in value)):
         raise ScenarioError(source, path, f"expected a 3x3 matrix as three rows of three numbers, got "
                             f"{describe(value)}")
-    return np.array([[number(source, f"{path}[{i}][{j}]", v) for j, v in enumerate(row)]
+    return np.array([[number(source, f"{path}[{i}][{j}]", v, bound=bound, factor=factor) for j, v in enumerate(row)]
                      for i, row in enumerate(value)])
 
 
@@ -196,10 +218,12 @@ class Fields:
             if key not in self.data:
                 raise ScenarioError(self.source, self.sub(key), "missing")
 
-    def number(self, key: str, *, positive: bool = False, non_negative: bool = False) -> float:
-        """The value of ``key`` in SI units (by its suffix)."""
-        return number(self.source, self.sub(key), self.data[key], positive=positive,
-                      non_negative=non_negative) * si_factor(key)
+    def number(self, key: str, *, positive: bool = False, non_negative: bool = False,
+               bound: Bound | None = None) -> float:
+        """The value of ``key`` in SI units (by its suffix), within ``bound`` when given."""
+        factor = si_factor(key)
+        return number(self.source, self.sub(key), self.data[key], positive=positive, non_negative=non_negative,
+                      bound=bound, factor=factor) * factor
 
     def choice(self, key: str, accepted: Mapping[str, Any], default: str) -> Any:
         """The table entry named by ``key``'s string value (``default`` when absent)."""

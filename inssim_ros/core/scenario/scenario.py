@@ -81,6 +81,24 @@ class SegmentForm:
     build: Callable[[dict[str, float]], dict[Channel, Shape]]
     positive: frozenset[str] = frozenset()  # keys that must be > 0
     ramped: bool = False  # takes an optional ramp_fraction
+    bounds: Mapping[str, Bound] = field(default_factory=dict)  # a key's limit where it is not SEGMENT_KEY_BOUNDS'
+
+    def bound(self, key: str) -> Bound:
+        """The limit of one of the form's keys (:data:`SEGMENT_KEY_BOUNDS`, or the form's own)."""
+        return self.bounds.get(key) or SEGMENT_KEY_BOUNDS[key]
+
+
+# The limit of each segment key (docs/design.md): an angle changes by at most ANGLE_CHANGE, rates and speeds and
+# accelerations stay within the motion's own limits (checked again on the sampled motion), periods within a run.
+SEGMENT_KEY_BOUNDS: dict[str, Bound] = {
+    "angle_deg": Bound.ANGLE_CHANGE,
+    "rate_dps": Bound.ANGULAR_RATE, "amplitude_dps": Bound.ANGULAR_RATE, "start_dps": Bound.ANGULAR_RATE,
+    "end_dps": Bound.ANGULAR_RATE,
+    "period_s": Bound.DURATION,
+    "delta_speed_mps": Bound.SPEED, "speed_mps": Bound.SPEED,
+    "accel_mps2": Bound.ACCELERATION, "amplitude_mps2": Bound.ACCELERATION, "start_mps2": Bound.ACCELERATION,
+    "end_mps2": Bound.ACCELERATION,
+}
 
 
 def _axis_forms(axis: str, channel: Channel, change_name: str) -> dict[str, SegmentForm]:
@@ -104,7 +122,7 @@ def _axis_forms(axis: str, channel: Channel, change_name: str) -> dict[str, Segm
 
 def _absolute_angle_form(channel: Channel) -> SegmentForm:
     return SegmentForm(("angle_deg",), lambda p: {channel: ChangeTo(p["angle_rad"], SmoothStep, p[RAMP_FRACTION_KEY])},
-                       ramped=True)
+                       ramped=True, bounds={"angle_deg": Bound.ATTITUDE_ANGLE})
 
 
 SEGMENT_FORMS: dict[str, SegmentForm] = {
@@ -150,6 +168,9 @@ REPEAT_FORM = "repeat"
 DURATION_KEY = "duration_s"
 
 INITIAL_KEYS = ("lat_deg", "lon_deg", "h_m", "speed_mps", "roll_deg", "pitch_deg", "yaw_deg")
+# The initial angles without an interval of their own (latitude, longitude and pitch have theirs, the height and
+# speed their plausibility limits).
+INITIAL_BOUNDS = {"roll_deg": Bound.ATTITUDE_ANGLE, "yaw_deg": Bound.ATTITUDE_ANGLE}
 # The two kinds of scenario: motion segments from an initial state, or a trajectory file.
 MOTION_KEYS = ("initial", "motion")
 TRAJECTORY_KEY = "trajectory"
@@ -181,6 +202,12 @@ CUSTOM_GRAVITY_REQUIRED = ("equator_mps2", "sin2", "sin4", "height_per_s2")
 CUSTOM_GRAVITY_OPTIONAL = ("sin6", "sin8", "height_sin2_per_s2", "height2_per_m_s2")
 # Normal gravity on the equator is 9.78 m/s^2 in every Earth model; outside this a coefficient is in other units.
 EQUATOR_GRAVITY_RANGE_MPS2 = (9.7, 9.9)
+# The series' other coefficients, in magnitude: at most 20 times the GRS80 series' own (SPEC section 2; sin6 and sin8,
+# 0 there, as sin4); a larger one is in other units (per km instead of per m, a percentage).
+CUSTOM_GRAVITY_FACTOR = 20.0
+CUSTOM_GRAVITY_SCALE = {"sin2": 0.0052790414, "sin4": 0.0000232718, "sin6": 0.0000232718, "sin8": 0.0000232718,
+                        "height_per_s2": 0.0000030876910891, "height_sin2_per_s2": 0.0000000043977311,
+                        "height2_per_m_s2": 0.0000000000007211}
 TRAJECTORY_KEYS = ("file",)
 TRAJECTORY_OPTIONAL = ("format",)
 
@@ -305,6 +332,9 @@ def parse_scenario(data: Any, *, source: str = "<scenario>") -> Scenario:
         raise ScenarioError(source, "motion", f"expected a non-empty list of segments, got {describe(motion)}")
     _check_segment_count(source, "motion", motion)
     segments = _parse_motion(source, "motion", motion, ramp)
+    problem = violation(Bound.DURATION, math.fsum(segment.duration_s for segment in segments), where=" in all")
+    if problem is not None:
+        raise ScenarioError(source, "motion", f"the segments last {problem}")
     try:
         profile = build_profile_table(
             segments,
@@ -370,9 +400,11 @@ def _segment_count(source: str, path: str, motion: Any, active: set[int], memo: 
         count = block.get("count")
         inner = _segment_count(source, f"{entry_path}.{REPEAT_FORM}.motion", block.get("motion"), active, memo)
         if isinstance(count, int) and not isinstance(count, bool) and count * inner > limit.high:
-            raise ScenarioError(source, f"{entry_path}.{REPEAT_FORM}.count", f"{count} repetitions of {inner} "
-                                f"segment(s) make {count * inner:.3g} segments; the motion may have "
-                                f"{limit.describe()} ({limit.reason})")
+            shown = str(count) if count < 1e20 else f"a {len(str(count))}-digit number of"
+            made = f"{count * inner:.3g}" if count * inner < 1e300 else f"a {len(str(count * inner))}-digit number of"
+            raise ScenarioError(source, f"{entry_path}.{REPEAT_FORM}.count", f"{shown} repetitions of {inner} "
+                                f"segment(s) make {made} segments; the motion may have {limit.describe()} "
+                                f"({limit.reason})")
         total += count * inner if isinstance(count, int) and count > 0 else inner
     active.discard(id(motion))
     memo[id(motion)] = total
@@ -434,10 +466,11 @@ def _parse_sway(fields: Fields) -> tuple[tuple[float, float, float, float], ...]
             continue
         entry = Fields(fields.source, fields.sub(axis), fields.data[axis])
         entry.check_keys((amplitude_key, "period_s"), ("phase_deg",))
-        omega = 2.0 * math.pi / entry.number("period_s", positive=True)
+        omega = 2.0 * math.pi / entry.number("period_s", positive=True, bound=Bound.DURATION)
         _check_oscillation_frequency(entry.source, entry.sub("period_s"), omega)
-        phase = entry.number("phase_deg") if "phase_deg" in entry.data else 0.0
-        amplitude = entry.number(amplitude_key)
+        phase = entry.number("phase_deg", bound=Bound.ATTITUDE_ANGLE) if "phase_deg" in entry.data else 0.0
+        amplitude = entry.number(amplitude_key, bound=Bound.HEAVE if target is Oscillation.HEAVE
+                                 else Bound.ATTITUDE_ANGLE)
         if target is Oscillation.HEAVE:
             problem = violation(Bound.HEAVE, abs(amplitude))
         elif target is not Oscillation.YAW and abs(amplitude) >= 0.5 * math.pi:
@@ -506,6 +539,11 @@ def _parse_earth(fields: Fields) -> GravityModel:
     if not low <= values["equator_mps2"] <= high:
         raise ScenarioError(custom.source, custom.sub("equator_mps2"), f"must be within [{low}, {high}] m/s^2 "
                             f"(normal gravity on the equator), got {values['equator_mps2']}")
+    for key, scale in CUSTOM_GRAVITY_SCALE.items():
+        if key in values and not abs(values[key]) <= CUSTOM_GRAVITY_FACTOR * scale:
+            raise ScenarioError(custom.source, custom.sub(key), f"{values[key]:.6g} is beyond "
+                                f"{CUSTOM_GRAVITY_FACTOR * scale:.6g} in magnitude ({CUSTOM_GRAVITY_FACTOR:g} times "
+                                "the GRS80 series' coefficient, SPEC section 2): a larger one is in other units")
     return series_gravity("custom", **values, source="the scenario's earth.custom_gravity")
 
 
@@ -526,7 +564,7 @@ def _parse_trajectory(fields: Fields) -> TrajectoryData:
 
 def _parse_initial(fields: Fields) -> InitialConditions:
     fields.check_keys(INITIAL_KEYS)
-    values = {si_key(key): fields.number(key) for key in INITIAL_KEYS}  # SI, under SI names
+    values = {si_key(key): fields.number(key, bound=INITIAL_BOUNDS.get(key)) for key in INITIAL_KEYS}  # SI
     # Open intervals: NED and ZYX Euler angles are singular at the poles and at pitch +-90 deg.
     for key, why in (("lat_deg", "the NED frame is singular at the poles"),
                      ("pitch_deg", "ZYX Euler angles are singular at +-90 deg")):
@@ -613,9 +651,10 @@ def _build_segment(source: str, path: str, name: Any, params: Any, ramp: float, 
     optional = (RAMP_FRACTION_KEY,) if form.ramped else ()
     required = ((DURATION_KEY,) if duration_given else ()) + form.keys
     fields.check_keys(required, optional)
-    values = {si_key(key): fields.number(key, positive=key in form.positive) for key in form.keys}
+    values = {si_key(key): fields.number(key, positive=key in form.positive, bound=form.bound(key))
+              for key in form.keys}
     if duration_given:
-        duration_s = fields.number(DURATION_KEY, positive=True)
+        duration_s = fields.number(DURATION_KEY, positive=True, bound=Bound.DURATION)
     if form.ramped:
         given = fields.data.get(RAMP_FRACTION_KEY)
         values[RAMP_FRACTION_KEY] = ramp if given is None else _ramp_fraction(source, fields.sub(RAMP_FRACTION_KEY),
@@ -626,7 +665,7 @@ def _build_segment(source: str, path: str, name: Any, params: Any, ramp: float, 
 def _parse_combined(source: str, path: str, params: Any, ramp: float, label: str) -> Segment:
     fields = Fields(source, path, params)
     fields.check_keys((DURATION_KEY, "parts"))
-    duration_s = fields.number(DURATION_KEY, positive=True)
+    duration_s = fields.number(DURATION_KEY, positive=True, bound=Bound.DURATION)
     parts = fields.data["parts"]
     parts_path = fields.sub("parts")
     if not isinstance(parts, list) or not parts:

@@ -20,7 +20,7 @@ import numpy as np
 
 from inssim_ros.core.scenario.aiding_config import gnss_error_terms, parse_fix_states, parse_heading
 from inssim_ros.core.scenario.fields import Fields, ScenarioError, describe, matrix3, number, vector3
-from inssim_ros.core.scenario.limits import Bound, violation
+from inssim_ros.core.scenario.limits import LIMITS, Bound, violation
 from inssim_ros.core.sensors.gnss import (
     GNSS_GRADES,
     FixStatus,
@@ -70,54 +70,59 @@ class Kind(Enum):
 class Quantity:
     """An error term as configured: accepted units, shape, and the model field it sets.
 
-    Quantities with the same ``field`` are alternatives (``arw`` or ``noise_density``); one may be given.
+    Quantities with the same ``field`` are alternatives (``arw`` or ``noise_density``); one may be given. ``bound``
+    is the limit of its SI value (:data:`~inssim_ros.core.scenario.limits.LIMITS`; of each entry of a vector or
+    matrix).
     """
 
     units: Mapping[str, float]
     field: str
+    bound: Bound
     kind: Kind = Kind.VECTOR
     non_negative: bool = True
 
 
-def _common(rate_units: Mapping[str, float]) -> dict[str, Quantity]:
+def _common(rate_units: Mapping[str, float], bias: Bound) -> dict[str, Quantity]:
     return {
-        "bias": Quantity(rate_units, "bias", non_negative=False),
-        "bias_turn_on_sigma": Quantity(rate_units, "bias_turn_on_sigma"),
-        "bias_instability": Quantity(rate_units, "bias_gm_sigma"),
-        "bias_gm_sigma": Quantity(rate_units, "bias_gm_sigma"),
-        "bias_correlation_time": Quantity(TIME_UNITS, "bias_correlation_time"),
-        "scale_factor": Quantity(FRACTION_UNITS, "scale_factor", non_negative=False),
-        "scale_factor_turn_on_sigma": Quantity(FRACTION_UNITS, "scale_factor_turn_on_sigma"),
-        "scale_factor_gm_sigma": Quantity(FRACTION_UNITS, "scale_factor_gm_sigma"),
-        "scale_factor_correlation_time": Quantity(TIME_UNITS, "scale_factor_correlation_time"),
-        "cross_coupling": Quantity(SMALL_ANGLE_UNITS, "cross_coupling", Kind.MATRIX, non_negative=False),
+        "bias": Quantity(rate_units, "bias", bias, non_negative=False),
+        "bias_turn_on_sigma": Quantity(rate_units, "bias_turn_on_sigma", bias),
+        "bias_instability": Quantity(rate_units, "bias_gm_sigma", bias),
+        "bias_gm_sigma": Quantity(rate_units, "bias_gm_sigma", bias),
+        "bias_correlation_time": Quantity(TIME_UNITS, "bias_correlation_time", Bound.DURATION),
+        "scale_factor": Quantity(FRACTION_UNITS, "scale_factor", Bound.SCALE_FACTOR, non_negative=False),
+        "scale_factor_turn_on_sigma": Quantity(FRACTION_UNITS, "scale_factor_turn_on_sigma", Bound.SCALE_FACTOR),
+        "scale_factor_gm_sigma": Quantity(FRACTION_UNITS, "scale_factor_gm_sigma", Bound.SCALE_FACTOR),
+        "scale_factor_correlation_time": Quantity(TIME_UNITS, "scale_factor_correlation_time", Bound.DURATION),
+        "cross_coupling": Quantity(SMALL_ANGLE_UNITS, "cross_coupling", Bound.MISALIGNMENT, Kind.MATRIX,
+                                   non_negative=False),
     }
 
 
 GYRO_QUANTITIES: dict[str, Quantity] = {
-    **_common(GYRO_RATE_UNITS),
-    "arw": Quantity(GYRO_WHITE_UNITS, "white_noise_density"),
-    "noise_density": Quantity(GYRO_DENSITY_UNITS, "white_noise_density"),
-    "bias_random_walk": Quantity(GYRO_WALK_UNITS, "bias_random_walk"),
+    **_common(GYRO_RATE_UNITS, Bound.GYRO_BIAS),
+    "arw": Quantity(GYRO_WHITE_UNITS, "white_noise_density", Bound.GYRO_NOISE_DENSITY),
+    "noise_density": Quantity(GYRO_DENSITY_UNITS, "white_noise_density", Bound.GYRO_NOISE_DENSITY),
+    "bias_random_walk": Quantity(GYRO_WALK_UNITS, "bias_random_walk", Bound.GYRO_RANDOM_WALK),
     "g_sensitivity": Quantity({"deg_h_g": _DEG / 3600.0 / STANDARD_GRAVITY_MPS2,
                                "deg_s_g": _DEG / STANDARD_GRAVITY_MPS2, "rad_s_mps2": 1.0},
-                              "g_sensitivity", Kind.MATRIX, non_negative=False),
+                              "g_sensitivity", Bound.G_SENSITIVITY, Kind.MATRIX, non_negative=False),
     "quantization": Quantity({"rad": 1.0, "urad": 1e-6, "deg": _DEG, "arcsec": _DEG / 3600.0}, "quantization",
-                             Kind.SCALAR),
-    "range": Quantity({"dps": _DEG, "rad_s": 1.0}, "range", Kind.SCALAR),
+                             Bound.GYRO_QUANTIZATION, Kind.SCALAR),
+    "range": Quantity({"dps": _DEG, "rad_s": 1.0}, "range", Bound.ANGULAR_RATE, Kind.SCALAR),
 }
 ACCEL_QUANTITIES: dict[str, Quantity] = {
-    **_common(ACCEL_UNITS),
-    "vrw": Quantity(ACCEL_WHITE_UNITS, "white_noise_density"),
-    "noise_density": Quantity(ACCEL_DENSITY_UNITS, "white_noise_density"),
-    "bias_random_walk": Quantity(ACCEL_WALK_UNITS, "bias_random_walk"),
-    "quantization": Quantity({"mps": 1.0}, "quantization", Kind.SCALAR),
-    "range": Quantity({"g": STANDARD_GRAVITY_MPS2, "mps2": 1.0}, "range", Kind.SCALAR),
+    **_common(ACCEL_UNITS, Bound.ACCEL_BIAS),
+    "vrw": Quantity(ACCEL_WHITE_UNITS, "white_noise_density", Bound.ACCEL_NOISE_DENSITY),
+    "noise_density": Quantity(ACCEL_DENSITY_UNITS, "white_noise_density", Bound.ACCEL_NOISE_DENSITY),
+    "bias_random_walk": Quantity(ACCEL_WALK_UNITS, "bias_random_walk", Bound.ACCEL_RANDOM_WALK),
+    "quantization": Quantity({"mps": 1.0}, "quantization", Bound.ACCEL_QUANTIZATION, Kind.SCALAR),
+    "range": Quantity({"g": STANDARD_GRAVITY_MPS2, "mps2": 1.0}, "range", Bound.ACCELERATION, Kind.SCALAR),
 }
 QUANTITIES = {Sensor.GYRO: GYRO_QUANTITIES, Sensor.ACCEL: ACCEL_QUANTITIES}
 VIBRATION_KEY = "vibration"
 VIBRATION_AMPLITUDE_UNITS = {Sensor.GYRO: {"dps": _DEG, "rad_s": 1.0},
                              Sensor.ACCEL: {"mps2": 1.0, "g": STANDARD_GRAVITY_MPS2}}
+VIBRATION_AMPLITUDE_BOUNDS = {Sensor.GYRO: Bound.ANGULAR_RATE, Sensor.ACCEL: Bound.ACCELERATION}
 AXES = {"x": 0, "y": 1, "z": 2}
 
 # Kalibr / OpenVINS imu.yaml keys (SI, continuous-time densities) -> (sensor, model field).
@@ -209,12 +214,13 @@ def _parse_sensor_block(source: str, path: str, data: Any, sensor: Sensor) -> di
         name, unit = split
         quantity = quantities[name]
         factor = quantity.units[unit]
+        limit = {"bound": quantity.bound, "factor": factor}
         if quantity.kind is Kind.MATRIX:
-            si = matrix3(source, key_path, value) * factor
+            si = matrix3(source, key_path, value, **limit) * factor
         elif quantity.kind is Kind.SCALAR:
-            si = number(source, key_path, value, positive=name == "range", non_negative=True) * factor
+            si = number(source, key_path, value, positive=name == "range", non_negative=True, **limit) * factor
         else:
-            si = vector3(source, key_path, value, non_negative=quantity.non_negative) * factor
+            si = vector3(source, key_path, value, non_negative=quantity.non_negative, **limit) * factor
             if "correlation_time" in name and not np.all(si > 0):
                 raise ScenarioError(source, key_path, f"must be > 0, got {value}")
         if quantity.field in entries:
@@ -284,10 +290,12 @@ def parse_vibration(source: str, path: str, data: Any, sensor: Sensor) -> tuple[
             raise ScenarioError(source, fields.sub("amplitude"), f"give exactly one of {', '.join(amplitude_keys)}")
         fields.check_keys(("axis", given[0], "frequency_hz"), ("phase_deg",))
         axis = fields.choice("axis", AXES, "x")
-        amplitude = number(source, fields.sub(given[0]), fields.data[given[0]]) * units[
-            given[0].removeprefix("amplitude_")]
-        out.append(Vibration(axis=axis, amplitude=amplitude, frequency_hz=fields.number("frequency_hz", positive=True),
-                             phase_rad=fields.number("phase_deg") if "phase_deg" in fields.data else 0.0))
+        unit = units[given[0].removeprefix("amplitude_")]
+        amplitude = number(source, fields.sub(given[0]), fields.data[given[0]],
+                           bound=VIBRATION_AMPLITUDE_BOUNDS[sensor], factor=unit) * unit
+        frequency = fields.number("frequency_hz", positive=True, bound=Bound.VIBRATION_FREQUENCY)
+        phase = fields.number("phase_deg", bound=Bound.ATTITUDE_ANGLE) if "phase_deg" in fields.data else 0.0
+        out.append(Vibration(axis=axis, amplitude=amplitude, frequency_hz=frequency, phase_rad=phase))
     return tuple(out)
 
 
@@ -303,13 +311,15 @@ def parse_imu(source: str, data: Any) -> tuple[float, ImuErrorModel]:
                                BiasInstabilityConvention.PLATEAU.value)
     mounting = np.zeros(3)
     if "mounting_deg" in fields.data:
-        mounting = vector_of_three(source, fields.sub("mounting_deg"), fields.data["mounting_deg"]) * _DEG
+        mounting = vector_of_three(source, fields.sub("mounting_deg"), fields.data["mounting_deg"],
+                                   bound=Bound.ATTITUDE_ANGLE, factor=_DEG) * _DEG
     preset = IMU_PRESETS[grade]
     kalibr: dict[Sensor, dict[str, _Entry]] = {Sensor.GYRO: {}, Sensor.ACCEL: {}}
     for key, (sensor, model_field) in KALIBR_KEYS.items():
         if key in fields.data:
-            kalibr[sensor][model_field] = _Entry(fields.sub(key), key, vector3(source, fields.sub(key),
-                                                                                fields.data[key], non_negative=True))
+            bound = next(q.bound for q in QUANTITIES[sensor].values() if q.field == model_field)
+            kalibr[sensor][model_field] = _Entry(fields.sub(key), key, vector3(
+                source, fields.sub(key), fields.data[key], non_negative=True, bound=bound))
     model = ImuErrorModel(grade=grade.value, mounting_rad=mounting, vibration_mode=mode,
                           bias_instability_convention=convention)
     for sensor in Sensor:
@@ -329,11 +339,12 @@ def parse_imu(source: str, data: Any) -> tuple[float, ImuErrorModel]:
     return rate_hz, model
 
 
-def vector_of_three(source: str, path: str, value: Any) -> np.ndarray:
-    """Exactly three numbers (no single-number shorthand): angles, lever arms."""
+def vector_of_three(source: str, path: str, value: Any, *, bound: Bound, factor: float = 1.0) -> np.ndarray:
+    """Exactly three numbers (no single-number shorthand): angles, lever arms; each within ``bound`` (in SI by
+    ``factor``)."""
     if not (isinstance(value, list) and len(value) == 3):
         raise ScenarioError(source, path, f"expected a list of 3 numbers, got {describe(value)}")
-    return vector3(source, path, value)
+    return vector3(source, path, value, bound=bound, factor=factor)
 
 
 # ----------------------------------------------------------------------------- GNSS
@@ -363,7 +374,8 @@ def parse_gnss(source: str, data: Any) -> GnssModel:
                                 f"{GNSS_MAX_RATE_HZ:g}] Hz, got {fields.data['rate_hz']}")
         changes["rate_hz"] = rate
     if "lever_arm_m" in fields.data:
-        changes["lever_arm_b_m"] = vector_of_three(source, fields.sub("lever_arm_m"), fields.data["lever_arm_m"])
+        changes["lever_arm_b_m"] = vector_of_three(source, fields.sub("lever_arm_m"), fields.data["lever_arm_m"],
+                                                   bound=Bound.LEVER_ARM)
         _refuse_implausible(source, fields.sub("lever_arm_m"), Bound.LEVER_ARM,
                             float(np.linalg.norm(changes["lever_arm_b_m"])))
     changes.update(gnss_error_terms(fields, white_keys=("position_noise_m", "velocity_noise_mps")))
@@ -372,11 +384,13 @@ def parse_gnss(source: str, data: Any) -> GnssModel:
     if "outage_pattern" in fields.data:
         pattern = Fields(source, fields.sub("outage_pattern"), fields.data["outage_pattern"])
         pattern.check_keys(("period_s", "duration_s"), ("first_start_s",))
-        period, duration = pattern.number("period_s", positive=True), pattern.number("duration_s", positive=True)
+        period = pattern.number("period_s", positive=True, bound=Bound.DURATION)
+        duration = pattern.number("duration_s", positive=True, bound=Bound.DURATION)
         if duration >= period:
             raise ScenarioError(source, pattern.sub("duration_s"), f"must be shorter than period_s ({period:g} s), "
                                 f"got {duration:g}")
-        first = pattern.number("first_start_s", non_negative=True) if "first_start_s" in pattern.data else 0.0
+        first = pattern.number("first_start_s", non_negative=True, bound=Bound.DURATION) \
+            if "first_start_s" in pattern.data else 0.0
         changes["outage_pattern"] = OutagePattern(period_s=period, duration_s=duration, first_start_s=first)
     changes["outage_output"] = fields.choice("during_outage", {o.value: o for o in OutageOutput},
                                              OutageOutput.NO_FIX.value)
@@ -404,7 +418,8 @@ def _parse_outages(source: str, path: str, data: Any) -> tuple[tuple[float, floa
     for index, item in enumerate(data):
         fields = Fields(source, f"{path}[{index}]", item)
         fields.check_keys(("start_s", "end_s"))
-        start, end = fields.number("start_s", non_negative=True), fields.number("end_s")
+        start = fields.number("start_s", non_negative=True, bound=Bound.DURATION)
+        end = fields.number("end_s", bound=Bound.DURATION)
         if not end > start:
             raise ScenarioError(source, fields.sub("end_s"), f"must be after start_s ({start:g} s), got {end:g}")
         out.append((start, end))
@@ -418,7 +433,12 @@ def _refuse_implausible(source: str, path: str, bound: Bound, value: float) -> N
 
 
 def parse_seed(source: str, value: Any) -> int:
-    """``seed``: a whole number >= 0."""
+    """``seed``: a whole number within :data:`Bound.SEED`'s limit."""
     if isinstance(value, bool) or not isinstance(value, int) or value < 0:
         raise ScenarioError(source, "seed", f"expected a whole number >= 0, got {describe(value)}")
+    limit = LIMITS[Bound.SEED]
+    if value > limit.high:
+        raise ScenarioError(source, "seed", f"{value:.6g}; it must be {limit.describe()} ({limit.reason})" if
+                            value < 1e300 else f"a whole number of {len(str(value))} digits; it must be "
+                            f"{limit.describe()} ({limit.reason})")
     return value

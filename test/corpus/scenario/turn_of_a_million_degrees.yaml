@@ -1,0 +1,4 @@
+initial: {lat_deg: 30.5, lon_deg: 114.3, h_m: 20.0, speed_mps: 0.0, roll_deg: 0.0, pitch_deg: 0.0, yaw_deg: 0.0}
+imu: {rate_hz: 100}
+motion:
+  - {turn: {duration_s: 100, angle_deg: 1.0e6}}
