@@ -200,9 +200,9 @@ def test_a_trajectory_scenario_exports_like_any_other(tmp_path):
 
 
 @pytest.mark.parametrize(("body", "message"), [
-    ("t_s,lat_deg\n0,1\n", "line 1: missing columns lon_deg, h_m"),
+    ("t_s,lat_deg\n0,1\n", "line 1: the columns lon_deg, h_m"),
     ("t_s,lat_deg,lon_deg,h_m,vn_mps,ve_mps,vd_mps,roll_deg,pitch_deg,yaw_deg\n" + "0,30,114,0,0,0,0,0,0,0\n" * 5,
-     "line 3: time does not increase"),
+     "line 3: t_s = 0.0 repeats the previous row's 0.0"),
 ])
 def test_a_bad_trajectory_file_is_one_line_and_status_2(tmp_path, body, message):
     """Bad trajectory files end like bad scenarios: status 2, one line naming the file and the line."""

@@ -141,3 +141,21 @@ def test_progress_follows_a_regular_file_block_by_block(tmp_path, monkeypatch):
     path.write_text(path.read_text().replace("\n20.0,", "\n19.0,", 1))
     with pytest.raises(TableError, match=r"line 2001: t_s = 19\.0 comes before the previous row's 19\.99"):
         read_table(path, IMU, progress=seen.append)
+
+
+def test_columns_not_declared_may_hold_text_when_not_read(tmp_path):
+    """read_others=False: a column the layout does not declare holds anything and is NaN in the table (its numbers
+    not checked), while each line keeps the header's width and the declared columns are checked as always."""
+    layout = TableLayout(columns=(Column("t_s"), Column("lat_deg", -90.0, 90.0)), header=Header.NAMED,
+                         read_others=False)
+    path = tmp_path / "trajectory.csv"
+    path.write_text("note,t_s,lat_deg\nstart,0.1,30\n2,0.2,31\n")
+    table = read_table(path, layout)
+    assert table.names == ("note", "t_s", "lat_deg") and np.isnan(table.column("note")).all()
+    np.testing.assert_array_equal(table.column("lat_deg"), [30.0, 31.0])
+    assert "line 3: expected 3 numbers separated by ',', got 4" in refusal(
+        tmp_path, "note,t_s,lat_deg\nstart,0.1,30\n2,0.2,31,4\n", layout)
+    assert "line 3: lat_deg: not a number: 'north'" in refusal(tmp_path, "note,t_s,lat_deg\na,0.1,30\nb,0.2,north\n",
+                                                               layout)
+    assert "line 2: lat_deg = 95.0: expected a number within [-90, 90]" in refusal(
+        tmp_path, "note,t_s,lat_deg\nx,0.1,95\n", layout)

@@ -44,14 +44,16 @@ def test_core_source_imports_nothing_from_ros():
 # folder below inssim_ros/; its own modules are always allowed, and a layer's rule does not cover its subfolders.
 # Inside core, from the bottom up: nav (Earth, attitude, mechanization), sensors (error models) and filter, then
 # scenario (the input, which parses sensor blocks into models), truth (streams of a parsed scenario); the modules
-# in core/ itself (the sample stream combining truth and sensors, the run record, summaries) sit on top.
+# in core/ itself (the sample stream combining truth and sensors, the run record, summaries) sit on top, but for the
+# one reader of users' tables (core/number_table.py, on scenario's fields and limits alone), which the trajectory
+# files of scenario read through.
 _JIT = "inssim_ros.core._jit"
 LAYER_RULES = {
     "core": ("inssim_ros.core",),
     "core/nav": (_JIT,),
     "core/sensors": (_JIT, "inssim_ros.core.nav."),
     "core/filter": (_JIT, "inssim_ros.core.nav."),
-    "core/scenario": (_JIT, "inssim_ros.core.nav.", "inssim_ros.core.sensors."),
+    "core/scenario": (_JIT, "inssim_ros.core.nav.", "inssim_ros.core.sensors.", "inssim_ros.core.number_table"),
     "core/truth": (_JIT, "inssim_ros.core.nav.", "inssim_ros.core.scenario."),
     "ros": ("inssim_ros.core", "inssim_ros.ros", "inssim_ros.analysis", "inssim_ros.paths", "inssim_ros.process",
             "inssim_ros.environment"),

@@ -91,7 +91,7 @@ def bad(rows_or_text, tmp_path, fmt=TrajectoryFormat.CSV) -> ScenarioError:
 def test_missing_columns_are_named(tmp_path):
     """A header without yaw_deg and pitch_deg names both and lists the expected layout."""
     error = bad(HEADER.replace(",pitch_deg,yaw_deg", "") + "\n1,2,3\n", tmp_path)
-    assert error.field == "line 1" and "missing columns pitch_deg, yaw_deg" in error.message
+    assert error.field == "line 1" and "the columns pitch_deg, yaw_deg are missing (needed: t_s," in error.message
 
 
 def test_time_that_does_not_increase_names_the_first_offending_line(tmp_path):
@@ -99,7 +99,8 @@ def test_time_that_does_not_increase_names_the_first_offending_line(tmp_path):
     rows = straight_rows()
     rows[6, 0] = rows[5, 0]
     error = bad(rows, tmp_path)
-    assert error.field == "line 8" and "time does not increase" in error.message
+    assert error.field == "line 8" and "t_s = 0.5 repeats the previous row's 0.5: expected the rows in time order" \
+        in error.message
 
 
 def test_nan_and_text_are_named_with_their_line(tmp_path):
@@ -107,31 +108,39 @@ def test_nan_and_text_are_named_with_their_line(tmp_path):
     rows = straight_rows()
     rows[10, 5] = math.nan
     error = bad(rows, tmp_path)
-    assert error.field == "line 12" and "ve_mps is nan" in error.message
+    assert error.field == "line 12" and "ve_mps = nan: expected a finite number" in error.message
     lines = (HEADER + "\n" + "".join(",".join(map(repr, r)) + "\n" for r in straight_rows().tolist())).splitlines()
     lines[4] = lines[4].replace(",20.0,", ",twenty,", 1)
     error = bad("\n".join(lines) + "\n", tmp_path)
-    assert error.field == "line 5" and "not a number: 'twenty'" in error.message
+    assert error.field == "line 5" and "h_m: not a number: 'twenty'" in error.message
 
 
 def test_too_few_rows_and_an_empty_file(tmp_path):
     """Fewer than four rows cannot be splined; an empty file says what a header is."""
-    assert "too few rows: 3" in bad(straight_rows(3), tmp_path).message
+    assert "expected at least 4 rows of numbers in the trajectory file, got 3" in bad(straight_rows(3), tmp_path).message
     assert "expected a header line" in bad("", tmp_path).message
 
 
 def test_wrong_number_of_gins_columns(tmp_path):
     """A 10-column line in the 11-column layout names the line."""
     error = bad("2300 1.0 30 114 20 0 0 0 0 0\n", tmp_path, TrajectoryFormat.GINS)
-    assert error.field == "line 1" and "expected 11 values, got 10" in error.message
+    assert error.field == "line 1" and "expected 11 numbers separated by whitespace, got 10" in error.message
 
 
 def test_out_of_range_degrees_are_refused(tmp_path):
-    """|pitch| >= 90 deg and |lat| >= 90 deg are not angles in degrees of a trajectory."""
+    """|pitch| >= 90 deg and |lat| >= 90 deg are not angles in degrees of a trajectory: beyond 90 by the shared
+    reader's range, 90 itself by the open interval (the Euler angles and the NED frame are singular there)."""
     rows = straight_rows()
     rows[7, 8] = 95.0
     error = bad(rows, tmp_path)
-    assert error.field == "line 9" and "pitch_deg = 95.0 is out of range" in error.message
+    assert error.field == "line 9" and "pitch_deg = 95.0: expected a number within [-90, 90]" in error.message
+    rows[7, 8] = 90.0
+    error = bad(rows, tmp_path)
+    assert error.field == "line 9" and "pitch_deg = 90.0: expected a number strictly within (-90, 90)" in error.message
+    rows = straight_rows()
+    rows[3, 2] = 400.0
+    error = bad(rows, tmp_path)
+    assert error.field == "line 5" and "lon_deg = 400.0: expected a number within [-360, 360]" in error.message
 
 
 def test_radians_in_degree_columns_are_detected(tmp_path):
@@ -163,3 +172,30 @@ def test_a_binary_file_is_refused_clearly(tmp_path):
     (tmp_path / "bad.csv").write_bytes(text.encode() + b"\xff\xfe\x00\x01garbage\n")
     with pytest.raises(ScenarioError, match="not a text file"):
         read_trajectory(tmp_path / "bad.csv", TrajectoryFormat.CSV)
+
+
+def test_gins_time_is_checked_once_weeks_and_seconds_are_combined(tmp_path):
+    """A gins row whose week and seconds of week go back in time (here: the week rolls over while the seconds of
+    week keep counting) is named by its line; seconds of week beyond a week are refused as such."""
+    rows = straight_rows()
+    table = np.column_stack([np.full(len(rows), 2300.0), 604000.0 + rows[:, 0], rows[:, 1:]])
+    table[20:, 0] = 2301.0
+    table[20:, 1] -= 1.0  # 2301 weeks and 604001 s: a week later, not the next epoch
+    table[30, 0] = 2300.0  # one row back in the week before
+    body = "".join(" ".join(map(repr, r)) + "\n" for r in table.tolist())
+    error = bad("# week sow ...\n" + body, tmp_path, TrajectoryFormat.GINS)
+    assert error.field == "line 32" and "week * 604800 + sow = " in error.message and "comes before" in error.message
+    table[30, 0], table[5, 1] = 2301.0, 604800.5
+    error = bad("".join(" ".join(map(repr, r)) + "\n" for r in table.tolist()), tmp_path, TrajectoryFormat.GINS)
+    assert error.field == "line 6" and "sow = 604800.5: expected a number within [0, 604800]" in error.message
+
+
+def test_a_pipe_is_refused_before_it_is_read(tmp_path):
+    """A trajectory is read twice (its numbers, then its digest for the run record): a FIFO is refused at once,
+    naming the file, without waiting for a writer."""
+    import os
+
+    fifo = tmp_path / "trajectory.csv"
+    os.mkfifo(fifo)
+    with pytest.raises(ScenarioError, match="expected a regular file"):
+        read_trajectory(fifo, TrajectoryFormat.CSV)

@@ -90,6 +90,16 @@ class TableLayout:
     time_column: str | None = "t_s"  # must increase strictly (None: no order)
     min_rows: int = 1
     what: str = "table"  # what the file is, for messages ("IMU file", "estimate")
+    # With Header.NAMED: False reads only the declared columns; the others may hold anything (text), are NaN in the
+    # table, and each line still has the header's width.
+    read_others: bool = True
+
+    def ignored(self, names: Sequence[str]) -> list[int]:
+        """The indexes of the file's columns that are not read (:attr:`read_others`)."""
+        if self.read_others:
+            return []
+        declared = {column.name for column in self.columns}
+        return [index for index, name in enumerate(names) if name not in declared]
 
     def names(self, source: str, first_line: str) -> tuple[str, ...]:
         """The columns of the file, from its header line (or the layout's, without one)."""
@@ -215,7 +225,13 @@ def _first_line(numpy_source: Path | io.StringIO, source: str) -> str:
         raise TableError(source, "", f"cannot read it: {os_error_text(exc)}") from None
 
 
-def _load_in_blocks(path: Path, layout: TableLayout, skip: int, progress: Callable[[int], None]) -> np.ndarray:
+def _not_read(_: str) -> float:
+    """What a column that is not read holds (:attr:`TableLayout.read_others`)."""
+    return math.nan
+
+
+def _load_in_blocks(path: Path, layout: TableLayout, skip: int, progress: Callable[[int], None],
+                    converters: dict[int, Callable[[str], float]] | None) -> np.ndarray:
     """numpy's reader on a regular file, :data:`PROGRESS_ROWS` rows at a time, ``progress(bytes read)`` after
     each block."""
     parts = []
@@ -223,7 +239,7 @@ def _load_in_blocks(path: Path, layout: TableLayout, skip: int, progress: Callab
         for _ in range(skip):
             handle.readline()
         while (part := np.loadtxt(handle, delimiter=layout.delimiter, comments=list(layout.comments) or None,
-                                  ndmin=2, dtype=np.float64, max_rows=PROGRESS_ROWS)).size:
+                                  ndmin=2, dtype=np.float64, max_rows=PROGRESS_ROWS, converters=converters)).size:
             parts.append(part)
             progress(handle.buffer.tell())
     if len({part.shape[1] for part in parts}) > 1:
@@ -237,15 +253,17 @@ def _parse(numpy_source: Path | io.StringIO, source: str, layout: TableLayout, n
     first line that is not that many numbers."""
     width = len(names)
     skip = 0 if layout.header is Header.NONE else 1
+    ignored = layout.ignored(names)
+    converters = dict.fromkeys(ignored, _not_read) or None
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # "input contained no data": said by the row count's check
             if progress is not None and max_rows is None and isinstance(numpy_source, Path):
-                values = _load_in_blocks(numpy_source, layout, skip, progress)
+                values = _load_in_blocks(numpy_source, layout, skip, progress, converters)
             else:
                 values = np.loadtxt(numpy_source, delimiter=layout.delimiter, skiprows=skip,
                                     comments=list(layout.comments) or None, ndmin=2, dtype=np.float64,
-                                    encoding="utf-8", max_rows=max_rows)
+                                    encoding="utf-8", max_rows=max_rows, converters=converters)
         if values.size == 0:
             return values.reshape(0, width)
         if values.shape[1] == width:
@@ -262,6 +280,8 @@ def _parse(numpy_source: Path | io.StringIO, source: str, layout: TableLayout, n
                              f"{'whitespace' if layout.delimiter is None else repr(layout.delimiter)}, "
                              f"got {len(fields)}")
         for index, text in enumerate(fields):
+            if index in ignored:
+                continue
             try:
                 float(text)
             except ValueError:

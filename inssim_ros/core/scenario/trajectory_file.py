@@ -3,13 +3,18 @@
 Two layouts, :class:`TrajectoryFormat`:
 
 - ``csv``: a header naming ``t_s,lat_deg,lon_deg,h_m,vn_mps,ve_mps,vd_mps,roll_deg,pitch_deg,yaw_deg``
-  (any order, other columns ignored): the layout of ``truth.csv`` from ``inssim_export``.
+  (any order; other columns are not read and may hold text): the layout of ``truth.csv`` from ``inssim_export``.
 - ``gins``: 11 whitespace-separated columns ``week sow lat lon h vn ve vd roll pitch yaw`` (degrees,
   m, m/s), as GNSS/INS post-processing tools write them; lines starting with ``#`` or ``%`` are comments.
 
-Time must increase strictly; it is kept relative to the first row (``first_time_s`` keeps the file's
-own value, and for ``gins`` the GPS week and seconds of week). Every problem raises
-:class:`ScenarioError` naming the file and the row or column.
+The numbers are read by the one reader of users' tables (:mod:`inssim_ros.core.number_table`, :data:`LAYOUTS`):
+a regular file of at most :data:`Bound.TRAJECTORY_FILE`'s size, UTF-8, each line of the header's width (csv) or
+11 values (gins), every read value a finite number, latitude and pitch strictly within +-90 deg, longitude and
+roll within +-360 deg, the seconds of week within a week, at least :data:`MIN_ROWS` rows. Time must increase
+strictly (``t_s``, or the week and seconds of week combined); it is kept relative to the first row
+(``first_time_s`` keeps the file's own value, and for ``gins`` the GPS week and seconds of week). Then the units
+(:func:`check_units`) and the plausibility limits row by row and between rows. Every problem raises
+:class:`ScenarioError` naming the file and the line or column, in the shared reader's words.
 """
 
 from __future__ import annotations
@@ -17,7 +22,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import math
-import warnings
+import stat
 from dataclasses import dataclass
 from enum import Enum
 from pathlib import Path
@@ -26,6 +31,7 @@ import numpy as np
 
 from inssim_ros.core.nav.attitude import euler_from_quat_array, quat_from_euler_array
 from inssim_ros.core.nav.earth import radii_of_curvature
+from inssim_ros.core.number_table import Column, Header, NumberTable, TableError, TableLayout, check_columns, read_table
 from inssim_ros.core.scenario.fields import ScenarioError, os_error_text
 from inssim_ros.core.scenario.limits import LIMITS, Bound, violation
 
@@ -73,28 +79,27 @@ class TrajectoryData:
 
 
 def read_trajectory(path: str | Path, trajectory_format: TrajectoryFormat) -> TrajectoryData:
-    """Read and validate a trajectory file."""
+    """Read and validate a trajectory file (its numbers through :func:`~inssim_ros.core.number_table.read_table`:
+    :data:`LAYOUTS`)."""
     source = str(path)
     try:
-        size = Path(path).stat().st_size
-        with Path(path).open(encoding="utf-8") as handle:
-            first_line = handle.readline()
-    except (OSError, UnicodeDecodeError) as exc:
+        status = Path(path).stat()
+    except OSError as exc:
         raise ScenarioError(source, "", f"cannot read the file: {os_error_text(exc)}") from None
-    problem = violation(Bound.TRAJECTORY_FILE, size)
+    if not stat.S_ISREG(status.st_mode):
+        raise ScenarioError(source, "", "expected a regular file (a pipe or a device cannot be read a second time "
+                            "for the digest the run records)")
+    problem = violation(Bound.TRAJECTORY_FILE, status.st_size)
     if problem is not None:
         raise ScenarioError(source, "", f"its size, {problem}")
-    layout = _LAYOUTS[trajectory_format]
-    lines = _DataLines(path, layout)
-    names = layout.column_names(source, first_line)
-    wanted = layout.fixed_columns or CSV_COLUMNS
-    used = [names.index(name) for name in wanted]
-    values = _parse_numbers(source, path, layout, len(names), used, lines)
-    columns = {name: values[:, i] for i, name in enumerate(wanted)}
-    if values.shape[0] < MIN_ROWS:
-        raise ScenarioError(source, "", f"too few rows: {values.shape[0]}; a trajectory needs at least {MIN_ROWS}")
-    time, first_time_s = layout.time(columns)
-    data = _validated(source, time, first_time_s, columns, lines)
+    try:
+        table = read_table(path, LAYOUTS[trajectory_format])
+    except TableError as exc:
+        raise ScenarioError(source, exc.where, exc.message) from None
+    columns = {name: table.column(name) for name in (GINS_COLUMNS if trajectory_format is TrajectoryFormat.GINS
+                                                     else CSV_COLUMNS)}
+    time, first_time_s = _time(columns)
+    data = _validated(source, time, first_time_s, columns, table)
     return dataclasses.replace(data, content_sha256=file_sha256(path))
 
 
@@ -107,108 +112,54 @@ def file_sha256(path: str | Path) -> str:
     return digest.hexdigest()
 
 
-@dataclass(frozen=True)
-class _Layout:
-    """How a format lays out its numbers."""
-
-    separator: str | None
-    header_rows: int
-    comments: tuple[str, ...] | None
-    fixed_columns: tuple[str, ...] | None  # None: named by the header
-
-    def column_names(self, source: str, first_line: str) -> list[str]:
-        if self.fixed_columns is not None:
-            return list(self.fixed_columns)
-        if not first_line.strip():
-            raise ScenarioError(source, "line 1", "expected a header line naming " + ",".join(CSV_COLUMNS))
-        header = [name.strip() for name in first_line.split(",")]
-        missing = [name for name in CSV_COLUMNS if name not in header]
-        if missing:
-            raise ScenarioError(source, "line 1", f"missing column{'s' if len(missing) > 1 else ''} "
-                                f"{', '.join(missing)} (a trajectory CSV has {','.join(CSV_COLUMNS)})")
-        return header
-
-    def time(self, columns: dict[str, np.ndarray]) -> tuple[np.ndarray, float]:
-        """Time since the first row, and the file's own time of the first row. Weeks are combined only
-        after subtracting the first row: week * 604800 + sow is ~1.4e9 s, where doubles resolve 2.4e-7 s."""
-        if "t_s" in columns:
-            return columns["t_s"] - columns["t_s"][0], float(columns["t_s"][0])
-        week, sow = columns["week"], columns["sow"]
-        relative = (week - week[0]) * SECONDS_PER_WEEK + (sow - sow[0])
-        return relative, float(week[0]) * SECONDS_PER_WEEK + float(sow[0])
+def _angle_columns() -> tuple[Column, ...]:
+    """Position, velocity and attitude columns (degrees, m, m/s): latitude and pitch within +-90 deg (the open
+    interval is checked after), longitude and roll within +-360 deg, the rest finite (the height, speed and rates
+    against the plausibility limits after)."""
+    return (Column("lat_deg", -90.0, 90.0), Column("lon_deg", -360.0, 360.0), Column("h_m"), Column("vn_mps"),
+            Column("ve_mps"), Column("vd_mps"), Column("roll_deg", -360.0, 360.0), Column("pitch_deg", -90.0, 90.0),
+            Column("yaw_deg"))
 
 
-_LAYOUTS = {
-    TrajectoryFormat.CSV: _Layout(separator=",", header_rows=1, comments=None, fixed_columns=None),
-    TrajectoryFormat.GINS: _Layout(separator=None, header_rows=0, comments=GINS_COMMENT_PREFIXES,
-                                   fixed_columns=GINS_COLUMNS),
+# The layout of each format: csv by its header (any order, other columns not read), gins by position (comments
+# skipped); the time order of gins (weeks and seconds of week) is checked once the two are combined.
+LAYOUTS = {
+    TrajectoryFormat.CSV: TableLayout(columns=(Column("t_s"), *_angle_columns()), header=Header.NAMED,
+                                      required=CSV_COLUMNS, read_others=False, min_rows=MIN_ROWS,
+                                      what="trajectory file"),
+    TrajectoryFormat.GINS: TableLayout(columns=(Column("week", 0.0), Column("sow", 0.0, SECONDS_PER_WEEK),
+                                                *_angle_columns()),
+                                       delimiter=None, header=Header.NONE, comments=GINS_COMMENT_PREFIXES,
+                                       time_column=None, min_rows=MIN_ROWS, what="trajectory file"),
 }
+_GINS_TIME = TableLayout(columns=(Column("week * 604800 + sow"),), time_column="week * 604800 + sow", min_rows=0)
 
 
-class _DataLines:
-    """The file's data lines and their line numbers, read only when a message needs them."""
-
-    def __init__(self, path: str | Path, layout: _Layout) -> None:
-        self._path, self._layout = path, layout
-        self._numbered: list[tuple[int, str]] | None = None
-
-    def numbered(self) -> list[tuple[int, str]]:
-        if self._numbered is None:
-            lines = Path(self._path).read_text(encoding="utf-8").splitlines()
-            comments = self._layout.comments or ()
-            self._numbered = [(i + 1, line) for i, line in enumerate(lines)
-                              if i >= self._layout.header_rows and line.strip()
-                              and not (comments and line.lstrip().startswith(comments))]
-        return self._numbered
-
-    def line_of(self, row: int) -> int:
-        """File line number of data row ``row``."""
-        return self.numbered()[row][0]
-
-
-def _parse_numbers(source: str, path: str | Path, layout: _Layout, width: int, used: list[int],
-                   lines: _DataLines) -> np.ndarray:
-    """The ``used`` columns of the data lines, ``(rows, len(used))``: numpy's C reader, and on failure a
-    line-by-line scan that names the first bad line."""
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # "input contained no data": said below, in the file's terms
-            values = np.loadtxt(path, delimiter=layout.separator, skiprows=layout.header_rows,
-                                comments=layout.comments, usecols=used, ndmin=2, dtype=np.float64, encoding="utf-8")
-        return values.reshape(-1, len(used))
-    except UnicodeDecodeError as exc:
-        raise ScenarioError(source, "", f"not a text file (UTF-8): {exc.reason} at byte {exc.start}") from None
-    except (ValueError, IndexError):
-        pass
-    for number, line in lines.numbered():
-        fields = line.split(layout.separator)
-        if len(fields) != width:
-            raise ScenarioError(source, f"line {number}", f"expected {width} values, got {len(fields)}")
-        for column in used:
-            try:
-                float(fields[column])
-            except ValueError:
-                raise ScenarioError(source, f"line {number}", f"not a number: {fields[column].strip()!r}") from None
-    raise ScenarioError(source, "", "cannot read the numbers of the file")
+def _time(columns: dict[str, np.ndarray]) -> tuple[np.ndarray, float]:
+    """Time since the first row, and the file's own time of the first row. Weeks are combined only
+    after subtracting the first row: week * 604800 + sow is ~1.4e9 s, where doubles resolve 2.4e-7 s."""
+    if "t_s" in columns:
+        return columns["t_s"] - columns["t_s"][0], float(columns["t_s"][0])
+    week, sow = columns["week"], columns["sow"]
+    relative = (week - week[0]) * SECONDS_PER_WEEK + (sow - sow[0])
+    return relative, float(week[0]) * SECONDS_PER_WEEK + float(sow[0])
 
 
 def _validated(source: str, time: np.ndarray, first_time_s: float, columns: dict[str, np.ndarray],
-               lines: _DataLines) -> TrajectoryData:
-    """Checks on the parsed columns (``lines`` maps rows to file lines for the messages)."""
-    rows = time.shape[0]
-    if rows < MIN_ROWS:
-        raise ScenarioError(source, "", f"too few rows: {rows}; a trajectory needs at least {MIN_ROWS}")
-    for name, values in columns.items():
-        bad = np.flatnonzero(~np.isfinite(values))
+               table: NumberTable) -> TrajectoryData:
+    """Checks beyond the layout's (``table`` maps rows to file lines for the messages)."""
+    if "week" in columns:
+        try:
+            check_columns(source, (_GINS_TIME.columns[0].name,), time[:, None], _GINS_TIME, line_of=table.line_of)
+        except TableError as exc:
+            raise ScenarioError(source, exc.where, exc.message) from None
+    for name, why in (("lat_deg", "the NED frame is singular at the poles"),
+                      ("pitch_deg", "ZYX Euler angles are singular at +-90 deg")):
+        bad = np.flatnonzero(np.abs(columns[name]) >= 90.0)
         if bad.size:
-            raise ScenarioError(source, f"line {lines.line_of(bad[0])}",
-                                f"{name} is {float(values[bad[0]])!r}, not a number")
-    step = np.diff(time)
-    if (step <= 0).any():
-        row = int(np.flatnonzero(step <= 0)[0]) + 1
-        raise ScenarioError(source, f"line {lines.line_of(row)}", "time does not increase: "
-                            f"{float(time[row])!r} s after {float(time[row - 1])!r} s (counted from the first row)")
-    _check_ranges(source, columns, lines)
+            raise ScenarioError(source, f"line {table.line_of(int(bad[0]))}",
+                                f"{name} = {float(columns[name][bad[0]])!r}: expected a number strictly within "
+                                f"(-90, 90) ({why})")
     velocity_n = np.column_stack([columns["vn_mps"], columns["ve_mps"], columns["vd_mps"]])
     euler = np.radians(np.column_stack([columns["roll_deg"], columns["pitch_deg"], columns["yaw_deg"]]))
     data = TrajectoryData(
@@ -222,11 +173,11 @@ def _validated(source: str, time: np.ndarray, first_time_s: float, columns: dict
         first_time_s=first_time_s,
     )
     check_units(data)
-    _check_plausible(data, lines)
+    _check_plausible(data, table)
     return data
 
 
-def _check_plausible(data: TrajectoryData, lines: _DataLines) -> None:
+def _check_plausible(data: TrajectoryData, table: NumberTable) -> None:
     """Speed and height of every row, and the acceleration and angular rate between rows, within :data:`LIMITS`
     (the first row out of bounds is named)."""
     dt = np.diff(data.time_s)
@@ -243,22 +194,8 @@ def _check_plausible(data: TrajectoryData, lines: _DataLines) -> None:
         bad = np.flatnonzero(~((values >= limit.low) & (values <= limit.high)))
         if bad.size:
             row = int(bad[0])
-            raise ScenarioError(data.source, f"line {lines.line_of(row + offset)}",
+            raise ScenarioError(data.source, f"line {table.line_of(row + offset)}",
                                 f"{what}: {limit.check(float(values[row]))}")
-
-
-def _check_ranges(source: str, columns: dict[str, np.ndarray], lines: _DataLines) -> None:
-    """Angles a file in degrees can have: |lat| < 90, |lon| <= 360, |pitch| < 90, |roll| <= 360."""
-    limits = (("lat_deg", 90.0, False), ("lon_deg", 360.0, True), ("pitch_deg", 90.0, False),
-              ("roll_deg", 360.0, True))
-    for name, limit, inclusive in limits:
-        values = np.abs(columns[name])
-        bad = np.flatnonzero(values > limit if inclusive else values >= limit)
-        if bad.size:
-            raise ScenarioError(source, f"line {lines.line_of(bad[0])}",
-                                f"{name} = {float(columns[name][bad[0]])!r} is out of range "
-                                f"(|{name}| {'<=' if inclusive else '<'} {limit:g} deg)")
-
 
 
 def continuous_signs(quat: np.ndarray) -> np.ndarray:
