@@ -117,7 +117,8 @@ def test_nan_and_text_are_named_with_their_line(tmp_path):
 
 def test_too_few_rows_and_an_empty_file(tmp_path):
     """Fewer than four rows cannot be splined; an empty file says what a header is."""
-    assert "expected at least 4 rows of numbers in the trajectory file, got 3" in bad(straight_rows(3), tmp_path).message
+    too_few = bad(straight_rows(3), tmp_path)
+    assert "expected at least 4 rows of numbers in the trajectory file, got 3" in too_few.message
     assert "expected a header line" in bad("", tmp_path).message
 
 
