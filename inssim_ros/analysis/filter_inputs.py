@@ -1,24 +1,40 @@
 """The reference filter's input from an export folder, csv or gins layout (numpy only; bags: the ROS edge's
-:mod:`inssim_ros.ros.filter_bag`): the IMU rows, the fixes on their epochs, the initial truth, the IMU model."""
+:mod:`inssim_ros.ros.filter_bag`): the IMU rows, the fixes on their epochs, the initial truth, the IMU model.
+
+Every table is read through :mod:`inssim_ros.core.number_table` with its layout
+(:mod:`inssim_ros.analysis.table_layouts`): numbers, finite, in range, in time order, the file's line and column
+named. Beyond the layouts, an export must be what its run.yaml describes:
+
+- **whole**: one IMU row per epoch, from the first interval to the run's end (run.yaml ``duration_s`` at
+  ``imu_rate_hz``; a record from before ``duration_s``: the truth table's rows); a shorter or longer table is
+  refused with the count expected and found;
+- **with its GNSS**: a GNSS/INS filter without the run's fixes is refused (gnss.csv or gnss.txt missing, or a run
+  without a receiver) unless the user asks for an INS-only estimate (``use_gnss=False``, ``--no-gnss``);
+- **fixes** on IMU epochs, each fix row with a finite position and velocity;
+- **a scenario given for the noise model** (``--scenario``) describes the run's IMU: its rate and mounting are
+  the run's (the noise terms may differ: that is what the option is for).
+"""
 
 from __future__ import annotations
 
 import math
-import warnings
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
+from inssim_ros.analysis import table_layouts
 from inssim_ros.analysis.report_data import ReportInputError, read_run_description
+from inssim_ros.analysis.table_layouts import checked, read
 from inssim_ros.core.filter.reference_filter import GnssFixes, Measurements
 from inssim_ros.core.nav.attitude import quat_from_euler_array
 from inssim_ros.core.nav.earth import DEFAULT_GRAVITY, GravityModel, geodetic_to_ecef
 from inssim_ros.core.nav.mechanization import NavState
+from inssim_ros.core.number_table import NumberTable
 from inssim_ros.core.run_record import TRIAD_ARRAY_TERMS, TRIAD_SCALAR_TERMS, recorded_convention
-from inssim_ros.core.scenario.fields import ScenarioError, os_error_text
+from inssim_ros.core.scenario.fields import ScenarioError
 from inssim_ros.core.scenario.gps_time import SECONDS_PER_WEEK
-from inssim_ros.core.sensors.gnss import FixStatus
 from inssim_ros.core.sensors.imu_errors import (
     GaussMarkov,
     ImuErrorModel,
@@ -26,31 +42,14 @@ from inssim_ros.core.sensors.imu_errors import (
     Vibration,
 )
 from inssim_ros.outputs.csv_files import (
-    AIDING_COLUMNS,
     GNSS_CSV,
     GNSS_HEADING,
     IMU_CSV,
     ODOMETER,
     RUN_YAML,
-    TRUTH_COLUMNS,
     TRUTH_CSV,
-    gnss_table_width,
 )
 from inssim_ros.outputs.gins_files import GNSS_TXT, IMU_TXT, TRUTH_NAV
-
-
-def _table(path: Path, columns: int, *, skiprows: int = 1, max_rows: int | None = None,
-           delimiter: str | None = ",") -> np.ndarray:
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # numpy's "input contained no data": said by the callers
-            table = np.loadtxt(path, delimiter=delimiter, skiprows=skiprows, ndmin=2, encoding="utf-8",
-                               max_rows=max_rows)
-    except (OSError, ValueError, UnicodeDecodeError) as exc:
-        raise ReportInputError(f"{path}: cannot read it as an inssim_export table ({os_error_text(exc)})") from None
-    if table.size and table.shape[1] != columns:
-        raise ReportInputError(f"{path}: expected {columns} numbers per row, got {table.shape[1]}")
-    return table.reshape(-1, columns)
 
 
 def _triad_from_run(base: SensorErrorModel, recorded: dict) -> SensorErrorModel:
@@ -133,29 +132,50 @@ def aiding_measurements(folder: Path, rate_hz: float) -> tuple[Measurements | No
     epochs (None: the export has no such file)."""
     out = []
     for stem, column, scale in ((ODOMETER, 1, 1.0), (GNSS_HEADING, 1, math.pi / 180.0)):
-        path, width = folder / f"{stem}.csv", len(AIDING_COLUMNS[stem])
+        path = folder / f"{stem}.csv"
         if not path.is_file():
             out.append(None)
             continue
-        table = _table(path, width)
-        table = table[np.isfinite(table[:, column])]
-        epochs = np.rint(table[:, 0] * rate_hz).astype(np.int64)
-        if np.any(np.abs(table[:, 0] * rate_hz - epochs) > 1e-6) or np.any(epochs < 1):
-            raise ReportInputError(f"{path}: t_s: the samples must fall on IMU epochs after the start")
-        out.append(Measurements(rows=epochs - 1, values=table[:, column] * scale))
+        table = read(path, table_layouts.aiding_csv(stem))
+        table = table.select(np.isfinite(table.values[:, column]))
+        epochs = on_epochs(table.values[:, 0], rate_hz, error=table.error)
+        out.append(Measurements(rows=epochs - 1, values=table.values[:, column] * scale))
     return out[0], out[1]
 
 
 def model_for(run: dict, source: str, scenario: Path | None) -> ImuErrorModel:
-    """The IMU error model: the scenario's if given, else the run's (:func:`imu_model_from_run`)."""
+    """The IMU error model: the scenario's if given (its IMU rate and mounting must be the run's), else the run's
+    (:func:`imu_model_from_run`)."""
     if scenario is None:
         return imu_model_from_run(run, source)
     from inssim_ros.core.scenario.scenario import load_scenario
 
     try:
-        return load_scenario(scenario).imu_errors
+        loaded = load_scenario(scenario)
     except ScenarioError as exc:
         raise ReportInputError(str(exc)) from None
+    rate_hz = float(run["imu_rate_hz"])
+    if loaded.imu_rate_hz != rate_hz:
+        raise ReportInputError(f"{scenario}: imu.rate_hz is {loaded.imu_rate_hz:g} Hz, but the run is at {rate_hz:g} "
+                               f"Hz ({source}: imu_rate_hz): --scenario must describe the run's IMU (a noise model "
+                               "for another rate does not fit its increments)")
+    try:
+        recorded = np.array(run.get("imu_mounting_rad") or [0.0, 0.0, 0.0], dtype=np.float64).reshape(3)
+    except (TypeError, ValueError):
+        raise ReportInputError(f"{source}: imu_mounting_rad: expected three angles (rad)") from None
+    mounting = loaded.imu_errors.mounting_rad
+    if not np.allclose(mounting, recorded, rtol=0.0, atol=MOUNTING_TOLERANCE_RAD):
+        raise ReportInputError(f"{scenario}: imu.mounting_deg is {_degrees(mounting)}, but the run's IMU is mounted at "
+                               f"{_degrees(recorded)} ({source}: imu_mounting_rad): --scenario must describe the "
+                               "run's IMU")
+    return loaded.imu_errors
+
+
+MOUNTING_TOLERANCE_RAD = 1e-9  # the run records the mounting its scenario gave, in double precision
+
+
+def _degrees(angles_rad: np.ndarray) -> str:
+    return "[" + ", ".join(f"{math.degrees(v):.6g}" for v in angles_rad) + "] deg"
 
 
 def _vehicle_state(row: np.ndarray) -> NavState:
@@ -165,78 +185,176 @@ def _vehicle_state(row: np.ndarray) -> NavState:
                     quat_nb=quat_from_euler_array(np.radians(row[7:10])))
 
 
-def _check_imu(path: Path, imu: np.ndarray, rate_hz: float, *, first_epoch: int = 1) -> None:
-    if len(imu) == 0 or not np.all(np.isfinite(imu)):
-        raise ReportInputError(f"{path}: expected rows of 7 finite numbers")
-    epochs = np.rint(imu[:, 0] * rate_hz)
-    if not np.array_equal(epochs, np.arange(first_epoch, first_epoch + len(imu))):
-        raise ReportInputError(f"{path}: the times: expected one row per IMU epoch ({1 / rate_hz:g} s apart) from "
-                               f"{first_epoch / rate_hz:g} s on")
+RowError = Callable[[int, str], Exception]  # the error at a data row (0-based), naming its line or message
 
 
-def fixes_on_rows(path: Path, time_s: np.ndarray, lat_deg: np.ndarray, lon_deg: np.ndarray, height_m: np.ndarray,
-                  std_m: np.ndarray, velocity_n: np.ndarray, velocity_std: np.ndarray, *, rate_hz: float,
-                  first_epoch: int = 1) -> GnssFixes:
-    """Fixes at their IMU epochs (GnssFixes rows: the IMU row of each fix's epoch)."""
+def expected_imu_rows(run: dict, source: str, truth_rows: Callable[[], int]) -> int:
+    """How many IMU rows the run has: run.yaml's ``duration_s`` at ``imu_rate_hz``; a record from before
+    ``duration_s`` was recorded: the truth table's rows after t = 0 (``truth_rows``)."""
+    duration = run.get("duration_s")
+    if duration is None:
+        return truth_rows() - 1
+    if isinstance(duration, bool) or not isinstance(duration, int | float) or not 0.0 <= duration < math.inf:
+        raise ReportInputError(f"{source}: duration_s: expected the run's duration in seconds (>= 0), got "
+                               f"{duration!r}")
+    return round(duration * float(run["imu_rate_hz"]))
+
+
+def check_imu(source: str | Path, time_s: np.ndarray, rate_hz: float, error: RowError, *, first_epoch: int = 1,
+              expected_rows: int | None = None, what: str = "rows", run_source: str = "run.yaml",
+              name: str = "t_s") -> None:
+    """One row per IMU epoch from ``first_epoch`` on (``error`` names the first that is not), and, when the run
+    says how many there are (``expected_rows``), exactly that many."""
+    epochs = np.arange(first_epoch, first_epoch + len(time_s))
+    off = np.flatnonzero(np.abs(time_s * rate_hz - epochs) > EPOCH_TOLERANCE)
+    if off.size:
+        row = int(off[0])
+        raise ReportInputError(str(error(row, f"{name} = {float(time_s[row])!r}: expected {epochs[row] / rate_hz:g} "
+                                              f"(one row per IMU epoch, {1 / rate_hz:g} s apart, from "
+                                              f"{first_epoch / rate_hz:g} s)")))
+    if expected_rows is not None and len(time_s) != expected_rows:
+        how = "cut short" if len(time_s) < expected_rows else "longer than its run"
+        raise ReportInputError(f"{source}: {len(time_s)} {what} of IMU increments, expected {expected_rows} (the run: "
+                               f"{(first_epoch - 1 + expected_rows) / rate_hz:g} s at {rate_hz:g} Hz, {run_source}): "
+                               f"the table is {how}")
+
+
+EPOCH_TOLERANCE = 1e-6  # of an IMU interval: the text's rounding of a time on the epoch grid
+
+
+def on_epochs(time_s: np.ndarray, rate_hz: float, error: RowError, *, first_epoch: int = 1,
+              name: str = "t_s") -> np.ndarray:
+    """The IMU epoch of each time, which must be one at or after ``first_epoch`` (``error`` names the first that
+    is not)."""
     epochs = np.rint(time_s * rate_hz).astype(np.int64)
-    if np.any(np.abs(time_s * rate_hz - epochs) > 1e-6) or np.any(epochs < first_epoch):
-        raise ReportInputError(f"{path}: the times: fixes must fall on IMU epochs after the start")
-    return GnssFixes(rows=epochs - first_epoch, position_e=geodetic_to_ecef(np.radians(lat_deg), np.radians(lon_deg),
-                                                                            height_m),
+    bad = np.flatnonzero((np.abs(time_s * rate_hz - epochs) > EPOCH_TOLERANCE) | (epochs < first_epoch))
+    if bad.size:
+        row = int(bad[0])
+        raise ReportInputError(str(error(row, f"{name} = {float(time_s[row])!r}: expected a time on an IMU epoch "
+                                              f"({1 / rate_hz:g} s apart) from {first_epoch / rate_hz:g} s on")))
+    return epochs
+
+
+def fixes_on_rows(time_s: np.ndarray, lat_deg: np.ndarray, lon_deg: np.ndarray, height_m: np.ndarray,
+                  std_m: np.ndarray, velocity_n: np.ndarray, velocity_std: np.ndarray, *, rate_hz: float,
+                  error: RowError, first_epoch: int = 1, name: str = "t_s") -> GnssFixes:
+    """Fixes at their IMU epochs (GnssFixes rows: the IMU row of each fix's epoch); ``error`` names a fix off the
+    epochs."""
+    epochs = on_epochs(time_s, rate_hz, error, first_epoch=first_epoch, name=name)
+    return fixes_at(epochs - first_epoch, lat_deg, lon_deg, height_m, std_m, velocity_n, velocity_std)
+
+
+def fixes_at(rows: np.ndarray, lat_deg: np.ndarray, lon_deg: np.ndarray, height_m: np.ndarray, std_m: np.ndarray,
+             velocity_n: np.ndarray, velocity_std: np.ndarray) -> GnssFixes:
+    """Fixes checked and on their IMU rows, as the filter takes them (ECEF positions)."""
+    return GnssFixes(rows=rows, position_e=geodetic_to_ecef(np.radians(lat_deg), np.radians(lon_deg), height_m),
                      position_std_m=std_m, velocity_n=velocity_n, velocity_std_mps=velocity_std)
 
 
-def export_input(folder: Path, scenario: Path | None) -> FilterInput:
-    """An export folder in the csv format: imu.csv, gnss.csv, truth.csv (its first row), run.yaml."""
+def no_gnss_refusal(folder: Path, run: dict, missing: str) -> ReportInputError:
+    """The refusal of a GNSS/INS filter without the run's fixes."""
+    if run.get("gnss_rate_hz") is None:
+        return ReportInputError(f"{folder}: the run has no GNSS receiver (run.yaml: gnss_rate_hz: null), and this is "
+                                "a GNSS/INS filter: give --no-gnss for an INS-only estimate")
+    return ReportInputError(f"{folder}: {missing} is missing (the run has a {float(run['gnss_rate_hz']):g} Hz "
+                            "receiver): give --no-gnss for an INS-only estimate, or the export's GNSS file")
+
+
+def _count_lines(path: Path) -> int:
+    """Non-empty lines of a text file (the row count of a record from before ``duration_s``)."""
+    try:
+        with path.open("rb") as handle:
+            return sum(1 for line in handle if line.strip())
+    except OSError as exc:
+        raise ReportInputError(f"{path}: cannot read it ({exc.strerror})") from None
+
+
+def _gnss_csv(path: Path, rate_hz: float) -> Callable[[], GnssFixes]:
+    """gnss.csv's fixes, checked (every row in the layout, NaN only in no-fix rows, each fix row finite and on an
+    epoch); what builds them for the filter (the ECEF conversion loads the kernels: after every check)."""
+    fixed = table_layouts.gnss_fix_table(path)
+    f = fixed.values
+    rows = on_epochs(f[:, 0], rate_hz, fixed.error) - 1
+    return lambda: fixes_at(rows, f[:, 1], f[:, 2], f[:, 3], f[:, 7:10], f[:, 4:7], f[:, 10:13])
+
+
+def export_input(folder: Path, scenario: Path | None, *, use_gnss: bool = True) -> FilterInput:
+    """An export folder in the csv format: imu.csv, gnss.csv (unless ``use_gnss`` is False: INS only), truth.csv
+    (its first row), run.yaml."""
     for name in (IMU_CSV, TRUTH_CSV, RUN_YAML):
         if not (folder / name).is_file():
             raise ReportInputError(f"{folder}: not an inssim_export folder with the csv format ({name} is missing)")
     run = read_run_description(folder / RUN_YAML)
     rate_hz = float(run["imu_rate_hz"])
-    first = _table(folder / TRUTH_CSV, len(TRUTH_COLUMNS), max_rows=1)
-    if len(first) != 1 or first[0, 0] != 0.0 or not np.all(np.isfinite(first)):
-        raise ReportInputError(f"{folder / TRUTH_CSV}: line 2: expected the finite truth at t_s = 0")
-    imu = _table(folder / IMU_CSV, 7)
-    _check_imu(folder / IMU_CSV, imu, rate_hz)
+    first = read(folder / TRUTH_CSV, table_layouts.truth_csv(), max_rows=1)
+    if first.values[0, 0] != 0.0:
+        raise ReportInputError(str(first.error(0, f"t_s = {float(first.values[0, 0])!r}: expected the truth at "
+                                                  "t_s = 0 (the filter's start)")))
+    imu = read(folder / IMU_CSV, table_layouts.imu_csv(rate_hz))
+    expected = expected_imu_rows(run, str(folder / RUN_YAML), lambda: _count_lines(folder / TRUTH_CSV) - 1)
+    check_imu(folder / IMU_CSV, imu.values[:, 0], rate_hz, imu.error, expected_rows=expected,
+              run_source=str(folder / RUN_YAML))
     path = folder / GNSS_CSV
-    gnss = _table(path, gnss_table_width(path))[:, :14] if path.is_file() else np.zeros((0, 14))
-    fixed = gnss[gnss[:, 13] != FixStatus.NO_FIX]
-    fixes = fixes_on_rows(folder / GNSS_CSV, fixed[:, 0], fixed[:, 1], fixed[:, 2], fixed[:, 3], fixed[:, 7:10],
-                          fixed[:, 4:7], fixed[:, 10:13], rate_hz=rate_hz)
+    notes = []
+    if not use_gnss:
+        fixes = GnssFixes.none
+        notes.append(f"{folder}: --no-gnss: an INS-only estimate ({GNSS_CSV} not read)")
+    elif not path.is_file():
+        raise no_gnss_refusal(folder, run, GNSS_CSV)
+    else:
+        fixes = _gnss_csv(path, rate_hz)
     odometer, headings = aiding_measurements(folder, rate_hz)
-    return FilterInput(source=str(folder), rate_hz=rate_hz, model=model_for(run, str(folder / RUN_YAML), scenario),
-                       run=run, initial_vehicle=_vehicle_state(first[0]), start_s=0.0, imu=imu, fixes=fixes,
-                       odometer=odometer, headings=headings)
+    model = model_for(run, str(folder / RUN_YAML), scenario)
+    return FilterInput(source=str(folder), rate_hz=rate_hz, model=model, run=run,
+                       initial_vehicle=_vehicle_state(first.values[0]), start_s=0.0, imu=imu.values, fixes=fixes(),
+                       notes=notes, odometer=odometer, headings=headings)
 
 
-def gins_input(folder: Path, scenario: Path | None) -> FilterInput:
-    """An export folder in the gins text layout: imu.txt, gnss.txt (positions only), truth.nav (its first row),
-    and run.yaml (the noise model, the rate and the GPS time of t = 0)."""
+def gins_input(folder: Path, scenario: Path | None, *, use_gnss: bool = True) -> FilterInput:
+    """An export folder in the gins text layout: imu.txt, gnss.txt (positions only; unless ``use_gnss`` is False),
+    truth.nav (its first row), and run.yaml (the noise model, the rate and the GPS time of t = 0)."""
     for name in (IMU_TXT, TRUTH_NAV, RUN_YAML):
         if not (folder / name).is_file():
             raise ReportInputError(f"{folder}: not an inssim_export folder with the gins format ({name} is missing)")
     run = read_run_description(folder / RUN_YAML)
     rate_hz = float(run["imu_rate_hz"])
     start_sow = run.get("gps_start_sow")
-    if not isinstance(start_sow, int | float):
+    if isinstance(start_sow, bool) or not isinstance(start_sow, int | float) or not 0.0 <= start_sow < SECONDS_PER_WEEK:
         raise ReportInputError(f"{folder / RUN_YAML}: gps_start_sow: expected the seconds of week of t = 0")
 
-    def seconds(sow: np.ndarray) -> np.ndarray:  # from t = 0, across a week rollover
-        since = sow - start_sow
-        return np.where(since < -SECONDS_PER_WEEK / 2, since + SECONDS_PER_WEEK, since)
+    def unwrapped(sow: np.ndarray) -> np.ndarray:  # seconds of the week of t = 0, past its end after a rollover
+        return sow + np.where(sow - start_sow < -SECONDS_PER_WEEK / 2, SECONDS_PER_WEEK, 0.0)
 
-    first = _table(folder / TRUTH_NAV, 11, skiprows=0, max_rows=1, delimiter=None)
-    if len(first) != 1 or not np.all(np.isfinite(first)):
-        raise ReportInputError(f"{folder / TRUTH_NAV}: line 1: expected the finite truth at t = 0")
-    imu = _table(folder / IMU_TXT, 7, skiprows=0, delimiter=None)
-    imu[:, 0] = seconds(imu[:, 0])
-    _check_imu(folder / IMU_TXT, imu, rate_hz)
-    gnss = _table(folder / GNSS_TXT, 7, skiprows=0, delimiter=None) if (folder / GNSS_TXT).is_file() \
-        else np.zeros((0, 7))
-    nan3 = np.full((len(gnss), 3), np.nan)
-    fixes = fixes_on_rows(folder / GNSS_TXT, seconds(gnss[:, 0]), gnss[:, 1], gnss[:, 2], gnss[:, 3], gnss[:, 4:7],
-                          nan3, nan3, rate_hz=rate_hz)
-    row = np.concatenate([[0.0], first[0, 2:]])
-    return FilterInput(source=str(folder), rate_hz=rate_hz, model=model_for(run, str(folder / RUN_YAML), scenario),
-                       run=run, initial_vehicle=_vehicle_state(row), start_s=0.0, imu=imu, fixes=fixes,
-                       notes=[f"{folder}: gnss.txt has no velocities: GNSS position updates only"])
+    def seconds(path: Path, table: NumberTable) -> np.ndarray:  # from t = 0, the rows in time order
+        sow = unwrapped(table.values[:, 0])
+        checked(path, ("sow",), sow[:, None], table_layouts.time_order(), line_of=table.line_of)
+        return sow - start_sow
+
+    first = read(folder / TRUTH_NAV, table_layouts.nav_file(), max_rows=1)
+    if unwrapped(first.values[:1, 1])[0] != start_sow:
+        raise ReportInputError(str(first.error(0, f"sow = {float(first.values[0, 1])!r}: expected the truth at t = 0 "
+                                                  f"(run.yaml gps_start_sow: {start_sow!r}), the filter's start")))
+    imu = read(folder / IMU_TXT, table_layouts.gins_imu(rate_hz))
+    imu_rows = imu.values.copy()
+    imu_rows[:, 0] = seconds(folder / IMU_TXT, imu)
+    expected = expected_imu_rows(run, str(folder / RUN_YAML), lambda: _count_lines(folder / TRUTH_NAV))
+    check_imu(folder / IMU_TXT, imu_rows[:, 0], rate_hz, imu.error, expected_rows=expected,
+              run_source=str(folder / RUN_YAML), name="sow - gps_start_sow")
+    notes = [f"{folder}: gnss.txt has no velocities: GNSS position updates only"]
+    if not use_gnss:
+        fixes = GnssFixes.none
+        notes = [f"{folder}: --no-gnss: an INS-only estimate ({GNSS_TXT} not read)"]
+    elif not (folder / GNSS_TXT).is_file():
+        raise no_gnss_refusal(folder, run, GNSS_TXT)
+    else:
+        gnss = read(folder / GNSS_TXT, table_layouts.gins_gnss())
+        g = gnss.values
+        rows = on_epochs(seconds(folder / GNSS_TXT, gnss), rate_hz, gnss.error, name="sow - gps_start_sow") - 1
+        nan3 = np.full((len(g), 3), np.nan)
+
+        def fixes() -> GnssFixes:
+            return fixes_at(rows, g[:, 1], g[:, 2], g[:, 3], g[:, 4:7], nan3, nan3)
+    model = model_for(run, str(folder / RUN_YAML), scenario)
+    row = np.concatenate([[0.0], first.values[0, 2:]])
+    return FilterInput(source=str(folder), rate_hz=rate_hz, model=model, run=run, initial_vehicle=_vehicle_state(row),
+                       start_s=0.0, imu=imu_rows, fixes=fixes(), notes=notes)

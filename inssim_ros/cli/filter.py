@@ -1,7 +1,7 @@
 """``inssim_filter``: the reference GNSS/INS filter on a run's files.
 
-    inssim_filter INPUT -o OUT [--scenario FILE] [--no-velocity] [--initial-std P,V,A] [--initial-error-seed N]
-                  [--odometer] [--nhc [STD_MPS]] [--heading] [--force]
+    inssim_filter INPUT -o OUT [--scenario FILE] [--no-velocity] [--no-gnss] [--initial-std P,V,A]
+                  [--initial-error-seed N] [--odometer] [--nhc [STD_MPS]] [--heading] [--force]
 
 INPUT is an ``inssim_export`` folder (csv format: imu.csv, gnss.csv, truth.csv, run.yaml; or the gins text
 layout: imu.txt, gnss.txt, truth.nav, run.yaml) or an ``inssim_bag`` bag. The filter
@@ -9,7 +9,8 @@ layout: imu.txt, gnss.txt, truth.nav, run.yaml) or an ``inssim_bag`` bag. The fi
 (t = 0 for an export; a bag's first ground-truth message) with small initial sigmas (``--initial-std``), plus
 an initial error drawn with them if ``--initial-error-seed`` is given. Its noise settings and its normal
 gravity come from ``run.yaml`` alone (every resolved term with its 1-sigma; the grade's preset only for what a
-record from an earlier version lacks); ``--scenario`` gives the IMU error model from the scenario file instead.
+record from an earlier version lacks); ``--scenario`` gives the IMU error model from the scenario file instead
+(its IMU rate and mounting must be the run's: a scenario of another rate or mounting is refused naming both).
 OUT gets ``estimate.csv`` (truth.csv's columns, their 1-sigma, the estimated sensor errors and their 1-sigma)
 and ``filter.yaml`` (the settings it ran with).
 
@@ -18,6 +19,13 @@ bag's ``odom/wheel``; contact point and 1-sigma from the run record), ``--nhc`` 
 (lateral and vertical velocity zero, 1-sigma 0.1 m/s unless given; at the odometer's epochs, or at 10 Hz without
 one), ``--heading`` gnss_heading.csv's headings (a bag's ``gnss/heading``; baseline and 1-sigma from the run
 record). An option whose data the input lacks is refused, not ignored.
+
+What is refused (docs/evaluation.md, "What the filter refuses"): every table is read with its layout (numbers,
+finite, in range, rows in time order, no repeated stamp; the file, line and column named); an export must be
+whole (one IMU row per epoch for the duration its run.yaml records: a table cut short is refused with the rows
+expected and found); this is a GNSS/INS filter, so an input without the run's fixes (no gnss.csv, gnss.txt or
+fix messages, or a run without a receiver) is refused unless ``--no-gnss`` asks for an INS-only estimate (then
+the fixes are not read, and a note says so).
 """
 
 from __future__ import annotations
@@ -94,18 +102,18 @@ def describe_settings(settings: FilterSettings, mounting_rad: np.ndarray, start:
                 "heading_std_rad": settings.heading.heading_std_rad}}
 
 
-def load_input(path: Path, scenario: Path | None) -> FilterInput:
-    """An export folder (csv, else gins layout) or an inssim_bag bag."""
+def load_input(path: Path, scenario: Path | None, *, use_gnss: bool = True) -> FilterInput:
+    """An export folder (csv, else gins layout) or an inssim_bag bag (``use_gnss`` False: its fixes not read)."""
     if not path.exists():
         raise ReportInputError(f"{path}: no such file or directory (expected an inssim_export folder or an "
                                "inssim_bag bag)")
     if (path / "metadata.yaml").is_file():
         from inssim_ros.ros.filter_bag import bag_input
 
-        return bag_input(path, scenario)
+        return bag_input(path, scenario, use_gnss=use_gnss)
     if (path / IMU_CSV).is_file() or not (path / IMU_TXT).is_file():
-        return export_input(path, scenario)
-    return gins_input(path, scenario)
+        return export_input(path, scenario, use_gnss=use_gnss)
+    return gins_input(path, scenario, use_gnss=use_gnss)
 
 
 def estimate_rows(time_s: np.ndarray, output: FilterOutput, mounting_rad: np.ndarray) -> np.ndarray:
@@ -166,6 +174,9 @@ def build_parser() -> ArgumentParser:
     parser.add_argument("--scenario", type=Path, metavar="FILE",
                         help="take the IMU error model from this scenario (default: the run's grade and run.yaml)")
     parser.add_argument("--no-velocity", action="store_true", help="use the GNSS positions only")
+    parser.add_argument("--no-gnss", action="store_true",
+                        help="an INS-only estimate: do not read the fixes (without it, an input without the run's "
+                        "GNSS file or messages is refused)")
     parser.add_argument("--initial-std", type=initial_std_argument, metavar="P,V,A",
                         help="initial 1-sigma: position m, velocity m/s, attitude deg (default 0.001,0.0001,0.0001)")
     parser.add_argument("--initial-error-seed", type=seed_argument, metavar="N",
@@ -231,7 +242,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         check_target(args.output, force=args.force, kind="inssim_filter folder", marker=ESTIMATE_CSV)
-        data = load_input(args.input, args.scenario)
+        data = load_input(args.input, args.scenario, use_gnss=not args.no_gnss)
     except (ReportInputError, OutputExistsError) as exc:
         report(PROGRAM, "error", str(exc))
         return ExitStatus.BAD_INPUT

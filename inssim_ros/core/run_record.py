@@ -109,6 +109,7 @@ def run_description(stream: SampleStream) -> dict:
         "earth": scenario.gravity.describe(),
         "truth_method": scenario.truth_method.value,
         "imu_rate_hz": stream.imu_rate_hz,
+        "duration_s": stream.truth.last_epoch / stream.imu_rate_hz,  # the last IMU epoch: a reader's row count
         "imu_grade": errors.grade,
         "imu_mounting_rad": errors.mounting_rad.tolist(),
         CONVENTION_KEY: errors.bias_instability_convention.value,

@@ -1,0 +1,2 @@
+base: gins
+truncate_lines: {file: imu.txt, lines: 199}

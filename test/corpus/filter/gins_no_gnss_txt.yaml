@@ -1,0 +1,2 @@
+base: gins
+delete: gnss.txt

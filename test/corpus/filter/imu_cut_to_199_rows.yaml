@@ -1,0 +1,2 @@
+base: export
+truncate_lines: {file: imu.csv, lines: 200}

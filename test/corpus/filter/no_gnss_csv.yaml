@@ -1,0 +1,2 @@
+base: export
+delete: gnss.csv
