@@ -190,11 +190,11 @@ def test_estimates_outside_the_truth_are_counted_not_extrapolated(export, tmp_pa
 
 
 @pytest.mark.parametrize(("content", "expected"), [
-    ("t_s,lat_deg,lon_deg\n0,30,114\n", "the columns h_m are missing"),
+    ("t_s,lat_deg,lon_deg\n0,30,114\n", "the column h_m is missing"),
     ("t_s,lat_deg,lon_deg,h_m,vn_mps\n0,30,114,20,1\n", "vn_mps without ve_mps, vd_mps"),
-    ("t_s,lat_deg,lon_deg,h_m\n1,30,114,20\n0,30,114,20\n", "t_s: the times do not increase"),
-    ("t_s,lat_deg,lon_deg,h_m\n0,30,114,inf\n", "line 2: not a finite number"),
-    ("t_s,lat_deg,lon_deg,h_m\n0,30,114\n", "expected at least one row of 4 numbers"),
+    ("t_s,lat_deg,lon_deg,h_m\n1,30,114,20\n0,30,114,20\n", "line 3: t_s = 0.0 comes before the previous row's 1.0"),
+    ("t_s,lat_deg,lon_deg,h_m\n0,30,114,inf\n", "line 2: h_m = inf: expected a number within"),
+    ("t_s,lat_deg,lon_deg,h_m\n0,30,114\n", "line 2: expected 4 numbers separated by ',', got 3"),
     ("1 2 3\n", "expected a CSV header starting with t_s"),
     ("t_s,lat_deg,lon_deg,h_m\n1000,30.5,114.3,20\n", "no estimate epoch lies inside the truth's time"),
 ])

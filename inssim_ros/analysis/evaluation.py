@@ -17,6 +17,8 @@ Conventions (docs/evaluation.md says the same for users):
 - The normalized error of an axis is error / estimated 1-sigma; its RMS is 1 for a consistent filter.
 - With fix states (an export's gnss.csv ``fix_state``), ``by_fix_state`` groups the epochs outside outages by
   the state of the latest fix at or before them (what the filter last fused).
+- An estimate whose median horizontal distance from the truth exceeds :data:`FAR_FROM_TRUTH_M` is not an estimate
+  of this run (``inssim_evaluate`` refuses it unless ``--force``).
 """
 
 from __future__ import annotations
@@ -47,6 +49,11 @@ ERRORS_COLUMNS = ("t_s", "err_n_m", "err_e_m", "err_d_m", "err_vn_mps", "err_ve_
                   "err_pitch_deg", "err_yaw_deg", "std_n_m", "std_e_m", "std_d_m", "std_vn_mps", "std_ve_mps",
                   "std_vd_mps", "std_roll_deg", "std_pitch_deg", "std_yaw_deg", "in_outage")
 HORIZONTAL_PERCENTILES = (50.0, 68.0, 95.0, 99.0)
+# An estimate this far from the truth (median horizontal distance over the evaluated epochs) is not this run's:
+# another run's (another start), or dated or placed wrongly. A GNSS/INS filter stays within metres with its fixes
+# and drifts tens to hundreds of metres in the outages of a run; only a free-inertial MEMS estimate over many
+# minutes drifts kilometres, and more than half of its epochs 10 km off is no evaluation of a filter.
+FAR_FROM_TRUTH_M = 10_000.0
 
 
 def _nan3(n: int) -> np.ndarray:
@@ -234,6 +241,11 @@ def evaluate(truth: Truth, estimate: Track, *, lever_arm_v_m: np.ndarray | None 
                       euler_error_rad=wrap_angle_rad(kept.euler_rad - reference.euler_rad), in_outage=in_outage,
                       outages=outages, outside_span=int(np.count_nonzero(~inside)), point=point,
                       fix_state=_latest_fix_state(truth, kept.time_s))
+
+
+def median_distance_m(evaluation: Evaluation) -> float:
+    """The median horizontal distance between estimate and truth over the evaluated epochs (m)."""
+    return float(np.median(evaluation.horizontal_error_m))
 
 
 def _latest_fix_state(truth: Truth, time_s: np.ndarray) -> np.ndarray | None:

@@ -6,9 +6,16 @@ TRUTH is an ``inssim_export`` folder or an ``inssim_bag`` bag. ESTIMATE is a ros
 type nav_msgs/Odometry, geometry_msgs/PoseWithCovarianceStamped, PoseStamped or sensor_msgs/NavSatFix) or a
 text file (truth.csv's layout with optional std_* columns, ``inssim_filter``'s estimate.csv, or a KF-GINS
 ``.nav``). ``--point`` says which point of the vehicle the estimate is of: the IMU (default), the GNSS
-antenna, or a lever arm X,Y,Z in metres in the vehicle frame (FRD). OUT gets ``errors.csv``,
+antenna, or a lever arm X,Y,Z in metres in the vehicle frame (FRD), at most 500 m long (the plausibility limit
+of a lever arm, ``LIMITS[Bound.LEVER_ARM]``: the largest ships are about 400 m long). OUT gets ``errors.csv``,
 ``metrics.json`` and ``report.html``; the definitions are in :mod:`inssim_ros.analysis.evaluation`
 and docs/evaluation.md.
+
+What is refused (docs/evaluation.md, "What inssim_evaluate refuses"): every estimate epoch is checked as a row
+of numbers (finite; latitude within [-90, 90] deg, longitude within [-180, 360], height and speeds within the
+plausibility limits, attitude within its ranges, every ``std_*`` finite and >= 0; stamps increasing strictly);
+an estimate far from the truth (a median horizontal distance of more than 10 km over the evaluated epochs:
+:data:`~inssim_ros.analysis.evaluation.FAR_FROM_TRUTH_M`) is not this run's, and is refused unless ``--force``.
 """
 
 from __future__ import annotations
@@ -24,16 +31,19 @@ import numpy as np
 
 from inssim_ros.analysis.evaluation import (
     ERRORS_COLUMNS,
+    FAR_FROM_TRUTH_M,
     Evaluation,
     Track,
     Truth,
     evaluate,
     json_safe,
+    median_distance_m,
     metrics,
 )
-from inssim_ros.analysis.evaluation_files import load_truth_export, read_estimate_text
+from inssim_ros.analysis.evaluation_files import TruthExport, read_estimate_text, read_truth_export
 from inssim_ros.analysis.report_data import ReportInputError
 from inssim_ros.cli.common import ArgumentParser, ExitStatus, prepare_output, report, write_folder
+from inssim_ros.core.scenario.limits import LIMITS, Bound, violation
 from inssim_ros.outputs.csv_files import write_rows
 from inssim_ros.outputs.html import html_page, png_image
 from inssim_ros.scratch import OutputExistsError, check_target
@@ -64,6 +74,9 @@ def point_argument(text: str) -> str:
     if len(values) != 3 or not all(math.isfinite(v) for v in values):
         raise argparse.ArgumentTypeError(f"expected imu, antenna or three numbers X,Y,Z (m, vehicle frame FRD), "
                                          f"got {text!r}")
+    problem = violation(Bound.LEVER_ARM, math.hypot(*values), where=" from the IMU")
+    if problem is not None:
+        raise argparse.ArgumentTypeError(f"{text!r}: a lever arm X,Y,Z of {problem}")
     return ",".join(repr(v) for v in values)
 
 
@@ -78,18 +91,31 @@ def lever_arm_of_point(point: str, truth: Truth) -> np.ndarray | None:
     return np.array([float(v) for v in point.split(",")])
 
 
-def load_truth(path: Path) -> Truth:
-    """An export folder or a bag."""
+def far_from_truth(estimate: Path, distance_m: float, evaluation: Evaluation, truth: Truth) -> str:
+    """What is said of an estimate whose median horizontal distance from the truth is ``distance_m``."""
+    return (f"{estimate}: the estimate is {distance_m / 1000:.4g} km from the truth {truth.source} (the median "
+            f"horizontal distance over its {len(evaluation.estimate)} epochs in the truth's time), more than "
+            f"{FAR_FROM_TRUTH_M / 1000:g} km: not an estimate of this run (another run's, or dated or placed "
+            "wrongly?)")
+
+
+def load_truth(path: Path) -> Truth | TruthExport:
+    """A bag's truth, or an export folder's tables (its :class:`Truth` built once the estimate is read)."""
     if (path / "metadata.yaml").is_file():
         from inssim_ros.ros.estimates import load_truth_bag
 
         return load_truth_bag(path)
     if not path.is_dir():
         raise ReportInputError(f"{path}: no such directory (expected an inssim_export folder or an inssim_bag bag)")
-    return load_truth_export(path)
+    return read_truth_export(path)
 
 
-def load_estimate(path: Path, truth: Truth, topic: str | None) -> tuple[Track, list[str]]:
+def built(truth: Truth | TruthExport) -> Truth:
+    """The truth itself."""
+    return truth.truth() if isinstance(truth, TruthExport) else truth
+
+
+def load_estimate(path: Path, truth: Truth | TruthExport, topic: str | None) -> tuple[Track, list[str]]:
     """A bag topic or a text file; notes on what is left out."""
     if path.is_dir():
         if not (path / "metadata.yaml").is_file():
@@ -97,7 +123,7 @@ def load_estimate(path: Path, truth: Truth, topic: str | None) -> tuple[Track, l
                                    "text file")
         from inssim_ros.ros.estimates import read_estimate_bag
 
-        converted = read_estimate_bag(path, truth, topic=topic)
+        converted = read_estimate_bag(path, built(truth), topic=topic)
         notes = [f"{path}: {converted.skipped_no_fix} message(s) without a fix left out"] if converted.skipped_no_fix \
             else []
         return converted.track, notes
@@ -219,8 +245,12 @@ def build_parser() -> ArgumentParser:
     parser.add_argument("-o", "--output", type=Path, required=True, metavar="OUT", help="folder to write")
     parser.add_argument("--topic", help="the bag topic holding the estimate (needed when the bag has several)")
     parser.add_argument("--point", type=point_argument, default="imu",
-                        help="the point the estimate is of: imu (default), antenna, or X,Y,Z (m, vehicle frame)")
-    parser.add_argument("--force", action="store_true", help="replace an existing OUT written by this program")
+                        help="the point the estimate is of: imu (default), antenna, or X,Y,Z (m, vehicle frame FRD, "
+                        f"at most {LIMITS[Bound.LEVER_ARM].high:g} m from the IMU)")
+    parser.add_argument("--force", action="store_true",
+                        help="replace an existing OUT written by this program, and evaluate an estimate far from the "
+                        f"truth (a median horizontal distance of more than {FAR_FROM_TRUTH_M / 1000:g} km, refused "
+                        "without it as not this run's)")
     return parser
 
 
@@ -239,18 +269,25 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         check_target(args.output, force=args.force, kind="inssim_evaluate folder", marker=METRICS_JSON)
-        truth = load_truth(args.truth)
-        estimate, notes = load_estimate(args.estimate, truth, args.topic)
+        truth_files = load_truth(args.truth)
+        estimate, notes = load_estimate(args.estimate, truth_files, args.topic)
+        truth = built(truth_files)
         try:
             evaluation = evaluate(truth, estimate, lever_arm_v_m=lever_arm_of_point(args.point, truth),
                                   point=args.point)
         except ValueError as exc:
             raise ReportInputError(f"{args.estimate}: {exc}") from None
+        distance = median_distance_m(evaluation)
+        if distance > FAR_FROM_TRUTH_M and not args.force:
+            raise ReportInputError(far_from_truth(args.estimate, distance, evaluation, truth) + " (--force evaluates "
+                                   "it anyway)")
     except (ReportInputError, OutputExistsError) as exc:
         report(PROGRAM, "error", str(exc))
         return ExitStatus.BAD_INPUT
     for note in notes:
         report(PROGRAM, "note", note)
+    if distance > FAR_FROM_TRUTH_M:
+        report(PROGRAM, "note", far_from_truth(args.estimate, distance, evaluation, truth) + "; evaluated (--force)")
     if evaluation.outside_span:
         report(PROGRAM, "note", f"{args.estimate}: {evaluation.outside_span} estimate epoch(s) outside the truth's "
                f"time ({truth.span_s[0]:g} .. {truth.span_s[1]:g} s) left out")

@@ -8,6 +8,12 @@ the named functions of :mod:`inssim_ros.ros.frames`. A covariance of all zeros m
 (REP-103/105 have no other marker for Odometry and poses); a NavSatFix with ``COVARIANCE_TYPE_UNKNOWN``
 likewise. Orientation covariances are about the parent frame's fixed axes (REP-103) and become ZYX Euler
 1-sigma through :func:`~inssim_ros.core.nav.attitude.euler_covariance_from_rotation_n`.
+
+The messages are checked as the text readers check a table's rows (:func:`~inssim_ros.core.number_table.
+check_columns`, the layouts of :mod:`inssim_ros.analysis.table_layouts`, ``message n`` counted on the topic from
+1): an orientation quaternion of finite, non-zero norm; a given covariance with finite variances >= 0; the
+converted epochs finite and in range (NaN only for what the type does not carry or a covariance not given), the
+stamps increasing strictly. A message that is not is a :class:`MessageError` naming it.
 """
 
 from __future__ import annotations
@@ -18,12 +24,14 @@ from pathlib import Path
 
 import numpy as np
 
+from inssim_ros.analysis import table_layouts
 from inssim_ros.analysis.evaluation import Track, Truth
 from inssim_ros.analysis.evaluation_files import lever_arm_v
 from inssim_ros.analysis.report_data import ReportInputError
 from inssim_ros.core.nav.attitude import euler_covariance_from_rotation_n, euler_from_dcm_array, quat_from_dcm_array
 from inssim_ros.core.nav.earth import enu_to_geodetic
 from inssim_ros.core.nav.mechanization import NavSolution
+from inssim_ros.core.number_table import Column, TableError, TableLayout, check_columns
 from inssim_ros.core.scenario.gps_time import gps_week_and_start_sow
 from inssim_ros.ros.bag import BAG_TOPICS
 from inssim_ros.ros.bag_report import read_run_metadata
@@ -38,6 +46,29 @@ from inssim_ros.ros.messages import Topic
 
 NAV_SAT_STATUS_NO_FIX = -1
 COVARIANCE_TYPE_UNKNOWN = 0
+MAP_EXTENT_M = 2e7  # a position in the ENU map frame: no point near the Earth is farther from its origin
+TRACK_COLUMNS = ("t_s", "lat_deg", "lon_deg", "h_m", "vn_mps", "ve_mps", "vd_mps", "roll_deg", "pitch_deg", "yaw_deg",
+                 *table_layouts.STD_COLUMNS)
+TRUTH_LAYOUT = TableLayout(columns=(Column("t_s"), *table_layouts.position_columns(),
+                                    *table_layouts.velocity_columns(), *table_layouts.euler_columns()),
+                           min_rows=0, what="ground truth")
+
+
+class MessageError(ValueError):
+    """A message that is not what its type promises: ``message n: what``."""
+
+
+def check_track(track: Track, layout: TableLayout, numbers: Sequence[int] | None = None) -> None:
+    """A converted track's epochs against ``layout`` (``numbers``: each epoch's message number, default 1, 2, ...);
+    MessageError naming the first message that is not."""
+    values = np.column_stack([track.time_s, np.degrees(track.lat_rad), np.degrees(track.lon_rad), track.height_m,
+                              track.velocity_n, np.degrees(track.euler_rad), track.position_std_n_m,
+                              track.velocity_std_n_mps, np.degrees(track.euler_std_rad)])
+    try:
+        check_columns("", TRACK_COLUMNS, values, layout, row_word="message",
+                      line_of=None if numbers is None else (lambda row: int(numbers[row])))
+    except TableError as exc:
+        raise MessageError(f"{exc.where}: {exc.message}" if exc.where else exc.message) from None
 
 
 def stamp_ns(message) -> int:
@@ -78,10 +109,12 @@ def enu_velocity_n(message) -> tuple[np.ndarray, np.ndarray]:
 
 @dataclass(frozen=True)
 class EstimateMessages:
-    """Messages of one estimate topic, converted: the track and what was left out."""
+    """Messages of one estimate topic, converted: the track, what was left out, and the message number (from 1)
+    of each epoch (None: 1, 2, ...)."""
 
     track: Track
     skipped_no_fix: int = 0
+    numbers: np.ndarray | None = None
 
 
 def _sigma(variances: np.ndarray) -> np.ndarray:
@@ -89,10 +122,23 @@ def _sigma(variances: np.ndarray) -> np.ndarray:
     return np.sqrt(np.where(variances >= 0.0, variances, np.nan))
 
 
-def _covariances(messages: Sequence, get: Callable) -> tuple[np.ndarray, np.ndarray]:
-    """``(n, 6, 6)`` covariances and whether each is given (not all zero)."""
+def _covariances(messages: Sequence, get: Callable, what: str = "covariance") -> tuple[np.ndarray, np.ndarray]:
+    """``(n, 6, 6)`` covariances and whether each is given (not all zero); MessageError for a given one with a
+    variance that is not finite and >= 0."""
     cov = np.array([np.asarray(get(m), dtype=np.float64).reshape(6, 6) for m in messages])
-    return cov, np.any(cov != 0.0, axis=(1, 2))
+    given = np.any(cov != 0.0, axis=(1, 2))
+    _check_variances(np.diagonal(cov, axis1=1, axis2=2), given, what)
+    return cov, given
+
+
+def _check_variances(variances: np.ndarray, given: np.ndarray, what: str,
+                     numbers: Sequence[int] | None = None) -> None:
+    bad = np.flatnonzero(given & ~np.all(np.isfinite(variances) & (variances >= 0.0), axis=1))
+    if bad.size:
+        row = int(bad[0])
+        number = row + 1 if numbers is None else int(numbers[row])
+        raise MessageError(f"message {number}: {what}: the variances {variances[row].tolist()}: expected finite "
+                           "numbers >= 0 (all zeros: not given)")
 
 
 def _pose_track(messages: Sequence, start_ns: int, origin: tuple[float, float, float], *,
@@ -101,15 +147,26 @@ def _pose_track(messages: Sequence, start_ns: int, origin: tuple[float, float, f
     time_s = np.array([(stamp_ns(m) - start_ns) * 1e-9 for m in messages])
     position_enu = np.array([[pose(m).position.x, pose(m).position.y, pose(m).position.z] for m in messages])
     quat_ros = np.array([[pose(m).orientation.x, pose(m).orientation.y, pose(m).orientation.z, pose(m).orientation.w]
-                         for m in messages])
-    quat_ros /= np.linalg.norm(quat_ros, axis=1, keepdims=True)
+                         for m in messages], dtype=np.float64)
+    with np.errstate(over="ignore", invalid="ignore"):  # refused below
+        norm = np.linalg.norm(quat_ros, axis=1, keepdims=True)
+    bad = np.flatnonzero(~(np.isfinite(norm[:, 0]) & (norm[:, 0] > 0.0)))
+    if bad.size:
+        raise MessageError(f"message {int(bad[0]) + 1}: orientation = {quat_ros[bad[0]].tolist()} (x, y, z, w): "
+                           "expected a quaternion of finite, non-zero norm")
+    quat_ros /= norm
+    inside = np.all(np.abs(position_enu) <= MAP_EXTENT_M, axis=1)  # False for NaN too
+    if not np.all(inside):
+        row = int(np.flatnonzero(~inside)[0])
+        raise MessageError(f"message {row + 1}: position = {position_enu[row].tolist()}: expected numbers within "
+                           f"+-{MAP_EXTENT_M:g} m of the map origin (the Earth's diameter and low Earth orbit)")
     mat_nb = mat_nb_from_ros(quat_ros)
     euler = euler_from_dcm_array(mat_nb)
     lat, lon, height = enu_to_geodetic(position_enu, origin_lat_rad=origin[0], origin_lon_rad=origin[1],
                                        origin_height_m=origin[2])
     position_std = euler_std = velocity = velocity_std = None
     if covariance is not None:
-        cov, given = _covariances(messages, covariance)
+        cov, given = _covariances(messages, covariance, "pose.covariance")
         cov[~given] = np.nan
         position_cov_n = enu_covariance_to_ned(cov[:, :3, :3])
         position_std = _sigma(np.diagonal(position_cov_n, axis1=1, axis2=2))
@@ -119,7 +176,7 @@ def _pose_track(messages: Sequence, start_ns: int, origin: tuple[float, float, f
         velocity_flu = np.array([[twist(m).linear.x, twist(m).linear.y, twist(m).linear.z] for m in messages])
         velocity = np.einsum("nij,nj->ni", mat_nb, frd_to_flu(velocity_flu))  # the flip is its own inverse
         if twist_covariance is not None:
-            cov, given = _covariances(messages, twist_covariance)
+            cov, given = _covariances(messages, twist_covariance, "twist.covariance")
             cov[~given] = np.nan
             velocity_cov_n = mat_nb @ frd_covariance_to_flu(cov[:, :3, :3]) @ np.swapaxes(mat_nb, 1, 2)
             velocity_std = _sigma(np.diagonal(velocity_cov_n, axis1=1, axis2=2))
@@ -143,15 +200,18 @@ def _pose(messages, start_ns, origin) -> EstimateMessages:
 
 
 def _nav_sat_fix(messages, start_ns, origin) -> EstimateMessages:
-    fixed = [m for m in messages if int(m.status.status) != NAV_SAT_STATUS_NO_FIX]
+    numbers = np.array([n for n, m in enumerate(messages, start=1) if int(m.status.status) != NAV_SAT_STATUS_NO_FIX],
+                       dtype=np.int64)
+    fixed = [messages[n - 1] for n in numbers]
     time_s = np.array([(stamp_ns(m) - start_ns) * 1e-9 for m in fixed])
     cov = np.array([np.asarray(m.position_covariance, dtype=np.float64).reshape(3, 3) for m in fixed]).reshape(-1, 3, 3)
     unknown = np.array([int(m.position_covariance_type) == COVARIANCE_TYPE_UNKNOWN for m in fixed], dtype=bool)
+    _check_variances(np.diagonal(cov, axis1=1, axis2=2), ~unknown, "position_covariance", numbers)
     cov[unknown] = np.nan
     std = _sigma(np.diagonal(enu_covariance_to_ned(cov), axis1=1, axis2=2)) if len(fixed) else None
     track = Track.of(time_s, np.radians([m.latitude for m in fixed]), np.radians([m.longitude for m in fixed]),
                      np.array([m.altitude for m in fixed], dtype=np.float64), position_std_n_m=std)
-    return EstimateMessages(track, skipped_no_fix=len(messages) - len(fixed))
+    return EstimateMessages(track, skipped_no_fix=len(messages) - len(fixed), numbers=numbers)
 
 
 # Message type -> converter(messages, start_ns, map_origin).
@@ -215,9 +275,13 @@ def read_estimate_bag(path: Path, truth: Truth, *, topic: str | None) -> Estimat
     if not messages:
         raise ReportInputError(f"{path}: --topic {topic}: the topic has no messages")
     try:
-        return estimate_from_messages(message_type, messages, truth)
+        converted = estimate_from_messages(message_type, messages, truth)
+        check_track(converted.track, table_layouts.estimate_rows(may_be_absent=True), converted.numbers)
+    except MessageError as exc:
+        raise ReportInputError(f"{path}: {topic}: {exc}") from None
     except (ValueError, np.linalg.LinAlgError) as exc:
         raise ReportInputError(f"{path}: --topic {topic}: cannot convert the messages ({exc})") from None
+    return converted
 
 
 def load_truth_bag(path: Path) -> Truth:
@@ -241,8 +305,7 @@ def truth_from_messages(odometry: Sequence, fixes: Sequence, *, source: str, run
     if len(odometry) < 4:
         raise ValueError(f"expected at least 4 ground-truth messages, got {len(odometry)}")
     track = _odometry(odometry, start_ns, map_origin).track
-    if np.any(np.diff(track.time_s) <= 0.0):
-        raise ValueError("the stamps do not increase")
+    check_track(track, TRUTH_LAYOUT)
     mat_nb = mat_nb_from_ros(np.array([[m.pose.pose.orientation.x, m.pose.pose.orientation.y,
                                         m.pose.pose.orientation.z, m.pose.pose.orientation.w] for m in odometry]))
     nav = NavSolution(lat_rad=track.lat_rad, lon_rad=track.lon_rad, height_m=track.height_m,
