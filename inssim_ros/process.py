@@ -56,6 +56,14 @@ PROGRAMS = {
     "inssim_campaign": "inssim_ros.cli.campaign:main",
 }
 
+# Programs whose command line is read before their module is imported ("module:function", called with the program
+# and its argv; it returns the exit status when the program ends there: --help printed, or the arguments refused):
+# the nodes' modules import rclpy, which takes a second to load, and a node must not start for either.
+PREFLIGHT = {
+    "inssim_node": "inssim_ros.ros.parameters:preflight",
+    "inssim_filter_node": "inssim_ros.ros.parameters:preflight",
+}
+
 
 # What a second signal, which ends the process at once, leaves undone: the file writers' scratch folder, the nodes'
 # unfinished work.
@@ -143,7 +151,8 @@ def check_signal() -> None:
 
 
 def run(program: str, argv: list[str] | None = None) -> NoReturn:
-    """Install the handlers, import the program and run its ``main``; exit with its status.
+    """Install the handlers, read the command line first where :data:`PREFLIGHT` says so, import the program and
+    run its ``main``; exit with its status.
 
     Whatever escapes ``main`` is an internal error: one line, exit 1 (``INSSIM_DEBUG=1`` shows the traceback).
     """
@@ -153,8 +162,14 @@ def run(program: str, argv: list[str] | None = None) -> NoReturn:
     install_handlers(program)
     module_name, function_name = PROGRAMS[program].split(":")
     try:
-        main = getattr(importlib.import_module(module_name), function_name)
-        status = main() if argv is None else main(argv)
+        status = None
+        if program in PREFLIGHT:
+            check_module, check_function = PREFLIGHT[program].split(":")
+            status = getattr(importlib.import_module(check_module), check_function)(
+                program, sys.argv if argv is None else argv)
+        if status is None:
+            main = getattr(importlib.import_module(module_name), function_name)
+            status = main() if argv is None else main(argv)
     except SystemExit:
         raise
     except Interrupted as exc:

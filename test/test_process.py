@@ -201,3 +201,33 @@ def test_a_running_writers_scratch_folder_is_left_alone(tmp_path):
     assert second.returncode == 0 and "removed" not in second.stderr, second.stderr
     assert process.wait(WAIT_S) == 0, process.stderr.read()
     assert out.is_dir() and (tmp_path / "other").is_dir() and not leftovers(tmp_path)
+
+
+@pytest.mark.parametrize("program", ["inssim_node", "inssim_filter_node"])
+def test_a_nodes_command_line_is_refused_before_rclpy_is_imported(tmp_path, program):
+    """inssim_ros.process reads a node's command line first (PREFLIGHT): arguments it does not take and an unknown
+    parameter end it with one line and exit 2, rclpy never imported (Python's import log; through the console
+    script and through ``python -m inssim_ros.process``, the Python API's entry); a good command line goes on to
+    the node's module."""
+    import sys
+
+    from inssim_ros.process import PREFLIGHT, PROGRAMS
+
+    assert set(PREFLIGHT) <= set(PROGRAMS) and program in PREFLIGHT
+    env = {**os.environ, "PYTHONPROFILEIMPORTTIME": "1"}
+    for entry in ([str(console_script(program))], [sys.executable, "-m", "inssim_ros.process", program]):
+        for arguments, words in ((["hello", "world"], "unrecognized arguments: hello world"),
+                                 (["--ros-args", "-p", "sede:=1"], "parameter sede: unknown to")):
+            result = subprocess.run([*entry, *arguments], env=env, cwd=tmp_path, capture_output=True, text=True,
+                                    timeout=120)
+            own = [line for line in result.stderr.splitlines() if not line.startswith("import time:")]
+            imported = {line.rsplit("|", 1)[-1].strip() for line in result.stderr.splitlines()
+                        if line.startswith("import time:")}
+            assert result.returncode == 2 and len(own) == 1 and own[0].startswith(f"{program}: error: {words}"), own
+            assert "inssim_ros.environment" in imported and "rclpy" not in imported  # the log works; no ROS
+    missing = tmp_path / "missing.yaml"
+    result = subprocess.run([str(console_script(program)), "--ros-args", "-p", f"scenario:={missing}"],
+                            env=env, cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    own = [line for line in result.stderr.splitlines() if not line.startswith("import time:")]
+    assert result.returncode == 2 and len(own) == 1 and str(missing) in own[0], own  # said by the node: after rclpy
+    assert "rclpy" in {line.rsplit("|", 1)[-1].strip() for line in result.stderr.splitlines()}

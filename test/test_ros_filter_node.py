@@ -160,3 +160,51 @@ def test_the_live_aided_estimate_equals_the_offline_filters(tmp_path):
     np.testing.assert_allclose(np.degrees(live.euler_error_rad), np.degrees(offline.euler_error_rad[rows]), rtol=0,
                                atol=1e-8)
     assert np.max(np.abs(offline.velocity_error_n_mps - plain.velocity_error_n_mps)) > 1e-3  # the aiding acted
+
+
+def test_the_filter_node_refuses_bad_parameters_in_process_with_the_command_lines_words():
+    """FilterNode(parameter_overrides=...) refuses what its command line would, with the same line (ParameterError
+    naming the parameter): a NaN or negative constraint, an invalid progress topic, a frame id with a slash, a
+    mistyped switch, an unknown parameter."""
+    import math
+
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.parameter import Parameter
+
+    from inssim_ros.ros.filter_node import FilterNode
+    from inssim_ros.ros.node_parameters import ParameterError
+    from inssim_ros.ros.parameters import FILTER, CommandLineError, check_command
+
+    env = ros_environment()
+    context = Context()
+    rclpy.init(context=context, domain_id=int(env["ROS_DOMAIN_ID"]))
+    try:
+        for name, value, text in (("nhc_std_mps", math.nan, "nan"), ("nhc_std_mps", -0.5, None),
+                                  ("progress_topic", "bad topic", None), ("map_frame", "/map", None),
+                                  ("use_odometer", 1, None), ("sed", 1, None)):
+            with pytest.raises(CommandLineError) as command_line:
+                check_command(["inssim_filter_node", "--ros-args", "-p", f"{name}:={text or value}"], FILTER)
+            with pytest.raises(ParameterError) as in_process:
+                FilterNode(parameter_overrides=[Parameter(name, value=value)], context=context)
+            assert str(in_process.value) == str(command_line.value) and in_process.value.parameter == name
+    finally:
+        rclpy.shutdown(context=context)
+
+
+def test_a_shared_parameter_file_starts_the_filter_node_with_other_nodes_keys_said(tmp_path):
+    """A parameter file shared with other nodes (their keys under /**, the filter's own under its name) starts
+    inssim_filter_node: one info line names the keys it ignores and the file, then its ready line; SIGINT: 130."""
+    scenario = tmp_path / "scenario.yaml"
+    scenario.write_text(SCENARIO)
+    shared = tmp_path / "shared.yaml"
+    shared.write_text(f"/**:\n  ros__parameters:\n    frequency: 30.0\n    use_sim_time: false\ninssim_filter_node:\n"
+                      f"  ros__parameters:\n    scenario: {scenario}\n    nhc_std_mps: 0.1\n")
+    node = ReferenceFilterProcess(env=ros_environment())
+    node.command += ["--ros-args", "--params-file", str(shared)]
+    with node:
+        pass  # ready: it said where it publishes
+    assert node.process.returncode == 130, node.stderr
+    assert node.output[0] == (f"inssim_filter_node: ignoring frequency from the /** section of {shared}: not "
+                              "parameters of inssim_filter_node")
+    assert node.output[1].startswith("inssim_filter_node: filtering live-filter")

@@ -221,8 +221,8 @@ def test_a_shared_parameter_file_runs_and_a_typo_under_the_nodes_name_does_not(t
     result = subprocess.run([*node_command(), "--ros-args", "--params-file", str(typo)], env=env,
                             capture_output=True, text=True, timeout=120)
     (line,) = result.stderr.splitlines()
-    assert result.returncode == 2 and line.startswith("inssim_node: error: unknown parameter scenaro")
-    assert line.endswith(f"(set in {typo})")
+    assert result.returncode == 2 and line.startswith("inssim_node: error: parameter scenaro: unknown to inssim_node")
+    assert f"(in {typo}, line 8); did you mean scenario?" in line
 
 
 def test_the_filter_harness_example_finishes_both_ways(tmp_path):

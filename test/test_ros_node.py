@@ -192,7 +192,8 @@ def test_sigint_stops_cleanly_and_bad_parameters_exit_2(tmp_path):
         status = simulator.stop()
     assert status == 130 and "Traceback" not in simulator.stderr
     assert any("interrupted" in line for line in simulator.output)
-    for parameters, message in (({"sed": 1}, "unknown parameter sed (accepted: scenario, seed"),
+    for parameters, message in (({"sed": 1}, "parameter sed: unknown to inssim_node; did you mean seed? (its "
+                                             "parameters: scenario, seed"),
                                 ({"seed": "abc"}, "parameter seed: expected an integer"),
                                 ({"realtime_factor": -1.0}, "parameter realtime_factor: must be within [0, 1000]"),
                                 ({"scenario": str(tmp_path / "none.yaml")}, "none.yaml: cannot read the file")):
@@ -286,5 +287,32 @@ def test_qos_overrides_and_loop_in_process(tmp_path):
         assert simulator.stats.passes >= 3
         simulator.destroy_node()
         user.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)
+
+
+def test_in_process_parameters_are_refused_with_the_command_lines_words(tmp_path):
+    """create_simulator_node (parameter_overrides, no command line) refuses what the command line would, with the
+    same line: a NaN, an invalid topic or frame name, a value not among the choices, an unknown parameter."""
+    import rclpy
+    from rclpy.context import Context
+
+    from inssim_ros.ros.api import create_simulator_node
+    from inssim_ros.ros.node import ConfigurationError
+    from inssim_ros.ros.parameters import SIMULATOR, CommandLineError, check_command
+
+    env = ros_environment()
+    context = Context()
+    rclpy.init(context=context, domain_id=int(env["ROS_DOMAIN_ID"]))
+    try:
+        for name, value, text in (("realtime_factor", float("nan"), "nan"), ("pace_topic", "my progress", None),
+                                  ("truth_topic", "truth/2nd", None), ("map_frame", "/map", None),
+                                  ("gnss_velocity_frame", "ned", None), ("sed", 1, None)):
+            with pytest.raises(CommandLineError) as command_line:
+                check_command(["inssim_node", "--ros-args", "-p", f"{name}:={text or value}"], SIMULATOR)
+            with pytest.raises(ConfigurationError) as in_process:
+                create_simulator_node(context=context, **{name: value})
+            assert str(in_process.value) == str(command_line.value), name
+            assert in_process.value.parameter == name
     finally:
         rclpy.shutdown(context=context)

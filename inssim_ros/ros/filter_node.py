@@ -1,6 +1,6 @@
 """``inssim_filter_node``: the reference filter live, as a user's filter under test would run.
 
-    inssim_filter_node [--ros-args -p scenario:=FILE ...]
+    inssim_filter_node [--ros-args -p scenario:=FILE -p progress_topic:=filter/progress ... --params-file FILE ...]
 
 Subscribes ``imu/data_raw`` (sensor_msgs/Imu), ``gnss/fix`` (NavSatFix) and ``gnss/vel``
 (TwistWithCovarianceStamped, ENU components, or the antenna velocity in ``base_frame``), with ``use_odometer``
@@ -22,6 +22,11 @@ arrived for :data:`INPUT_QUIET_S` (or at SIGINT / SIGTERM), every buffered epoch
 it exits once its subscribers have acknowledged them. With ``progress_topic`` it publishes
 the stamp of the last epoch it filtered (a std_msgs/Header), for the simulator's ``pace_topic``: the
 simulator then runs exactly as fast as the filter. Both modes give the same estimates for the same data.
+
+The command line is read before the node starts (:mod:`inssim_ros.ros.parameters`): an argument outside
+``--ros-args``, a parameter it does not have, or a value of the wrong type, not finite (``nhc_std_mps:=nan``), out
+of range, or not a valid topic or frame name is refused with one line (exit 2), before anything is subscribed or
+waited for, as is a parameter file that is not a ROS 2 one; so is a scenario it cannot run with.
 """
 
 from __future__ import annotations
@@ -30,20 +35,18 @@ import math
 import sys
 import time
 from collections import deque
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
 import rclpy
 from geometry_msgs.msg import TwistWithCovarianceStamped
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.duration import Duration
-from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import Imu, NavSatFix
 from std_msgs.msg import Header
 
@@ -79,9 +82,16 @@ from inssim_ros.ros.estimates import (
     stamp_ns,
 )
 from inssim_ros.ros.frames import enu_covariance_to_ned, frd_covariance_to_flu, frd_to_flu, quat_nb_to_ros
-from inssim_ros.ros.messages import DEFAULT_TOPICS, IMU_TOPIC_RAW, Topic
+from inssim_ros.ros.node_parameters import (
+    ParameterError,
+    check_overrides,
+    declare_parameters,
+    init_rclpy,
+    rcl_refuses,
+)
 from inssim_ros.ros.node_process import prepare_node_process
 from inssim_ros.ros.pacing import ACK_TIMEOUT_S
+from inssim_ros.ros.parameters import FILTER, ParameterSpec, settle
 
 NODE_NAME = "inssim_filter_node"
 READY_LINE = "filtering"
@@ -89,25 +99,7 @@ FALLBACK_LAG_S = 1.0
 INPUT_QUIET_S = 0.5  # the simulator's IMU publisher gone and nothing new for this long: the input has ended
 GRAPH_CHECK_PERIOD_S = 0.1  # how often the graph is asked whether the simulator still publishes
 NAV_SAT_STATUS_NO_FIX = -1
-PARAMETERS = {
-    "scenario": ("", "scenario YAML file the simulator runs (empty: the packaged default scenario)"),
-    "imu_topic": (IMU_TOPIC_RAW, "IMU topic"),
-    "gnss_fix_topic": (DEFAULT_TOPICS[Topic.GNSS_FIX], "NavSatFix topic"),
-    "gnss_velocity_topic": (DEFAULT_TOPICS[Topic.GNSS_VELOCITY], "GNSS velocity topic"),
-    "output_topic": ("filter/odom", "Odometry topic of the estimate"),
-    "use_gnss_velocity": (True, "update with the GNSS velocity too"),
-    "use_odometer": (False, "update with the wheel odometer's speeds (the scenario's odometer block)"),
-    "nhc_std_mps": (0.0, "non-holonomic constraint's 1-sigma, m/s (0: no constraint)"),
-    "use_heading": (False, "update with the dual-antenna headings (the scenario's gnss.heading block)"),
-    "odometer_topic": (DEFAULT_TOPICS[Topic.ODOMETER], "wheel odometer topic (nav_msgs/Odometry)"),
-    "gnss_heading_topic": (DEFAULT_TOPICS[Topic.GNSS_HEADING], "dual-antenna heading topic (sensor_msgs/Imu)"),
-    "map_frame": ("map", "frame id of the estimated pose (ENU at the scenario's initial position)"),
-    "base_frame": ("base_link", "child frame id of the estimate (the vehicle)"),
-    "qos_depth": (1000, "subscription queue depth (reliable)"),
-    "progress_topic": ("", "publish the stamp of the last filtered epoch here (std_msgs/Header; empty: off)"),
-    "wait_for_subscribers": (0, "subscribe to the inputs (so that a simulator waiting for it starts) only once this "
-                             "many subscriptions exist on output_topic, so that none misses the first estimates"),
-}
+PARAMETERS: dict[str, ParameterSpec] = dict(FILTER.parameters)  # the table: inssim_ros.ros.parameters
 
 
 def _ros_vector(message_vector) -> np.ndarray:
@@ -117,14 +109,21 @@ def _ros_vector(message_vector) -> np.ndarray:
 class FilterNode(Node):
     """The reference filter on the simulator's topics (module docstring)."""
 
-    def __init__(self, *, parameter_overrides: list | None = None, **kwargs) -> None:
+    def __init__(self, *, parameter_overrides: list | None = None, shared_parameters: Mapping[str, str] | None = None,
+                 **kwargs) -> None:
         super().__init__(NODE_NAME, parameter_overrides=parameter_overrides, **kwargs)
-        values = {name: self.declare_parameter(name, default, ParameterDescriptor(
-            name=name, description=description, read_only=True)).value
-            for name, (default, description) in PARAMETERS.items()}
+        # ParameterError for a bad value or an unknown parameter (checked as the command line's): said by main().
+        values = declare_parameters(self, FILTER)
+        check_overrides(self, FILTER, shared_parameters or {}, self.get_logger().info)
         path = Path(values["scenario"]) if values["scenario"] else default_scenario()
         self.scenario = load_scenario(path)  # ScenarioError: said by main()
         self.scenario_path = path
+        choice = self._aiding_choice(values)
+        odometer, heading = aiding_models(self.scenario)
+        if choice.odometer and odometer is None:
+            raise ScenarioError(str(path), "odometer", "use_odometer needs an odometer block")
+        if choice.heading and heading is None:
+            raise ScenarioError(str(path), "gnss.heading", "use_heading needs a gnss.heading block")
         truth = TruthStream(self.scenario)
         self.rate_hz = truth.imu_rate_hz
         self.dt = 1.0 / self.rate_hz
@@ -133,12 +132,6 @@ class FilterNode(Node):
         self._mat_vb = dcm_from_euler_array(self.mounting)  # C_b^v
         self._last_euler = np.array(euler_from_quat_array(truth.initial.quat_nb[None, :])[0])
         lever = None if self.scenario.gnss is None else self.scenario.gnss.lever_arm_b_m
-        choice = self._aiding_choice(values)
-        odometer, heading = aiding_models(self.scenario)
-        if choice.odometer and odometer is None:
-            raise ScenarioError(str(path), "odometer", "use_odometer needs an odometer block")
-        if choice.heading and heading is None:
-            raise ScenarioError(str(path), "gnss.heading", "use_heading needs a gnss.heading block")
         self.settings = aiding_settings(
             settings_for(errors, lever, use_velocity=bool(values["use_gnss_velocity"]), gravity=self.scenario.gravity),
             choice, mounting_rad=self.mounting, odometer=odometer, heading=heading)
@@ -414,20 +407,26 @@ class FilterNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Entry point (``inssim_filter_node``); returns the exit status."""
-    prepare_node_process()  # before any rcl call: the first one initializes rcutils logging
     argv = sys.argv if args is None else args
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    command = settle(FILTER, argv)  # --help, or refused: nothing of ROS started (inssim_ros.ros.parameters)
+    if isinstance(command, int):
+        return command
+    prepare_node_process()  # before any rcl call: the first one initializes rcutils logging
+    if rcl_refuses(NODE_NAME, argv):  # rcl's own reading, behind the check above
+        return ExitStatus.BAD_INPUT
+    if not init_rclpy(NODE_NAME, argv):
+        return ExitStatus.BAD_INPUT
     logger = rclpy.logging.get_logger(NODE_NAME)  # until the node exists (then the node's, which reaches /rosout)
     node = None
     status = ExitStatus.OK
     try:
         try:
-            node = FilterNode()
+            node = FilterNode(shared_parameters=command.shared_parameters())
+        except ParameterError as exc:
+            logger.error(f"error: {exc}{command.set_in(exc.parameter)}")
+            return ExitStatus.BAD_INPUT
         except (ScenarioError, ValueError) as exc:  # the scenario, or its GNSS timing
             logger.error(f"error: parameter scenario: {exc}")
-            return ExitStatus.BAD_INPUT
-        except (InvalidParameterTypeException, InvalidParameterValueException) as exc:
-            logger.error(f"error: {' '.join(str(exc).split())}")
             return ExitStatus.BAD_INPUT
         logger = node.get_logger()
         executor = EventsExecutor()  # a C++ event loop: a fraction of the SingleThreadedExecutor's cost per message

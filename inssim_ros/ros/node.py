@@ -1,6 +1,6 @@
 """``inssim_node``: the simulator publishing in real time over DDS (SPEC section 7).
 
-    inssim_node [--ros-args -p scenario:=FILE -p realtime_factor:=1.0 ... | --params-file FILE]
+    inssim_node [--ros-args -p scenario:=FILE -p realtime_factor:=1.0 ... --params-file FILE ...]
 
 A publishing thread walks the sample stream epoch by epoch and publishes each epoch's messages (and ``/clock``
 first, when asked); a worker thread computes and serializes the next chunk meanwhile. Every sample is published
@@ -25,6 +25,10 @@ Another node already publishing on the same sensor or truth topics (a second sim
 unless ``allow_other_publishers``. Lines go through the node's rclpy logger (so also to /rosout and the ROS log
 file), printed as ``inssim_node: ...`` on stderr. At the end: a summary line saying what was published and what
 the node knows of its delivery, exit 0.
+
+The command line is read before the node starts (:mod:`inssim_ros.ros.parameters`): an argument outside
+``--ros-args``, a parameter it does not have, or a value of the wrong type, not finite, out of range, or not a
+valid topic or frame name is refused with one line (exit 2), as is a parameter file that is not a ROS 2 one.
 """
 
 from __future__ import annotations
@@ -44,10 +48,7 @@ import numpy as np
 import rclpy
 import rclpy.utilities
 from diagnostic_msgs.msg import DiagnosticArray
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.exceptions import (
-    InvalidParameterTypeException,
-    InvalidParameterValueException,
     NameValidationException,
 )
 from rclpy.executors import ExternalShutdownException
@@ -56,12 +57,11 @@ from rclpy.impl.implementation_singleton import rclpy_implementation
 from rclpy.node import Node
 from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
 from rclpy.qos_overriding_options import QoSOverridingOptions
-from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 
 from inssim_ros.core.prefetch import prefetch
 from inssim_ros.core.sample_stream import SampleStream
-from inssim_ros.core.scenario.fields import ScenarioError, read_yaml_file
+from inssim_ros.core.scenario.fields import ScenarioError
 from inssim_ros.core.scenario.scenario import load_scenario
 from inssim_ros.core.sensors.gnss import epoch_timing
 from inssim_ros.core.sensors.sampling import SensorTimingError, epoch_step
@@ -83,6 +83,13 @@ from inssim_ros.ros.messages import (
     scenario_topics,
     truth_step,
 )
+from inssim_ros.ros.node_parameters import (
+    ParameterError,
+    check_overrides,
+    declare_parameters,
+    init_rclpy,
+    rcl_refuses,
+)
 from inssim_ros.ros.node_process import prepare_node_process
 from inssim_ros.ros.pacing import (
     ACK_STALL_S,
@@ -96,7 +103,7 @@ from inssim_ros.ros.pacing import (
     pace_mode,
     plan_windows,
 )
-from inssim_ros.ros.progress import PROGRESS_TOPIC
+from inssim_ros.ros.parameters import SIMULATOR, ParameterSpec, settle
 from inssim_ros.ros.transforms import TF_STATIC_TOPIC, TF_TOPIC, static_transforms, tf_message_payload
 
 NODE_NAME = "inssim_node"
@@ -134,74 +141,9 @@ class ConfigurationError(Exception):
         self.parameter = parameter
 
 
-@dataclass(frozen=True)
-class ParameterSpec:
-    """A node parameter: default, description, and range for numbers."""
-
-    default: object
-    description: str
-    range: tuple[float, float] | None = None
-
-
-PARAMETERS: dict[str, ParameterSpec] = {
-    "scenario": ParameterSpec("", "scenario YAML file (empty: the packaged default scenario)"),
-    "seed": ParameterSpec(-1, "random seed (-1: the scenario's seed)", (-1, 2**31 - 1)),
-    "realtime_factor": ParameterSpec(1.0, "simulated seconds per wall second (0: as fast as subscribers allow: "
-                                     "acknowledged windows, or pace_topic)", (0.0, 1000.0)),
-    "publish_clock": ParameterSpec(False, "publish /clock (before the data it covers)"),
-    "start_time": ParameterSpec(-1.0, "stamp of t = 0 in seconds since 1970 (negative: the wall clock at start)",
-                                (-1.0, 4.0e9)),
-    "truth_rate_hz": ParameterSpec(0.0, "ground-truth odometry rate, dividing the IMU rate (0: the IMU rate)",
-                                   (0.0, 10000.0)),
-    "publish_orientation": ParameterSpec(False, "fill the Imu orientation with the true attitude (topic imu/data)"),
-    "wait_for_subscribers": ParameterSpec(0, "start once this many subscriptions exist on the IMU topic", (0, 1000)),
-    "loop": ParameterSpec(False, "start the scenario again at its end (stamps keep increasing)"),
-    "qos_depth": ParameterSpec(100, "publisher history depth (reliable, keep last; acknowledged windows set their "
-                               "own)", (1, 100000)),
-    "ack_window": ParameterSpec(5, "realtime_factor 0: epochs published between waits for every subscriber's "
-                                "acknowledgement (or ahead of pace_topic). An acknowledgement means the sample is in "
-                                "the subscriber's queue, not taken: lossless for a KEEP_ALL subscriber, and for a "
-                                "keep-last one that keeps up when this is at most half its depth (ROS's default 10)",
-                                (1, 10000)),
-    "pace_topic": ParameterSpec("", "realtime_factor 0: follow the consumer's progress, the header stamps it "
-                                f"publishes on this topic (any stamped message; {PROGRESS_TOPIC} with "
-                                "inssim_ros.ros.api.report_progress), instead of acknowledgements: lossless for that "
-                                "consumer however slow, given queues of ack_window epochs of each topic it takes; "
-                                "other subscribers are not waited for"),
-    "allow_other_publishers": ParameterSpec(False, "start even if another node already publishes on this node's "
-                                            "sensor or truth topics (their samples would mix)"),
-    "imu_topic": ParameterSpec("", "IMU topic (empty: imu/data_raw, or imu/data with orientation)"),
-    "gnss_fix_topic": ParameterSpec(DEFAULT_TOPICS[Topic.GNSS_FIX], "NavSatFix topic"),
-    "gnss_velocity_topic": ParameterSpec(DEFAULT_TOPICS[Topic.GNSS_VELOCITY], "GNSS velocity topic (only with a fix)"),
-    "gnss_velocity_frame": ParameterSpec(VelocityFrame.ENU.value, "GNSS velocity frame: enu (ENU components, frame "
-                                         "id enu_frame) or body (the antenna velocity in base_frame, FLU)"),
-    "gnss_heading_topic": ParameterSpec(DEFAULT_TOPICS[Topic.GNSS_HEADING], "dual-antenna heading (Imu, orientation "
-                                        "only; only with a fix and a gnss.heading block)"),
-    "odometer_topic": ParameterSpec(DEFAULT_TOPICS[Topic.ODOMETER], "wheel odometer Odometry (with an odometer block)"),
-    "barometer_topic": ParameterSpec(DEFAULT_TOPICS[Topic.BAROMETER], "FluidPressure (with a barometer block)"),
-    "magnetometer_topic": ParameterSpec(DEFAULT_TOPICS[Topic.MAGNETOMETER],
-                                        "MagneticField (with a magnetometer block)"),
-    "truth_topic": ParameterSpec(DEFAULT_TOPICS[Topic.TRUTH], "ground-truth Odometry topic"),
-    "publish_tf": ParameterSpec(False, "publish the truth's map -> base_link on /tf (base_link -> imu_link, gnss_link "
-                                "are always on /tf_static)"),
-    "tf_rate_hz": ParameterSpec(0.0, "rate of /tf, dividing the IMU rate (0: the truth rate)", (0.0, 10000.0)),
-    "imu_frame": ParameterSpec("imu_link", "frame id of the Imu messages"),
-    "gnss_frame": ParameterSpec("gnss_link", "frame id of the GNSS messages"),
-    "map_frame": ParameterSpec("map", "frame id of the truth pose"),
-    "base_frame": ParameterSpec("base_link", "child frame id of the truth (the vehicle)"),
-    "enu_frame": ParameterSpec("enu", "frame id of the ENU GNSS velocity (world-fixed axes, not rotated by filters)"),
-    "odom_frame": ParameterSpec("odom", "frame id of the wheel odometer's Odometry"),
-    "wheel_frame": ParameterSpec("wheel_link", "child frame id of the wheel odometer (the contact point)"),
-    "heading_frame": ParameterSpec("gnss_heading_link", "frame id of the heading (x along the antenna baseline)"),
-}
-_TYPE_NAMES = {bool: "true or false", int: "an integer", float: "a double (with a decimal point)", str: "a string"}
-BUILT_IN_PARAMETERS = ("use_sim_time", "start_type_description_service")
-QOS_OVERRIDE_PREFIX = "qos_overrides."
-FRAME_PARAMETERS = ("imu_frame", "gnss_frame", "map_frame", "base_frame", "enu_frame", "odom_frame", "wheel_frame",
-                    "heading_frame")
+PARAMETERS: dict[str, ParameterSpec] = dict(SIMULATOR.parameters)  # the table: inssim_ros.ros.parameters
 # Progress messages that are themselves a stamp (serialized, they begin with a builtin_interfaces/Time).
 STAMP_TYPES = ("std_msgs/msg/Header", "builtin_interfaces/msg/Time", "rosgraph_msgs/msg/Clock")
-PARAMETERS_KEY = "ros__parameters"
 
 
 def _data_qos(depth: int) -> QoSProfile:
@@ -217,16 +159,6 @@ def _history_depth(mode: PaceMode, window_samples: int, qos_depth: int) -> int:
     oldest samples instead of blocking the writer: a keep-all writer would block, then fail to publish)."""
     return {PaceMode.REAL_TIME: qos_depth, PaceMode.ACKNOWLEDGED: window_samples,
             PaceMode.CONSUMER_PROGRESS: max(qos_depth, PROGRESS_HISTORY_WINDOWS * window_samples)}[mode]
-
-
-def _descriptor(name: str, spec: ParameterSpec) -> ParameterDescriptor:
-    descriptor = ParameterDescriptor(name=name, description=spec.description, read_only=True)
-    if spec.range is not None and isinstance(spec.default, float):
-        descriptor.floating_point_range = [FloatingPointRange(from_value=float(spec.range[0]),
-                                                              to_value=float(spec.range[1]))]
-    elif spec.range is not None:
-        descriptor.integer_range = [IntegerRange(from_value=int(spec.range[0]), to_value=int(spec.range[1]))]
-    return descriptor
 
 
 class LatenessHistogram:
@@ -287,13 +219,7 @@ class SimulatorNode(Node):
         self.wait_for_subscribers = int(values["wait_for_subscribers"])
         self.start_time_s = float(values["start_time"])
         scenario_path = Path(values["scenario"]) if values["scenario"] else default_scenario()
-        for name in FRAME_PARAMETERS:
-            _check_frame_id(name, values[name])
-        conventions = {f.value: f for f in VelocityFrame}
-        if values["gnss_velocity_frame"] not in conventions:
-            raise ConfigurationError(f"parameter gnss_velocity_frame: {values['gnss_velocity_frame']!r} is not one of "
-                                     f"{', '.join(conventions)}", parameter="gnss_velocity_frame")
-        self.velocity_frame = conventions[values["gnss_velocity_frame"]]
+        self.velocity_frame = VelocityFrame(values["gnss_velocity_frame"])  # one of them: checked by _declare_all
         try:
             scenario = load_scenario(scenario_path)
         except ScenarioError as exc:
@@ -384,37 +310,21 @@ class SimulatorNode(Node):
 
     # ------------------------------------------------------------------ parameters
     def _declare_all(self) -> dict:
-        values = {}
-        for name, spec in PARAMETERS.items():
-            try:
-                values[name] = self.declare_parameter(name, spec.default, _descriptor(name, spec)).value
-            except InvalidParameterTypeException:
-                expected = _TYPE_NAMES[type(spec.default)]
-                raise ConfigurationError(f"parameter {name}: expected {expected} ({spec.description})",
-                                         parameter=name) from None
-            except InvalidParameterValueException:
-                low, high = spec.range
-                raise ConfigurationError(f"parameter {name}: must be within [{low:g}, {high:g}] "
-                                         f"({spec.description})", parameter=name) from None
-        return values
+        """Declare every parameter, each value checked as the command line's are
+        (:func:`~inssim_ros.ros.node_parameters.declare_parameters`), so that ``parameter_overrides`` given in a
+        Python process are refused as they would be on the command line."""
+        try:
+            return declare_parameters(self, SIMULATOR)
+        except ParameterError as exc:
+            raise ConfigurationError(str(exc), parameter=exc.parameter) from None
 
     def _check_unknown_overrides(self, shared_parameters: Mapping[str, str]) -> None:
-        """Overrides from --ros-args / --params-file that name no parameter of this node: an error, unless they come
-        only from a section for every node (``/**``) of a shared parameter file (``shared_parameters``: name ->
-        file), which other nodes' keys share by convention; those are ignored with one info line."""
-        # rclpy keeps the command-line and params-file overrides here; it has no public accessor.
-        overrides = getattr(self, "_parameter_overrides", {})
-        unknown = sorted(name for name in overrides if name not in PARAMETERS and name not in BUILT_IN_PARAMETERS
-                         and not name.startswith(QOS_OVERRIDE_PREFIX))
-        foreign = [name for name in unknown if name in shared_parameters]
-        unknown = [name for name in unknown if name not in shared_parameters]
-        if unknown:
-            raise ConfigurationError(f"unknown parameter {', '.join(unknown)} (accepted: {', '.join(PARAMETERS)})",
-                                     parameter=unknown[0])
-        if foreign:
-            files = ", ".join(sorted({shared_parameters[name] for name in foreign}))
-            self.get_logger().info(f"ignoring {', '.join(foreign)} from the /** section of {files}: not parameters "
-                                   f"of {NODE_NAME}")
+        """Overrides that name no parameter of this node: an error, unless only from a ``/**`` section of a shared
+        parameter file (:func:`~inssim_ros.ros.node_parameters.check_overrides`)."""
+        try:
+            check_overrides(self, SIMULATOR, shared_parameters, self.get_logger().info)
+        except ParameterError as exc:
+            raise ConfigurationError(str(exc), parameter=exc.parameter) from None
 
     # ------------------------------------------------------------------ publishing
     def start(self) -> None:
@@ -770,79 +680,6 @@ def _window_plan(scenario, ack_window: int, truth_rate_hz: float, tf_rate_hz: fl
     return plan_windows(ack_window, regular, irregular)
 
 
-
-
-def _check_frame_id(parameter: str, frame_id: str) -> None:
-    """A tf2 frame id: not empty, no whitespace, no leading slash (tf2 refuses or strips those)."""
-    if not frame_id or frame_id.startswith("/") or any(c.isspace() for c in frame_id):
-        raise ConfigurationError(f"parameter {parameter}: {frame_id!r} is not a frame id (tf2 needs a non-empty "
-                                 "name without spaces or a leading '/')", parameter=parameter)
-
-
-def _parameter_files(argv: list[str]) -> list[tuple[str, dict]]:
-    """Every ``--params-file FILE`` after ``--ros-args``, read and checked to be shaped like a ROS 2 parameter file
-    (``NODE: {ros__parameters: {...}}``) before rcl parses it (its errors do not name the file plainly)."""
-    files = []
-    in_ros_args = False
-    for index, token in enumerate(argv):
-        if token == "--ros-args":
-            in_ros_args = True
-        elif token == "--" and in_ros_args:
-            in_ros_args = False
-        elif in_ros_args and token == "--params-file":
-            if index + 1 >= len(argv):
-                raise ConfigurationError("--params-file: expected a file after it")
-            path = argv[index + 1]
-            try:
-                data = read_yaml_file(path, what="parameter file")
-            except ScenarioError as exc:
-                raise ConfigurationError(str(exc)) from None
-            sections = data.items() if isinstance(data, dict) else ()
-            if not sections or not all(isinstance(body, dict) and isinstance(body.get(PARAMETERS_KEY), dict)
-                                       for _, body in sections):
-                raise ConfigurationError(f"{path}: not a ROS 2 parameter file (expected {NODE_NAME}: "
-                                         f"{{{PARAMETERS_KEY}: {{name: value, ...}}}}, or /**: for every node)")
-            files.append((path, data))
-    return files
-
-
-def _own_section(section: object) -> bool:
-    """Whether a parameter-file section names this node (``inssim_node``, ``/inssim_node``, ``/**/inssim_node``)."""
-    return str(section).lstrip("/").removeprefix("**/") == NODE_NAME
-
-
-def shared_parameters(files: list[tuple[str, dict]]) -> dict[str, str]:
-    """Keys set only in sections for every node (``/**``), never in a section naming this node: name -> file."""
-    shared, own = {}, set()
-    for path, data in files:
-        for section, body in data.items():
-            for name in body[PARAMETERS_KEY]:
-                if _own_section(section):
-                    own.add(name)
-                elif str(section).strip("/") == "**":
-                    shared.setdefault(name, path)
-    return {name: path for name, path in shared.items() if name not in own}
-
-
-def _set_in(files: list[tuple[str, dict]], parameter: str | None) -> str:
-    """`` (set in FILE)`` for the last parameter file that sets ``parameter`` for this node, else nothing."""
-    found = ""
-    for path, data in files:
-        for section, body in data.items():
-            if (_own_section(section) or str(section).strip("/") == "**") and parameter in body[PARAMETERS_KEY]:
-                found = f" (set in {path})"
-    return found
-
-
-def _ros_arguments_error(exc: Exception) -> str:
-    """rcl's complaint about the command line, in one line."""
-    text = " ".join(str(exc).split())
-    if isinstance(exc, rclpy_implementation.UnknownROSArgsError):
-        return f"--ros-args: unknown ROS arguments {text}"
-    text = text.split(", at ")[0].removeprefix("Failed to parse ROS arguments: ")
-    return f"--ros-args: {text}"
-
-
 def main(args: list[str] | None = None) -> int:
     """Entry point (``inssim_node``, ``ros2 run inssim_ros inssim_node``); returns the exit status.
 
@@ -850,31 +687,21 @@ def main(args: list[str] | None = None) -> int:
     (``SignalHandlerOptions.NO``). Until the kernels are loaded a signal ends the process at once (nothing
     published); afterwards the node finishes the current epoch, prints its summary and exits 130/143.
     """
-    prepare_node_process()  # before any rcl call: the first one initializes rcutils logging
     argv = sys.argv if args is None else args
-    try:
-        parameter_files = _parameter_files(argv)
-        user_args = rclpy.utilities.remove_ros_args(argv)[1:]
-    except ConfigurationError as exc:
-        print(f"{NODE_NAME}: error: {exc}", file=sys.stderr)
+    command = settle(SIMULATOR, argv)  # --help, or refused: nothing of ROS started (inssim_ros.ros.parameters)
+    if isinstance(command, int):
+        return command
+    prepare_node_process()  # before any rcl call: the first one initializes rcutils logging
+    if rcl_refuses(NODE_NAME, argv):  # rcl's own reading, behind the check above
         return ExitStatus.BAD_INPUT
-    except (rclpy_implementation.RCLInvalidROSArgsError, rclpy_implementation.UnknownROSArgsError) as exc:
-        print(f"{NODE_NAME}: error: {_ros_arguments_error(exc)}", file=sys.stderr)
-        return ExitStatus.BAD_INPUT
-    if any(arg in ("-h", "--help") for arg in user_args):
-        print(f"usage: {NODE_NAME} [--ros-args -p name:=value ... --params-file FILE]\n")
-        print(__doc__.strip())
-        print("\nparameters:")
-        for name, spec in PARAMETERS.items():
-            print(f"  {name} (default {spec.default!r}): {spec.description}")
-        return ExitStatus.OK
     sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    if not init_rclpy(NODE_NAME, argv):
+        return ExitStatus.BAD_INPUT
     logger = rclpy.logging.get_logger(NODE_NAME)  # until the node exists (then the node's, which reaches /rosout)
     node = None
     status = ExitStatus.OK
     try:
-        node = SimulatorNode(shared_parameters=shared_parameters(parameter_files))
+        node = SimulatorNode(shared_parameters=command.shared_parameters())
         logger = node.get_logger()
         for note in node.stream.notes():
             logger.info(f"note: {note}")
@@ -902,7 +729,7 @@ def main(args: list[str] | None = None) -> int:
             elif node.finished.is_set():
                 logger.info(node.summary())
     except ConfigurationError as exc:
-        logger.error(f"error: {exc}{_set_in(parameter_files, exc.parameter)}")
+        logger.error(f"error: {exc}{command.set_in(exc.parameter)}")
         status = ExitStatus.BAD_INPUT
     except ExternalShutdownException:
         status = ExitStatus.INTERRUPTED
