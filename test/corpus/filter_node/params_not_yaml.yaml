@@ -1,0 +1,1 @@
+inssim_filter_node: [1

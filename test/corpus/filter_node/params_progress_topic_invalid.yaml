@@ -1,0 +1,3 @@
+inssim_filter_node:
+  ros__parameters:
+    progress_topic: filter progress

@@ -1,0 +1,3 @@
+inssim_filter_node:
+  ros__parameters:
+    nhc_sigma: 0.1

@@ -1,1 +1,0 @@
-# unused: the case is in its ros_args

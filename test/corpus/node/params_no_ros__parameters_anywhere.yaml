@@ -1,0 +1,1 @@
+inssim_node: {}

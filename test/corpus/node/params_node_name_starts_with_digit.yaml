@@ -1,0 +1,3 @@
+9node:
+  ros__parameters:
+    seed: 3

@@ -1,0 +1,3 @@
+inssim node:
+  ros__parameters:
+    seed: 3

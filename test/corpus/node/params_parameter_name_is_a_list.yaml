@@ -1,0 +1,4 @@
+inssim_node:
+  ros__parameters:
+    ? [a, b]
+    : 1

@@ -1,0 +1,3 @@
+inssim_node:
+  ros__parameters:
+    qos_depth: deep

@@ -1,0 +1,2 @@
+inssim_node:
+  ros__parameters:

@@ -1,0 +1,4 @@
+inssim_node:
+  ros__parameters:
+    seed:
+      value: 3

@@ -1,0 +1,3 @@
+inssim_node:
+  ros__parameters:
+    start_time: 1e999

@@ -1,0 +1,4 @@
+/**:
+  inssim_node:
+    ros__parameters:
+      sede: 1

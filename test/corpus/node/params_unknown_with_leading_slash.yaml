@@ -1,0 +1,3 @@
+/inssim_node:
+  ros__parameters:
+    realtime: 1.0

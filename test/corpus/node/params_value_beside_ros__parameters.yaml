@@ -1,0 +1,4 @@
+inssim_node:
+  ros__parameters:
+    seed: 3
+  other: 1
