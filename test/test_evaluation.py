@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import warnings
 
 import numpy as np
 import pymap3d
@@ -249,3 +250,109 @@ def test_epochs_are_grouped_by_the_fix_state_they_follow(tmp_path):
         assert groups[name]["epochs"] == np.count_nonzero((state == code) & ~in_outage) > 0
         assert groups[name]["horizontal_rms_m"] == 0.0
     assert "after rtk_fixed" in result.stdout and "after single" in result.stdout
+
+
+BRIEF_DRIVE = """\
+seed: 4
+initial: {lat_deg: 30.5, lon_deg: 114.3, h_m: 20.0, speed_mps: 0.0, roll_deg: 0.0, pitch_deg: 0.0, yaw_deg: 0.0}
+imu: {rate_hz: 50, grade: stim300}
+gnss: {grade: mid, rate_hz: 5}
+motion:
+  - [1, 4, 0, 0]
+  - [3, 4, 5, 0]
+"""  # 8 s at 50 Hz; the ground truth's message n is at n * 0.02 s
+
+
+@pytest.fixture(scope="module")
+def brief_bag(tmp_path_factory):
+    """The brief drive as an inssim_bag bag."""
+    folder = tmp_path_factory.mktemp("brief")
+    (folder / "drive.yaml").write_text(BRIEF_DRIVE)
+    assert run_program("inssim_bag", folder / "drive.yaml", "-o", folder / "bag").returncode == 0
+    return folder / "bag"
+
+
+def _set(path: str, value):
+    """A change that sets one field (dotted path; ``name[i]`` an element) of a message."""
+    def change(message):
+        *parents, last = path.split(".")
+        target = message
+        for name in parents:
+            target = getattr(target, name)
+        if "[" in last:
+            name, index = last.rstrip("]").split("[")
+            values = np.array(getattr(target, name), dtype=np.float64)
+            values[int(index)] = value
+            setattr(target, name, values)
+        else:
+            setattr(target, last, value)
+        return message
+    return change
+
+
+def _zero_quaternion(message):
+    orientation = message.pose.pose.orientation
+    orientation.x = orientation.y = orientation.z = orientation.w = 0.0
+    return message
+
+
+def _stamp_of_the_previous(message):
+    stamp = message.header.stamp
+    total = stamp.sec * 1_000_000_000 + stamp.nanosec - 20_000_000  # one IMU interval earlier
+    stamp.sec, stamp.nanosec = divmod(total, 1_000_000_000)
+    return message
+
+
+@pytest.mark.parametrize(("topic", "change", "expected"), [
+    ("/ground_truth/odom", _set("pose.covariance[0]", -1.0), "message 5: pose.covariance: the variances [-1.0, 0.0"),
+    ("/ground_truth/odom", _zero_quaternion, "message 5: orientation = [0.0, 0.0, 0.0, 0.0] (x, y, z, w): expected a "
+                                             "quaternion of finite, non-zero norm"),
+    ("/ground_truth/odom", _set("pose.pose.position.x", math.nan), "message 5: position = [nan, "),
+    ("/ground_truth/odom", _set("twist.twist.linear.x", 1e300), "message 5: vn_mps = 1.0000000000000002e+300: expected "
+                                                                "a number within [-12000, 12000]"),
+    ("/ground_truth/odom", _stamp_of_the_previous, "message 5: t_s = 0.08 repeats the previous row's 0.08"),
+    ("/gnss/fix", _set("position_covariance[4]", -0.09), "message 5: position_covariance: the variances [0.09, -0.09"),
+    ("/gnss/fix", _set("latitude", 200.0), "message 5: lat_deg = 200.0: expected a number within [-90, 90]"),
+], ids=["negative-variance", "zero-quaternion", "nan-position", "speed-1e300", "repeated-stamp",
+        "fix-negative-variance", "fix-latitude-200"])
+def test_a_bag_estimate_is_checked_message_by_message(brief_bag, tmp_path, capsys, topic, change, expected):
+    """A bag estimate's messages get the text readers' checks (finite, ranges, variances >= 0, stamps increasing),
+    each refusal one line naming the bag, the topic and the message; no numpy warning, nothing written."""
+    from bag_edit import rewrite_bag
+
+    damaged = tmp_path / "estimate"
+    rewrite_bag(brief_bag, damaged, lambda t, n, m: change(m) if (t, n) == (topic, 5) else m)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a numpy RuntimeWarning would fail here
+        status = evaluate_main([str(brief_bag), str(damaged), "--topic", topic, "-o", str(tmp_path / "out")])
+    stderr = capsys.readouterr().err
+    assert status == 2 and stderr.count("\n") == 1, stderr
+    assert f"{damaged}: {topic}: {expected}" in stderr, stderr
+    assert not (tmp_path / "out").exists()
+
+
+def test_an_estimate_far_from_the_truth_is_evaluated_only_with_force(export, tmp_path):
+    """The truth shifted by 0.2 deg of latitude (22 km, more than FAR_FROM_TRUTH_M): refused naming the distance;
+    with --force evaluated, said in a note, the horizontal error that distance; 0.05 deg (5.5 km) is evaluated."""
+    from inssim_ros.analysis.evaluation import FAR_FROM_TRUTH_M
+
+    truth = _truth_table(export)
+    for shift_deg, far in ((0.2, True), (0.05, False)):
+        shifted = truth.copy()
+        shifted[:, 1] += shift_deg
+        path = tmp_path / f"shifted_{shift_deg}.csv"
+        np.savetxt(path, shifted, delimiter=",", header=TRUTH_CSV_COLUMNS, comments="", fmt="%.17g")
+        distance_m = abs(pymap3d.geodetic2ned(shifted[0, 1], shifted[0, 2], shifted[0, 3], truth[0, 1], truth[0, 2],
+                                              truth[0, 3], ell=ELLIPSOID)[0])
+        assert bool(distance_m > FAR_FROM_TRUTH_M) is far
+        out = tmp_path / f"out_{shift_deg}"
+        result = run_program("inssim_evaluate", export, path, "-o", out)
+        if far:
+            assert result.returncode == 2 and result.stderr.count("\n") == 1 and not out.exists()
+            assert f"{distance_m / 1000:.4g} km from the truth" in result.stderr and "--force" in result.stderr
+            result, metrics, _ = _evaluate(export, path, out, "--force")
+            assert "evaluated (--force)" in result.stderr
+        else:
+            assert result.returncode == 0, result.stderr
+            metrics = json.loads((out / "metrics.json").read_text())
+        assert metrics["all"]["horizontal_rms_m"] == pytest.approx(distance_m, rel=1e-3)

@@ -9,6 +9,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from bag_edit import rewrite_bag
 from conftest import run_program
 
 from inssim_ros.analysis.evaluation import metrics, normalized_error_rms
@@ -402,3 +403,82 @@ def test_the_program_with_vehicle_aiding_equals_the_closed_loop_in_memory(tmp_pa
     refused = run_program("inssim_filter", tmp_path / "plain", "-o", tmp_path / "out", "--odometer")
     assert refused.returncode == 2 and "--odometer needs" in refused.stderr and "odometer.csv" in refused.stderr
     assert len(refused.stderr.strip().splitlines()) == 1
+
+
+BRIEF_DRIVE = """\
+seed: 4
+initial: {{lat_deg: 30.5, lon_deg: 114.3, h_m: 20.0, speed_mps: 0.0, roll_deg: 0.0, pitch_deg: 0.0, yaw_deg: 0.0}}
+imu: {{rate_hz: 50, grade: stim300}}
+{gnss}motion:
+  - [1, 4, 0, 0]
+  - [3, 4, 5, 0]
+"""  # 8 s at 50 Hz: 400 IMU epochs
+
+
+def _refusal(result) -> str:
+    """The one error line of a refused run."""
+    lines = result.stderr.strip().splitlines()
+    assert result.returncode == 2 and len(lines) == 1 and lines[0].startswith("inssim_filter: error: "), result.stderr
+    return lines[0]
+
+
+def test_a_run_without_its_fixes_is_refused_unless_no_gnss(tmp_path):
+    """This is a GNSS/INS filter: the export and the bag of a run without a receiver are refused naming it, and
+    filtered INS-only with --no-gnss (said in a note, no fix used); an export whose gnss.csv is gone likewise."""
+    scenario = tmp_path / "ins.yaml"
+    scenario.write_text(BRIEF_DRIVE.format(gnss=""))
+    export, bag = tmp_path / "export", tmp_path / "bag"
+    assert run_program("inssim_export", scenario, "-o", export).returncode == 0
+    assert run_program("inssim_bag", scenario, "-o", bag).returncode == 0
+    for source in (export, bag):
+        line = _refusal(run_program("inssim_filter", source, "-o", tmp_path / "refused"))
+        assert str(source) in line and "the run has no GNSS receiver" in line and "--no-gnss" in line
+        assert not (tmp_path / "refused").exists()
+        result = run_program("inssim_filter", source, "-o", tmp_path / f"ins_{source.name}", "--no-gnss")
+        assert result.returncode == 0, result.stderr
+        assert "--no-gnss: an INS-only estimate" in result.stderr and ", 0 GNSS fixes used)" in result.stdout
+    with_receiver = tmp_path / "gnss.yaml"
+    with_receiver.write_text(BRIEF_DRIVE.format(gnss="gnss: {grade: mid, rate_hz: 5}\n"))
+    assert run_program("inssim_export", with_receiver, "-o", tmp_path / "cut").returncode == 0
+    (tmp_path / "cut" / "gnss.csv").unlink()
+    line = _refusal(run_program("inssim_filter", tmp_path / "cut", "-o", tmp_path / "refused"))
+    assert "gnss.csv is missing (the run has a 5 Hz receiver)" in line
+
+
+@pytest.fixture(scope="module")
+def brief_bag(tmp_path_factory):
+    """The brief drive with a 5 Hz receiver as an inssim_bag bag."""
+    folder = tmp_path_factory.mktemp("brief")
+    scenario = folder / "drive.yaml"
+    scenario.write_text(BRIEF_DRIVE.format(gnss="gnss: {grade: mid, rate_hz: 5}\n"))
+    assert run_program("inssim_bag", scenario, "-o", folder / "bag").returncode == 0
+    return folder / "bag"
+
+
+def _nan_rate(message):
+    message.angular_velocity.x = math.nan
+    return message
+
+
+def _latitude_200(message):
+    message.latitude = 200.0
+    return message
+
+
+@pytest.mark.parametrize(("topic", "number", "change", "expected"), [
+    ("/imu/data_raw", 10, _nan_rate, "/imu/data_raw: message 10: angular_velocity.x = nan: expected a number within "
+                                     "[-2000, 2000]"),
+    ("/imu/data_raw", 10, lambda message: None, "/imu/data_raw: message 10: t_s = 0.22: expected 0.2 (one row per "
+                                                "IMU epoch"),
+    ("/imu/data_raw", 400, lambda message: None, "/imu/data_raw: 398 IMU messages after the first ground-truth "
+                                                 "message, expected 399 (the run: 8 s at 50 Hz"),
+    ("/gnss/fix", 3, _latitude_200, "/gnss/fix: message 3: latitude = 200.0: expected a number within [-90, 90]"),
+], ids=["nan-rate", "missing-imu-message", "cut-short", "latitude-200"])
+def test_a_damaged_bag_is_refused_naming_the_message(brief_bag, tmp_path, topic, number, change, expected):
+    """The bag reader checks its messages as the text readers check rows (check_columns): the topic and the
+    message number named, nothing written."""
+    damaged = tmp_path / "damaged"
+    rewrite_bag(brief_bag, damaged, lambda t, n, m: change(m) if (t, n) == (topic, number) else m)
+    line = _refusal(run_program("inssim_filter", damaged, "-o", tmp_path / "out"))
+    assert str(damaged) in line and expected in line, line
+    assert not (tmp_path / "out").exists()

@@ -201,7 +201,7 @@ def expected_imu_rows(run: dict, source: str, truth_rows: Callable[[], int]) -> 
 
 
 def check_imu(source: str | Path, time_s: np.ndarray, rate_hz: float, error: RowError, *, first_epoch: int = 1,
-              expected_rows: int | None = None, what: str = "rows", run_source: str = "run.yaml",
+              expected_rows: int | None = None, what: str = "rows of IMU increments", run_source: str = "run.yaml",
               name: str = "t_s") -> None:
     """One row per IMU epoch from ``first_epoch`` on (``error`` names the first that is not), and, when the run
     says how many there are (``expected_rows``), exactly that many."""
@@ -214,7 +214,7 @@ def check_imu(source: str | Path, time_s: np.ndarray, rate_hz: float, error: Row
                                               f"{first_epoch / rate_hz:g} s)")))
     if expected_rows is not None and len(time_s) != expected_rows:
         how = "cut short" if len(time_s) < expected_rows else "longer than its run"
-        raise ReportInputError(f"{source}: {len(time_s)} {what} of IMU increments, expected {expected_rows} (the run: "
+        raise ReportInputError(f"{source}: {len(time_s)} {what}, expected {expected_rows} (the run: "
                                f"{(first_epoch - 1 + expected_rows) / rate_hz:g} s at {rate_hz:g} Hz, {run_source}): "
                                f"the table is {how}")
 

@@ -94,6 +94,19 @@ def imu_columns(rate_hz: float, names: tuple[str, ...] = IMU_COLUMNS) -> tuple[C
             *(Column(name, -dvel, dvel) for name in names[4:7]))
 
 
+IMU_MESSAGE_COLUMNS = ("t_s", *(f"angular_velocity.{axis}" for axis in "xyz"),
+                       *(f"linear_acceleration.{axis}" for axis in "xyz"))
+
+
+def imu_messages() -> TableLayout:
+    """sensor_msgs/Imu messages of a bag: the stamp (s from t = 0) and the rates (rad/s) and specific forces
+    (m/s^2), each within the angular-rate and acceleration limits."""
+    rate, acceleration = LIMITS[Bound.ANGULAR_RATE].high, LIMITS[Bound.ACCELERATION].high
+    return TableLayout(columns=(Column("t_s"), *(Column(name, -rate, rate) for name in IMU_MESSAGE_COLUMNS[1:4]),
+                                *(Column(name, -acceleration, acceleration) for name in IMU_MESSAGE_COLUMNS[4:7])),
+                       what="IMU messages")
+
+
 def truth_csv(*, min_rows: int = 1) -> TableLayout:
     """An export's truth.csv."""
     return TableLayout(columns=(Column("t_s", 0.0), *position_columns(), *velocity_columns(), *euler_columns()),

@@ -29,7 +29,6 @@ from inssim_ros.analysis.report_data import ReportInputError
 from inssim_ros.core.filter.reference_filter import GnssFixes, Measurements
 from inssim_ros.core.nav.mechanization import NavState
 from inssim_ros.core.number_table import Column, TableError, TableLayout
-from inssim_ros.outputs.csv_files import IMU_COLUMNS
 from inssim_ros.ros.bag import BAG_TOPICS
 from inssim_ros.ros.estimates import (
     enu_velocity_n,
@@ -72,10 +71,12 @@ def bag_input(path: Path, scenario: Path | None, *, use_gnss: bool = True) -> Fi
     first_s = float(truth.time_s[0])
     first_epoch = round(first_s * rate_hz) + 1  # the first interval after the first truth epoch
     dt = 1.0 / rate_hz
-    rows, numbers = [], []
+    raw, rows, numbers = [], [], []
     for number, message in enumerate(imu_messages, start=1):
         t = (stamp_ns(message) - start_ns) * 1e-9
         if t > first_s + 0.5 * dt:
+            w, f = message.angular_velocity, message.linear_acceleration
+            raw.append([t, w.x, w.y, w.z, f.x, f.y, f.z])
             dtheta_b, dvel_b = imu_increments(message, dt)
             rows.append([t, *dtheta_b, *dvel_b])
             numbers.append(number)
@@ -83,13 +84,13 @@ def bag_input(path: Path, scenario: Path | None, *, use_gnss: bool = True) -> Fi
     if not len(imu):
         raise ReportInputError(f"{path}: {imu_topic}: no IMU message after the first ground-truth message")
     source = f"{path}: {imu_topic}"
-    checked(source, IMU_COLUMNS, imu, table_layouts.imu_csv(rate_hz), line_of=lambda row: numbers[row],
-            row_word="message")
+    checked(source, table_layouts.IMU_MESSAGE_COLUMNS, np.array(raw, dtype=np.float64), table_layouts.imu_messages(),
+            line_of=lambda row: numbers[row], row_word="message")
     metadata = str(path / "metadata.yaml")
     expected = None if run.get("duration_s") is None else (
         expected_imu_rows(run, metadata, lambda: 0) - (first_epoch - 1))
     check_imu(source, imu[:, 0], rate_hz, _row_error(source, numbers), first_epoch=first_epoch,
-              expected_rows=expected, what="messages after the first ground-truth message", run_source=metadata)
+              expected_rows=expected, what="IMU messages after the first ground-truth message", run_source=metadata)
     notes = []
     if not use_gnss:
         gnss_fixes = GnssFixes.none()
