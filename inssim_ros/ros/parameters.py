@@ -569,8 +569,8 @@ def read_parameter_file(path: str, interface: NodeInterface, fully_qualified_nam
 # ---------------------------------------------------------------------------------------------------- command line
 @dataclass
 class Command:
-    """A node's command line as rcl reads it: help asked for, the settings in the order rcl applies them (files,
-    then ``-p``), the node's name and namespace after remapping, and the parameter files read."""
+    """A node's command line as rcl reads it: help asked for, the settings in the order rcl applies them (as given:
+    the last wins), the node's name and namespace after remapping, and the parameter files read."""
 
     help: bool = False
     settings: list[Setting] = field(default_factory=list)
@@ -640,8 +640,8 @@ def _log_level_problem(value: str) -> str | None:
 
 @dataclass
 class _Rules:
-    parameters: list[tuple[str, str, str]] = field(default_factory=list)  # (node, name, value text)
-    files: list[str] = field(default_factory=list)
+    # In the order given (rcl applies them so: the last wins): (node, name, value text) of -p, or a file's path.
+    settings: list[tuple[str | None, str, str] | str] = field(default_factory=list)
     remaps: list[tuple[str | None, str, str]] = field(default_factory=list)
     user: list[str] = field(default_factory=list)
     help: bool = False
@@ -692,9 +692,9 @@ def _add_rule(rules: _Rules, flag: str, value: str) -> None:
         if match is None:
             raise CommandLineError(f"{ROS_ARGS} {flag} {value}: expected {_flag_form(kind)} (the name of letters, "
                                    "digits, '_', '.' and '/', not starting with a digit)")
-        rules.parameters.append((match.group("node"), match.group("name"), match.group("value")))
+        rules.settings.append((match.group("node"), match.group("name"), match.group("value")))
     elif kind == "params_file":
-        rules.files.append(value)
+        rules.settings.append(value)
     elif kind == "remap":
         problem = _remap_problem(value)
         if problem is not None:
@@ -742,10 +742,13 @@ def check_command(argv: Sequence[str], interface: NodeInterface) -> Command:
                 namespace = replacement.rstrip("/") or "/"
             elif source in NODE_REMAPS:
                 node_name = replacement
-    command = Command(node_name=node_name, namespace=namespace, parameter_files=list(rules.files))
-    for path in rules.files:
-        command.settings += read_parameter_file(path, interface, command.fully_qualified_name)
-    for node, name, text in rules.parameters:
+    command = Command(node_name=node_name, namespace=namespace,
+                      parameter_files=[rule for rule in rules.settings if isinstance(rule, str)])
+    for rule in rules.settings:
+        if isinstance(rule, str):
+            command.settings += read_parameter_file(rule, interface, command.fully_qualified_name)
+            continue
+        node, name, text = rule
         value = parameter_value(name, text)
         if node in (None, interface.name, node_name):
             command.settings.append(Setting(name, value))
