@@ -11,6 +11,11 @@ Estimate text layouts, told apart by their first line:
   pitch_deg yaw_deg``, GPS time; t = 0 is the run's start (``run.yaml``'s ``gps_week`` and ``gps_start_sow``).
   A week column of zeros is KF-GINS' own output (``writeNavResult`` in its ``kf_gins.cpp`` writes 0 there and
   the IMU file's seconds of week after it): the seconds are then taken in the run's week.
+
+Every table (the truth's and the estimate's) is read through :mod:`inssim_ros.core.number_table` with its layout
+(:mod:`inssim_ros.analysis.table_layouts`): numbers, finite (NaN only for a row's whole position: such a row is
+left out and counted), in range, rows in time order, each time once; the file, line and column named
+(docs/evaluation.md, "What inssim_evaluate refuses").
 """
 
 from __future__ import annotations

@@ -202,16 +202,19 @@ def expected_imu_rows(run: dict, source: str, truth_rows: Callable[[], int]) -> 
 
 def check_imu(source: str | Path, time_s: np.ndarray, rate_hz: float, error: RowError, *, first_epoch: int = 1,
               expected_rows: int | None = None, what: str = "rows of IMU increments", run_source: str = "run.yaml",
-              name: str = "t_s") -> None:
+              column: TimeColumn = None) -> None:
     """One row per IMU epoch from ``first_epoch`` on (``error`` names the first that is not), and, when the run
-    says how many there are (``expected_rows``), exactly that many."""
+    says how many there are (``expected_rows``), exactly that many. ``column``: how the file writes the times
+    (default t_s, seconds from t = 0)."""
+    name, shown, offset = column or ("t_s", time_s, 0.0)
     epochs = np.arange(first_epoch, first_epoch + len(time_s))
     off = np.flatnonzero(np.abs(time_s * rate_hz - epochs) > EPOCH_TOLERANCE)
     if off.size:
         row = int(off[0])
-        raise ReportInputError(str(error(row, f"{name} = {float(time_s[row])!r}: expected {epochs[row] / rate_hz:g} "
-                                              f"(one row per IMU epoch, {1 / rate_hz:g} s apart, from "
-                                              f"{first_epoch / rate_hz:g} s)")))
+        raise ReportInputError(str(error(row, f"{name} = {float(shown[row])!r}: expected "
+                                              f"{epochs[row] / rate_hz + offset:.12g} (one row per IMU epoch, "
+                                              f"{1 / rate_hz:g} s apart, from {first_epoch / rate_hz + offset:.12g} "
+                                              "s)")))
     if expected_rows is not None and len(time_s) != expected_rows:
         how = "cut short" if len(time_s) < expected_rows else "longer than its run"
         raise ReportInputError(f"{source}: {len(time_s)} {what}, expected {expected_rows} (the run: "
@@ -220,27 +223,30 @@ def check_imu(source: str | Path, time_s: np.ndarray, rate_hz: float, error: Row
 
 
 EPOCH_TOLERANCE = 1e-6  # of an IMU interval: the text's rounding of a time on the epoch grid
+TimeColumn = tuple[str, np.ndarray, float] | None  # a file's time column: its name, its values, their value at t = 0
 
 
 def on_epochs(time_s: np.ndarray, rate_hz: float, error: RowError, *, first_epoch: int = 1,
-              name: str = "t_s") -> np.ndarray:
+              column: TimeColumn = None) -> np.ndarray:
     """The IMU epoch of each time, which must be one at or after ``first_epoch`` (``error`` names the first that
-    is not)."""
+    is not; ``column`` as :func:`check_imu`'s)."""
+    name, shown, offset = column or ("t_s", time_s, 0.0)
     epochs = np.rint(time_s * rate_hz).astype(np.int64)
     bad = np.flatnonzero((np.abs(time_s * rate_hz - epochs) > EPOCH_TOLERANCE) | (epochs < first_epoch))
     if bad.size:
         row = int(bad[0])
-        raise ReportInputError(str(error(row, f"{name} = {float(time_s[row])!r}: expected a time on an IMU epoch "
-                                              f"({1 / rate_hz:g} s apart) from {first_epoch / rate_hz:g} s on")))
+        raise ReportInputError(str(error(row, f"{name} = {float(shown[row])!r}: expected a time on an IMU epoch "
+                                              f"({1 / rate_hz:g} s apart) from {first_epoch / rate_hz + offset:.12g} "
+                                              "s on")))
     return epochs
 
 
 def fixes_on_rows(time_s: np.ndarray, lat_deg: np.ndarray, lon_deg: np.ndarray, height_m: np.ndarray,
                   std_m: np.ndarray, velocity_n: np.ndarray, velocity_std: np.ndarray, *, rate_hz: float,
-                  error: RowError, first_epoch: int = 1, name: str = "t_s") -> GnssFixes:
+                  error: RowError, first_epoch: int = 1) -> GnssFixes:
     """Fixes at their IMU epochs (GnssFixes rows: the IMU row of each fix's epoch); ``error`` names a fix off the
     epochs."""
-    epochs = on_epochs(time_s, rate_hz, error, first_epoch=first_epoch, name=name)
+    epochs = on_epochs(time_s, rate_hz, error, first_epoch=first_epoch)
     return fixes_at(epochs - first_epoch, lat_deg, lon_deg, height_m, std_m, velocity_n, velocity_std)
 
 
@@ -339,7 +345,7 @@ def gins_input(folder: Path, scenario: Path | None, *, use_gnss: bool = True) ->
     imu_rows[:, 0] = seconds(folder / IMU_TXT, imu)
     expected = expected_imu_rows(run, str(folder / RUN_YAML), lambda: _count_lines(folder / TRUTH_NAV))
     check_imu(folder / IMU_TXT, imu_rows[:, 0], rate_hz, imu.error, expected_rows=expected,
-              run_source=str(folder / RUN_YAML), name="sow - gps_start_sow")
+              run_source=str(folder / RUN_YAML), column=("sow", imu.values[:, 0], start_sow))
     notes = [f"{folder}: gnss.txt has no velocities: GNSS position updates only"]
     if not use_gnss:
         fixes = GnssFixes.none
@@ -349,7 +355,8 @@ def gins_input(folder: Path, scenario: Path | None, *, use_gnss: bool = True) ->
     else:
         gnss = read(folder / GNSS_TXT, table_layouts.gins_gnss())
         g = gnss.values
-        rows = on_epochs(seconds(folder / GNSS_TXT, gnss), rate_hz, gnss.error, name="sow - gps_start_sow") - 1
+        rows = on_epochs(seconds(folder / GNSS_TXT, gnss), rate_hz, gnss.error,
+                         column=("sow", g[:, 0], start_sow)) - 1
         nan3 = np.full((len(g), 3), np.nan)
 
         def fixes() -> GnssFixes:

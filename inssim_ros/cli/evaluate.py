@@ -239,7 +239,13 @@ def page(truth: Truth, estimate_source: str, figures_: dict, images: dict[str, s
 def build_parser() -> ArgumentParser:
     """The command line."""
     parser = ArgumentParser(prog=PROGRAM, description="A filter's estimate against the simulator's truth: "
-                            "errors.csv, metrics.json and report.html.")
+                            "errors.csv, metrics.json and report.html.",
+                            epilog="Refused, one line naming the file and line (or the bag topic and message; "
+                            "docs/evaluation.md): numbers that are not finite or out of range (latitude [-90, 90], "
+                            "longitude [-180, 360] deg, speeds within the plausibility limit, std_* >= 0), rows out of "
+                            "time order or repeated, and an estimate more than "
+                            f"{FAR_FROM_TRUTH_M / 1000:g} km (median horizontal distance) from the truth unless "
+                            "--force: not this run's estimate.")
     parser.add_argument("truth", type=Path, help="inssim_export folder or inssim_bag directory")
     parser.add_argument("estimate", type=Path, help="rosbag2 directory (with --topic) or text file")
     parser.add_argument("-o", "--output", type=Path, required=True, metavar="OUT", help="folder to write")

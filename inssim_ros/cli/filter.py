@@ -168,7 +168,12 @@ def _in_block(measurements: Measurements | None, start: int, count: int) -> Meas
 def build_parser() -> ArgumentParser:
     """The command line."""
     parser = ArgumentParser(prog=PROGRAM, description="The reference GNSS/INS filter (21-state error-state EKF) on "
-                            "an inssim_export folder: estimate.csv for inssim_evaluate.")
+                            "an inssim_export folder: estimate.csv for inssim_evaluate.",
+                            epilog="Refused, one line naming the file, line and column (docs/evaluation.md): numbers "
+                            "that are not finite, out of range, out of time order or repeated; an export cut short of "
+                            "the duration its run.yaml records; an input without the run's GNSS (no gnss.csv, "
+                            "gnss.txt or fix messages, or a run without a receiver) unless --no-gnss; a --scenario of "
+                            "another IMU rate or mounting than the run's.")
     parser.add_argument("input", type=Path, help="inssim_export folder (csv or gins format) or inssim_bag bag")
     parser.add_argument("-o", "--output", type=Path, required=True, metavar="OUT", help="folder to write")
     parser.add_argument("--scenario", type=Path, metavar="FILE",

@@ -7,6 +7,11 @@ t = 0 row: the truth there is that of the first IMU epoch, without the previous 
 the first step's two-sample terms start from zero). The wheel odometer's speeds (``odom/wheel``,
 ``twist.linear.x``) and the dual-antenna headings (``gnss/heading``: the baseline frame's orientation, turned back
 into NED heading) are read too when the bag has them, for ``--odometer`` and ``--heading``.
+
+The messages are checked as the text readers check rows (:func:`~inssim_ros.core.number_table.check_columns`,
+``message n`` counted from 1 on its topic): the IMU's rates and forces within the plausibility limits, one message
+per epoch for the duration the run record says; each fix finite and in range, on an IMU epoch, stamps
+increasing; a bag without fix messages (or a run without a receiver) is refused unless ``use_gnss`` is False.
 """
 
 from __future__ import annotations
