@@ -8,6 +8,12 @@ The bag is read block by block, never whole: an MCAP file chunk by chunk through
 and each chunk's message indexes (the records are located by offset and only the bytes of the fields in
 :data:`REPORT_FIELDS` are gathered, with numpy), an sqlite3 file in batches of rows. Every message must have
 the layout inssim_bag writes (its size and frame ids; checked), so the fields sit at known offsets.
+
+The numbers decoded are checked as every reader's are (:func:`~inssim_ros.core.number_table.check_columns`,
+:data:`BAG_LAYOUTS`): finite (a fix's position NaN only without a fix), within the plausibility limits (rates,
+accelerations, speeds, the height), quaternion components within [-1, 1], covariance diagonals >= 0, and each
+topic's stamps strictly increasing; a problem names the bag, the topic and the message (counted from the
+topic's first).
 """
 
 from __future__ import annotations
@@ -24,11 +30,85 @@ from rosbags.typesys import Stores, get_typestore
 from inssim_ros.analysis.report_data import ReportBuilder, ReportData, ReportInputError, checked_run
 from inssim_ros.core.nav.attitude import dcm_from_quat_array, euler_from_dcm_array
 from inssim_ros.core.nav.earth import geodetic_to_enu
+from inssim_ros.core.number_table import Column, Header, TableError, TableLayout, check_columns
 from inssim_ros.core.scenario.fields import ScenarioError, parse_yaml_text, read_yaml_file
+from inssim_ros.core.scenario.limits import LIMITS, Bound
+from inssim_ros.core.sensors.gnss import FixStatus
 from inssim_ros.ros.bag import BAG_TOPICS, ORIGIN_KEY, RUN_KEY, zstd_module
 from inssim_ros.ros.frames import frd_to_flu, mat_nb_from_ros
 from inssim_ros.ros.messages import AIDING_TOPICS, FrameIds, Topic, message_layouts
 from inssim_ros.ros.transforms import TF_STATIC_TOPIC
+
+_SPEED = (-LIMITS[Bound.SPEED].high, LIMITS[Bound.SPEED].high)
+_RATE = (-LIMITS[Bound.ANGULAR_RATE].high, LIMITS[Bound.ANGULAR_RATE].high)
+_ACCEL = (-LIMITS[Bound.ACCELERATION].high, LIMITS[Bound.ACCELERATION].high)
+_UNIT = (-1.0, 1.0)
+_VARIANCE = (0.0, math.inf)
+_ANY = (-math.inf, math.inf)
+
+
+def _layout(columns: tuple[tuple[str, tuple[float, float]], ...], what: str, *, absent: tuple[str, ...] = ()
+            ) -> TableLayout:
+    return TableLayout(columns=tuple(Column(name, *span, may_be_absent=name in absent) for name, span in columns),
+                       header=Header.NONE, min_rows=0, what=what)
+
+
+# What the report reads of each topic, as columns (t_s: seconds from t = 0, from the header stamp).
+BAG_LAYOUTS = {
+    Topic.IMU: _layout((("t_s", _ANY), *((f"angular_velocity_{a}_radps", _RATE) for a in "xyz"),
+                        *((f"linear_acceleration_{a}_mps2", _ACCEL) for a in "xyz")), "IMU messages"),
+    Topic.TRUTH: _layout((("t_s", _ANY), *((f"position_{a}_m", _ANY) for a in "xyz"),
+                          *((f"orientation_{a}", _UNIT) for a in "xyzw"), *((f"linear_{a}_mps", _SPEED) for a in "xyz"),
+                          *((f"angular_{a}_radps", _RATE) for a in "xyz")), "odometry messages"),
+    Topic.GNSS_FIX: _layout((("t_s", _ANY), ("status", (float(FixStatus.NO_FIX), float(FixStatus.GBAS_FIX))),
+                             ("latitude_deg", (-90.0, 90.0)), ("longitude_deg", (-180.0, 360.0)),
+                             ("altitude_m", (LIMITS[Bound.HEIGHT].low, LIMITS[Bound.HEIGHT].high)),
+                             *((f"position_covariance_{a}{a}", _VARIANCE) for a in "xyz")), "fix messages",
+                            absent=("latitude_deg", "longitude_deg", "altitude_m")),
+    Topic.GNSS_VELOCITY: _layout((("t_s", _ANY), *((f"linear_{a}_mps", _SPEED) for a in "xyz"),
+                                  *((f"covariance_{a}{a}", _VARIANCE) for a in "xyz")), "velocity messages"),
+}
+
+
+def _columns(topic: Topic, fields: np.ndarray, start_ns: int) -> np.ndarray:
+    """The numbers of one topic's messages in :data:`BAG_LAYOUTS` order."""
+    time_s = _seconds(fields, start_ns)[:, None]
+    if topic is Topic.IMU:
+        return np.hstack([time_s, fields["angular_velocity"], fields["linear_acceleration"]])
+    if topic is Topic.TRUTH:
+        return np.hstack([time_s, fields["pose"], fields["twist"]])
+    if topic is Topic.GNSS_FIX:
+        return np.hstack([time_s, fields["status"].astype(np.float64)[:, None], fields["position"],
+                          fields["position_covariance"][:, [0, 4, 8]]])
+    return np.hstack([time_s, fields["twist"][:, :3], fields["covariance"][:, [0, 7, 14]]])
+
+
+class _BagNumbers:
+    """Each block's numbers checked topic by topic (:data:`BAG_LAYOUTS`), messages counted from each topic's first
+    and its stamps in order across blocks."""
+
+    def __init__(self, path: Path, start_ns: int) -> None:
+        self.path, self.start_ns = path, start_ns
+        self.seen: dict[Topic, int] = {}
+        self.last: dict[Topic, np.ndarray] = {}
+
+    def check(self, block: dict[str, np.ndarray]) -> None:
+        """ReportInputError naming the bag, the topic and the message for the first number out of its layout."""
+        for topic, layout in BAG_LAYOUTS.items():
+            fields = block.get(BAG_TOPICS[topic])
+            if fields is None or not len(fields):
+                continue
+            values = _columns(topic, fields, self.start_ns)
+            seen, previous = self.seen.get(topic, 0), self.last.get(topic)
+            first = seen if previous is None else seen - 1  # the row before: the previous block's last message
+            names = tuple(column.name for column in layout.columns)
+            try:
+                check_columns(f"{self.path}: {BAG_TOPICS[topic]}", names,
+                              values if previous is None else np.vstack([previous, values]), layout,
+                              line_of=lambda row, first=first: first + row + 1, row_word="message")
+            except TableError as exc:
+                raise ReportInputError(str(exc)) from None
+            self.seen[topic], self.last[topic] = seen + len(values), values[-1:]
 
 
 def read_run_metadata(path: Path) -> tuple[dict, int, tuple[float, float, float]]:
@@ -377,8 +457,10 @@ def load_bag(path: Path, *, progress: Callable[[int], None] | None = None) -> Re
                                 imu_label="measured IMU (the bag has no true IMU)",
                                 gnss_count=counts.get(BAG_TOPICS[Topic.GNSS_FIX], 0))
         gnss = _BagGnss(builder, origin, _lever_arm_flu(path), start_ns)
+        numbers = _BagNumbers(path, start_ns)
         done = 0
         for block in merged_blocks(bag_blocks(path)):
+            numbers.check(block)
             _add_block(builder, gnss, block, start_ns)
             done += sum(len(fields) for fields in block.values())
             if progress is not None:

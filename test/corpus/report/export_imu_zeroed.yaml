@@ -1,0 +1,2 @@
+base: export
+replace: {file: imu.csv, bytes: 4096}
