@@ -285,7 +285,11 @@ def plot(result: AllanResult, run: dict | None, output: Path, title: str, quiet:
 def build_parser() -> ArgumentParser:
     """The command line."""
     parser = ArgumentParser(prog=PROGRAM, description="Overlapping Allan deviation of an IMU CSV file "
-                                     "(imu.csv layout), with the configured error terms when run.yaml is known.")
+                                     "(imu.csv layout), with the configured error terms when run.yaml is known.",
+                            epilog="FILE is read with bounds (a pipe or device up to 256 MB) and checked row by row: "
+                            "the exact header, seven finite numbers, times strictly increasing and evenly spaced, "
+                            f"at least {MIN_INCREMENTS} rows. An axis without noise (true increments) is said "
+                            "instead of fitted; a file without noise on any axis (imu_true.csv) is refused.")
     parser.add_argument("file", type=Path, help="imu.csv (or imu_true.csv) from inssim_export")
     parser.add_argument("-o", "--output", type=Path, metavar="PNG", help="plot file (default: FILE with .png)")
     parser.add_argument("--model", type=Path, metavar="RUN_YAML", help=f"the run's {RUN_YAML} (default: next to FILE)")
