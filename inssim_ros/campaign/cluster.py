@@ -68,6 +68,46 @@ def local_worker_count() -> int:
         return max(1, os.cpu_count() or 1)
 
 
+# A local cluster's size: a run is single-threaded and busy computing, so workers beyond the cores only share them,
+# and each worker process holds 300-400 MB; an external filter that waits on its files gains from a few per core.
+WORKERS_PER_CORE = 4
+WORKERS_LIMIT_REASON = (f"{WORKERS_PER_CORE} per core: a run keeps one core busy and each worker process holds "
+                        "300-400 MB; for more, start a Dask cluster and pass --scheduler")
+
+
+def max_local_workers() -> int:
+    """The largest local cluster (:data:`WORKERS_PER_CORE` per core this process may run on)."""
+    return WORKERS_PER_CORE * local_worker_count()
+
+
+SCHEDULER_SCHEMES = ("tcp", "tls", "ws", "wss")  # the comm backends distributed ships that another process can reach
+
+
+def scheduler_address_problem(address: str) -> str | None:
+    """None if ``address`` has the form of a Dask scheduler's address (``[SCHEME://]HOST:PORT``, the scheme one of
+    :data:`SCHEDULER_SCHEMES`, tcp if none), else what is wrong with it (standard library only: the form is checked
+    before Dask is imported; whether a scheduler answers there is learnt by connecting)."""
+    scheme, separator, location = address.partition("://")
+    if not separator:
+        scheme, location = "tcp", address
+    if scheme not in SCHEDULER_SCHEMES:
+        return f"unknown scheme {scheme!r} (accepted: {', '.join(SCHEDULER_SCHEMES)})"
+    if location.startswith("["):  # [IPv6]:port
+        host, _, rest = location[1:].partition("]")
+        port = rest[1:] if rest.startswith(":") else None
+    else:
+        host, colon, port = location.rpartition(":")
+        if not colon:
+            host, port = location, None
+    if port is None or not port:
+        return "no port (HOST:PORT)"
+    if not host or any(c.isspace() or c in "/@?#" for c in host):
+        return f"{host!r} is not a host name or address"
+    if not port.isdigit() or not 1 <= int(port) <= 65535:
+        return f"the port {port!r} is not a whole number 1 .. 65535"
+    return None
+
+
 def dashboard_note() -> str:
     """What the dashboard line adds when bokeh, which draws its pages, is not installed here."""
     if importlib.util.find_spec("bokeh") is None:

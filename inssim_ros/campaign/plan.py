@@ -24,6 +24,7 @@ import copy
 import hashlib
 import itertools
 import json
+import math
 import pickle
 import re
 import shlex
@@ -46,7 +47,16 @@ from inssim_ros.core.truth.motion import last_epoch_of
 
 CAMPAIGN_KEYS = ("name", "scenario", "scenarios", "matrix", "seeds", "seed", "filter", "metrics", "keep")
 RESERVED_COLUMNS = ("run_key", "cell", "scenario", "seed", "stream_seed", "wall_time_s", "worker", "error")
-MAX_RUNS = 1_000_000
+# The size of a campaign. Every run is planned before the first starts (its spec and stream seed: about 50 us and
+# 1 kB each), and this process holds every row (about 12 kB: 80 columns and the drift curve's 2 x 61 numbers) and
+# rewrites results.parquet whole as rows come (20,000 rows: 250 MB held, 2-4 s a write, measured on the 2-core
+# development machine). Every cell's scenario is parsed and validated first (about 5 ms a cell: 5,000 cells take 25 s).
+MAX_RUNS = 20_000
+MAX_CELLS = 5_000
+RUNS_LIMIT_REASON = ("this process holds every row, about 12 kB each, and rewrites results.parquet whole as runs "
+                     "finish; split a larger study into several campaign files")
+CELLS_LIMIT_REASON = ("every cell's scenario is validated before the first run, about 5 ms each; split a larger "
+                      "matrix into several campaign files")
 DEFAULT_ESTIMATE_FILE = "estimate.txt"
 
 
@@ -150,10 +160,35 @@ class Campaign:
 
 def value_text(value: Any) -> str:
     """A matrix value as the run key and the results' text columns show it: strings as they are, everything
-    else as compact JSON (``0.5``, ``true``, ``{"duration_s":60,"period_s":300}``)."""
+    else as compact JSON (``0.5``, ``true``, ``{"duration_s":60,"period_s":300}``). ValueError for a value holding
+    a number that is not finite (JSON has none; :func:`load_campaign` refuses such a value first)."""
     if isinstance(value, str):
         return value
     return json.dumps(value, sort_keys=True, separators=(",", ":"), allow_nan=False)
+
+
+def _finite(value: Any) -> bool:
+    """Whether every number in a matrix value (nested lists and mappings too) is finite."""
+    if isinstance(value, float):
+        return math.isfinite(value)
+    if isinstance(value, list):
+        return all(_finite(v) for v in value)
+    if isinstance(value, dict):
+        return all(_finite(v) for v in value.values())
+    return True
+
+
+def _shown(value: Any) -> str:
+    """A matrix value as a message shows it: :func:`value_text`, with numbers that are not finite as YAML writes
+    them (``.inf``, ``-.inf``, ``.nan``), which JSON cannot."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return ".nan" if math.isnan(value) else (".inf" if value > 0 else "-.inf")
+    if _finite(value):
+        return value_text(value)
+    if isinstance(value, list):
+        return "[" + ",".join(_shown(v) for v in value) + "]"
+    items = sorted(value.items(), key=lambda item: str(item[0]))
+    return "{" + ",".join(f"{json.dumps(str(k))}:{_shown(v)}" for k, v in items) + "}"
 
 
 def run_key(scenario_label: str, overrides: tuple[tuple[str, Any], ...], seed: int | None) -> str:
@@ -219,8 +254,11 @@ def _set_path(data: Any, path: str, value: Any, *, source: str, field: str) -> N
 def _parse_seeds(fields: Fields) -> tuple[int, ...]:
     value = fields.data.get("seeds", 1)
     if isinstance(value, int) and not isinstance(value, bool):
-        if not 1 <= value <= MAX_RUNS:
-            raise ScenarioError(fields.source, "seeds", f"expected a number of seeds 1 .. {MAX_RUNS} or a list, got "
+        if value > MAX_RUNS:
+            raise ScenarioError(fields.source, "seeds", f"{value:,} seeds; at most {MAX_RUNS:,} runs "
+                                f"({RUNS_LIMIT_REASON})")
+        if value < 1:
+            raise ScenarioError(fields.source, "seeds", f"expected a number of seeds 1 .. {MAX_RUNS:,} or a list, got "
                                 f"{value}")
         return tuple(range(value))
     if not isinstance(value, list) or not value:
@@ -249,7 +287,7 @@ def _parse_matrix(fields: Fields) -> tuple[tuple[str, tuple[Any, ...]], ...]:
                                 + (" (list the seeds under seeds)" if key == "seed" else ""))
         if not isinstance(values, list) or not values:
             raise ScenarioError(fields.source, field, f"expected a non-empty list of values, got {describe(values)}")
-        texts = [value_text(v) for v in values]
+        texts = [_shown(v) for v in values]
         repeated = sorted({t for t in texts if texts.count(t) > 1})
         if repeated:
             raise ScenarioError(fields.source, field, f"the value {repeated[0]} is listed more than once")
@@ -353,20 +391,33 @@ def _check_epochs(scenario: Scenario) -> None:
         epoch_timing(scenario.gnss, scenario.imu_rate_hz, duration_s=scenario.duration_s)
 
 
+def _describe_cell(label: str, overrides: tuple[tuple[str, Any], ...]) -> str:
+    """``drive.yaml with imu.grade=pos830, gnss.grade=high``: a cell as messages name it."""
+    return label + ("" if not overrides else " with " + ", ".join(f"{k}={_shown(v)}" for k, v in overrides))
+
+
+def cell_description(spec: RunSpec) -> str:
+    """The run's cell as messages name it (``drive.yaml with imu.grade=pos830``)."""
+    return _describe_cell(spec.scenario_label, spec.overrides)
+
+
 def _cell_scenario(source: str, label: str, path: Path, base: Any, overrides: tuple[tuple[str, Any], ...],
                    ) -> Scenario:
     data = copy.deepcopy(base)
     for key, value in overrides:
         _set_path(data, key, value, source=source, field=f"matrix.{key}")
-    where = "" if not overrides else " with " + ", ".join(f"{k}={value_text(v)}" for k, v in overrides)
+    where = _describe_cell(label, overrides)
     try:
         scenario = parse_scenario(data, source=str(path))
         _check_epochs(scenario)
+        for key, value in overrides:  # one the scenario ignores (it validates what it reads)
+            if not _finite(value):
+                raise ScenarioError(str(path), key, f"expected finite numbers, got {_shown(value)} (run keys and "
+                                    "the results hold matrix values as JSON, which has no inf or nan)")
     except SensorTimingError as exc:
-        raise ScenarioError(source, "matrix" if overrides else "scenario",
-                            f"{label}{where}: {exc.field}: {exc}") from None
+        raise ScenarioError(source, "matrix" if overrides else "scenario", f"{where}: {exc.field}: {exc}") from None
     except ScenarioError as exc:
-        raise ScenarioError(source, "matrix" if overrides else "scenario", f"{label}{where}: {exc}") from None
+        raise ScenarioError(source, "matrix" if overrides else "scenario", f"{where}: {exc}") from None
     return replace(scenario, content_sha256=hashlib.sha256(_canonical(data)).hexdigest())
 
 
@@ -396,8 +447,13 @@ def load_campaign(path: str | Path) -> Campaign:
     cells = 1
     for _, values in matrix:
         cells *= len(values)
+    if len(labels) * cells > MAX_CELLS:
+        raise ScenarioError(source, "matrix", f"{len(labels) * cells:,} cells ({len(labels)} scenario(s) x "
+                            f"{cells:,} matrix combinations); at most {MAX_CELLS:,} ({CELLS_LIMIT_REASON})")
     if len(labels) * cells * len(seeds) > MAX_RUNS:
-        raise ScenarioError(source, "matrix", f"{len(labels) * cells * len(seeds)} runs; at most {MAX_RUNS}")
+        raise ScenarioError(source, "seeds" if cells * len(labels) == 1 else "matrix",
+                            f"{len(labels) * cells * len(seeds):,} runs ({len(labels) * cells:,} cells x "
+                            f"{len(seeds):,} seeds); at most {MAX_RUNS:,} ({RUNS_LIMIT_REASON})")
     folder = Path(source).parent
     digest = hashlib.sha256(_canonical(data))
     runs = []

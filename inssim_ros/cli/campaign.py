@@ -1,15 +1,22 @@
 """``inssim_campaign``: a Monte-Carlo campaign (scenarios x matrix of overrides x seeds) on Dask.
 
     inssim_campaign CAMPAIGN.yaml -o OUT [--scheduler ADDRESS | --workers N | --serial] [--resume | --force]
-                    [--only KEY ...] [--list] [--quiet]
+                    [--only KEY ...] [--list] [--allow-large] [--quiet]
 
 Each run is scenario -> sample stream -> filter -> evaluation in a worker (:mod:`inssim_ros.campaign`). OUT
 gets ``results.parquet`` (one row per run), ``summary.html`` and ``campaign.json``, and ``runs/`` when the
 campaign keeps files. Runs go to a local cluster of N worker processes (default: one per core), to the
 scheduler at ADDRESS, or, with ``--serial``, through this process one after another; the rows are the
 same. ``--resume`` continues OUT: runs already in results.parquet without an error are skipped, failed ones
-run again. SIGINT/SIGTERM stop the campaign: finished rows are kept (results.parquet and summary.html are
-written), running ones are cancelled; exit 130/143. Exit status 1 if a run failed (its row says why).
+run again. SIGINT/SIGTERM stop the campaign within seconds: finished rows are kept (results.parquet and
+summary.html are written), running ones are cancelled and a local cluster's workers killed; exit 130/143. Exit
+status 1 if a run failed (its row says why).
+
+Refused before anything is written (exit 2, one line): a campaign of more than
+:data:`~inssim_ros.campaign.plan.MAX_RUNS` runs or :data:`~inssim_ros.campaign.plan.MAX_CELLS` cells (also with
+``--list``); a selected cell whose run is estimated over the export's budget (:mod:`inssim_ros.cli.budget`: 4 GB
+held in memory and written, or 15 min; the cell named) unless ``--allow-large``; ``--workers`` beyond
+:data:`~inssim_ros.campaign.cluster.WORKERS_PER_CORE` per core; a ``--scheduler`` that is not an address.
 """
 
 from __future__ import annotations
@@ -20,23 +27,38 @@ import sys
 import time
 from pathlib import Path
 
+from inssim_ros.cli.budget import BUDGET_BYTES, BUDGET_S, Estimate, OutputKind, add_allow_large_argument, estimate
 from inssim_ros.cli.common import ArgumentParser, ExitStatus, prepare_output, report
+from inssim_ros.cli.progress import duration_text
 from inssim_ros.process import received_signal, signal_name, signal_status, working
 
 PROGRAM = "inssim_campaign"
 WRITE_INTERVAL_S = 2.0  # results.parquet is rewritten at most this often while runs finish (and at the end)
+# What one run holds in its worker's memory, per IMU epoch (the truth, the filter's estimate and its evaluation:
+# peak RSS 324 MB at 102,001 epochs and 753 MB at 402,001, 100 Hz IMU and 10 Hz GNSS, reference filter), and how
+# fast it runs (100,000 epochs/s on a slow minute of the 2-core development machine; 180,000 idle). Files a run
+# writes (an external filter's gins files, kept exports and bags) add inssim_export's costs (cli/budget.py).
+RUN_MEMORY_BYTES_PER_EPOCH = 1_500.0
+RUN_EPOCHS_PER_S = 100_000.0
 
 
 def build_parser() -> ArgumentParser:
     """The command line."""
+    from inssim_ros.campaign.plan import MAX_CELLS, MAX_RUNS
+
     parser = ArgumentParser(prog=PROGRAM, description="Run a Monte-Carlo campaign of simulator runs through a "
-                            "filter and its evaluation, on a Dask cluster; results.parquet and summary.html.")
+                            "filter and its evaluation, on a Dask cluster; results.parquet and summary.html.",
+                            epilog=f"Limits (docs/campaigns.md, with their reasons): at most {MAX_RUNS:,} runs and "
+                            f"{MAX_CELLS:,} cells; each selected cell's run within inssim_export's budget "
+                            f"({BUDGET_BYTES / 1e9:g} GB held and written, or {duration_text(BUDGET_S)}) unless "
+                            "--allow-large; --workers at most 4 per core. SIGINT/SIGTERM stop within seconds, "
+                            "keeping the finished rows (exit 130/143; --resume runs the rest).")
     parser.add_argument("campaign", type=Path, help="campaign YAML file")
     parser.add_argument("-o", "--output", type=Path, metavar="OUT", help="folder to write (required unless --list)")
     where = parser.add_mutually_exclusive_group()
     where.add_argument("--scheduler", metavar="ADDRESS", help="a running Dask scheduler (tcp://host:8786)")
     where.add_argument("--workers", type=_worker_count, metavar="N", help="local cluster size (default: one worker "
-                       "process per core)")
+                       "process per core; at most 4 per core)")
     where.add_argument("--serial", action="store_true", help="no cluster: every run in this process, in order")
     again = parser.add_mutually_exclusive_group()
     again.add_argument("--resume", action="store_true", help="continue OUT: skip the runs it already holds")
@@ -44,6 +66,7 @@ def build_parser() -> ArgumentParser:
     parser.add_argument("--only", action="append", metavar="KEY", help="run only the run with this key (repeatable; "
                         "--list prints the keys)")
     parser.add_argument("--list", action="store_true", help="print the run keys and exit")
+    add_allow_large_argument(parser, output="a cell's run (held in memory and written)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     return parser
 
@@ -108,12 +131,59 @@ class Progress:
             print(file=sys.stderr, flush=True)
 
 
+def run_cost(spec) -> Estimate:
+    """What one run of ``spec`` (a :class:`~inssim_ros.campaign.plan.RunSpec`) holds in memory and writes, and how long
+    it takes, from its scenario alone: :data:`RUN_MEMORY_BYTES_PER_EPOCH` and :data:`RUN_EPOCHS_PER_S`, and the
+    export's costs of the files it writes (:mod:`inssim_ros.cli.budget`)."""
+    from inssim_ros.campaign.plan import FilterKind, Keep
+
+    kinds = set()
+    if spec.filter.kind is FilterKind.COMMAND:
+        kinds.add(OutputKind.GINS)
+    if Keep.EXPORT in spec.keep:
+        kinds |= {OutputKind.GINS, OutputKind.CSV}
+    if Keep.BAG in spec.keep:
+        kinds.add(OutputKind.BAG)
+    files = estimate(spec.scenario, kinds)
+    return Estimate(epochs=files.epochs, bytes=files.bytes + RUN_MEMORY_BYTES_PER_EPOCH * files.epochs,
+                    seconds=files.seconds + files.epochs / RUN_EPOCHS_PER_S)
+
+
+def oversized_cell(campaign, selected) -> str | None:
+    """Why the first selected cell whose run is over the budget (:data:`~inssim_ros.cli.budget.BUDGET_BYTES`,
+    :data:`~inssim_ros.cli.budget.BUDGET_S`) may not run, naming the campaign file and the cell; None if none is."""
+    from inssim_ros.campaign.plan import cell_description
+
+    seen = set()
+    for spec in selected:
+        if spec.cell in seen:
+            continue
+        seen.add(spec.cell)
+        cost = run_cost(spec)
+        if cost.bytes > BUDGET_BYTES or cost.seconds > BUDGET_S:
+            field = "matrix" if spec.overrides else "scenario"
+            return (f"{campaign.source}: {field}: {cell_description(spec)}: a run would hold and write "
+                    f"{cost.describe()}, over the budget of {BUDGET_BYTES / 1e9:g} GB or {duration_text(BUDGET_S)} "
+                    "a run (inssim_export's); pass --allow-large to run it anyway")
+    return None
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point; returns the exit status."""
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.output is None and not args.list:
         parser.error("the following arguments are required: -o/--output")
+    from inssim_ros.campaign import cluster as executors
+
+    if args.workers is not None and args.workers > executors.max_local_workers():
+        parser.error(f"argument --workers: {args.workers:,} worker processes; at most "
+                     f"{executors.max_local_workers()} here ({executors.WORKERS_LIMIT_REASON})")
+    if args.scheduler is not None:
+        problem = executors.scheduler_address_problem(args.scheduler)
+        if problem is not None:
+            parser.error(f"argument --scheduler: expected a Dask scheduler's address such as tcp://HOST:8786, got "
+                         f"{args.scheduler!r}: {problem}")
     from inssim_ros.campaign.plan import load_campaign
     from inssim_ros.core.scenario.fields import ScenarioError
     from inssim_ros.scratch import OutputExistsError, check_target
@@ -136,8 +206,12 @@ def main(argv: list[str] | None = None) -> int:
                    f"{args.campaign} --list prints the {len(known)} keys)")
             return ExitStatus.BAD_INPUT
         selected = [spec for spec in campaign.runs if spec.key in set(args.only)]
+    if not args.allow_large:
+        problem = oversized_cell(campaign, selected)
+        if problem is not None:
+            report(PROGRAM, "error", problem)
+            return ExitStatus.BAD_INPUT
 
-    from inssim_ros.campaign import cluster as executors
     from inssim_ros.campaign import results
 
     try:

@@ -1,0 +1,2 @@
+scenario: drive.yaml
+matrix: {imu.rate_hz: [100, .inf]}

@@ -1,0 +1,3 @@
+scenario: drive.yaml
+seeds: 15000
+matrix: {imu.grade: [pos830, stim300]}

@@ -1,0 +1,2 @@
+scenario: drive.yaml
+seeds: 1000000
