@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
@@ -9,6 +10,7 @@ import signal
 import subprocess
 import sys
 import textwrap
+import time
 from pathlib import Path
 
 import numpy as np
@@ -39,13 +41,24 @@ motion:
 """
 # The test's own filter: it reads the gins files (truth.nav's first line for the start time, gnss.txt, run.yaml)
 # and writes the GNSS fixes as its estimate (t_s,lat_deg,lon_deg,h_m); it fails for the scenario named
-# "diverges"; with a gate folder, only the first two runs pass at once, the others wait for the gate file.
+# "diverges"; for "dies" it kills its parent (the worker running it); for "hangs" it starts a child process, writes
+# both pids to the file "pids" beside itself and never ends; with a gate folder, only the first two runs pass at
+# once, the others wait for the gate file.
 FILTER_PROGRAM = textwrap.dedent("""\
-    import os, sys, time
+    import os, signal, subprocess, sys, time
     truth, gnss, run_yaml, estimate = sys.argv[1:5]
     gate = sys.argv[5] if len(sys.argv) > 5 else None
-    if "name: diverges" in open(run_yaml).read().splitlines():
+    lines = open(run_yaml).read().splitlines()
+    if "name: diverges" in lines:
         sys.exit("diverged: covariance not positive definite")
+    if "name: dies" in lines:
+        os.kill(os.getppid(), signal.SIGKILL)
+        sys.exit(1)
+    if "name: hangs" in lines:
+        child = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(600)"])
+        with open(os.path.join(os.path.dirname(os.path.abspath(sys.argv[0])), "pids"), "a") as out:
+            out.write(f"{os.getpid()} {child.pid}\\n")
+        time.sleep(600)
     if gate is not None:
         os.makedirs(os.path.join(gate, "tokens"), exist_ok=True)
         parent = os.getppid()
@@ -79,7 +92,8 @@ def write_campaign(folder: Path, body: str) -> Path:
     return path
 
 
-def command_campaign(folder: Path, matrix: str, seeds: int, *, gate: Path | None = None) -> Path:
+def command_campaign(folder: Path, matrix: str, seeds: int, *, gate: Path | None = None,
+                     timeout_s: float = 120) -> Path:
     """A campaign whose filter is :data:`FILTER_PROGRAM`."""
     program = folder / "gnss_only_filter.py"
     folder.mkdir(parents=True, exist_ok=True)
@@ -91,7 +105,7 @@ def command_campaign(folder: Path, matrix: str, seeds: int, *, gate: Path | None
         scenario: drive.yaml
         matrix: {matrix}
         seeds: {seeds}
-        filter: {{command: "{command}", timeout_s: 120}}
+        filter: {{command: "{command}", timeout_s: {timeout_s:g}}}
         """)
 
 
@@ -357,3 +371,172 @@ def test_kept_files_give_the_rows_figures_again_and_resume_knows_its_campaign(tm
     assert load_campaign(path).digest != digest
     changed = run_program("inssim_campaign", path, "-o", out, "--resume", "--serial")
     assert changed.returncode == 2 and "holds another campaign" in changed.stderr, changed.stderr
+
+
+MARK_VARIABLE = "INSSIM_TEST_CAMPAIGN_MARK"  # set for one program run: its workers and commands inherit it
+
+
+def marked_environment(tmp_path: Path, **settings: str) -> dict[str, str]:
+    """The environment for one program run, marked so that every process it starts can be found afterwards."""
+    return {**os.environ, MARK_VARIABLE: str(tmp_path), **settings}
+
+
+def still_running(find) -> list[str]:
+    """What ``find()`` lists (processes) once it lists nothing, or after 5 s: a killed orphan is reaped by init
+    a moment after its death."""
+    deadline = time.monotonic() + 5.0
+    left = find()
+    while left and time.monotonic() < deadline:
+        time.sleep(0.05)
+        left = find()
+    return left
+
+
+def processes_left(mark: str) -> list[str]:
+    """The processes still running (zombies aside) that inherited the mark of a program run (its worker processes,
+    the commands they ran, whatever those started)."""
+    import psutil
+
+    def marked() -> list[str]:
+        found = []
+        for process in psutil.process_iter(["pid", "cmdline", "status"]):
+            with contextlib.suppress(psutil.Error):
+                if (process.info["status"] != psutil.STATUS_ZOMBIE
+                        and process.environ().get(MARK_VARIABLE) == mark):
+                    found.append(f"{process.pid}: {' '.join(process.info['cmdline'] or [])[:120]}")
+        return found
+
+    return still_running(marked)
+
+
+def pids_running(pids: list[int]) -> list[str]:
+    """Those of ``pids`` that are still running processes (zombies aside)."""
+    import psutil
+
+    def running() -> list[str]:
+        found = []
+        for pid in pids:
+            with contextlib.suppress(psutil.Error):
+                if psutil.Process(pid).status() != psutil.STATUS_ZOMBIE:
+                    found.append(str(pid))
+        return found
+
+    return still_running(running)
+
+
+def start_campaign(path: Path, out: Path, *options: str, env: dict[str, str]) -> subprocess.Popen:
+    """inssim_campaign as a process of its own (its own process group, as a shell starts a job), output piped."""
+    return subprocess.Popen([str(console_script("inssim_campaign")), str(path), "-o", str(out), *options],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, start_new_session=True)
+
+
+def wait_for_line(process: subprocess.Popen, start: str) -> list[str]:
+    """The program's stdout lines up to the first one starting with ``start`` (fails if it ends before)."""
+    lines = []
+    for line in process.stdout:
+        lines.append(line)
+        if line.startswith(start):
+            return lines
+    pytest.fail(f"the program ended (stderr: {process.stderr.read()}) without the line {start!r}: {''.join(lines)}")
+
+
+def wait_for_a_worker_process(process: subprocess.Popen) -> None:
+    """Until the program has started a worker process of its local cluster (Dask spawns them with multiprocessing),
+    which it does while it starts the cluster (fails if the program ends first or none appears within 60 s)."""
+    import psutil
+
+    program = psutil.Process(process.pid)
+    deadline = time.monotonic() + 60.0
+    while time.monotonic() < deadline and process.poll() is None:
+        with contextlib.suppress(psutil.Error):
+            if any("spawn_main" in " ".join(child.cmdline()) for child in program.children()):
+                return
+        time.sleep(0.02)
+    pytest.fail(f"no worker process appeared (exit status {process.poll()})")
+
+
+def test_ctrl_c_stops_a_local_cluster_at_once_and_resume_runs_the_rest(tmp_path, local_cluster):
+    """The issue's Ctrl-C with --workers 2 (SIGINT to the whole process group) once two runs are finished and the
+    others wait on the test's gate: exit 130 with one line, the two rows kept, the program's own workers and the
+    commands they ran are gone (they would otherwise wait on the gate forever, and the program with them); --resume
+    runs the other four only."""
+    gate = tmp_path / "gate"
+    path = command_campaign(tmp_path, "{imu.grade: [pos830, stim300]}", 3, gate=gate)
+    out = tmp_path / "out"
+    process = start_campaign(path, out, "--workers", "2", env=marked_environment(tmp_path))
+    wait_for_line(process, "inssim_campaign: run 2/6 done")
+    os.killpg(process.pid, signal.SIGINT)
+    _, stderr = process.communicate(timeout=60)
+    assert process.returncode == 130, stderr
+    assert stderr.splitlines() == [f"inssim_campaign: interrupted by SIGINT: 2 of 6 runs finished are in "
+                                   f"{out / 'results.parquet'}; --resume runs the rest"]
+    assert processes_left(str(tmp_path)) == []
+    kept = pq.read_table(out / "results.parquet").to_pylist()
+    assert len(kept) == 2 and all(row["error"] is None for row in kept)
+    (gate / "open").touch()
+    resumed = run_program("inssim_campaign", path, "-o", out, "--resume", "--scheduler", scheduler(local_cluster))
+    assert resumed.returncode == 0, resumed.stderr
+    assert "6 runs (6 selected, 2 already in" in resumed.stdout and resumed.stdout.count("done: scenario=") == 4
+    by_key = {row["run_key"]: row for row in pq.read_table(out / "results.parquet").to_pylist()}
+    assert len(by_key) == 6 and all(by_key[row["run_key"]] == row for row in kept)
+
+
+def test_sigterm_while_the_local_cluster_starts_is_not_lost(tmp_path, local_cluster):
+    """SIGTERM to the program alone while it starts its local cluster (once the first worker process exists: the
+    issue's signal 4 s after the start, which was lost, and the campaign ran to its end): exit 143 with one line, no
+    run done, no worker left; --resume then runs both runs."""
+    path = write_campaign(tmp_path, "scenario: drive.yaml\nseeds: 2\n")
+    out = tmp_path / "out"
+    process = start_campaign(path, out, "--workers", "2", env=marked_environment(tmp_path))
+    wait_for_line(process, "inssim_campaign: starting a local cluster of 2 worker processes")
+    wait_for_a_worker_process(process)
+    process.send_signal(signal.SIGTERM)
+    _, stderr = process.communicate(timeout=60)
+    assert process.returncode == 143, stderr
+    assert stderr.splitlines() == [f"inssim_campaign: interrupted by SIGTERM: 0 of 2 runs finished are in "
+                                   f"{out / 'results.parquet'}; --resume runs the rest"]
+    assert processes_left(str(tmp_path)) == []
+    assert pq.read_table(out / "results.parquet").num_rows == 0
+    resumed = run_program("inssim_campaign", path, "-o", out, "--resume", "--scheduler", scheduler(local_cluster))
+    assert resumed.returncode == 0, resumed.stderr
+    assert resumed.stdout.count("done: scenario=") == 2
+
+
+def test_a_command_over_its_timeout_and_a_dying_worker_fail_only_their_runs(tmp_path):
+    """On the program's own cluster of 2 workers (one run at a time each, no retry of a run whose worker died): a
+    command that never ends (and started a child process) fails its run, 'did not finish within 2 s' (filter.
+    timeout_s), and neither it nor its child is left; a command that kills its worker fails its run, 'the worker
+    running it died' (Dask's KilledWorker); the third run goes on and finishes; exit 1, a FAILED line for each
+    failure, and no process of the program's left afterwards."""
+    path = command_campaign(tmp_path, "{name: [hangs, dies, drive]}", 1, timeout_s=2)
+    out = tmp_path / "out"
+    env = marked_environment(tmp_path, DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES="0",
+                             DASK_DISTRIBUTED__SCHEDULER__WORKER_SATURATION="1.0")
+    result = subprocess.run([str(console_script("inssim_campaign")), str(path), "-o", str(out), "--workers", "2"],
+                            capture_output=True, text=True, env=env, timeout=120)
+    assert result.returncode == 1, result.stdout + result.stderr
+    assert result.stderr == ""
+    rows = pq.read_table(out / "results.parquet").to_pylist()
+    assert [row["name"] for row in rows] == ["hangs", "dies", "drive"]
+    assert [row["error"] for row in rows] == ["the filter command did not finish within 2 s",
+                                              "the worker running it died", None]
+    assert rows[0]["wall_time_s"] >= 2.0
+    pids = [int(pid) for pid in (tmp_path / "pids").read_text().split()]
+    assert len(pids) == 2 and pids_running(pids) == []
+    assert result.stdout.count("FAILED") == 2 and "1 of 3 runs finished, 2 failed" in result.stdout
+    assert processes_left(str(tmp_path)) == []
+
+
+def test_allow_large_runs_a_cell_over_the_budget(tmp_path):
+    """A 100 h cell, which the budget refuses (the corpus's cell cases), runs with --allow-large (here serially,
+    until a SIGTERM once the program has said what it runs: exit 143, one line, no row)."""
+    path = write_campaign(tmp_path, "scenario: drive.yaml\nmatrix: {motion.3.uniform.duration_s: [360000]}\n")
+    out = tmp_path / "out"
+    process = start_campaign(path, out, "--serial", "--allow-large", env=dict(os.environ))
+    wait_for_line(process, f"inssim_campaign: {path}: 1 run (1 selected)")
+    process.send_signal(signal.SIGTERM)
+    _, stderr = process.communicate(timeout=60)
+    assert process.returncode == 143, stderr
+    assert stderr.splitlines() == [f"inssim_campaign: interrupted by SIGTERM: 0 of 1 runs finished are in "
+                                   f"{out / 'results.parquet'}; --resume runs the rest"]
+    assert pq.read_table(out / "results.parquet").num_rows == 0

@@ -5,8 +5,13 @@ Every executor calls the same :func:`~inssim_ros.campaign.runner.execute_run` on
 :data:`IN_FLIGHT_PER_THREAD` runs per worker thread are submitted at a time (the client's and the scheduler's
 memory stay bounded whatever the number of runs), each single-threaded on its worker (its truth is not
 prefetched in a second thread: the other cores run other runs, so a second thread would only contend).
-``stop()`` is asked between completions, and a stop cancels what has not finished. A run whose worker died
-(``KilledWorker``, after Dask's own retries) is a row with that error, like any other failing run.
+``stop()`` is asked every :data:`POLL_S` while runs are in flight, and a stop cancels what has not finished; a
+local cluster is then ended at once (:meth:`Cluster.close`: its worker processes and what they started are
+killed, as their runs are cancelled anyway). A run whose worker died (``KilledWorker``, after Dask's own retries) is
+a row with that error, like any other failing run.
+
+The local cluster's worker processes never see a Ctrl-C or a SIGTERM (:func:`_children_block_signals`): only this
+process decides what stops, and it ends them itself.
 """
 
 from __future__ import annotations
@@ -16,6 +21,7 @@ import ctypes
 import importlib.util
 import os
 import signal
+import warnings
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from typing import Any
@@ -26,8 +32,10 @@ from inssim_ros.process import Interrupted
 
 IN_FLIGHT_PER_THREAD = 4
 POLL_S = 0.5  # how often a waiting client looks at stop()
-# Dask's own log lines (a task cancelled by a stop, a port taken) are not the user's business here.
-QUIET_DASK = {"DASK_LOGGING__DISTRIBUTED": "error"}
+KILL_WAIT_S = 2.0  # how long a stop waits for the killed worker processes to be gone
+# Dask's own log lines (a task cancelled by a stop, a worker that died, a port taken) are not the user's business
+# here: the program says what happened to each run.
+QUIET_DASK = {"DASK_LOGGING__DISTRIBUTED": "critical"}
 # glibc's malloc serves an allocation above its mmap threshold with fresh pages from the kernel, faulted in one by
 # one and returned on free; a run allocates many arrays of 0.1-15 MB, so its processes serve allocations up to
 # 32 MiB from the heap instead (mallopt M_MMAP_THRESHOLD; the environment variable for worker processes): 47k page
@@ -49,7 +57,10 @@ EXTRAS_HINT = "pip install 'dask[distributed]' pyarrow  (or: pip install 'inssim
 
 
 def check_extras() -> None:
-    """Import what a campaign needs beyond the package's own dependencies, or say how to install it."""
+    """Import what a campaign needs beyond the package's own dependencies, or say how to install it (Dask's own log
+    lines silenced first, :data:`QUIET_DASK`: Dask reads its configuration once, when imported)."""
+    for name, value in QUIET_DASK.items():
+        os.environ.setdefault(name, value)
     missing = []
     for module in ("distributed", "pyarrow"):
         try:
@@ -154,29 +165,62 @@ class Cluster:
         services = self.client.scheduler_info().get("services", {})
         return self.client.dashboard_link if "dashboard" in services else None
 
-    def close(self) -> None:
-        """Disconnect, and stop the local cluster."""
+    def close(self, *, at_once: bool = False) -> None:
+        """Disconnect, and stop the local cluster. ``at_once`` (after a stop, with runs cancelled): its worker
+        processes and every process they started (an external filter's command) are killed first, instead of
+        waiting up to 4 s for a worker busy in a run to close itself."""
+        if at_once and self.local is not None:
+            with contextlib.suppress(Exception):
+                self._kill_workers()
         with contextlib.suppress(Exception):
             self.client.close()
         if self.local is not None:
             with contextlib.suppress(Exception):
                 self.local.close()
 
+    def _kill_workers(self) -> None:
+        """SIGKILL the local cluster's worker processes and their descendants (the nannies told first not to start
+        new ones)."""
+        import psutil  # a dependency of distributed
+
+        nannies = list(self.local.workers.values())
+
+        async def no_restarts() -> None:
+            for nanny in nannies:
+                nanny.close_gracefully(reason="inssim_campaign stopped")
+
+        self.local.sync(no_restarts)
+        processes = []
+        for nanny in nannies:
+            with contextlib.suppress(psutil.Error, TypeError, ValueError):
+                worker = psutil.Process(nanny.pid)
+                processes += [worker, *worker.children(recursive=True)]
+        for process in processes:
+            with contextlib.suppress(psutil.Error):
+                process.kill()
+        psutil.wait_procs(processes, timeout=KILL_WAIT_S)
+
 
 @contextlib.contextmanager
-def _children_ignore_signals() -> Iterator[None]:
-    """Start child processes with SIGINT, SIGTERM and SIGHUP ignored (a disposition they inherit and keep across
-    exec): a Ctrl-C at the terminal reaches the whole process group, but only this process decides what stops,
-    and it closes its workers itself. Meanwhile the signals are blocked here, so one that arrives is kept pending
-    (Linux does not discard a blocked signal, even an ignored one) and reaches this process's handler after."""
+def _children_block_signals() -> Iterator[None]:
+    """Start the local cluster with SIGINT, SIGTERM and SIGHUP blocked in this thread: the threads the cluster starts
+    meanwhile (its event loop, and the threads that spawn the worker processes) keep that signal mask for good, and
+    a process inherits the mask of the thread that started it and keeps it across exec. So a Ctrl-C at the terminal,
+    which reaches the whole process group, never reaches the workers (or the commands they run): only this process
+    decides what stops, and it ends them itself. This process keeps its handlers: a signal that arrives meanwhile is
+    taken by one of its threads that does not block it (numpy's BLAS threads, say), and Python runs the handler in
+    the main thread as always, or it stays pending until the block ends. (Ignoring the signals while the workers
+    start, which they would inherit too, loses a signal that such a thread takes meanwhile.)"""
+    from multiprocessing import resource_tracker
+
+    # Started here first: its start in another thread (Dask's event loop, spawning the workers) would end with
+    # SIGINT and SIGTERM unblocked in that thread (CPython unblocks them instead of restoring the mask it found).
+    resource_tracker.ensure_running()
     names = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
     mask = signal.pthread_sigmask(signal.SIG_BLOCK, names)
-    previous = {signum: signal.signal(signum, signal.SIG_IGN) for signum in names}
     try:
         yield
     finally:
-        for signum, handler in previous.items():
-            signal.signal(signum, handler)
         signal.pthread_sigmask(signal.SIG_SETMASK, mask)
 
 
@@ -190,7 +234,9 @@ def connect(*, scheduler: str | None, workers: int) -> Cluster:
 
     if scheduler is not None:
         return Cluster(client=Client(scheduler, timeout="30s"))
-    with _children_ignore_signals(), dask.config.set(LOCAL_WORKER_CONFIG):
+    with _children_block_signals(), dask.config.set(LOCAL_WORKER_CONFIG), warnings.catch_warnings():
+        # Another cluster's dashboard on Dask's port: this one takes another port, which the dashboard line gives.
+        warnings.filterwarnings("ignore", message="Port .* is already in use", category=UserWarning)
         local = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True)
     return Cluster(client=Client(local), local=local)
 

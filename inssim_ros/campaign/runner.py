@@ -5,16 +5,19 @@ metrics (:data:`METRIC_NAMES`, flattened from :func:`~inssim_ros.analysis.evalua
 the drift curve (horizontal error against time into the GNSS outages: ``drift_time_s``,
 ``drift_horizontal_m``), its wall time, where it ran, and the error message if it failed: a failing run
 is a row, never an exception (but a signal this process received stops the run between chunks:
-:class:`~inssim_ros.process.Interrupted`, and the run has no row; in a worker, which ignores signals, it never
-happens). Nothing here imports Dask; the reference filter runs in memory and writes
+:class:`~inssim_ros.process.Interrupted`, and the run has no row; in a worker, whose signals are blocked, it
+never happens). Nothing here imports Dask; the reference filter runs in memory and writes
 nothing unless the campaign keeps files (:class:`~inssim_ros.campaign.plan.Keep`); an external command
-gets the run's gins text files in a scratch folder, removed afterwards unless the export is kept.
+gets the run's gins text files in a scratch folder, removed afterwards unless the export is kept; it runs in a
+process group of its own, killed whole when it outlasts the filter's ``timeout_s`` or a signal stops the run.
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
 import shutil
+import signal
 import socket
 import subprocess
 import tempfile
@@ -55,6 +58,7 @@ DRIFT_POINTS = 61  # samples of the drift curve, from the outage's start to the 
 START_TIME_NS = parse_start_time_ns(DEFAULT_START_TIME)  # t = 0 of the kept files and the gins files
 ESTIMATE_CSV = "estimate.csv"
 COMMAND_LOG = "filter.log"
+COMMAND_POLL_S = 0.1  # how often a run waiting for its filter command looks for a signal this process received
 
 
 class TruthCache:
@@ -180,6 +184,36 @@ def _last_line(path: Path) -> str:
     return lines[-1][:300] if lines else ""
 
 
+def _run_command(argv: list[str], run_dir: Path, log: Path, timeout_s: float | None) -> int:
+    """Run the filter command in ``run_dir`` (output into ``log``) and return its exit status. It runs in a process
+    group of its own: when it outlasts ``timeout_s`` (RunFailedError), or this process receives a signal
+    (:class:`~inssim_ros.process.Interrupted`; the status is looked at every :data:`COMMAND_POLL_S`), the whole group
+    is killed, so nothing it started outlives the run."""
+    deadline = None if timeout_s is None else time.monotonic() + timeout_s
+    with log.open("wb") as handle:
+        try:
+            process = subprocess.Popen(argv, cwd=run_dir, stdin=subprocess.DEVNULL, stdout=handle,
+                                       stderr=subprocess.STDOUT, start_new_session=True)
+        except FileNotFoundError:
+            raise RunFailedError(f"the filter command {argv[0]!r} was not found") from None
+        except PermissionError:
+            raise RunFailedError(f"the filter command {argv[0]!r} cannot be executed (permission denied)") from None
+        try:
+            while True:
+                wait_s = COMMAND_POLL_S if deadline is None else min(COMMAND_POLL_S, deadline - time.monotonic())
+                try:
+                    return process.wait(timeout=max(wait_s, 0.0))
+                except subprocess.TimeoutExpired:
+                    check_signal()
+                    if deadline is not None and time.monotonic() >= deadline:
+                        raise RunFailedError(f"the filter command did not finish within {timeout_s:g} s") from None
+        finally:
+            if process.returncode is None:  # timed out or interrupted: the command and what it started
+                with contextlib.suppress(OSError):
+                    os.killpg(process.pid, signal.SIGKILL)
+                process.wait()
+
+
 def _command(spec: RunSpec, stream: SampleStream) -> tuple[Evaluation, Track, Path | None]:
     """The external filter on the run's gins files; returns the evaluation, the estimate and the folder the
     files are in when it is to be kept."""
@@ -206,21 +240,10 @@ def _command(spec: RunSpec, stream: SampleStream) -> tuple[Evaluation, Track, Pa
         fields = {placeholder.value: str(value) for placeholder, value in values.items()}
         argv = [token.format(**fields) for token in spec.filter.command]
         log = run_dir / COMMAND_LOG
-        try:
-            with log.open("wb") as handle:
-                completed = subprocess.run(argv, cwd=run_dir, stdin=subprocess.DEVNULL, stdout=handle,
-                                           stderr=subprocess.STDOUT, timeout=spec.filter.timeout_s, check=False)
-        except FileNotFoundError:
-            raise RunFailedError(f"the filter command {argv[0]!r} was not found") from None
-        except PermissionError:
-            raise RunFailedError(f"the filter command {argv[0]!r} cannot be executed (permission denied)") from None
-        except subprocess.TimeoutExpired:
-            raise RunFailedError(f"the filter command did not finish within {spec.filter.timeout_s:g} s") from None
-        check_signal()  # a Ctrl-C that reached the command too (serial runs share the terminal): not its failure
-        if completed.returncode != 0:
+        returncode = _run_command(argv, run_dir, log, spec.filter.timeout_s)
+        if returncode != 0:
             last = _last_line(log)
-            raise RunFailedError(f"the filter command exited with status {completed.returncode}"
-                             + (f": {last}" if last else ""))
+            raise RunFailedError(f"the filter command exited with status {returncode}" + (f": {last}" if last else ""))
         if not estimate_path.is_file():
             raise RunFailedError(f"the filter command wrote no estimate at {{estimate}} ({spec.filter.estimate_file})")
         truth = recorder.truth()

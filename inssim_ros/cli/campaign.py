@@ -311,7 +311,7 @@ def _run(args, campaign, todo, rows, executors, results) -> int:
             return ExitStatus.RUNTIME_ERROR
         finally:
             if cluster is not None:
-                cluster.close()
+                cluster.close(at_once=stop())
         progress.close()
         written = _finish(out, campaign, rows, results)
     signum = received_signal()
