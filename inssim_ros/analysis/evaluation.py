@@ -257,9 +257,15 @@ def _latest_fix_state(truth: Truth, time_s: np.ndarray) -> np.ndarray | None:
 
 
 def _rms(values: np.ndarray) -> float | None:
-    """RMS over the finite values (None if there are none)."""
-    finite = values[np.isfinite(values)]
-    return float(np.sqrt(np.mean(finite**2))) if finite.size else None
+    """RMS over the values that are not NaN (None if there are none), scaled by the largest so that no square
+    overflows; inf if one is infinite (a normalized error whose sigma underflows it)."""
+    known = values[~np.isnan(values)]
+    if not known.size:
+        return None
+    largest = float(np.max(np.abs(known)))
+    if largest == 0.0 or not math.isfinite(largest):
+        return largest
+    return largest * float(np.sqrt(np.mean((known / largest) ** 2)))
 
 
 def group_statistics(evaluation: Evaluation, mask: np.ndarray) -> dict:
@@ -290,7 +296,9 @@ def normalized_error_rms(evaluation: Evaluation) -> dict[str, float | None]:
     out = {}
     for name, error, sigma in pairs:
         usable = np.isfinite(error) & np.isfinite(sigma) & (sigma > 0.0)
-        out[name] = _rms(error[usable] / sigma[usable]) if np.any(usable) else None
+        with np.errstate(over="ignore"):  # a sigma that underflows the ratio: inf, and the RMS inf (JSON: none)
+            ratio = error[usable] / sigma[usable]
+        out[name] = _rms(ratio) if np.any(usable) else None
     return out
 
 

@@ -8,7 +8,7 @@ Ranges (docs/evaluation.md says the same for users):
 - height within the plausibility limit :data:`Bound.HEIGHT` (:mod:`inssim_ros.core.scenario.limits`);
 - each velocity component at most :data:`Bound.SPEED` in magnitude;
 - roll within [-180, 180] deg, pitch within [-90, 90] deg, yaw (and a heading) within [-180, 360] deg;
-- every 1-sigma (``std_*``) finite and >= 0;
+- every 1-sigma (``std_*``) finite, >= 0 and at most the quantity's whole range (:data:`STD_HIGH`);
 - IMU increments at most the angular-rate and acceleration limits times the IMU interval.
 
 NaN is "no value" only where a column says so (:attr:`Column.may_be_absent`): gnss.csv's position and velocity
@@ -80,9 +80,16 @@ def euler_columns(names: tuple[str, ...] = TRUTH_COLUMNS[7:10], *, may_be_absent
                  for name, span in zip(names, (ROLL_DEG, PITCH_DEG, YAW_DEG), strict=True))
 
 
+# The largest 1-sigma of each unit: the whole range of the quantity (a position: the extent of anything near the
+# Earth, 20,000 km; a velocity: the speed limit; an angle: a whole turn).
+STD_HIGH = {"_m": 2e7, "_mps": SPEED_MPS, "_deg": 360.0}
+
+
 def std_columns(names: tuple[str, ...] = STD_COLUMNS, *, may_be_absent: bool = False) -> tuple[Column, ...]:
-    """1-sigma columns: finite and >= 0."""
-    return tuple(Column(name, 0.0, may_be_absent=may_be_absent) for name in names)
+    """1-sigma columns: finite, >= 0 and at most the quantity's whole range (:data:`STD_HIGH`, by the name's
+    unit)."""
+    return tuple(Column(name, 0.0, next(high for unit, high in STD_HIGH.items() if name.endswith(unit)),
+                        may_be_absent=may_be_absent) for name in names)
 
 
 def imu_columns(rate_hz: float, names: tuple[str, ...] = IMU_COLUMNS) -> tuple[Column, ...]:
