@@ -13,9 +13,10 @@ and docs/evaluation.md.
 
 What is refused (docs/evaluation.md, "What inssim_evaluate refuses"): every estimate epoch is checked as a row
 of numbers (finite; latitude within [-90, 90] deg, longitude within [-180, 360], height and speeds within the
-plausibility limits, attitude within its ranges, every ``std_*`` finite and >= 0; stamps increasing strictly);
-an estimate far from the truth (a median horizontal distance of more than 10 km over the evaluated epochs:
-:data:`~inssim_ros.analysis.evaluation.FAR_FROM_TRUTH_M`) is not this run's, and is refused unless ``--force``.
+plausibility limits, attitude within its ranges, every ``std_*`` finite, >= 0 and within its quantity's range;
+stamps increasing strictly); an estimate far from the truth (a median horizontal distance of more than 10 km
+over the evaluated epochs: :data:`~inssim_ros.analysis.evaluation.FAR_FROM_TRUTH_M`) is not this run's, and is
+refused unless ``--force``.
 """
 
 from __future__ import annotations
