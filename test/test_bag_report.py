@@ -21,7 +21,7 @@ SCENARIO = """\
 seed: 3
 initial: {lat_deg: 30.5, lon_deg: 114.3, h_m: 20.0, speed_mps: 0.0, roll_deg: 0.0, pitch_deg: 0.0, yaw_deg: 0.0}
 imu: {rate_hz: 20}
-gnss: {grade: mid, rate_hz: 2}
+gnss: {grade: mid, rate_hz: 2, lever_arm_m: [0.8, 0.3, -1.2]}
 motion:
   - [1, 3, 0, 0]
   - [3, 3, 4, 0]
@@ -119,3 +119,20 @@ def test_messages_are_counted_and_ordered_across_blocks():
     numbers.check(block([50_000_000 * k for k in range(5, 9)]))
     with pytest.raises(ReportInputError, match=r"^bag: /imu/data_raw: message 9: t_s = 0\.4 repeats the previous "):
         numbers.check(block([400_000_000, 450_000_000]))
+
+
+def test_a_lever_arm_beyond_its_limit_in_tf_static_is_named(sqlite_bag, tmp_path):
+    """The GNSS lever arm the report takes from /tf_static (x = 0.8 m forward) made 1e300 m: refused naming the
+    topic and the limit, not an overflow in the antenna's position."""
+    copy = tmp_path / "damaged"
+    shutil.copytree(sqlite_bag, copy)
+    (database,) = copy.glob("*.db3")
+    with sqlite3.connect(database) as connection:
+        (topic_id,) = connection.execute("SELECT id FROM topics WHERE name = '/tf_static'").fetchone()
+        row_id, data = connection.execute("SELECT id, data FROM messages WHERE topic_id = ?", (topic_id,)).fetchone()
+        assert data.count(struct.pack("<d", 0.8)) == 1
+        connection.execute("UPDATE messages SET data = ? WHERE id = ?",
+                           (data.replace(struct.pack("<d", 0.8), struct.pack("<d", 1e300)), row_id))
+    with pytest.raises(ReportInputError, match=r": /tf_static: transform 1: gnss_link_x_m = 1e\+300: expected a "
+                       r"number within \[-500, 500\]"):
+        load_bag(copy)

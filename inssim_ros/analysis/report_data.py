@@ -28,8 +28,9 @@ from inssim_ros.core.nav.attitude import dcm_from_euler_array, quat_from_dcm_arr
 from inssim_ros.core.nav.earth import geodetic_to_enu
 from inssim_ros.core.nav.mechanization import NavSolution
 from inssim_ros.core.number_table import Column, TableError, TableLayout, read_table
-from inssim_ros.core.scenario.fields import ScenarioError, read_yaml_file
+from inssim_ros.core.scenario.fields import Fields, ScenarioError, check_bound, describe, number, read_yaml_file
 from inssim_ros.core.scenario.limits import LIMITS, Bound
+from inssim_ros.core.scenario.sensor_config import vector_of_three
 from inssim_ros.core.sensors.gnss import FixStatus, antenna_position
 from inssim_ros.core.sensors.gnss_heading import baseline_angles
 from inssim_ros.outputs.csv_files import (
@@ -404,12 +405,65 @@ def read_run_description(path: Path) -> dict:
     return checked_run(run, str(path))
 
 
+# The run description's vectors the readers use, and their limits (what inssim_export wrote: within the scenario's).
+RUN_VECTORS = {"gnss_lever_arm_b_m": Bound.LEVER_ARM, "imu_mounting_rad": Bound.ATTITUDE_ANGLE}
+
+
 def checked_run(run: object, source: str) -> dict:
-    """``run`` if it is a run description the report can use."""
+    """``run`` if it is a run description the report (and the filter's and the evaluation's readers) can use: a
+    positive ``imu_rate_hz`` within the IMU rate limit, and each number they read of it, where present, of the form
+    and within the limits the export wrote it (the lever arm, the mounting, the heading baseline, the segment
+    starts, the gyro and accel noise terms); ReportInputError naming the file and the field otherwise."""
     rate = run.get("imu_rate_hz") if isinstance(run, dict) else None
     if isinstance(rate, bool) or not isinstance(rate, int | float) or not 0 < rate < math.inf:
         raise ReportInputError(f"{source}: not an inssim run description (imu_rate_hz is {rate!r})")
+    try:
+        check_bound(source, "imu_rate_hz", float(rate), Bound.IMU_RATE)
+        for key, bound in RUN_VECTORS.items():
+            if run.get(key) is not None:
+                vector_of_three(source, key, run[key], bound=bound)
+        gnss = Fields(source, "gnss", run.get("gnss") or {})
+        heading = gnss.data.get("heading")
+        if heading is not None and Fields(source, gnss.sub("heading"), heading).data.get("baseline_v_m") is not None:
+            vector_of_three(source, f"{gnss.sub('heading')}.baseline_v_m", heading["baseline_v_m"],
+                            bound=Bound.ANTENNA_BASELINE)
+        _check_starts(source, run.get("segment_starts_s"))
+        for triad in ("gyro", "accel"):
+            if run.get(triad):
+                _check_terms(source, run, triad)
+    except ScenarioError as exc:
+        raise ReportInputError(str(exc)) from None
     return run
+
+
+def _check_starts(source: str, starts: object) -> None:
+    """``segment_starts_s``: a list of times (at most the duration limit), in order."""
+    if starts is None:
+        return
+    if not isinstance(starts, list):
+        raise ScenarioError(source, "segment_starts_s", f"expected a list of times, got {describe(starts)}")
+    times = [number(source, f"segment_starts_s[{i}]", t, non_negative=True, bound=Bound.DURATION)
+             for i, t in enumerate(starts)]
+    for index in range(1, len(times)):
+        if times[index] < times[index - 1]:
+            raise ScenarioError(source, f"segment_starts_s[{index}]", f"{times[index]:g} s comes before the "
+                                f"previous segment's start ({times[index - 1]:g} s)")
+
+
+def _check_terms(source: str, run: dict, triad: str) -> None:
+    """A triad's noise terms as the Allan panel reads them: finite and >= 0, a correlation time > 0 (inf: none)."""
+    from inssim_ros.analysis.allan import NoiseTerms
+
+    for axis in range(3):
+        try:
+            terms = NoiseTerms.from_run(run, triad, axis)
+        except (KeyError, TypeError, IndexError, ValueError) as exc:
+            raise ScenarioError(source, triad, f"not an inssim run description's error terms ({exc!r})") from None
+        values = (terms.white_density, terms.random_walk, terms.gm_sigma, terms.quantization)
+        if not (all(isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) and v >= 0.0
+                    for v in values) and terms.gm_correlation_time_s > 0.0):
+            raise ScenarioError(source, triad, f"axis {'xyz'[axis]}: the noise terms must be finite numbers >= 0 "
+                                f"and the correlation time > 0, got {terms}")
 
 
 def load_export(folder: Path) -> ReportData:

@@ -359,8 +359,23 @@ def message_total(path: Path) -> int:
     return sum(counts.get(BAG_TOPICS[topic], 0) for topic in REPORT_FIELDS)
 
 
+_LEVER_ARM = _layout(tuple((f"gnss_link_{a}_m", (-LIMITS[Bound.LEVER_ARM].high, LIMITS[Bound.LEVER_ARM].high))
+                           for a in "xyz"), "transforms")
+
+
 def _lever_arm_flu(path: Path) -> np.ndarray:
-    """The GNSS lever arm (FLU) from ``/tf_static`` (zero if the bag has none)."""
+    """The GNSS lever arm (FLU) from ``/tf_static`` (zero if the bag has none), within the lever-arm limit."""
+    lever_flu = _tf_lever_arm_flu(path)
+    try:
+        check_columns(f"{path}: {TF_STATIC_TOPIC}", tuple(c.name for c in _LEVER_ARM.columns), lever_flu[None, :],
+                      _LEVER_ARM, row_word="transform")
+    except TableError as exc:
+        raise ReportInputError(str(exc)) from None
+    return lever_flu
+
+
+def _tf_lever_arm_flu(path: Path) -> np.ndarray:
+    """The GNSS lever arm (FLU) as ``/tf_static`` holds it."""
     lever_flu = np.zeros(3)
     with AnyReader([path], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
         connections = [c for c in reader.connections if c.topic == TF_STATIC_TOPIC]
