@@ -189,6 +189,25 @@ class NoiseTerms:
                    gm_correlation_time_s=float(terms["bias_gm_correlation_time_s"][axis]),
                    quantization=terms["quantization_si"])
 
+    @classmethod
+    def checked_from_run(cls, run: dict, triad: str) -> list[NoiseTerms]:
+        """The three axes' terms of ``run`` (:meth:`from_run`), each a finite number >= 0 and the correlation time
+        > 0 (inf: no Gauss-Markov term); ValueError saying which otherwise (a run description that is not what
+        inssim_export writes)."""
+        out = []
+        for axis in range(3):
+            try:
+                terms = cls.from_run(run, triad, axis)
+            except (KeyError, TypeError, IndexError, ValueError) as exc:
+                raise ValueError(f"{triad}: not an inssim run description's error terms ({exc!r})") from None
+            values = (terms.white_density, terms.random_walk, terms.gm_sigma, terms.quantization)
+            if not (all(isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) and v >= 0.0
+                        for v in values) and terms.gm_correlation_time_s > 0.0):
+                raise ValueError(f"{triad}: axis {'xyz'[axis]}: the noise terms must be finite numbers >= 0 and the "
+                                 f"correlation time > 0, got {terms}")
+            out.append(terms)
+        return out
+
     def allan_variance(self, tau_s: np.ndarray) -> np.ndarray:
         """The model AVAR at ``tau_s``."""
         tau = np.asarray(tau_s, dtype=np.float64)

@@ -451,19 +451,13 @@ def _check_starts(source: str, starts: object) -> None:
 
 
 def _check_terms(source: str, run: dict, triad: str) -> None:
-    """A triad's noise terms as the Allan panel reads them: finite and >= 0, a correlation time > 0 (inf: none)."""
+    """A triad's noise terms as the Allan panel reads them (:meth:`NoiseTerms.checked_from_run`)."""
     from inssim_ros.analysis.allan import NoiseTerms
 
-    for axis in range(3):
-        try:
-            terms = NoiseTerms.from_run(run, triad, axis)
-        except (KeyError, TypeError, IndexError, ValueError) as exc:
-            raise ScenarioError(source, triad, f"not an inssim run description's error terms ({exc!r})") from None
-        values = (terms.white_density, terms.random_walk, terms.gm_sigma, terms.quantization)
-        if not (all(isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) and v >= 0.0
-                    for v in values) and terms.gm_correlation_time_s > 0.0):
-            raise ScenarioError(source, triad, f"axis {'xyz'[axis]}: the noise terms must be finite numbers >= 0 "
-                                f"and the correlation time > 0, got {terms}")
+    try:
+        NoiseTerms.checked_from_run(run, triad)
+    except ValueError as exc:
+        raise ScenarioError(source, "", str(exc)) from None
 
 
 def load_export(folder: Path) -> ReportData:

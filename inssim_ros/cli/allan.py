@@ -148,12 +148,13 @@ def load_run(path: Path | None) -> dict | None:
         run = read_yaml_file(path, what="run description")
     except ScenarioError as exc:
         raise InputError(str(exc)) from None
+    if not isinstance(run, dict):
+        raise InputError(f"{path}: not an inssim run description (a mapping), got {type(run).__name__}")
     try:
-        terms = [NoiseTerms.from_run(run, triad, axis) for triad, axis in CHANNELS]
-    except (KeyError, TypeError, IndexError, ValueError) as exc:
-        raise InputError(f"{path}: not an inssim run description (its gyro/accel terms: {exc!r})") from None
-    if not all(math.isfinite(t.white_density) and t.white_density >= 0 for t in terms):
-        raise InputError(f"{path}: not an inssim run description (white noise densities must be numbers >= 0)")
+        for triad in ("gyro", "accel"):
+            NoiseTerms.checked_from_run(run, triad)
+    except ValueError as exc:
+        raise InputError(f"{path}: {exc}") from None
     try:
         run_convention(run)
     except InputError as exc:
