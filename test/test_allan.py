@@ -160,3 +160,20 @@ def test_noise_free_channels_are_the_constant_and_the_zero_ones():
     data = np.column_stack([constant, np.zeros(n), noisy, faint])
     result = overlapping_allan_variance(data, 0.1)
     assert noise_free_channels(result, data.mean(axis=0) / 0.1).tolist() == [True, True, False, False]
+
+
+def test_noise_terms_of_a_run_description_are_checked_per_axis():
+    """checked_from_run: the three axes of a triad as an export records them; a word, a negative or NaN term, a
+    correlation time <= 0 or a missing key is a ValueError naming the triad (and the axis)."""
+    gyro = {"white_noise_density_si": [1e-4] * 3, "bias_random_walk_si": [0.0] * 3, "bias_gm_sigma_si": [1e-6] * 3,
+            "bias_gm_correlation_time_s": [100.0, float("inf"), 50.0], "quantization_si": 0.0}
+    terms = NoiseTerms.checked_from_run({"gyro": gyro}, "gyro")
+    assert [t.gm_correlation_time_s for t in terms] == [100.0, float("inf"), 50.0]
+    for key, value, words in (("white_noise_density_si", ["x", 0, 0], "axis x: the noise terms"),
+                              ("bias_random_walk_si", [0, -1e-3, 0], "axis y: the noise terms"),
+                              ("quantization_si", float("nan"), "axis x: the noise terms"),
+                              ("bias_gm_correlation_time_s", [1, 1, 0], "axis z: the noise terms"),
+                              ("bias_gm_sigma_si", None, "not an inssim run description's error terms")):
+        damaged = {**gyro, key: value} if value is not None else {k: v for k, v in gyro.items() if k != key}
+        with pytest.raises(ValueError, match=f"^gyro: {words}"):
+            NoiseTerms.checked_from_run({"gyro": damaged}, "gyro")
