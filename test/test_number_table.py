@@ -20,6 +20,7 @@ from inssim_ros.core.number_table import (
     check_columns,
     read_table,
 )
+from inssim_ros.outputs.tables import parse_csv_with_polars
 
 IMU = TableLayout(columns=(Column("t_s", 0.0), Column("gyro_x_rad"), Column("accel_x_mps2")), what="IMU file")
 GNSS = TableLayout(columns=(Column("t_s"), Column("lat_deg", -90.0, 90.0, may_be_absent=True)),
@@ -163,19 +164,19 @@ def test_columns_not_declared_may_hold_text_when_not_read(tmp_path):
 
 
 def test_polars_reads_the_same_doubles_and_leaves_what_it_does_not_take_to_numpy(tmp_path):
-    """polars=True: the same values as numpy's reader on a clean file (shortest round-trip text, NaN where allowed);
-    a file polars does not take as such (a short row, text) is refused in numpy's words, and the layout's checks
-    (range, order) are the same either way."""
+    """fast_csv=parse_csv_with_polars: the same values as numpy's reader on a clean file (shortest round-trip
+    text, NaN where allowed); a file polars does not take as such (a short row, text) is refused in numpy's words,
+    and the layout's checks (range, order) are the same either way."""
     pytest.importorskip("polars")
     rng = np.random.default_rng(3)
     rows = np.column_stack([np.arange(1, 2001) * 0.01, rng.standard_normal(2000) * 1e-3, rng.standard_normal(2000)])
     path = tmp_path / "imu.csv"
     path.write_text("t_s,gyro_x_rad,accel_x_mps2\n" + "".join(f"{t!r},{g!r},{a!r}\n" for t, g, a in rows.tolist()))
-    np.testing.assert_array_equal(read_table(path, IMU, polars=True).values, rows)
+    np.testing.assert_array_equal(read_table(path, IMU, fast_csv=parse_csv_with_polars).values, rows)
     for text, message in (("t_s,gyro_x_rad,accel_x_mps2\n0.01,1,2\n0.02,1\n", "line 3: expected 3 numbers"),
                           ("t_s,gyro_x_rad,accel_x_mps2\n0.01,1,2\n0.02,x,2\n", "line 3: gyro_x_rad: not a number"),
                           ("t_s,gyro_x_rad,accel_x_mps2\n0.02,1,2\n0.01,1,2\n", "line 3: t_s = 0.01 comes before"),
                           ("t_s,gyro_x_rad,accel_x_mps2\n0.01,nan,2\n", "line 2: gyro_x_rad = nan: expected a finite")):
         path.write_text(text)
         with pytest.raises(TableError, match=re.escape(message)):
-            read_table(path, IMU, polars=True)
+            read_table(path, IMU, fast_csv=parse_csv_with_polars)

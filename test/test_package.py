@@ -122,11 +122,13 @@ MODULE_KEYS = {"numpy": ("python3-numpy", "numpy"), "yaml": ("python3-yaml", "py
 # Optional modules: imported only inside functions of the named subpackages, so the package imports and works
 # without them. None has a rosdep key with a noble rule (none in rosdep/python.yaml), so package.xml cannot name
 # them; setup.py does (install_requires or the named extra). dask/distributed: inssim_campaign's engine (extra
-# "campaign", docs/campaigns.md); polars: text files at library speed (without it, the same text from Python's
+# "campaign", docs/campaigns.md), and psutil, a dependency of distributed, with which a stopped campaign kills its
+# workers' process trees; polars: text files at library speed (without it, the same text from Python's
 # formatter, with a note) and the report's reading of export tables (without it, numpy's); pyarrow: Parquet
 # exports and campaign results (without it, --format parquet is refused); ppigrf: the magnetometer's IGRF
 # coefficients (extra "magnetometer"; without it, a magnetometer block is refused with the pip command).
 OPTIONAL_MODULES = {"dask": (("campaign",), "dask[distributed]"), "distributed": (("campaign",), "dask[distributed]"),
+                    "psutil": (("campaign",), "dask[distributed]"),
                     "pyarrow": (("campaign", "outputs"), "pyarrow"), "polars": (("outputs", "analysis"), "polars"),
                     "ppigrf": (("sensors",), "ppigrf")}
 ROS_PACKAGES = frozenset({"rclpy", "rcl_interfaces", "rosgraph_msgs", "builtin_interfaces", "std_msgs",

@@ -44,7 +44,7 @@ from inssim_ros.outputs.csv_files import (
     TRUTH_COLUMNS,
     gnss_table_width,
 )
-from inssim_ros.outputs.tables import polars_interrupts
+from inssim_ros.outputs.tables import parse_csv_with_polars, polars_interrupts
 
 C_ENU_NED = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
 
@@ -390,7 +390,7 @@ def _read_table(path: Path, layout: TableLayout) -> np.ndarray:
     it when installed), its numbers ``(rows, columns)``; ReportInputError with the reader's message otherwise."""
     try:
         with polars_interrupts():
-            return read_table(path, layout, polars=True).values
+            return read_table(path, layout, fast_csv=parse_csv_with_polars).values
     except TableError as exc:
         raise ReportInputError(str(exc)) from None
 

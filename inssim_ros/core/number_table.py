@@ -20,7 +20,6 @@ with ``str(error)`` and add nothing: the message is complete.
 
 from __future__ import annotations
 
-import importlib.util
 import io
 import math
 import os
@@ -40,6 +39,9 @@ PIPE_READ_BYTES = 256 * 2**20  # what is read of a file that is not a regular fi
 _BLOCK_BYTES = 1 << 20
 PROGRESS_ROWS = 1 << 17  # rows per block when the caller follows the reading (read_table's progress)
 NUL = b"\0"  # in no text table: binary data
+# A faster parser of a comma-separated file (path, width, header lines) -> (rows, width) doubles, or None when it
+# does not take the file as such (numpy's reader then names what is wrong).
+FastCsvParser = Callable[[Path, int, int], "np.ndarray | None"]
 
 
 class TableError(ValueError):
@@ -248,33 +250,17 @@ def _load_in_blocks(path: Path, layout: TableLayout, skip: int, progress: Callab
     return np.concatenate(parts) if parts else np.zeros((0, 0))
 
 
-def _parse_with_polars(path: Path, width: int, skip: int) -> np.ndarray | None:
-    """``(rows, width)`` doubles parsed by polars (correctly rounded: numpy's doubles), or None: polars is not
-    installed, or the file is not ``width`` numbers a row (numpy's path then names what is wrong)."""
-    if importlib.util.find_spec("polars") is None:
-        return None
-    import polars as pl
-
-    try:
-        frame = pl.read_csv(path, has_header=False, skip_rows=skip, schema={f"c{i}": pl.Float64 for i in range(width)})
-    except Exception:  # any table polars does not take as such (KeyboardInterrupt passes: the caller's to handle)
-        return None
-    if frame.height == 0 or any(frame.null_count().row(0)):
-        return None
-    return frame.to_numpy()
-
-
 def _parse(numpy_source: Path | io.StringIO, source: str, layout: TableLayout, names: tuple[str, ...],
            lines: _DataLines, max_rows: int | None, progress: Callable[[int], None] | None = None,
-           polars: bool = False) -> np.ndarray:
-    """The numbers ``(rows, len(names))``: numpy's C reader (or polars', ``polars``), and on its failure a
-    line-by-line scan naming the first line that is not that many numbers."""
+           fast_csv: FastCsvParser | None = None) -> np.ndarray:
+    """The numbers ``(rows, len(names))``: numpy's C reader (or ``fast_csv``), and on its failure a line-by-line
+    scan naming the first line that is not that many numbers."""
     width = len(names)
     skip = 0 if layout.header is Header.NONE else 1
     ignored = layout.ignored(names)
-    if (polars and isinstance(numpy_source, Path) and layout.delimiter == "," and not layout.comments and not ignored
-            and max_rows is None and progress is None):
-        values = _parse_with_polars(numpy_source, width, skip)
+    if (fast_csv is not None and isinstance(numpy_source, Path) and layout.delimiter == "," and not layout.comments
+            and not ignored and max_rows is None and progress is None):
+        values = fast_csv(numpy_source, width, skip)
         if values is not None:
             return values
     converters = dict.fromkeys(ignored, _not_read) or None
@@ -342,13 +328,12 @@ def check_columns(source: str, names: Sequence[str], values: np.ndarray, layout:
 
 
 def read_table(path: str | Path, layout: TableLayout, *, max_rows: int | None = None,
-               progress: Callable[[int], None] | None = None, polars: bool = False) -> NumberTable:
+               progress: Callable[[int], None] | None = None, fast_csv: FastCsvParser | None = None) -> NumberTable:
     """Read a user's table and check it against ``layout`` (module docstring); TableError names what is wrong.
     ``max_rows``: only the first rows (their checks too); ``progress(bytes read)``: called as a regular file is
-    read, every :data:`PROGRESS_ROWS` rows (for a progress line); ``polars``: parse a regular comma-separated file
-    with polars when it is installed (several times faster; the same doubles and the same checks, and anything it
-    does not take is read by numpy, which names the problem). Polars turns SIGINT into KeyboardInterrupt: a
-    program wraps the call in :func:`inssim_ros.outputs.tables.polars_interrupts`."""
+    read, every :data:`PROGRESS_ROWS` rows (for a progress line); ``fast_csv``: a faster parser of a regular
+    comma-separated file (:func:`inssim_ros.outputs.tables.parse_csv_with_polars`; the same doubles and the same
+    checks, and a file it does not take, None, is read by numpy, which names the problem)."""
     source = str(path)
     numpy_source, read_text = _bounded_source(Path(path), source)
     first_line = "" if layout.header is Header.NONE else _first_line(numpy_source, source)
@@ -357,6 +342,6 @@ def read_table(path: str | Path, layout: TableLayout, *, max_rows: int | None = 
                          f"({(layout.delimiter or ' ').join(c.name for c in layout.columns)})")
     names = layout.names(source, first_line)
     lines = _DataLines(read_text, skip=0 if layout.header is Header.NONE else 1, comments=layout.comments)
-    values = _parse(numpy_source, source, layout, names, lines, max_rows, progress, polars)
+    values = _parse(numpy_source, source, layout, names, lines, max_rows, progress, fast_csv)
     check_columns(source, names, values, layout, line_of=lines.line_of)
     return NumberTable(source, names, values, lines.line_of)

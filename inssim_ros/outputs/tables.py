@@ -263,3 +263,22 @@ class ParquetTable(_BatchedTable):
     def abandon(self) -> None:
         """Close the file without writing what waits (it is being thrown away)."""
         self._writer.close()
+
+
+def parse_csv_with_polars(path: Path, width: int, skip: int) -> np.ndarray | None:
+    """``(rows, width)`` doubles of a comma-separated file after ``skip`` header lines, parsed by polars (correctly
+    rounded: numpy's doubles), or None: polars is not installed, or the file is not ``width`` numbers a row (the
+    shared reader, :func:`inssim_ros.core.number_table.read_table`'s ``fast_csv``, then reads it with numpy, which
+    names what is wrong). Polars turns SIGINT into KeyboardInterrupt: a program wraps the call in
+    :func:`polars_interrupts`."""
+    if importlib.util.find_spec("polars") is None:
+        return None
+    import polars as pl
+
+    try:
+        frame = pl.read_csv(path, has_header=False, skip_rows=skip, schema={f"c{i}": pl.Float64 for i in range(width)})
+    except Exception:  # any table polars does not take as such (KeyboardInterrupt passes: the caller's to handle)
+        return None
+    if frame.height == 0 or any(frame.null_count().row(0)):
+        return None
+    return frame.to_numpy()
