@@ -9,7 +9,7 @@ truth beside them (their files' ``true_*`` columns; the heading against the base
 attitude) and the fix states from gnss.csv's ``fix_state``.
 
 An export's tables are read through the one reader of users' files (:mod:`inssim_ros.core.number_table`, one
-layout per file: :func:`truth_layout`, :func:`imu_layout`, :func:`gnss_layout`, :func:`aiding_layout`): the exact
+layout per file kind, :mod:`inssim_ros.analysis.table_layouts`, shared with the filter and the evaluation): the exact
 header, each line its width, every number finite (NaN only where a file means "no value": a no-fix row's
 position and velocity, a heading without a fix), within its range, the rows in time order; a problem is one
 :class:`ReportInputError` naming the file, the line and the column.
@@ -23,34 +23,24 @@ from pathlib import Path
 
 import numpy as np
 
+from inssim_ros.analysis import table_layouts
+from inssim_ros.analysis.errors import ReportInputError
 from inssim_ros.analysis.static import runs, still_intervals
 from inssim_ros.core.nav.attitude import dcm_from_euler_array, quat_from_dcm_array
 from inssim_ros.core.nav.earth import geodetic_to_enu
 from inssim_ros.core.nav.mechanization import NavSolution
-from inssim_ros.core.number_table import Column, TableError, TableLayout, read_table
+from inssim_ros.core.number_table import TableError, TableLayout, read_table
 from inssim_ros.core.scenario.fields import Fields, ScenarioError, check_bound, describe, number, read_yaml_file
-from inssim_ros.core.scenario.limits import LIMITS, Bound
+from inssim_ros.core.scenario.limits import Bound
 from inssim_ros.core.scenario.sensor_config import vector_of_three
-from inssim_ros.core.sensors.gnss import FixStatus, antenna_position
+from inssim_ros.core.sensors.gnss import antenna_position
 from inssim_ros.core.sensors.gnss_heading import baseline_angles
 from inssim_ros.outputs.csv_files import (
-    AIDING_COLUMNS,
-    BAROMETER,
-    GNSS_COLUMNS,
-    GNSS_HEADING,
-    IMU_COLUMNS,
-    MAGNETOMETER,
-    ODOMETER,
-    TRUTH_COLUMNS,
     gnss_table_width,
 )
 from inssim_ros.outputs.tables import parse_csv_with_polars, polars_interrupts
 
 C_ENU_NED = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
-
-
-class ReportInputError(Exception):
-    """An input the report cannot read; the message names the file."""
 
 
 TARGET_POINTS = 4_000  # samples (or min/max bins) per plotted series: over 3 per pixel of a 1200-pixel-wide plot
@@ -325,66 +315,6 @@ class ReportBuilder:
             imu_interval_s=imu_interval_s, joins_s=segment_starts(self.run))
 
 
-# The export's tables as the report reads them (core/number_table.py's checks; every file of an inssim_export folder
-# is the user's file here): angles in degrees, a longitude east in either convention, the height and velocities
-# within the plausibility limits, 1-sigmas >= 0, GNSS positions and velocities NaN in no-fix rows, heading and
-# baseline pitch NaN without a fix.
-_LAT_DEG, _LON_DEG, _ROLL_DEG, _PITCH_DEG, _YAW_DEG = (-90.0, 90.0), (-180.0, 360.0), (-180.0, 180.0), (-90.0, 90.0), \
-    (-180.0, 360.0)
-_HEIGHT_M = (LIMITS[Bound.HEIGHT].low, LIMITS[Bound.HEIGHT].high)
-_SPEED_MPS = (-LIMITS[Bound.SPEED].high, LIMITS[Bound.SPEED].high)
-_NON_NEGATIVE = (0.0, math.inf)
-_GNSS_STATUS = (float(FixStatus.NO_FIX), float(FixStatus.GBAS_FIX))
-_GGA_QUALITY = (0.0, 8.0)
-
-
-def _columns(names: tuple[str, ...], spans: tuple[tuple[float, float], ...], *,
-             may_be_absent: tuple[bool, ...] | None = None) -> tuple[Column, ...]:
-    absent = may_be_absent or (False,) * len(names)
-    return tuple(Column(name, *span, may_be_absent=nan) for name, span, nan in zip(names, spans, absent, strict=True))
-
-
-def truth_layout() -> TableLayout:
-    """truth.csv: from t = 0, at least two rows."""
-    spans = ((0.0, math.inf), _LAT_DEG, _LON_DEG, _HEIGHT_M, _SPEED_MPS, _SPEED_MPS, _SPEED_MPS, _ROLL_DEG, _PITCH_DEG,
-             _YAW_DEG)
-    return TableLayout(columns=_columns(TRUTH_COLUMNS, spans), min_rows=2, what="truth table")
-
-
-def imu_layout(rate_hz: float) -> TableLayout:
-    """imu.csv and imu_true.csv at ``rate_hz``: increments at most the angular-rate and acceleration limits times
-    the interval."""
-    dtheta, dvel = LIMITS[Bound.ANGULAR_RATE].high / rate_hz, LIMITS[Bound.ACCELERATION].high / rate_hz
-    spans = ((0.0, math.inf), *((-dtheta, dtheta),) * 3, *((-dvel, dvel),) * 3)
-    return TableLayout(columns=_columns(IMU_COLUMNS, spans), what="IMU table")
-
-
-def gnss_layout(width: int = len(GNSS_COLUMNS)) -> TableLayout:
-    """gnss.csv (``width``: 15 columns, or the 14 of an export before fix states)."""
-    spans = ((0.0, math.inf), _LAT_DEG, _LON_DEG, _HEIGHT_M, *(_SPEED_MPS,) * 3, *(_NON_NEGATIVE,) * 6, _GNSS_STATUS,
-             _GGA_QUALITY)
-    absent = (False, *(True,) * 6, *(False,) * 8)
-    return TableLayout(columns=_columns(GNSS_COLUMNS, spans, may_be_absent=absent)[:width], min_rows=0,
-                       what="GNSS table")
-
-
-# An aiding file's columns after t_s: their spans, and whether NaN means "no value" (a heading without a fix).
-_AIDING_SPANS = {
-    ODOMETER: ((_SPEED_MPS, _NON_NEGATIVE, _SPEED_MPS), None),
-    GNSS_HEADING: ((_YAW_DEG, _PITCH_DEG, _NON_NEGATIVE, _NON_NEGATIVE), (True, True, False, False)),
-    BAROMETER: ((_NON_NEGATIVE, _HEIGHT_M, _NON_NEGATIVE, _NON_NEGATIVE), None),
-    MAGNETOMETER: ((*((-math.inf, math.inf),) * 3, *(_NON_NEGATIVE,) * 3, *((-math.inf, math.inf),) * 3), None),
-}
-
-
-def aiding_layout(stem: str) -> TableLayout:
-    """An aiding sensor's file (:data:`~inssim_ros.outputs.csv_files.AIDING_COLUMNS`)."""
-    spans, absent = _AIDING_SPANS[stem]
-    return TableLayout(columns=_columns(AIDING_COLUMNS[stem], ((0.0, math.inf), *spans),
-                                        may_be_absent=(False, *absent) if absent else None),
-                       min_rows=0, what=f"{stem} table")
-
-
 def _read_table(path: Path, layout: TableLayout) -> np.ndarray:
     """An export's table through the shared reader (:func:`~inssim_ros.core.number_table.read_table`; polars parses
     it when installed), its numbers ``(rows, columns)``; ReportInputError with the reader's message otherwise."""
@@ -467,8 +397,8 @@ def load_export(folder: Path) -> ReportData:
             raise ReportInputError(f"{folder}: not an inssim_export folder ({name} is missing)")
     run = read_run_description(folder / "run.yaml")
     rate_hz = run["imu_rate_hz"]
-    truth = _read_table(folder / "truth.csv", truth_layout())
-    imu_true, imu = (_read_table(folder / name, imu_layout(rate_hz)) for name in ("imu_true.csv", "imu.csv"))
+    truth = _read_table(folder / "truth.csv", table_layouts.truth_csv(min_rows=2))
+    imu_true, imu = (_read_table(folder / name, table_layouts.imu_csv(rate_hz)) for name in ("imu_true.csv", "imu.csv"))
     if not (len(imu_true) == len(imu) == len(truth) - 1):
         raise ReportInputError(f"{folder}: the tables do not match: {len(truth)} truth rows, {len(imu_true)} "
                                f"imu_true rows and {len(imu)} imu rows (expected one IMU row per truth row after "
@@ -477,7 +407,8 @@ def load_export(folder: Path) -> ReportData:
     position = geodetic_to_enu(lat, lon, height, origin_lat_rad=lat[0], origin_lon_rad=lon[0],
                                origin_height_m=height[0])
     path = folder / "gnss.csv"
-    gnss_table = _read_table(path, gnss_layout(gnss_table_width(path))) if path.is_file() else np.zeros((0, 14))
+    gnss_table = (_read_table(path, table_layouts.gnss_csv(gnss_table_width(path))) if path.is_file()
+                  else np.zeros((0, 14)))
     gnss = gnss_table[:, :14]
     builder = ReportBuilder(source=str(folder), run=run, truth_count=len(truth), imu_count=len(imu_true),
                             imu_label="true IMU", gnss_count=len(gnss))
@@ -503,11 +434,11 @@ def _export_aiding(folder: Path, run: dict, truth: np.ndarray) -> list[AidingSer
     """The aiding sensors' files of an export, each against its truth."""
     out = []
     if (folder / "odometer.csv").is_file():
-        table = _read_table(folder / "odometer.csv", aiding_layout("odometer"))
+        table = _read_table(folder / "odometer.csv", table_layouts.aiding_csv("odometer"))
         out.append(AidingSeries.of("odometer", "speed - truth (m/s)", ("speed",), table[:, 0],
                                    table[:, 1] - table[:, 3], table[:1, 2]))
     if (folder / "gnss_heading.csv").is_file():
-        table = _read_table(folder / "gnss_heading.csv", aiding_layout("gnss_heading"))
+        table = _read_table(folder / "gnss_heading.csv", table_layouts.aiding_csv("gnss_heading"))
         baseline = np.asarray(((run.get("gnss") or {}).get("heading") or {}).get("baseline_v_m", [1.0, 0, 0]))
         rows = np.rint(table[:, 0] * run["imu_rate_hz"]).astype(np.int64)
         mat_nv = dcm_from_euler_array(np.radians(truth[rows, 7:10]))
@@ -517,11 +448,11 @@ def _export_aiding(folder: Path, run: dict, truth: np.ndarray) -> list[AidingSer
         out.append(AidingSeries.of("gnss_heading", "baseline angle - truth (deg)", ("heading", "pitch"),
                                    table[:, 0], error, table[:1, 3:5]))
     if (folder / "barometer.csv").is_file():
-        table = _read_table(folder / "barometer.csv", aiding_layout("barometer"))
+        table = _read_table(folder / "barometer.csv", table_layouts.aiding_csv("barometer"))
         out.append(AidingSeries.of("barometer", "pressure - truth (Pa)", ("pressure",), table[:, 0],
                                    table[:, 1] - table[:, 4], table[:1, 3]))
     if (folder / "magnetometer.csv").is_file():
-        table = _read_table(folder / "magnetometer.csv", aiding_layout("magnetometer"))
+        table = _read_table(folder / "magnetometer.csv", table_layouts.aiding_csv("magnetometer"))
         out.append(AidingSeries.of("magnetometer", "field - truth (uT, IMU axes)", ("x", "y", "z"), table[:, 0],
                                    (table[:, 1:4] - table[:, 7:10]) * 1e6, table[:1, 4:7] * 1e6))
     return out

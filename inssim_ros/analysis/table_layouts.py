@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from inssim_ros.analysis.report_data import ReportInputError
+from inssim_ros.analysis.errors import ReportInputError
 from inssim_ros.core.number_table import (
     Column,
     Header,
@@ -38,9 +38,11 @@ from inssim_ros.core.scenario.limits import LIMITS, Bound
 from inssim_ros.core.sensors.gnss import FixStatus
 from inssim_ros.outputs.csv_files import (
     AIDING_COLUMNS,
+    BAROMETER,
     GNSS_COLUMNS,
     GNSS_HEADING,
     IMU_COLUMNS,
+    MAGNETOMETER,
     ODOMETER,
     TRUTH_COLUMNS,
     gnss_table_width,
@@ -141,17 +143,25 @@ def gnss_fix_rows() -> TableLayout:
                        what="GNSS table")
 
 
+# An aiding sensor's file, the columns after t_s: their ranges, and whether NaN means "no value" in them (a heading
+# and its baseline pitch without a fix).
+NON_NEGATIVE = (0.0, math.inf)
+ANY = (-math.inf, math.inf)
+SPEED_SPAN = (-SPEED_MPS, SPEED_MPS)
+AIDING_SPANS = {
+    ODOMETER: ((SPEED_SPAN, NON_NEGATIVE, SPEED_SPAN), None),  # speed_mps, std_mps, true_speed_mps
+    GNSS_HEADING: ((YAW_DEG, PITCH_DEG, NON_NEGATIVE, NON_NEGATIVE), (True, True, False, False)),
+    BAROMETER: ((NON_NEGATIVE, HEIGHT_M, NON_NEGATIVE, NON_NEGATIVE), None),  # pressure, height, std, true pressure
+    MAGNETOMETER: ((ANY, ANY, ANY, NON_NEGATIVE, NON_NEGATIVE, NON_NEGATIVE, ANY, ANY, ANY), None),
+}
+
+
 def aiding_csv(stem: str) -> TableLayout:
-    """odometer.csv or gnss_heading.csv."""
+    """An aiding sensor's file (:data:`~inssim_ros.outputs.csv_files.AIDING_COLUMNS`, :data:`AIDING_SPANS`)."""
+    spans, absent = AIDING_SPANS[stem]
     names = AIDING_COLUMNS[stem]
-    if stem == ODOMETER:  # t_s, speed_mps, std_mps, true_speed_mps
-        columns = (Column("t_s", 0.0), *velocity_columns(names[1:2]), Column(names[2], 0.0),
-                   *velocity_columns(names[3:4]))
-    elif stem == GNSS_HEADING:  # t_s, heading_deg, pitch_deg, std_heading_deg, std_pitch_deg: NaN without a fix
-        columns = (Column("t_s", 0.0), Column(names[1], *YAW_DEG, may_be_absent=True),
-                   Column(names[2], *PITCH_DEG, may_be_absent=True), Column(names[3], 0.0), Column(names[4], 0.0))
-    else:
-        raise ValueError(f"no layout for {stem}")
+    columns = (Column(names[0], 0.0), *(Column(name, *span, may_be_absent=bool(absent and absent[i]))
+                                        for i, (name, span) in enumerate(zip(names[1:], spans, strict=True))))
     return TableLayout(columns=columns, min_rows=0, what=f"{stem} table")
 
 
