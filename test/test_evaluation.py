@@ -252,6 +252,23 @@ def test_epochs_are_grouped_by_the_fix_state_they_follow(tmp_path):
     assert "after rtk_fixed" in result.stdout and "after single" in result.stdout
 
 
+
+def test_a_run_without_any_fix_is_evaluated_with_every_epoch_before_a_fix(tmp_path):
+    """A receiver in an outage over the whole drive (gnss.csv: no-fix rows only): the truth against itself has
+    no error, and by_fix_state has no group (no epoch follows a fix); before, an IndexError."""
+    folder = tmp_path / "blind"
+    folder.mkdir()
+    scenario = folder / "drive.yaml"
+    scenario.write_text(SCENARIO.format(rate=50, gnss_extra="").replace("{start_s: 40, end_s: 60}",
+                                                                         "{start_s: 0, end_s: 100}"))
+    export = folder / "drive"
+    assert run_program("inssim_export", scenario, "-o", export).returncode == 0
+    gnss = np.loadtxt(export / "gnss.csv", delimiter=",", skiprows=1, ndmin=2)
+    assert len(gnss) > 0 and np.all(gnss[:, 13] == -1)
+    result, metrics, errors = _evaluate(export, export / "truth.csv", tmp_path / "out")
+    assert result.returncode == 0 and np.all(errors[:, 1:4] == 0.0)
+    assert metrics["by_fix_state"] == {}
+
 BRIEF_DRIVE = """\
 seed: 4
 initial: {lat_deg: 30.5, lon_deg: 114.3, h_m: 20.0, speed_mps: 0.0, roll_deg: 0.0, pitch_deg: 0.0, yaw_deg: 0.0}

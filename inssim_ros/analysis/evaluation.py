@@ -252,6 +252,8 @@ def _latest_fix_state(truth: Truth, time_s: np.ndarray) -> np.ndarray | None:
     """The fix state of the latest fix at or before each time (-1 before the first); None without fix states."""
     if truth.fix_state is None:
         return None
+    if not truth.fix_state.size:  # no fix in the whole run (an outage over all of it)
+        return np.full(time_s.shape, -1, dtype=np.int64)
     latest = np.searchsorted(truth.fix_time_s, time_s + GRID_TOLERANCE_S, side="right") - 1
     return np.where(latest >= 0, truth.fix_state[np.maximum(latest, 0)], -1)
 
