@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import NoReturn, TypeVar
 
 from inssim_ros.core.scenario.gps_time import check_gps_era, parse_start_time_ns
+from inssim_ros.core.scenario.limits import LIMITS, Bound
 from inssim_ros.process import ExitStatus, Interrupted, check_signal, signal_name, signal_status, working
 from inssim_ros.scratch import Scratch, sweep_stale
 
@@ -33,13 +34,16 @@ def report(program: str, kind: str, message: str) -> None:
 
 
 def seed_argument(text: str) -> int:
-    """``--seed``: a whole number >= 0."""
+    """``--seed``: a whole number >= 0 within :data:`Bound.SEED`'s range (as the scenario's ``seed``)."""
     try:
         value = int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {text!r}") from None
     if value < 0:
         raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {text!r}")
+    limit = LIMITS[Bound.SEED]
+    if value > limit.high:
+        raise argparse.ArgumentTypeError(f"{value} is over {int(limit.high)} ({limit.reason})")
     return value
 
 
