@@ -50,7 +50,6 @@ ACK_TIMEOUT_S = 10.0  # the filter node's wait for its estimates' acknowledgemen
 ACK_POLL_S = 1.0  # an acknowledgement wait looks at the stop event this often ...
 ACK_STALL_S = 10.0  # ... and says so once when it has lasted this long
 FINISH_ACK_S = 5.0  # real time: at the end, wait this long at most for the last epochs' acknowledgements
-FIRST_ACK_S = 2.0  # real time: after the first epoch, wait this long at most until every matched subscriber has it
 CATCH_UP_BURST_EPOCHS = 4  # real time, behind the schedule: at most this many epochs back to back ...
 CATCH_UP_SPEED = 2.0  # ... then the backlog at this multiple of the rate until on time again
 PROGRESS_HISTORY_WINDOWS = 4  # paced by progress: each writer keeps this many windows of samples (at least)
@@ -105,11 +104,6 @@ class RealTimePacer:
     backlog goes out at :data:`CATCH_UP_SPEED` times the rate, at most :data:`CATCH_UP_BURST_EPOCHS` epochs back to
     back (the generic cell rate algorithm, ITU-T I.371: a release interval and a burst tolerance), never all at once:
     a subscriber that keeps up with the rate is never handed more than a few epochs at a time.
-
-    The first epoch is waited on (:meth:`after`, at most :data:`FIRST_ACK_S`): the node starts once its writers
-    have matched the subscribers, but a subscriber's own side of the discovery (matching the node's writers) may
-    end later on a busy machine, and a volatile reader gets nothing published before it; it acknowledges the first
-    epoch only once matched, so the rest of the run goes out after that (the wait is then caught up as a stall).
     """
 
     def __init__(self, *, realtime_factor: float, imu_rate_hz: float, record: Callable[[float], None],
@@ -124,7 +118,6 @@ class RealTimePacer:
         self.start_monotonic = time.monotonic()
         self._record, self._warn = record, warn
         self._last_report = -math.inf
-        self._first_acknowledged = False
 
     def start(self, *, start_stamp_ns: int, start_monotonic: float) -> None:
         """Anchor the schedule: the stamp ``start_stamp_ns`` is due at ``start_monotonic`` (``time.monotonic()``)."""
@@ -147,20 +140,12 @@ class RealTimePacer:
                        f"the rate, at most {CATCH_UP_BURST_EPOCHS} epochs at once")
 
     def after(self, epoch: EpochMessages, stop: threading.Event) -> None:
-        """After the first epoch only: wait (up to :data:`FIRST_ACK_S`) until every matched subscriber has
-        acknowledged it (class docstring)."""
-        if self._first_acknowledged:
-            return
-        self._first_acknowledged = True
-        self._wait_for_acknowledgements(FIRST_ACK_S, stop)
+        """Nothing to do after an epoch."""
 
     def finish(self, stop: threading.Event) -> None:
         """Wait (up to :data:`FINISH_ACK_S`) until the subscribers have acknowledged the last epochs: the writers
         are destroyed when the node exits, and a sample still unacknowledged then is never resent."""
-        self._wait_for_acknowledgements(FINISH_ACK_S, stop)
-
-    def _wait_for_acknowledgements(self, longest_s: float, stop: threading.Event) -> None:
-        deadline = time.monotonic() + longest_s
+        deadline = time.monotonic() + FINISH_ACK_S
         for publisher in self.publishers.values():
             while not stop.is_set() and time.monotonic() < deadline and not publisher.wait_for_all_acked(
                     Duration(seconds=min(ACK_POLL_S, max(deadline - time.monotonic(), 0.0)))):
