@@ -108,7 +108,11 @@ from inssim_ros.ros.transforms import TF_STATIC_TOPIC, TF_TOPIC, static_transfor
 
 NODE_NAME = "inssim_node"
 LIVE_CHUNK_SIZE = 256  # epochs per computed chunk: small, so the first sample goes out quickly
-SUBSCRIBER_SETTLE_S = 0.5  # after the IMU topic has its subscribers, let the other topics' match too
+# After the IMU topic has its subscribers: let the other topics' match too, and the subscribers' own side of the
+# discovery end (matching the node's writers: a volatile reader gets nothing written before it). Measured under the
+# test suite's load on 2 cores: a subscriber's side ended up to 0.8 s after the node's (0.5 s lost 20-67 epochs in
+# 4 of 10 runs).
+SUBSCRIBER_SETTLE_S = 1.5
 SUBSCRIBER_SETTLE_MAX_S = 10.0
 # Other publishers on the node's topics are looked for once discovery has settled: the node at least this old ...
 DISCOVERY_MIN_S = 0.5
