@@ -128,6 +128,19 @@ def local_cluster():
     cluster.close()
 
 
+
+def test_long_lists_are_refused_by_their_length_first(tmp_path):
+    """A seed list longer than the run limit, or a matrix list longer than the cell limit, is refused for its
+    length before its entries are compared (a quadratic search for repeats took minutes on 200,000 seeds)."""
+    from inssim_ros.campaign.plan import MAX_CELLS, MAX_RUNS
+
+    seeds = ", ".join(map(str, range(MAX_RUNS + 1)))
+    with pytest.raises(ScenarioError, match=f"seeds: a list of {MAX_RUNS + 1:,} seeds; at most {MAX_RUNS:,} runs"):
+        load_campaign(write_campaign(tmp_path / "seeds", f"scenario: drive.yaml\nseeds: [{seeds}]\n"))
+    rates = ", ".join(str(100 + i) for i in range(MAX_CELLS + 1))
+    with pytest.raises(ScenarioError, match=f"matrix.imu.rate_hz: {MAX_CELLS + 1:,} values; at most {MAX_CELLS:,}"):
+        load_campaign(write_campaign(tmp_path / "cells", f"scenario: drive.yaml\nmatrix: {{imu.rate_hz: [{rates}]}}\n"))
+
 def test_run_keys_and_seeds_depend_on_the_key_only(tmp_path):
     """A run's stream seed is a function of the campaign seed and its key: the same key in another campaign (other
     seeds listed, in another order) gets the same seed, another key or campaign seed another one."""

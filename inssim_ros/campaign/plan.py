@@ -29,6 +29,7 @@ import pickle
 import re
 import shlex
 import string
+from collections import Counter
 from dataclasses import dataclass, replace
 from enum import Enum
 from pathlib import Path
@@ -264,8 +265,11 @@ def _parse_seeds(fields: Fields) -> tuple[int, ...]:
     if not isinstance(value, list) or not value:
         raise ScenarioError(fields.source, "seeds", f"expected a number of seeds or a non-empty list, got "
                             f"{describe(value)}")
+    if len(value) > MAX_RUNS:
+        raise ScenarioError(fields.source, "seeds", f"a list of {len(value):,} seeds; at most {MAX_RUNS:,} runs "
+                            f"({RUNS_LIMIT_REASON})")
     seeds = tuple(parse_seed(fields.source, seed) for seed in value)
-    repeated = sorted({seed for seed in seeds if seeds.count(seed) > 1})
+    repeated = sorted(seed for seed, count in Counter(seeds).items() if count > 1)
     if repeated:
         raise ScenarioError(fields.source, "seeds", f"the seed {repeated[0]} is listed more than once")
     return seeds
@@ -287,8 +291,11 @@ def _parse_matrix(fields: Fields) -> tuple[tuple[str, tuple[Any, ...]], ...]:
                                 + (" (list the seeds under seeds)" if key == "seed" else ""))
         if not isinstance(values, list) or not values:
             raise ScenarioError(fields.source, field, f"expected a non-empty list of values, got {describe(values)}")
+        if len(values) > MAX_CELLS:
+            raise ScenarioError(fields.source, field, f"{len(values):,} values; at most {MAX_CELLS:,} cells "
+                                f"({CELLS_LIMIT_REASON})")
         texts = [_shown(v) for v in values]
-        repeated = sorted({t for t in texts if texts.count(t) > 1})
+        repeated = sorted(text for text, count in Counter(texts).items() if count > 1)
         if repeated:
             raise ScenarioError(fields.source, field, f"the value {repeated[0]} is listed more than once")
         out.append((key, tuple(values)))
