@@ -68,8 +68,8 @@ motion:
 
 
 def test_the_corpus_is_large_enough():
-    """At least 150 cases, every group present, each case with its input file beside its sidecar."""
-    assert len(CASES) >= 150
+    """At least 300 cases, every group present, each case with its input file beside its sidecar."""
+    assert len(CASES) >= 300
     assert {case.parent.name for case in CASES} == set(DEFAULT_PROGRAM)
     for case in CASES:
         count = len(input_files(case))
@@ -149,6 +149,9 @@ def _apply_recipe(recipe: dict, folder: Path) -> None:
     if "truncate_lines" in recipe:
         target = folder / recipe["truncate_lines"]["file"]
         target.write_text("".join(target.read_text().splitlines(keepends=True)[: recipe["truncate_lines"]["lines"]]))
+    if "update_yaml" in recipe:  # set top-level keys of a YAML file of the copy (run.yaml)
+        path = folder / recipe["update_yaml"]["file"]
+        path.write_text(yaml.safe_dump({**yaml.safe_load(path.read_text()), **recipe["update_yaml"]["set"]}))
     if "metadata_custom" in recipe:
         path = folder / "metadata.yaml"
         metadata = yaml.safe_load(path.read_text())

@@ -325,8 +325,9 @@ def _stamp_of_the_previous(message):
     ("/ground_truth/odom", _zero_quaternion, "message 5: orientation = [0.0, 0.0, 0.0, 0.0] (x, y, z, w): expected a "
                                              "quaternion of finite, non-zero norm"),
     ("/ground_truth/odom", _set("pose.pose.position.x", math.nan), "message 5: position = [nan, "),
-    ("/ground_truth/odom", _set("twist.twist.linear.x", 1e300), "message 5: vn_mps = 1.0000000000000002e+300: expected "
-                                                                "a number within [-12000, 12000]"),
+    # 1e300 m/s along the body x axis, turned into NED by the attitude: about 1e300 north (rounded there)
+    ("/ground_truth/odom", _set("twist.twist.linear.x", 1e300), "message 5: vn_mps = 1.* expected a number within "
+                                                                "[-12000, 12000]"),
     ("/ground_truth/odom", _stamp_of_the_previous, "message 5: t_s = 0.08 repeats the previous row's 0.08"),
     ("/gnss/fix", _set("position_covariance[4]", -0.09), "message 5: position_covariance: the variances [0.09, -0.09"),
     ("/gnss/fix", _set("latitude", 200.0), "message 5: lat_deg = 200.0: expected a number within [-90, 90]"),
@@ -344,7 +345,8 @@ def test_a_bag_estimate_is_checked_message_by_message(brief_bag, tmp_path, capsy
         status = evaluate_main([str(brief_bag), str(damaged), "--topic", topic, "-o", str(tmp_path / "out")])
     stderr = capsys.readouterr().err
     assert status == 2 and stderr.count("\n") == 1, stderr
-    assert f"{damaged}: {topic}: {expected}" in stderr, stderr
+    head, _, tail = expected.partition("* ")  # "*": any number there
+    assert f"{damaged}: {topic}: {head}" in stderr and tail in stderr, stderr
     assert not (tmp_path / "out").exists()
 
 

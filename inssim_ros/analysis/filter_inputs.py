@@ -35,6 +35,7 @@ from inssim_ros.core.number_table import NumberTable
 from inssim_ros.core.run_record import TRIAD_ARRAY_TERMS, TRIAD_SCALAR_TERMS, recorded_convention
 from inssim_ros.core.scenario.fields import ScenarioError
 from inssim_ros.core.scenario.gps_time import SECONDS_PER_WEEK
+from inssim_ros.core.scenario.limits import LIMITS, Bound
 from inssim_ros.core.sensors.imu_errors import (
     GaussMarkov,
     ImuErrorModel,
@@ -194,9 +195,10 @@ def expected_imu_rows(run: dict, source: str, truth_rows: Callable[[], int]) -> 
     duration = run.get("duration_s")
     if duration is None:
         return truth_rows() - 1
-    if isinstance(duration, bool) or not isinstance(duration, int | float) or not 0.0 <= duration < math.inf:
-        raise ReportInputError(f"{source}: duration_s: expected the run's duration in seconds (>= 0), got "
-                               f"{duration!r}")
+    longest = LIMITS[Bound.DURATION]
+    if isinstance(duration, bool) or not isinstance(duration, int | float) or not 0.0 <= duration <= longest.high:
+        raise ReportInputError(f"{source}: duration_s: expected the run's duration in seconds within [0, "
+                               f"{longest.high:g}] ({longest.reason}), got {duration!r}")
     return round(duration * float(run["imu_rate_hz"]))
 
 

@@ -441,6 +441,11 @@ def _export_aiding(folder: Path, run: dict, truth: np.ndarray) -> list[AidingSer
         table = _read_table(folder / "gnss_heading.csv", table_layouts.aiding_csv("gnss_heading"))
         baseline = np.asarray(((run.get("gnss") or {}).get("heading") or {}).get("baseline_v_m", [1.0, 0, 0]))
         rows = np.rint(table[:, 0] * run["imu_rate_hz"]).astype(np.int64)
+        outside = np.flatnonzero((rows < 0) | (rows >= len(truth)))
+        if outside.size:
+            raise ReportInputError(f"{folder / 'gnss_heading.csv'}: line {int(outside[0]) + 2}: t_s = "
+                                   f"{float(table[outside[0], 0])!r}: outside the truth's time (0 .. "
+                                   f"{truth[-1, 0]:g} s)")
         mat_nv = dcm_from_euler_array(np.radians(truth[rows, 7:10]))
         true_heading, true_pitch = baseline_angles(mat_nv, baseline)
         error = np.column_stack([np.degrees(np.angle(np.exp(1j * (np.radians(table[:, 1]) - true_heading)))),

@@ -57,6 +57,9 @@ SPEED_MPS = LIMITS[Bound.SPEED].high
 HEIGHT_M = (LIMITS[Bound.HEIGHT].low, LIMITS[Bound.HEIGHT].high)
 GGA_QUALITY = (0.0, 8.0)  # NMEA GGA quality codes
 SECONDS_OF_WEEK = (0.0, 604800.0)
+# Seconds from t = 0: a run lasts at most Bound.DURATION (an estimate's or a bag's stamps may precede the run's start)
+RUN_TIME_S = (0.0, LIMITS[Bound.DURATION].high)
+ANY_TIME_S = (-LIMITS[Bound.DURATION].high, LIMITS[Bound.DURATION].high)
 GPS_WEEK = (0.0, 100_000.0)  # week 0 is KF-GINS' own output (evaluation_files); 100000 weeks: 1900 years
 STD_COLUMNS = ("std_n_m", "std_e_m", "std_d_m", "std_vn_mps", "std_ve_mps", "std_vd_mps", "std_roll_deg",
                "std_pitch_deg", "std_yaw_deg")
@@ -99,7 +102,7 @@ def imu_columns(rate_hz: float, names: tuple[str, ...] = IMU_COLUMNS) -> tuple[C
     angular-rate or acceleration limit times the interval."""
     dtheta = LIMITS[Bound.ANGULAR_RATE].high / rate_hz
     dvel = LIMITS[Bound.ACCELERATION].high / rate_hz
-    return (Column(names[0], 0.0), *(Column(name, -dtheta, dtheta) for name in names[1:4]),
+    return (Column(names[0], *RUN_TIME_S), *(Column(name, -dtheta, dtheta) for name in names[1:4]),
             *(Column(name, -dvel, dvel) for name in names[4:7]))
 
 
@@ -111,14 +114,15 @@ def imu_messages() -> TableLayout:
     """sensor_msgs/Imu messages of a bag: the stamp (s from t = 0) and the rates (rad/s) and specific forces
     (m/s^2), each within the angular-rate and acceleration limits."""
     rate, acceleration = LIMITS[Bound.ANGULAR_RATE].high, LIMITS[Bound.ACCELERATION].high
-    return TableLayout(columns=(Column("t_s"), *(Column(name, -rate, rate) for name in IMU_MESSAGE_COLUMNS[1:4]),
+    return TableLayout(columns=(Column("t_s", *ANY_TIME_S),
+                                *(Column(name, -rate, rate) for name in IMU_MESSAGE_COLUMNS[1:4]),
                                 *(Column(name, -acceleration, acceleration) for name in IMU_MESSAGE_COLUMNS[4:7])),
                        what="IMU messages")
 
 
 def truth_csv(*, min_rows: int = 1) -> TableLayout:
     """An export's truth.csv."""
-    return TableLayout(columns=(Column("t_s", 0.0), *position_columns(), *velocity_columns(), *euler_columns()),
+    return TableLayout(columns=(Column("t_s", *RUN_TIME_S), *position_columns(), *velocity_columns(), *euler_columns()),
                        min_rows=min_rows, what="truth table")
 
 
@@ -130,7 +134,7 @@ def imu_csv(rate_hz: float) -> TableLayout:
 def gnss_csv(width: int = len(GNSS_COLUMNS)) -> TableLayout:
     """An export's gnss.csv (``width``: this version's 15 columns, or the 14 of an export before fix states): the
     position and velocity may be NaN (a no-fix row); :func:`gnss_fix_rows` is what a fix row must hold."""
-    columns = (Column("t_s", 0.0), *position_columns(may_be_absent=True), *velocity_columns(may_be_absent=True),
+    columns = (Column("t_s", *RUN_TIME_S), *position_columns(may_be_absent=True), *velocity_columns(may_be_absent=True),
                *std_columns(GNSS_COLUMNS[7:13]), Column("status", float(FixStatus.NO_FIX), float(FixStatus.GBAS_FIX)),
                Column("fix_state", *GGA_QUALITY))
     return TableLayout(columns=columns[:width], min_rows=0, what="GNSS table")
@@ -160,7 +164,7 @@ def aiding_csv(stem: str) -> TableLayout:
     """An aiding sensor's file (:data:`~inssim_ros.outputs.csv_files.AIDING_COLUMNS`, :data:`AIDING_SPANS`)."""
     spans, absent = AIDING_SPANS[stem]
     names = AIDING_COLUMNS[stem]
-    columns = (Column(names[0], 0.0), *(Column(name, *span, may_be_absent=bool(absent and absent[i]))
+    columns = (Column(names[0], *RUN_TIME_S), *(Column(name, *span, may_be_absent=bool(absent and absent[i]))
                                         for i, (name, span) in enumerate(zip(names[1:], spans, strict=True))))
     return TableLayout(columns=columns, min_rows=0, what=f"{stem} table")
 
@@ -200,7 +204,7 @@ def estimate_csv() -> TableLayout:
     t_s, lat_deg, lon_deg, h_m required, the rows in time order; a row without a position (all three NaN, e.g.
     gnss.csv's no-fix rows) may have NaN anywhere here: the reader leaves it out and checks the others with
     :func:`estimate_rows`."""
-    return TableLayout(columns=(Column("t_s"), *position_columns(may_be_absent=True),
+    return TableLayout(columns=(Column("t_s", *ANY_TIME_S), *position_columns(may_be_absent=True),
                                 *velocity_columns(may_be_absent=True), *euler_columns(may_be_absent=True),
                                 *std_columns(may_be_absent=True)),
                        header=Header.NAMED, required=TRUTH_COLUMNS[:4], what="estimate")
@@ -209,7 +213,7 @@ def estimate_csv() -> TableLayout:
 def estimate_rows(*, may_be_absent: bool = False) -> TableLayout:
     """What every evaluated estimate epoch holds (from a text file; from a bag ``may_be_absent``: what its message
     type does not carry, or a covariance not given, is NaN)."""
-    return TableLayout(columns=(Column("t_s", -math.inf, math.inf), *position_columns(),
+    return TableLayout(columns=(Column("t_s", *ANY_TIME_S), *position_columns(),
                                 *velocity_columns(may_be_absent=may_be_absent),
                                 *euler_columns(may_be_absent=may_be_absent),
                                 *std_columns(may_be_absent=may_be_absent)),

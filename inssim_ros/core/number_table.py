@@ -1,6 +1,6 @@
 """Tables of numbers from a user's file: one reader and one set of checks for every program (numpy only).
 
-Every reader of a user's file (the export's CSV and gins text, KF-GINS ``.nav``, TUM, IMU files; arrays decoded
+Every reader of a user's file (the export's CSV and gins text, KF-GINS ``.nav``, IMU files; arrays decoded
 from a bag through :func:`check_columns`) takes its numbers through here, so that each refuses the same things
 with the same words, and a new reader gets them by declaring its :class:`TableLayout`:
 

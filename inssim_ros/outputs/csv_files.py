@@ -82,8 +82,11 @@ RUN_YAML = "run.yaml"
 def gnss_table_width(path: Path) -> int:
     """How many columns ``path`` (a gnss.csv) has: its header's, when it is this version's or the one before fix
     states; else this version's (the reader then says what it found)."""
-    with path.open(encoding="utf-8", errors="replace") as handle:
-        header = tuple(handle.readline().strip().split(","))
+    try:
+        with path.open(encoding="utf-8", errors="replace") as handle:
+            header = tuple(handle.readline(1 << 16).strip().split(","))
+    except OSError:  # the reader opens it next and names the problem
+        return len(GNSS_COLUMNS)
     return len(header) if header in (GNSS_COLUMNS, GNSS_COLUMNS_BEFORE_FIX_STATES) else len(GNSS_COLUMNS)
 
 

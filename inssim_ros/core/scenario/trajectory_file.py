@@ -114,11 +114,11 @@ def file_sha256(path: str | Path) -> str:
 
 def _angle_columns() -> tuple[Column, ...]:
     """Position, velocity and attitude columns (degrees, m, m/s): latitude and pitch within +-90 deg (the open
-    interval is checked after), longitude and roll within +-360 deg, the rest finite (the height, speed and rates
-    against the plausibility limits after)."""
+    interval is checked after), longitude, roll and yaw within +-360 deg, the rest finite (the height, speed and
+    rates against the plausibility limits after)."""
     return (Column("lat_deg", -90.0, 90.0), Column("lon_deg", -360.0, 360.0), Column("h_m"), Column("vn_mps"),
             Column("ve_mps"), Column("vd_mps"), Column("roll_deg", -360.0, 360.0), Column("pitch_deg", -90.0, 90.0),
-            Column("yaw_deg"))
+            Column("yaw_deg", -360.0, 360.0))
 
 
 # The layout of each format: csv by its header (any order, other columns not read), gins by position (comments
