@@ -180,3 +180,13 @@ def test_polars_reads_the_same_doubles_and_leaves_what_it_does_not_take_to_numpy
         path.write_text(text)
         with pytest.raises(TableError, match=re.escape(message)):
             read_table(path, IMU, fast_csv=parse_csv_with_polars)
+
+
+def test_a_bad_line_before_bytes_that_are_not_utf8_is_named(tmp_path):
+    """Text at line 3 and, megabytes later, a byte that is not UTF-8: numpy stops at the text, the line scan names
+    it (the scan reads the whole file: the bad byte further on must not end in a decoding error)."""
+    path = tmp_path / "imu.csv"
+    good = "0.01,1,2\n" * 300_000
+    path.write_bytes(b"t_s,gyro_x_rad,accel_x_mps2\n0.01,1,2\n0.02,x,2\n" + good.encode() + b"0.03,1,\xff\n")
+    with pytest.raises(TableError, match="line 3: gyro_x_rad: not a number: 'x'"):
+        read_table(path, IMU)

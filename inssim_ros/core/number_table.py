@@ -194,7 +194,7 @@ def _bounded_source(path: Path, source: str) -> tuple[Path | io.StringIO, Callab
                 problem = violation(Bound.TABLE_FILE, status.st_size)
                 if problem is not None:
                     raise TableError(source, "", f"its size, {problem}")
-                return path, lambda: path.read_text(encoding="utf-8")
+                return path, lambda: path.read_text(encoding="utf-8", errors="replace")
             blocks = [first]
             total = len(first)
             while total <= PIPE_READ_BYTES:
