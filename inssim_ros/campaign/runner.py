@@ -188,7 +188,8 @@ def _run_command(argv: list[str], run_dir: Path, log: Path, timeout_s: float | N
     """Run the filter command in ``run_dir`` (output into ``log``) and return its exit status. It runs in a process
     group of its own: when it outlasts ``timeout_s`` (RunFailedError), or this process receives a signal
     (:class:`~inssim_ros.process.Interrupted`; the status is looked at every :data:`COMMAND_POLL_S`), the whole group
-    is killed, so nothing it started outlives the run."""
+    is killed, so nothing it started then outlives the run (a command that ends by itself leaving a background
+    process behind leaves it running: that is the command's own doing, as in a shell)."""
     deadline = None if timeout_s is None else time.monotonic() + timeout_s
     with log.open("wb") as handle:
         try:
