@@ -198,7 +198,7 @@ def expected_imu_rows(run: dict, source: str, truth_rows: Callable[[], int]) -> 
     longest = LIMITS[Bound.DURATION]
     if isinstance(duration, bool) or not isinstance(duration, int | float) or not 0.0 <= duration <= longest.high:
         raise ReportInputError(f"{source}: duration_s: expected the run's duration in seconds within [0, "
-                               f"{longest.high:g}] ({longest.reason}), got {duration!r}")
+                               f"{longest.high:g}] (a run lasts at most a year), got {duration!r}")
     return round(duration * float(run["imu_rate_hz"]))
 
 
