@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+import contextlib
+import os
 import subprocess
 import sys
+import threading
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -139,3 +143,25 @@ def pytest_collection_modifyitems(session, config, items) -> None:
     """Run the longest files first (:data:`LONGEST_FIRST`); within a file, tests keep their order."""
     rank = {name: index for index, name in enumerate(LONGEST_FIRST)}
     items.sort(key=lambda item: rank.get(item.path.name, len(rank)))
+
+
+@contextlib.contextmanager
+def endless_fifo(path: Path, block: bytes) -> Iterator[threading.Thread]:
+    """A FIFO at ``path`` that a thread feeds ``block`` after ``block`` until its reader closes it (the thread then
+    ends: BrokenPipeError); yields the thread, joined (at most 60 s) on leaving."""
+    os.mkfifo(path)
+
+    def feed() -> None:
+        with open(path, "wb") as handle:
+            try:
+                while True:
+                    handle.write(block)
+            except BrokenPipeError:
+                pass
+
+    writer = threading.Thread(target=feed, daemon=True)
+    writer.start()
+    try:
+        yield writer
+    finally:
+        writer.join(timeout=60)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from conftest import run_program
+from conftest import endless_fifo, run_program
 
 STATIC = """\
 seed: 2
@@ -105,27 +105,9 @@ def test_allan_finds_a_steady_stretch_from_the_data_alone(tmp_path):
 def test_allan_refuses_an_endless_pipe_with_one_line(tmp_path):
     """A FIFO fed lines of numbers without end: read up to the bound for what is not a regular file, then one line
     naming the file (exit 2), not memory without limit; the writer sees the pipe close."""
-    import os
-    import threading
-
     fifo = tmp_path / "imu.csv"
-    os.mkfifo(fifo)
-    block = ("0.01,0,0,0,0,0,0\n" * 50_000).encode()
-
-    def feed() -> None:
-        with open(fifo, "wb") as handle:
-            try:
-                while True:
-                    handle.write(block)
-            except BrokenPipeError:
-                pass
-
-    writer = threading.Thread(target=feed)
-    writer.start()
-    try:
+    with endless_fifo(fifo, ("0.01,0,0,0,0,0,0\n" * 50_000).encode()) as writer:
         result = run_program("inssim_allan", fifo, "-o", tmp_path / "allan.png")
-    finally:
-        writer.join(timeout=60)
     lines = result.stderr.splitlines()
     assert result.returncode == 2 and len(lines) == 1, result.stderr
     assert lines[0].startswith(f"inssim_allan: error: {fifo}: more than 256 MB from a file that is not a regular file")

@@ -4,15 +4,13 @@ editor numbers it, the column and what was expected."""
 from __future__ import annotations
 
 import math
-import os
 import re
-import threading
 
 import numpy as np
 import pytest
+from conftest import endless_fifo
 
 from inssim_ros.core.number_table import (
-    PIPE_READ_BYTES,
     Column,
     Header,
     TableError,
@@ -99,26 +97,10 @@ def test_a_device_is_read_with_a_bound(tmp_path):
     """/dev/zero ends at its first block (a NUL byte); an endless pipe of text at PIPE_READ_BYTES."""
     with pytest.raises(TableError, match="a NUL byte at byte 0"):
         read_table("/dev/zero", IMU)
-    fifo = tmp_path / "pipe"
-    os.mkfifo(fifo)
-    line = b"0.01,1,2\n" * 100_000
-
-    def feed() -> None:
-        with open(fifo, "wb") as handle:
-            try:
-                for _ in range(PIPE_READ_BYTES // len(line) + 2):
-                    handle.write(line)
-            except BrokenPipeError:
-                pass
-
-    writer = threading.Thread(target=feed)
-    writer.start()
-    try:
-        with pytest.raises(TableError, match="more than 256 MB from a file that is not a regular file"):
-            read_table(fifo, TableLayout(columns=IMU.columns, header=Header.NONE))
-    finally:
-        writer.join()
-
+    endless = "more than 256 MB from a file that is not a regular file"
+    with endless_fifo(tmp_path / "pipe", b"0.01,1,2\n" * 100_000) as writer, pytest.raises(TableError, match=endless):
+        read_table(tmp_path / "pipe", TableLayout(columns=IMU.columns, header=Header.NONE))
+    assert not writer.is_alive()
 
 def test_arrays_from_a_bag_are_checked_by_message():
     """Numbers decoded from a bag get the same checks, a row named as a message."""
