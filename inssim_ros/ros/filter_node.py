@@ -86,12 +86,10 @@ from inssim_ros.ros.node_parameters import (
     ParameterError,
     check_overrides,
     declare_parameters,
-    init_rclpy,
-    rcl_refuses,
+    start_ros,
 )
-from inssim_ros.ros.node_process import prepare_node_process
 from inssim_ros.ros.pacing import ACK_TIMEOUT_S
-from inssim_ros.ros.parameters import FILTER, ParameterSpec, settle
+from inssim_ros.ros.parameters import FILTER, ParameterSpec
 
 NODE_NAME = "inssim_filter_node"
 READY_LINE = "filtering"
@@ -407,15 +405,9 @@ class FilterNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Entry point (``inssim_filter_node``); returns the exit status."""
-    argv = sys.argv if args is None else args
-    command = settle(FILTER, argv)  # --help, or refused: nothing of ROS started (inssim_ros.ros.parameters)
+    command = start_ros(FILTER, NODE_NAME, sys.argv if args is None else args)
     if isinstance(command, int):
         return command
-    prepare_node_process()  # before any rcl call: the first one initializes rcutils logging
-    if rcl_refuses(NODE_NAME, argv):  # rcl's own reading, behind the check above
-        return ExitStatus.BAD_INPUT
-    if not init_rclpy(NODE_NAME, argv):
-        return ExitStatus.BAD_INPUT
     logger = rclpy.logging.get_logger(NODE_NAME)  # until the node exists (then the node's, which reaches /rosout)
     node = None
     status = ExitStatus.OK

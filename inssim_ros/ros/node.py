@@ -87,10 +87,8 @@ from inssim_ros.ros.node_parameters import (
     ParameterError,
     check_overrides,
     declare_parameters,
-    init_rclpy,
-    rcl_refuses,
+    start_ros,
 )
-from inssim_ros.ros.node_process import prepare_node_process
 from inssim_ros.ros.pacing import (
     ACK_STALL_S,
     PROGRESS_HISTORY_WINDOWS,
@@ -103,7 +101,7 @@ from inssim_ros.ros.pacing import (
     pace_mode,
     plan_windows,
 )
-from inssim_ros.ros.parameters import SIMULATOR, ParameterSpec, settle
+from inssim_ros.ros.parameters import SIMULATOR, ParameterSpec
 from inssim_ros.ros.transforms import TF_STATIC_TOPIC, TF_TOPIC, static_transforms, tf_message_payload
 
 NODE_NAME = "inssim_node"
@@ -691,16 +689,10 @@ def main(args: list[str] | None = None) -> int:
     (``SignalHandlerOptions.NO``). Until the kernels are loaded a signal ends the process at once (nothing
     published); afterwards the node finishes the current epoch, prints its summary and exits 130/143.
     """
-    argv = sys.argv if args is None else args
-    command = settle(SIMULATOR, argv)  # --help, or refused: nothing of ROS started (inssim_ros.ros.parameters)
+    sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
+    command = start_ros(SIMULATOR, NODE_NAME, sys.argv if args is None else args)
     if isinstance(command, int):
         return command
-    prepare_node_process()  # before any rcl call: the first one initializes rcutils logging
-    if rcl_refuses(NODE_NAME, argv):  # rcl's own reading, behind the check above
-        return ExitStatus.BAD_INPUT
-    sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
-    if not init_rclpy(NODE_NAME, argv):
-        return ExitStatus.BAD_INPUT
     logger = rclpy.logging.get_logger(NODE_NAME)  # until the node exists (then the node's, which reaches /rosout)
     node = None
     status = ExitStatus.OK

@@ -20,7 +20,17 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 
-from inssim_ros.ros.parameters import TYPE_NAMES, NodeInterface, ParameterSpec, unknown_parameter_message, value_problem
+from inssim_ros.process import ExitStatus
+from inssim_ros.ros.node_process import prepare_node_process
+from inssim_ros.ros.parameters import (
+    TYPE_NAMES,
+    Command,
+    NodeInterface,
+    ParameterSpec,
+    settle,
+    unknown_parameter_message,
+    value_problem,
+)
 
 
 class ParameterError(ValueError):
@@ -118,3 +128,17 @@ def init_rclpy(program: str, argv: Sequence[str]) -> bool:
         print(f"{program}: error: --ros-args: rcl cannot start with these arguments: {text}", file=sys.stderr)
         return False
     return True
+
+
+def start_ros(interface: NodeInterface, program: str, argv: Sequence[str]) -> Command | int:
+    """A node program's start, up to ``rclpy.init``: the command line read (``--help``, or refused: nothing of ROS
+    started, :mod:`inssim_ros.ros.parameters`), the node process prepared (before any rcl call: the first one
+    initializes rcutils logging), rcl's own reading behind ours, rclpy initialized. The command, or the exit
+    status when the program ends there."""
+    command = settle(interface, argv)
+    if isinstance(command, int):
+        return command
+    prepare_node_process()
+    if rcl_refuses(program, argv) or not init_rclpy(program, argv):
+        return ExitStatus.BAD_INPUT
+    return command
