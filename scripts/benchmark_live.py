@@ -289,16 +289,7 @@ def paced(env: dict[str, str], directory: Path) -> None:
           "IMU sample")
 
     consumer = (*CONSUMER, "--topics", "imu", "fix", "vel")
-    speedups: list[float] = []
-    lossless = 0
-    for k in range(1, 6):
-        run = live_run(env, scenario, {"consumer": consumer}, **PACED)
-        taken = run.peers.get("consumer")
-        lost = counts(taken, {t: expected[t] for t in ("imu", "fix", "vel")}, f"paced_{k}") if taken else None
-        node_figures(run, f"paced_{k}", speedup_of_s=60.0)
-        lossless += lost == 0 and whole(taken, expected, ("imu", "fix", "vel"))
-        speedups += [60.0 / run.wall_s] if run.wall_s else []
-    print(f"paced: {lossless} of 5 runs lossless; speed-up min/median/max {spread(speedups)} x", flush=True)
+    repeated_runs(env, scenario, "paced", 5, ("consumer", consumer), ("imu", "fix", "vel"), **PACED)
 
     print("\nrecorder beside it: test/live_peer.py --depth 20000 --work-us 1000 --work-topics imu "
           "(every topic, SingleThreadedExecutor, deserializing)")
@@ -325,32 +316,31 @@ def paced(env: dict[str, str], directory: Path) -> None:
     # the IMU progress it reports, on every topic (a depth-10 truth queue loses 5-7 % here).
     print("\nconsumer also taking the truth odometry (every topic depth 100: at least ack_window epochs of each; the "
           "same settings otherwise)")
+    with_truth = (*CONSUMER, "--depth", "100", "--topics", *TOPICS)
+    repeated_runs(env, scenario, "paced_with_truth", 3, ("consumer", with_truth), TOPICS, **PACED)
+
+
+def repeated_runs(env: dict[str, str], scenario: Path, case: str, runs: int, peer: tuple[str, Sequence[str]],
+                  topics: Sequence[str], **node_parameters: object) -> None:
+    """``runs`` runs of the 60 s scenario with one subscriber (``peer``: its name and arguments) taking ``topics``:
+    counts, lost, node figures and speed-up per run; a summary line."""
+    expected = expected_counts(60, 200)
+    name, arguments = peer
     speedups, lossless = [], 0
-    for k in range(1, 4):
-        run = live_run(env, scenario, {"consumer": (*CONSUMER, "--depth", "100", "--topics", *TOPICS)}, **PACED)
-        taken = run.peers.get("consumer")
+    for k in range(1, runs + 1):
+        run = live_run(env, scenario, {name: arguments}, **node_parameters)
+        taken = run.peers.get(name)
         if taken:
-            counts(taken, expected, f"paced_with_truth_{k}")
-        node_figures(run, f"paced_with_truth_{k}", speedup_of_s=60.0)
-        lossless += whole(taken, expected, TOPICS)
+            counts(taken, {t: expected[t] for t in topics}, f"{case}_{k}")
+        node_figures(run, f"{case}_{k}", speedup_of_s=60.0)
+        lossless += whole(taken, expected, topics)
         speedups += [60.0 / run.wall_s] if run.wall_s else []
-    print(f"paced_with_truth: {lossless} of 3 runs lossless; speed-up min/median/max {spread(speedups)} x",
-          flush=True)
+    print(f"{case}: {lossless} of {runs} runs lossless; speed-up min/median/max {spread(speedups)} x", flush=True)
 
 
 def acknowledged_case(env: dict[str, str], scenario: Path, case: str, runs: int, peer: Sequence[str]) -> None:
-    """Acknowledged windows (the default pace of realtime_factor 0): counts, lost, speed-up per run; a summary."""
-    expected = expected_counts(60, 200)
-    speedups, lossless = [], 0
-    for k in range(1, runs + 1):
-        run = live_run(env, scenario, {"subscriber": peer}, realtime_factor=0.0)
-        taken = run.peers.get("subscriber")
-        if taken:
-            counts(taken, expected, f"{case}_{k}")
-        node_figures(run, f"{case}_{k}", speedup_of_s=60.0)
-        lossless += whole(taken, expected, TOPICS)
-        speedups += [60.0 / run.wall_s] if run.wall_s else []
-    print(f"{case}: {lossless} of {runs} runs lossless; speed-up min/median/max {spread(speedups)} x", flush=True)
+    """Acknowledged windows (the default pace of realtime_factor 0), every topic taken."""
+    repeated_runs(env, scenario, case, runs, ("subscriber", peer), TOPICS, realtime_factor=0.0)
 
 
 def acknowledged(env: dict[str, str], directory: Path) -> None:
